@@ -1,0 +1,33 @@
+# The two commands:  make mission  (the paper's mission, results in results/paper/)
+#                    make test     (the whole test suite)
+# Both create .venv/ with everything they need on first use.
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+OUT    ?= results/paper
+STAMP  := $(VENV)/.installed
+
+.PHONY: mission test bench venv clean
+
+venv: $(STAMP)
+
+$(STAMP): setup.py package.xml
+	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "Python 3.11+ needed, found " + sys.version.split()[0])'
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e ".[test]"
+	@touch $@
+
+mission: $(STAMP)
+	$(VENV)/bin/angle-coverage-sim --config config/paper.yaml --duration 40 --out $(OUT)
+
+# pytest exits 5 when it collected no test: that is a failure here.
+test: $(STAMP)
+	@$(PY) -m pytest test; rc=$$?; \
+	if [ $$rc -eq 5 ]; then echo "pytest collected no tests: failing"; exit 1; fi; exit $$rc
+
+bench: $(STAMP)
+	$(PY) benchmarks/bench_step.py
+
+clean:
+	rm -rf $(VENV) results build *.egg-info

@@ -1,0 +1,154 @@
+"""The compressed importance index psi on the drone-field grid and its exact decay."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from .field import SquareGrid, VirtualField, compress_importance
+from .parameters import H_CUTOFF, MissionParameters
+
+
+@dataclass(frozen=True)
+class GaussianWindow:
+    """The squares around a drone where hbar(p, chi_k) >= H_CUTOFF, as a rectangle of the grid.
+
+    hbar is separable: hbar = gx[a] * gy[b] with 1-D Gaussians along x and y, so a window
+    costs two short exps and one outer product.
+    """
+
+    sx: slice
+    sy: slice
+    dx: np.ndarray      # chi_x - p_x over the window's columns
+    dy: np.ndarray
+    gx: np.ndarray
+    gy: np.ndarray
+
+    @cached_property
+    def h(self) -> np.ndarray:
+        return np.multiply.outer(self.gx, self.gy)
+
+    @property
+    def dist2(self) -> np.ndarray:
+        return np.add.outer(self.dx * self.dx, self.dy * self.dy)
+
+
+def cutoff_radius(sigma: float) -> float:
+    """Distance beyond which hbar < H_CUTOFF."""
+    return sigma * math.sqrt(2.0 * math.log(1.0 / H_CUTOFF))
+
+
+class ImportanceGrid:
+    """psi_k over the squares of P with J = A sum psi_k (Section V-A)."""
+
+    def __init__(self, grid: SquareGrid, psi: np.ndarray, cell_volume: float, sigma: float,
+                 delta: float):
+        psi = np.array(psi, dtype=float)
+        if psi.shape != grid.shape:
+            raise ValueError(f"psi has shape {psi.shape}, the grid {grid.shape}")
+        if not np.all(np.isfinite(psi)) or np.any(psi < 0):
+            raise ValueError("psi must be finite and >= 0")
+        self.grid, self.psi = grid, psi
+        self.cell_volume, self.sigma, self.delta = cell_volume, sigma, delta
+        self._cx, self._cy = grid.cx, grid.cy
+        self._radius = cutoff_radius(sigma)
+        self._half = int(math.ceil(self._radius / grid.cell))
+        self._inv2s2 = 1.0 / (2.0 * sigma * sigma)
+        self._hmax = np.zeros(grid.shape)
+
+    @classmethod
+    def from_parameters(cls, p: MissionParameters) -> tuple["ImportanceGrid", dict]:
+        """Compress phi(t0) onto the grid; also return facts about the compression."""
+        field, grid = VirtualField.from_parameters(p), SquareGrid.from_parameters(p)
+        comp = compress_importance(field, grid, p.initial_importance)
+        info = {"m": field.m, "l": grid.l, "A": field.cell_volume,
+                "J0": field.m * p.initial_importance * field.cell_volume,
+                "cells_outside": comp.cells_outside}
+        return cls(grid, comp.psi, field.cell_volume, p.sigma, p.delta), info
+
+    @property
+    def cutoff_radius(self) -> float:
+        return self._radius
+
+    def copy(self) -> "ImportanceGrid":
+        return ImportanceGrid(self.grid, self.psi, self.cell_volume, self.sigma, self.delta)
+
+    def window(self, p: np.ndarray) -> GaussianWindow | None:
+        """The window around position p, or None if it misses the grid entirely."""
+        g = self.grid
+        px, py = float(p[0]), float(p[1])
+        cx0 = (px - g.x0) / g.cell - 0.5      # fractional index of p
+        cy0 = (py - g.y0) / g.cell - 0.5
+        if not (math.isfinite(cx0) and math.isfinite(cy0)):
+            return None
+        r = self._radius / g.cell
+        a0, a1 = max(0, math.ceil(cx0 - r)), min(g.nx, math.floor(cx0 + r) + 1)
+        b0, b1 = max(0, math.ceil(cy0 - r)), min(g.ny, math.floor(cy0 + r) + 1)
+        if a0 >= a1 or b0 >= b1:
+            return None
+        dx = self._cx[a0:a1] - px
+        dy = self._cy[b0:b1] - py
+        return GaussianWindow(slice(a0, a1), slice(b0, b1), dx, dy,
+                              np.exp(-self._inv2s2 * dx * dx), np.exp(-self._inv2s2 * dy * dy))
+
+    def objective(self) -> float:
+        """J ~ sum_k psi_k A."""
+        return float(self.psi.sum()) * self.cell_volume
+
+    def objective_near(self, p: np.ndarray, radius: float) -> float:
+        """Sum of psi_k A over the squares with |p - chi_k| < radius (J_near of Fig. 3b)."""
+        g = self.grid
+        a0 = max(0, math.floor((p[0] - radius - g.x0) / g.cell))
+        a1 = min(g.nx, math.ceil((p[0] + radius - g.x0) / g.cell) + 1)
+        b0 = max(0, math.floor((p[1] - radius - g.y0) / g.cell))
+        b1 = min(g.ny, math.ceil((p[1] + radius - g.y0) / g.cell) + 1)
+        if a0 >= a1 or b0 >= b1:
+            return 0.0
+        dx, dy = self._cx[a0:a1] - p[0], self._cy[b0:b1] - p[1]
+        inside = np.add.outer(dx * dx, dy * dy) < radius * radius
+        return float(self.psi[a0:a1, b0:b1][inside].sum()) * self.cell_volume
+
+    def decay(self, positions: np.ndarray, dt: float,
+              windows: list[GaussianWindow | None] | None = None) -> None:
+        """psi_k <- psi_k exp(-delta dt max_i hbar(p_i, chi_k)): (2) integrated exactly with
+        the drones held at `positions` over dt.
+
+        Squares outside every window have delta dt hbar < 2^-53 (H_CUTOFF and the bound on
+        delta dt), so exp(-delta dt hbar) rounds to 1.0 there and skipping them is exact.
+        """
+        if not dt >= 0:
+            raise ValueError(f"dt = {dt!r}: must be >= 0 (psi never rises)")
+        if windows is None:
+            windows = [self.window(p) for p in np.asarray(positions, dtype=float)]
+        boxes = []
+        for w in windows:
+            if w is None:
+                continue
+            region = self._hmax[w.sx, w.sy]
+            np.maximum(region, w.h, out=region)
+            boxes.append([w.sx.start, w.sx.stop, w.sy.start, w.sy.stop])
+        c = -self.delta * dt
+        for a0, a1, b0, b1 in _merge_boxes(boxes):
+            hm = self._hmax[a0:a1, b0:b1]
+            self.psi[a0:a1, b0:b1] *= np.exp(c * hm)
+            hm.fill(0.0)
+
+
+def _merge_boxes(boxes: list[list[int]]) -> list[list[int]]:
+    """Merge overlapping rectangles until none overlap, so no square is decayed twice."""
+    merged = True
+    while merged and len(boxes) > 1:
+        merged = False
+        for i in range(len(boxes)):
+            for j in range(i + 1, len(boxes)):
+                a, b = boxes[i], boxes[j]
+                if a[0] < b[1] and b[0] < a[1] and a[2] < b[3] and b[2] < a[3]:
+                    boxes[i] = [min(a[0], b[0]), max(a[1], b[1]), min(a[2], b[2]), max(a[3], b[3])]
+                    del boxes[j]
+                    merged = True
+                    break
+            if merged:
+                break
+    return boxes

@@ -1,0 +1,326 @@
+"""Mission parameters: one typed, validated object for the whole case.
+
+The same names (dotted, as ROS 2 flattens nested YAML) are used by the parameter file,
+the offline simulator and the ROS nodes, so one error message serves all of them.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+SOLVERS = ("quadprog", "daqp", "cvxopt", "osqp")
+COLLISION_MODES = ("all_within_radius", "nearest")
+
+# Terms with h below this are dropped (see importance.py for why this is exact for psi).
+H_CUTOFF = 1e-18
+MAX_DELTA_DT = 50.0  # keeps delta * dt * H_CUTOFF below half an ulp of 1.0
+
+
+class ParameterError(ValueError):
+    """A parameter that is missing, of the wrong type, unknown or out of range."""
+
+    def __init__(self, name: str, value: Any, allowed: str):
+        self.name, self.value, self.allowed = name, value, allowed
+        super().__init__(f"parameter '{name}' = {value!r}: {allowed}")
+
+
+@dataclass(frozen=True)
+class Spec:
+    key: str          # dotted name in the parameter file
+    attr: str         # attribute of MissionParameters
+    kind: str         # "float", "str" or "floats" (a list of floats)
+    description: str
+    length: int | None = None   # required list length (None: any)
+
+
+SPECS: tuple[Spec, ...] = (
+    Spec("team.initial_positions", "initial_positions", "floats",
+         "initial drone positions x1, y1, x2, y2, ... [m]; n = len / 2"),
+    Spec("team.altitude", "altitude", "float", "common flight altitude z_c [m]"),
+    Spec("team.velocity_min", "velocity_min", "floats", "lower corner of the input box U [m/s]", 2),
+    Spec("team.velocity_max", "velocity_max", "floats", "upper corner of the input box U [m/s]", 2),
+    Spec("drone_field.x_range", "field_x_range", "floats", "x extent of the drone field P [m]", 2),
+    Spec("drone_field.y_range", "field_y_range", "floats", "y extent of the drone field P [m]", 2),
+    Spec("drone_field.cell", "field_cell", "float", "side of the compression squares A_k [m]"),
+    Spec("target.x_range", "target_x_range", "floats", "x extent of the target box B [m]", 2),
+    Spec("target.y_range", "target_y_range", "floats", "y extent of the target box B [m]", 2),
+    Spec("target.z_range", "target_z_range", "floats", "z extent of the target box B [m]", 2),
+    Spec("target.cell_xy", "target_cell_xy", "float", "x and y size of a virtual-field cell [m]"),
+    Spec("target.cell_z", "target_cell_z", "float", "z size of a virtual-field cell [m]"),
+    Spec("target.theta_h_range_deg", "theta_h_range_deg", "floats",
+         "horizontal viewing angles Theta_h [deg]", 2),
+    Spec("target.theta_v_range_deg", "theta_v_range_deg", "floats",
+         "vertical viewing angles Theta_v [deg]", 2),
+    Spec("target.cell_theta_h_deg", "cell_theta_h_deg", "float", "theta_h size of a cell [deg]"),
+    Spec("target.cell_theta_v_deg", "cell_theta_v_deg", "float", "theta_v size of a cell [deg]"),
+    Spec("target.initial_importance", "initial_importance", "float", "phi_j(t0) of every cell"),
+    Spec("coverage.sigma", "sigma", "float", "width of the performance function h [m]"),
+    Spec("coverage.delta", "delta", "float", "importance decay rate delta [1/s]"),
+    Spec("coverage.gamma", "gamma", "float", "target value gamma of I_i"),
+    Spec("coverage.a", "a", "float", "gain a of alpha(b) = a b [1/s]"),
+    Spec("coverage.epsilon", "epsilon", "float", "input penalty epsilon of the QP"),
+    Spec("safety.collision_distance", "collision_distance", "float",
+         "minimum distance d_ca between drones [m]"),
+    Spec("safety.barrier_gain", "barrier_gain", "float",
+         "gain of beta(b) = barrier_gain * b for collision avoidance [1/s]"),
+    Spec("safety.collision_mode", "collision_mode", "str",
+         "all_within_radius (every neighbour within sensing_radius) or nearest (the paper's)"),
+    Spec("safety.sensing_radius", "sensing_radius", "float",
+         "drones closer than this get a collision row [m]"),
+    Spec("control.dt", "dt", "float", "control and integration period [s]"),
+    Spec("control.duration", "duration", "float", "mission length [s]"),
+    Spec("control.solver", "solver", "str", "QP solver: " + ", ".join(SOLVERS)),
+)
+SPEC_BY_KEY = {s.key: s for s in SPECS}
+SPEC_BY_ATTR = {s.attr: s for s in SPECS}
+
+
+@dataclass(frozen=True)
+class MissionParameters:
+    """Every quantity of a mission; defaults are the paper's case (DESIGN.md section 3)."""
+
+    initial_positions: tuple[float, ...] = (1.0, 0.2, -1.0, -0.2, 0.0, 0.5)
+    altitude: float = 1.0
+    velocity_min: tuple[float, ...] = (-0.5, -0.5)
+    velocity_max: tuple[float, ...] = (0.5, 0.5)
+    field_x_range: tuple[float, ...] = (-1.5, 1.5)
+    field_y_range: tuple[float, ...] = (-1.5, 1.5)
+    field_cell: float = 0.03
+    target_x_range: tuple[float, ...] = (-1.0, 1.0)
+    target_y_range: tuple[float, ...] = (-1.0, 1.0)
+    target_z_range: tuple[float, ...] = (0.0, 0.5)
+    target_cell_xy: float = 0.02
+    target_cell_z: float = 0.1
+    theta_h_range_deg: tuple[float, ...] = (-180.0, 180.0)
+    theta_v_range_deg: tuple[float, ...] = (60.0, 90.0)
+    cell_theta_h_deg: float = 6.0
+    cell_theta_v_deg: float = 6.0
+    initial_importance: float = 1.0
+    sigma: float = 0.1
+    delta: float = 5.0
+    gamma: float = 0.1
+    a: float = 5.0
+    epsilon: float = 1e-4
+    collision_distance: float = 0.5
+    barrier_gain: float = 5.0
+    collision_mode: str = "all_within_radius"
+    sensing_radius: float = 1.0
+    dt: float = 0.1
+    duration: float = 40.0
+    solver: str = "quadprog"
+
+    def __post_init__(self):
+        validate(self)
+
+    # -- derived quantities -------------------------------------------------
+    @property
+    def n(self) -> int:
+        return len(self.initial_positions) // 2
+
+    def initial_positions_array(self):
+        import numpy as np
+        return np.asarray(self.initial_positions, dtype=float).reshape(-1, 2)
+
+    def replace(self, **changes) -> "MissionParameters":
+        """A copy with some attributes changed (validated again)."""
+        return dataclasses.replace(self, **{k: _coerce(SPEC_BY_ATTR[k], v) for k, v in changes.items()})
+
+    def to_dict(self) -> dict[str, Any]:
+        """Dotted key -> value, as in the parameter file."""
+        return {s.key: (list(v) if isinstance(v := getattr(self, s.attr), tuple) else v) for s in SPECS}
+
+
+def cell_count(lo: float, hi: float, cell: float) -> int | None:
+    """Number of cells of size `cell` tiling [lo, hi], or None if they do not tile it."""
+    k = (hi - lo) / cell
+    r = round(k)
+    return r if r >= 1 and abs(k - r) <= 1e-9 * max(1.0, k) else None
+
+
+def _coerce(spec: Spec, value: Any) -> Any:
+    """Type check and convert a raw value; refuses bools, NaN and infinities."""
+    def number(v):
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ParameterError(spec.key, value, f"must be a number ({spec.description})")
+        if not math.isfinite(v):
+            raise ParameterError(spec.key, value, "must be finite")
+        return float(v)
+
+    if spec.kind == "float":
+        return number(value)
+    if spec.kind == "str":
+        if not isinstance(value, str):
+            raise ParameterError(spec.key, value, f"must be a string ({spec.description})")
+        return value
+    if not isinstance(value, (list, tuple)):
+        raise ParameterError(spec.key, value, f"must be a list of numbers ({spec.description})")
+    out = tuple(number(v) for v in value)
+    if spec.length is not None and len(out) != spec.length:
+        raise ParameterError(spec.key, value, f"must have exactly {spec.length} elements")
+    return out
+
+
+def _fail(attr: str, value: Any, allowed: str):
+    raise ParameterError(SPEC_BY_ATTR[attr].key, value, allowed)
+
+
+def _check_range(p: MissionParameters, attr: str, lo_min: float = -math.inf,
+                 hi_max: float = math.inf, lo_open: bool = False):
+    lo, hi = getattr(p, attr)
+    if not lo < hi:
+        _fail(attr, [lo, hi], "must be a non-empty range [lo, hi] with lo < hi")
+    if lo < lo_min or (lo_open and lo <= lo_min) or hi > hi_max:
+        left = "(" if lo_open else "["
+        _fail(attr, [lo, hi], f"must lie within {left}{lo_min:g}, {hi_max:g}]")
+
+
+def _check_tiles(p: MissionParameters, range_attr: str, cell_attr: str):
+    cell = getattr(p, cell_attr)
+    lo, hi = getattr(p, range_attr)
+    if not cell > 0:
+        _fail(cell_attr, cell, "must be > 0")
+    if cell_count(lo, hi, cell) is None:
+        _fail(cell_attr, cell, f"must tile {SPEC_BY_ATTR[range_attr].key} = [{lo:g}, {hi:g}] "
+              f"a whole number of times (its length / cell = {(hi - lo) / cell:.6g})")
+
+
+def validate(p: MissionParameters) -> None:
+    """Refuse every value outside its allowed range, naming the parameter."""
+    for s in SPECS:  # types first, so that the checks below can compare numbers
+        _coerce(s, getattr(p, s.attr))
+    pos = p.initial_positions
+    if len(pos) == 0:
+        _fail("initial_positions", list(pos), "must hold at least one drone (n >= 1)")
+    if len(pos) % 2:
+        _fail("initial_positions", list(pos), "must hold x, y pairs (an even number of values)")
+    for attr in ("field_x_range", "field_y_range", "target_x_range", "target_y_range",
+                 "target_z_range"):
+        _check_range(p, attr)
+    _check_range(p, "theta_h_range_deg", -180.0, 180.0)
+    _check_range(p, "theta_v_range_deg", 0.0, 90.0, lo_open=True)
+    for rng, cell in (("field_x_range", "field_cell"), ("field_y_range", "field_cell"),
+                      ("target_x_range", "target_cell_xy"), ("target_y_range", "target_cell_xy"),
+                      ("target_z_range", "target_cell_z"),
+                      ("theta_h_range_deg", "cell_theta_h_deg"),
+                      ("theta_v_range_deg", "cell_theta_v_deg")):
+        _check_tiles(p, rng, cell)
+    if not p.altitude > p.target_z_range[1]:
+        _fail("altitude", p.altitude, f"must be above the target box (> target.z_range[1] = "
+              f"{p.target_z_range[1]:g})")
+    for k in range(2):
+        if not p.velocity_min[k] < p.velocity_max[k]:
+            _fail("velocity_max", list(p.velocity_max), "must exceed team.velocity_min component-wise")
+        if not p.velocity_min[k] <= 0.0:
+            _fail("velocity_min", list(p.velocity_min), "must be <= 0 (hovering must be allowed)")
+        if not p.velocity_max[k] >= 0.0:
+            _fail("velocity_max", list(p.velocity_max), "must be >= 0 (hovering must be allowed)")
+    for attr in ("sigma", "delta", "gamma", "a", "epsilon", "barrier_gain", "dt", "duration"):
+        if not getattr(p, attr) > 0:
+            _fail(attr, getattr(p, attr), "must be > 0")
+    if not p.initial_importance >= 0:
+        _fail("initial_importance", p.initial_importance, "must be >= 0")
+    if not p.collision_distance >= 0:
+        _fail("collision_distance", p.collision_distance, "must be >= 0")
+    if p.delta * p.dt > MAX_DELTA_DT:
+        _fail("delta", p.delta, f"delta * dt must be <= {MAX_DELTA_DT:g} (dt = {p.dt:g})")
+    if p.barrier_gain * p.dt > 1.0:
+        _fail("barrier_gain", p.barrier_gain, f"must be <= 1 / dt = {1 / p.dt:g} so that the "
+              "collision barrier also holds between control steps")
+    if p.solver not in SOLVERS:
+        _fail("solver", p.solver, "must be one of " + ", ".join(SOLVERS))
+    if p.collision_mode not in COLLISION_MODES:
+        _fail("collision_mode", p.collision_mode, "must be one of " + ", ".join(COLLISION_MODES))
+    if p.collision_mode == "all_within_radius":
+        reach = p.collision_distance + 2 * p.dt * math.hypot(*(max(abs(a), abs(b)) for a, b in
+                                                               zip(p.velocity_min, p.velocity_max)))
+        if not p.sensing_radius >= reach:
+            _fail("sensing_radius", p.sensing_radius, f"must be >= collision_distance + 2 dt |u|max "
+                  f"= {reach:.6g}, or a drone could close in unseen within one step")
+    (x0, x1), (y0, y1) = p.field_x_range, p.field_y_range
+    xy = [(pos[2 * i], pos[2 * i + 1]) for i in range(len(pos) // 2)]
+    for i, (x, y) in enumerate(xy):
+        if not (x0 <= x <= x1 and y0 <= y <= y1):
+            _fail("initial_positions", list(pos), f"drone {i + 1} at ({x:g}, {y:g}) is outside the "
+                  f"drone field [{x0:g}, {x1:g}] x [{y0:g}, {y1:g}]")
+    for i in range(len(xy)):
+        for j in range(i + 1, len(xy)):
+            d = math.dist(xy[i], xy[j])
+            if d < p.collision_distance:
+                _fail("initial_positions", list(pos), f"drones {i + 1} and {j + 1} start {d:.6g} m "
+                      f"apart, closer than safety.collision_distance = {p.collision_distance:g}")
+
+
+def _flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            out.update(_flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def _sections_for(doc: Mapping[str, Any], node_name: str | None) -> list[Mapping[str, Any]]:
+    """The ros__parameters blocks that apply to node_name: '/**' first, then the node's own."""
+    blocks = []
+    names = {"/**"}
+    if node_name:
+        names |= {node_name, "/" + node_name.lstrip("/"), "/**/" + node_name.rsplit("/", 1)[-1]}
+    for name, body in doc.items():
+        if name in names and isinstance(body, Mapping) and "ros__parameters" in body:
+            blocks.append((name != "/**", body["ros__parameters"] or {}))
+    return [b for _, b in sorted(blocks, key=lambda t: t[0])]
+
+
+# ROS parameters every node may carry; they are not mission parameters.
+ROS_STANDARD_KEYS = frozenset({"use_sim_time", "start_type_description_service"})
+
+
+def parameters_from_mapping(values: Mapping[str, Any], *, allow_missing: bool = False,
+                            extra_keys: frozenset[str] = frozenset()) -> MissionParameters:
+    """Build from dotted-key values, refusing unknown and (unless allowed) missing keys."""
+    for key in values:
+        if key not in SPEC_BY_KEY and key not in extra_keys and key not in ROS_STANDARD_KEYS:
+            raise ParameterError(key, values[key], "unknown parameter; known: "
+                                 + ", ".join(SPEC_BY_KEY))
+    kwargs = {}
+    defaults = MissionParameters()
+    for s in SPECS:
+        if s.key in values:
+            kwargs[s.attr] = _coerce(s, values[s.key])
+        elif not allow_missing:
+            raise ParameterError(s.key, None, "missing from the parameter file (the paper's "
+                                 f"value is {getattr(defaults, s.attr)!r})")
+    return MissionParameters(**kwargs)
+
+
+def load_parameters(path: str | Path, node_name: str | None = None,
+                    overrides: Mapping[str, Any] | None = None,
+                    extra_keys: frozenset[str] = frozenset()) -> MissionParameters:
+    """Load a ROS 2 parameter file ('/**' and node_name sections) and validate it."""
+    path = Path(path)
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except OSError as e:
+        raise ParameterError("config", str(path), f"cannot be read: {e.strerror}") from None
+    except yaml.YAMLError as e:
+        raise ParameterError("config", str(path), f"is not valid YAML: {e}") from None
+    if not isinstance(doc, Mapping):
+        raise ParameterError("config", str(path), "must map node names to 'ros__parameters'")
+    values: dict[str, Any] = {}
+    blocks = _sections_for(doc, node_name)
+    if not blocks:
+        raise ParameterError("config", str(path), "has no '/**: ros__parameters:' section")
+    for block in blocks:
+        if not isinstance(block, Mapping):
+            raise ParameterError("ros__parameters", block, "must be a mapping of parameters")
+        values.update(_flatten(block))
+    values.update(overrides or {})
+    return parameters_from_mapping(values, extra_keys=extra_keys)
+

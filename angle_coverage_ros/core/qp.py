@@ -1,0 +1,193 @@
+"""The per-drone QP (8): soft coverage row (7), input box and collision-avoidance rows.
+
+Variables x = (u_x, u_y, w). minimise eps |u|^2 + w^2 subject to
+    xi1 . u + xi2 >= w                               (soft: w is free)
+    2 (p_i - p_j) . u + share * beta(b_ij) >= 0      for each neighbour j, b_ij = |p_i - p_j|^2 - d_ca^2
+    u_min <= u <= u_max
+
+When the rows cannot all hold (only possible once some b_ij < 0, since u = 0 meets every
+row with b_ij >= 0), or a solver fails, the drone brakes to u = 0 (hover): it never moves
+toward anyone, and the result says so. No exception leaves solve(), no NaN is returned.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .parameters import SOLVERS, MissionParameters
+
+FEASIBILITY_TOL = 1e-7  # rows may be violated by this much before a solution is refused
+
+
+@dataclass(frozen=True)
+class QPResult:
+    u: np.ndarray
+    w: float
+    fallback: bool = False
+    reason: str = ""
+
+
+@dataclass(frozen=True)
+class SafetyRows:
+    """Collision rows G u <= h in the solver's sign convention (G = -2 (p_i - p_j))."""
+
+    G: np.ndarray       # (k, 2)
+    h: np.ndarray       # (k,)
+
+
+@dataclass(frozen=True)
+class CoverageQP:
+    epsilon: float
+    u_min: np.ndarray
+    u_max: np.ndarray
+    collision_distance: float
+    barrier_gain: float
+    collision_mode: str = "all_within_radius"
+    sensing_radius: float = math.inf
+    solver: str = "quadprog"
+    closed_form_first: bool = True
+
+    @classmethod
+    def from_parameters(cls, p: MissionParameters, solver: str | None = None) -> "CoverageQP":
+        solver = solver or p.solver
+        if solver not in SOLVERS:
+            raise ValueError(f"solver {solver!r}: must be one of {', '.join(SOLVERS)}")
+        return cls(p.epsilon, np.asarray(p.velocity_min, float), np.asarray(p.velocity_max, float),
+                   p.collision_distance, p.barrier_gain, p.collision_mode, p.sensing_radius, solver)
+
+    def safety_rows(self, positions: np.ndarray, i: int) -> SafetyRows:
+        """One row per neighbour within sensing_radius, each taking half of the barrier, or
+        (collision_mode 'nearest', the paper's (8)) one row for the nearest drone only."""
+        d = positions[i] - positions
+        dist2 = np.einsum("ij,ij->i", d, d)
+        dist2[i] = np.inf
+        if self.collision_mode == "nearest":
+            sel = np.argmin(dist2)[None] if len(d) > 1 else np.zeros(0, dtype=int)
+            share = 1.0
+        else:
+            sel, share = np.flatnonzero(dist2 <= self.sensing_radius ** 2), 0.5
+        b = dist2[sel] - self.collision_distance ** 2
+        return SafetyRows(-2.0 * d[sel], share * self.barrier_gain * b)
+
+    def solve(self, xi1: np.ndarray, xi2: float, positions: np.ndarray, i: int) -> QPResult:
+        """u_i of (8); never raises, never returns a non-finite command.
+
+        When the closed-form optimum of the soft problem (7) meets the box and every
+        collision row it is the optimum of (8) too (the feasible set only shrank), so the
+        solver is called only when a hard row binds.
+        """
+        try:
+            positions = np.asarray(positions, dtype=float)
+            x1, x2 = float(xi1[0]), float(xi1[1])
+            xi2 = float(xi2)
+            if not (math.isfinite(x1) and math.isfinite(x2) and math.isfinite(xi2)
+                    and np.isfinite(positions).all()):
+                return self._brake("non-finite input")
+            rows = self.safety_rows(positions, i)
+            if self.closed_form_first:
+                u, w = closed_form_unconstrained((x1, x2), xi2, self.epsilon)
+                lo, hi = self.u_min, self.u_max
+                if (lo[0] <= u[0] <= hi[0] and lo[1] <= u[1] <= hi[1]
+                        and (rows.G @ u <= rows.h).all()):
+                    return QPResult(u, w)
+            k = len(rows.h)
+            G = np.zeros((1 + k, 3))
+            G[0] = (-x1, -x2, 1.0)
+            G[1:, :2] = rows.G
+            h = np.empty(1 + k)
+            h[0] = xi2
+            h[1:] = rows.h
+            x = _SOLVE[self.solver](self.epsilon, G, h, self.u_min, self.u_max)
+            if x is None or not np.all(np.isfinite(x)):
+                return self._brake(f"{self.solver}: no solution (rows infeasible)")
+            u = x[:2]
+            if np.any(u < self.u_min - FEASIBILITY_TOL) or np.any(u > self.u_max + FEASIBILITY_TOL):
+                return self._brake(f"{self.solver}: solution outside the input box")
+            u = np.clip(u, self.u_min, self.u_max)
+            if k and np.any(rows.G @ u > rows.h + FEASIBILITY_TOL):
+                return self._brake(f"{self.solver}: solution violates a collision row")
+            return QPResult(u, min(float(x[2]), x1 * u[0] + x2 * u[1] + xi2))
+        except Exception as e:  # a control loop must keep running whatever a solver does
+            return self._brake(f"{self.solver}: {type(e).__name__}: {e}")
+
+    def _brake(self, reason: str) -> QPResult:
+        return QPResult(np.zeros(2), 0.0, True, reason)
+
+
+def solve_coverage_qp(qp: CoverageQP, xi1: np.ndarray, xi2: float, positions: np.ndarray,
+                      i: int) -> QPResult:
+    """Functional form of CoverageQP.solve."""
+    return qp.solve(xi1, xi2, positions, i)
+
+
+def closed_form_unconstrained(xi1: np.ndarray, xi2: float, epsilon: float) -> tuple[np.ndarray, float]:
+    """The QP (7) without box and safety rows: u = 0 if xi2 >= 0, else
+    u = -xi2 xi1 / (eps + |xi1|^2), w = xi1 . u + xi2."""
+    x1, x2 = float(xi1[0]), float(xi1[1])
+    if xi2 >= 0:
+        return np.zeros(2), 0.0
+    s = -xi2 / (epsilon + x1 * x1 + x2 * x2)
+    u = np.array([s * x1, s * x2])
+    return u, x1 * u[0] + x2 * u[1] + xi2
+
+
+# -- solver back ends: each gets the rows G x <= h over x = (u, w) and the box on u -----------
+
+def _hessian(eps: float) -> np.ndarray:
+    return np.diag([2.0 * eps, 2.0 * eps, 2.0])
+
+
+_BOX_G = np.array([[1.0, 0, 0], [0, 1.0, 0], [-1.0, 0, 0], [0, -1.0, 0]])
+
+
+def _quadprog(eps, G, h, lo, hi):
+    import quadprog
+    C = np.vstack([G, _BOX_G])
+    b = np.concatenate([h, hi, -lo])
+    try:
+        return quadprog.solve_qp(_hessian(eps), np.zeros(3), -C.T, -b, 0)[0]
+    except ValueError:  # "constraints are inconsistent, no solution"
+        return None
+
+
+def _daqp(eps, G, h, lo, hi):
+    import daqp
+    upper = np.concatenate([hi, h])
+    lower = np.concatenate([lo, np.full(len(h), -1e30)])
+    x, _, flag, _ = daqp.solve(_hessian(eps), np.zeros(3), np.ascontiguousarray(G), upper, lower,
+                               np.zeros(len(upper), dtype=np.int32))
+    return np.asarray(x) if flag >= 1 else None
+
+
+def _cvxopt(eps, G, h, lo, hi):
+    from cvxopt import matrix, solvers
+    C = np.vstack([G, _BOX_G])
+    b = np.concatenate([h, hi, -lo])
+    opts = {"show_progress": False, "abstol": 1e-12, "reltol": 1e-12, "feastol": 1e-12,
+            "maxiters": 200}
+    sol = solvers.qp(matrix(_hessian(eps)), matrix(np.zeros(3)), matrix(C), matrix(b),
+                     options=opts)
+    if sol["status"] != "optimal" and sol["status"] != "unknown":
+        return None
+    x = np.array(sol["x"]).ravel()
+    return x if np.all(C @ x <= b + FEASIBILITY_TOL) else None
+
+
+def _osqp(eps, G, h, lo, hi):
+    import osqp
+    from scipy import sparse
+    C = np.vstack([G, _BOX_G[:2]])
+    l = np.concatenate([np.full(len(h), -np.inf), lo])
+    u = np.concatenate([h, hi])
+    solver = osqp.OSQP()
+    solver.setup(sparse.csc_matrix(np.triu(_hessian(eps))), np.zeros(3), sparse.csc_matrix(C), l, u,
+                 eps_abs=1e-12, eps_rel=1e-12, max_iter=20000, polishing=True, verbose=False)
+    res = solver.solve()
+    if res.info.status_val not in (1, 2):  # solved, solved inaccurate
+        return None
+    return np.asarray(res.x)
+
+
+_SOLVE = {"quadprog": _quadprog, "daqp": _daqp, "cvxopt": _cvxopt, "osqp": _osqp}

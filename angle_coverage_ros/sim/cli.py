@@ -1,0 +1,43 @@
+"""angle-coverage-sim: the mission offline, writing DIR/summary.json and DIR/timeseries.csv."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..core.parameters import SOLVERS, ParameterError, load_parameters
+from ..paths import default_config
+from .mission import ProgressLine, run_mission, summarise, write_outputs
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="angle-coverage-sim", description=__doc__)
+    ap.add_argument("--config", type=Path, default=default_config(),
+                    help="ROS 2 parameter file (default: the paper's case, %(default)s)")
+    ap.add_argument("--duration", type=float, help="mission length [s] (default: control.duration)")
+    ap.add_argument("--dt", type=float, help="control period [s] (default: control.dt)")
+    ap.add_argument("--solver", choices=SOLVERS, help="QP solver (default: control.solver)")
+    ap.add_argument("--out", type=Path, default=Path("results/sim"), help="output folder")
+    ap.add_argument("--quiet", action="store_true", help="no progress line")
+    args = ap.parse_args(argv)
+    try:
+        params = load_parameters(args.config)
+        overrides = {k: v for k, v in (("duration", args.duration), ("dt", args.dt),
+                                       ("solver", args.solver)) if v is not None}
+        params = params.replace(**overrides)
+    except ParameterError as e:
+        print(f"angle-coverage-sim: {args.config}: {e}", file=sys.stderr)
+        return 2
+    progress = None if args.quiet else ProgressLine("sim")
+    rec, info = run_mission(params, progress=progress)
+    summary = summarise(rec, info, params, params.duration, params.dt, params.solver)
+    write_outputs(args.out, rec, summary)
+    print(f"J(0) = {summary['J0']:.6g}, J({params.duration:g}) = {summary['J_final']:.6g} "
+          f"({100 * summary['J_final_over_J0']:.2f} % of J0), min pair distance "
+          f"{summary['min_pair_distance']} m, corr(|u1|, J_near) = {summary['corr_u1_Jnear']}, "
+          f"{summary['mean_step_ms']:.3f} ms per step; wrote {args.out}/")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

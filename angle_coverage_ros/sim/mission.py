@@ -1,0 +1,150 @@
+"""The mission without ROS: the same core, stepped in one process."""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..core.controller import DroneController
+from ..core.importance import ImportanceGrid
+from ..core.parameters import MissionParameters
+
+
+@dataclass
+class MissionRecord:
+    """One row per control step k (t = k dt), the command being the one applied over [t, t+dt)."""
+
+    t: np.ndarray
+    J: np.ndarray
+    J_near: np.ndarray
+    positions: np.ndarray      # (steps, n, 2)
+    commands: np.ndarray       # (steps, n, 2)
+    step_seconds: np.ndarray   # wall time of controller + importance update per step
+    fallbacks: int = 0
+    fallback_reasons: list[str] = field(default_factory=list)
+
+
+def pair_distances(positions: np.ndarray) -> np.ndarray:
+    """Minimum distance between any two drones at each row of (steps, n, 2); inf if n < 2."""
+    n = positions.shape[1]
+    if n < 2:
+        return np.full(len(positions), np.inf)
+    iu = np.triu_indices(n, 1)
+    d = positions[:, :, None, :] - positions[:, None, :, :]
+    return np.sqrt((d ** 2).sum(-1))[:, iu[0], iu[1]].min(axis=1)
+
+
+def run_mission(params: MissionParameters, duration: float | None = None, dt: float | None = None,
+                solver: str | None = None,
+                progress: Callable[[float, float, float], None] | None = None) -> tuple[MissionRecord, dict]:
+    """Fly the mission and record it; returns the record and facts about the field."""
+    duration = params.duration if duration is None else duration
+    dt = params.dt if dt is None else dt
+    if dt != params.dt or duration != params.duration or (solver and solver != params.solver):
+        params = params.replace(dt=dt, duration=duration, **({"solver": solver} if solver else {}))
+    importance, info = ImportanceGrid.from_parameters(params)
+    controller = DroneController.from_parameters(params)
+    steps = int(round(duration / dt))
+    n = params.n
+    pos = params.initial_positions_array()
+    rec = MissionRecord(np.arange(steps + 1) * dt, np.zeros(steps + 1), np.zeros(steps + 1),
+                        np.zeros((steps + 1, n, 2)), np.zeros((steps + 1, n, 2)), np.zeros(steps + 1))
+    near = 2.0 * params.sigma
+    for k in range(steps + 1):
+        rec.J[k] = importance.objective()
+        rec.J_near[k] = importance.objective_near(pos[0], near)
+        rec.positions[k] = pos
+        t0 = time.perf_counter()
+        windows = [importance.window(p) for p in pos]
+        results = controller.team_commands(importance, pos, windows)
+        u = np.array([r.u for r in results])
+        if k < steps:
+            importance.decay(pos, dt, windows)
+        rec.step_seconds[k] = time.perf_counter() - t0
+        rec.commands[k] = u
+        for i, r in enumerate(results):
+            if r.fallback:
+                rec.fallbacks += 1
+                if len(rec.fallback_reasons) < 20:
+                    rec.fallback_reasons.append(f"t={rec.t[k]:.3f} drone {i + 1}: {r.reason}")
+        if progress is not None:
+            progress(rec.t[k], duration, rec.J[k] / info["J0"] if info["J0"] else 0.0)
+        pos = pos + dt * u
+    return rec, info
+
+
+def summarise(rec: MissionRecord, info: dict, params: MissionParameters, duration: float, dt: float,
+              solver: str) -> dict:
+    speed1 = np.linalg.norm(rec.commands[:, 0], axis=1)
+    corr = _pearson(speed1, rec.J_near)
+    steps = rec.step_seconds[:-1] if len(rec.step_seconds) > 1 else rec.step_seconds
+    return {
+        "m": info["m"], "l": info["l"], "A": info["A"], "J0": info["J0"],
+        "cells_outside": info["cells_outside"],
+        "J_final": float(rec.J[-1]), "J_final_over_J0": float(rec.J[-1] / info["J0"]) if info["J0"] else None,
+        "duration": duration, "dt": dt, "n": params.n, "steps": len(rec.t) - 1,
+        "min_pair_distance": _finite_or_none(pair_distances(rec.positions).min()),
+        "corr_u1_Jnear": corr,
+        "mean_step_ms": float(steps.mean() * 1e3),
+        "solver": solver, "collision_mode": params.collision_mode,
+        "qp_fallbacks": rec.fallbacks,
+    }
+
+
+def _finite_or_none(x: float):
+    return float(x) if math.isfinite(x) else None
+
+
+def _pearson(a: np.ndarray, b: np.ndarray):
+    if len(a) < 2 or np.std(a) == 0 or np.std(b) == 0:
+        return None
+    return float(np.corrcoef(a, b)[0, 1])
+
+
+def write_outputs(out: Path, rec: MissionRecord, summary: dict) -> None:
+    """DIR/summary.json and DIR/timeseries.csv (t, J, J_near, u1_norm, x1, y1, ux1, uy1, ...)."""
+    out.mkdir(parents=True, exist_ok=True)
+    n = rec.positions.shape[1]
+    header = ["t", "J", "J_near", "u1_norm"]
+    for i in range(1, n + 1):
+        header += [f"x{i}", f"y{i}", f"ux{i}", f"uy{i}"]
+    cols = [rec.t, rec.J, rec.J_near, np.linalg.norm(rec.commands[:, 0], axis=1)]
+    for i in range(n):
+        cols += [rec.positions[:, i, 0], rec.positions[:, i, 1], rec.commands[:, i, 0],
+                 rec.commands[:, i, 1]]
+    table = np.column_stack(cols)
+    tmp = out / "timeseries.csv.tmp"
+    with tmp.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(header)
+        w.writerows([repr(float(v)) for v in row] for row in table)
+    tmp.replace(out / "timeseries.csv")
+    tmp = out / "summary.json.tmp"
+    tmp.write_text(json.dumps(summary, indent=2) + "\n")
+    tmp.replace(out / "summary.json")
+
+
+class ProgressLine:
+    """A progress line on stderr, at most every `every` seconds of wall time and at the end."""
+
+    def __init__(self, label: str, every: float = 1.0, stream=sys.stderr):
+        self.label, self.every, self.stream = label, every, stream
+        self._last = -math.inf
+        self._start = time.perf_counter()
+
+    def __call__(self, t: float, duration: float, j_rel: float) -> None:
+        now = time.perf_counter()
+        done = t >= duration - 1e-9
+        if not done and now - self._last < self.every:
+            return
+        self._last = now
+        self.stream.write(f"[{self.label}] t = {t:6.1f} / {duration:g} s  J/J0 = {j_rel:.4f}  "
+                          f"wall {now - self._start:5.1f} s\n")
+        self.stream.flush()

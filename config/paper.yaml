@@ -1,0 +1,41 @@
+# The paper's case (Section VI). Every node and the offline simulator read this file.
+# ROS 2 parameter-file format: "/**" applies the parameters to every node of the mission.
+# Angles are in degrees (YAML has no pi); lengths in metres, speeds in m/s, time in seconds.
+/**:
+  ros__parameters:
+    team:
+      # x1, y1, x2, y2, ... on the drone plane; n = len / 2
+      initial_positions: [1.0, 0.2, -1.0, -0.2, 0.0, 0.5]
+      altitude: 1.0                  # z_c, common flight height
+      velocity_min: [-0.5, -0.5]     # input box U, lower corner
+      velocity_max: [0.5, 0.5]       # input box U, upper corner
+    drone_field:                     # P and its compression squares A_k
+      x_range: [-1.5, 1.5]
+      y_range: [-1.5, 1.5]
+      cell: 0.03
+    target:                          # virtual field B x Theta_h x Theta_v
+      x_range: [-1.0, 1.0]
+      y_range: [-1.0, 1.0]
+      z_range: [0.0, 0.5]
+      cell_xy: 0.02
+      cell_z: 0.1
+      theta_h_range_deg: [-180.0, 180.0]
+      theta_v_range_deg: [60.0, 90.0]
+      cell_theta_h_deg: 6.0
+      cell_theta_v_deg: 6.0
+      initial_importance: 1.0        # phi_j(t0) for every cell
+    coverage:
+      sigma: 0.1                     # width of the performance function h (1)
+      delta: 5.0                     # importance decay rate (2)
+      gamma: 0.1                     # target value of I_i
+      a: 5.0                         # gain of alpha(b) = a b
+      epsilon: 0.0001                # input penalty in the QP (7)
+    safety:
+      collision_distance: 0.5        # d_ca
+      barrier_gain: 5.0              # beta(b) = barrier_gain * b; barrier_gain * dt <= 1
+      collision_mode: all_within_radius   # or "nearest" (the paper's (8))
+      sensing_radius: 1.0            # neighbours considered in all_within_radius mode
+    control:
+      dt: 0.1                        # control and integration period
+      duration: 40.0                 # mission length
+      solver: quadprog               # quadprog | daqp | cvxopt | osqp

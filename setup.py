@@ -1,0 +1,34 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "angle_coverage_ros"
+
+# The ROS 2 Jazzy wheels make a plain venv a ROS prefix; in a colcon workspace the same
+# packages come from the ROS installation, so they are an extra, not a hard requirement.
+ros = ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"]
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "benchmarks"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", glob("config/*.yaml")),
+    ],
+    python_requires=">=3.10",
+    install_requires=["setuptools", "numpy>=1.24", "pyyaml>=6", "scipy>=1.10", "quadprog>=0.1.12",
+                      "daqp>=0.6", "cvxopt>=1.3", "qpsolvers>=4.0", "osqp>=1.0"],
+    extras_require={"ros": ros, "test": ros + ["pytest>=8", "hypothesis>=6"]},
+    zip_safe=True,
+    maintainer="angle_coverage_ros maintainers",
+    maintainer_email="maintainers@angle-coverage-ros.dev",
+    description="Angle-aware coverage control for drone networks (ROS 2 Jazzy)",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "angle-coverage-sim = angle_coverage_ros.sim.cli:main",
+        ],
+    },
+)
