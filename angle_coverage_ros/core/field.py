@@ -80,9 +80,10 @@ class SquareGrid:
 
     def bin_index(self, v: np.ndarray, axis: int) -> np.ndarray:
         """Square index along x (axis 0) or y (axis 1); -1 outside. The upper edge is inside."""
-        lo, n = (self.x0, self.nx) if axis == 0 else (self.y0, self.ny)
-        k = np.floor((np.asarray(v, dtype=float) - lo) / self.cell).astype(np.int64)
-        k = np.where(k == n, n - 1, k)  # a point on the far edge belongs to the last square
+        lo, n, hi = (self.x0, self.nx, self.x1) if axis == 0 else (self.y0, self.ny, self.y1)
+        v = np.asarray(v, dtype=float)
+        k = np.floor((v - lo) / self.cell).astype(np.int64)
+        k[v == hi] = n - 1  # a point on the far edge belongs to the last square
         k[(k < 0) | (k >= n)] = -1
         return k
 

@@ -165,9 +165,11 @@ def _cvxopt(eps, G, h, lo, hi):
     from cvxopt import matrix, solvers
     C = np.vstack([G, _BOX_G])
     b = np.concatenate([h, hi, -lo])
-    opts = {"show_progress": False, "abstol": 1e-12, "reltol": 1e-12, "feastol": 1e-12,
+    opts = {"show_progress": False, "abstol": 1e-10, "reltol": 1e-10, "feastol": 1e-10,
             "maxiters": 200}
-    sol = solvers.qp(matrix(_hessian(eps)), matrix(np.zeros(3)), matrix(C), matrix(b),
+    # The optimum is flat in u (eps is small), so the duality-gap test stops early unless
+    # the objective is scaled up; the minimiser is unchanged.
+    sol = solvers.qp(matrix(_hessian(eps) / eps), matrix(np.zeros(3)), matrix(C), matrix(b),
                      options=opts)
     if sol["status"] != "optimal" and sol["status"] != "unknown":
         return None
@@ -183,8 +185,8 @@ def _osqp(eps, G, h, lo, hi):
     u = np.concatenate([h, hi])
     solver = osqp.OSQP()
     solver.setup(sparse.csc_matrix(np.triu(_hessian(eps))), np.zeros(3), sparse.csc_matrix(C), l, u,
-                 eps_abs=1e-12, eps_rel=1e-12, max_iter=20000, polishing=True, verbose=False)
-    res = solver.solve()
+                 eps_abs=1e-12, eps_rel=1e-12, max_iter=50000, polishing=False, verbose=False)
+    res = solver.solve(raise_error=False)
     if res.info.status_val not in (1, 2):  # solved, solved inaccurate
         return None
     return np.asarray(res.x)

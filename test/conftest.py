@@ -1,0 +1,23 @@
+import numpy as np
+import pytest
+
+from angle_coverage_ros.core.importance import ImportanceGrid
+from angle_coverage_ros.core.parameters import MissionParameters, load_parameters
+from angle_coverage_ros.paths import default_config
+
+
+@pytest.fixture(scope="session")
+def paper() -> MissionParameters:
+    return load_parameters(default_config())
+
+
+@pytest.fixture(scope="session")
+def paper_importance(paper):
+    """psi of the paper's case after a few steps of decay, so that it is not uniform."""
+    imp, _ = ImportanceGrid.from_parameters(paper)
+    rng = np.random.default_rng(7)
+    pos = paper.initial_positions_array()
+    for _ in range(30):
+        pos = pos + rng.uniform(-0.05, 0.05, pos.shape)
+        imp.decay(pos, 0.1)
+    return imp

@@ -1,0 +1,116 @@
+import numpy as np
+import pytest
+
+from angle_coverage_ros.core.coverage import coverage_terms
+from angle_coverage_ros.core.importance import ImportanceGrid
+from angle_coverage_ros.core.parameters import H_CUTOFF
+from angle_coverage_ros.core.reference import reference_decay, reference_terms
+
+POSITIONS = [
+    np.array([[0.31, -0.12]]),
+    np.array([[1.0031, 0.2017], [-0.9987, -0.2031], [0.0123, 0.5047]]),  # near the paper start, off grid ties
+    np.array([[0.11, 0.07], [0.52, 0.33], [-0.27, 0.61], [0.4, -0.45]]),
+]
+
+
+def owners(imp, positions):
+    chi = imp.grid.centres().reshape(-1, 2)
+    return np.argmin(((chi[None] - positions[:, None]) ** 2).sum(-1), axis=0)
+
+
+def rate(imp, positions, i, paper):
+    return coverage_terms(imp, positions, i, paper.gamma, paper.a).rate
+
+
+@pytest.mark.parametrize("positions", POSITIONS, ids=["n1", "paper", "n4"])
+def test_terms_equal_the_full_grid_computation(paper, paper_importance, positions):
+    for i in range(len(positions)):
+        t = coverage_terms(paper_importance, positions, i, paper.gamma, paper.a)
+        xi1, xi2, I = reference_terms(paper_importance.psi, paper_importance.grid.centres(),
+                                      positions, i, paper, paper_importance.cell_volume)
+        np.testing.assert_allclose(t.xi1, xi1, rtol=1e-10, atol=1e-14)
+        assert t.xi2 == pytest.approx(xi2, rel=1e-10, abs=1e-14)
+        assert t.rate == pytest.approx(I, rel=1e-10, abs=1e-14)
+
+
+@pytest.mark.parametrize("positions", POSITIONS, ids=["n1", "paper", "n4"])
+def test_xi1_is_the_gradient_of_I(paper, paper_importance, positions):
+    h = 1e-6
+    for i in range(len(positions)):
+        grad = np.zeros(2)
+        for axis in range(2):
+            plus, minus = positions.copy(), positions.copy()
+            plus[i, axis] += h
+            minus[i, axis] -= h
+            # the partition must not change inside the difference, or I jumps
+            assert np.array_equal(owners(paper_importance, plus), owners(paper_importance, minus))
+            grad[axis] = (rate(paper_importance, plus, i, paper)
+                          - rate(paper_importance, minus, i, paper)) / (2 * h)
+        xi1 = coverage_terms(paper_importance, positions, i, paper.gamma, paper.a).xi1
+        np.testing.assert_allclose(xi1, grad, rtol=1e-6, atol=1e-9)
+
+
+@pytest.mark.parametrize("positions", POSITIONS, ids=["n1", "paper", "n4"])
+def test_constraint_is_b_dot_plus_a_b(paper, paper_importance, positions):
+    """xi1 . u + xi2 = b' + a b, with b = I_i - gamma, psi decaying and p_i moving by u."""
+    rng = np.random.default_rng(5)
+    chi = paper_importance.grid.centres()
+    tau = 1e-6
+    for i in range(len(positions)):
+        t = coverage_terms(paper_importance, positions, i, paper.gamma, paper.a)
+        for _ in range(3):
+            u = rng.uniform(-0.5, 0.5, 2)
+
+            def b_at(s):
+                moved = positions.copy()
+                moved[i] += s * u
+                imp = paper_importance.copy()
+                imp.psi = reference_decay(paper_importance.psi, chi, positions, paper, s)
+                return rate(imp, moved, i, paper) - paper.gamma
+
+            b_dot = (b_at(tau) - b_at(-tau)) / (2 * tau)
+            lhs = t.xi1 @ u + t.xi2
+            assert lhs == pytest.approx(b_dot + paper.a * b_at(0.0), rel=1e-6, abs=1e-9)
+
+
+def test_decay_equals_full_grid_and_never_rises(paper, paper_importance):
+    chi = paper_importance.grid.centres()
+    for positions in POSITIONS:
+        imp = paper_importance.copy()
+        imp.decay(positions, 0.1)
+        expected = reference_decay(paper_importance.psi, chi, positions, paper, 0.1)
+        np.testing.assert_allclose(imp.psi, expected, rtol=1e-14, atol=0)
+        assert np.all(imp.psi <= paper_importance.psi)
+    with pytest.raises(ValueError, match="dt"):
+        paper_importance.copy().decay(POSITIONS[0], -0.1)
+
+
+def test_decay_is_exact_decay_of_the_ode(paper):
+    """Held still for T, psi_k(T) = psi_k(0) exp(-delta T max_i hbar): steps compose exactly."""
+    imp, _ = ImportanceGrid.from_parameters(paper)
+    psi0 = imp.psi.copy()
+    pos = POSITIONS[1]
+    for _ in range(10):
+        imp.decay(pos, 0.1)
+    expected = reference_decay(psi0, imp.grid.centres(), pos, paper, 1.0)
+    np.testing.assert_allclose(imp.psi, expected, rtol=1e-13)
+
+
+def test_window_keeps_every_square_above_the_cutoff(paper, paper_importance):
+    chi = paper_importance.grid.centres()
+    for p in ([0.0, 0.0], [1.49, -1.49], [0.37, 0.91], [3.0, 0.0]):
+        h = np.exp(-((chi - p) ** 2).sum(-1) / (2 * paper.sigma ** 2))
+        w = paper_importance.window(np.array(p))
+        inside = np.zeros(h.shape, bool)
+        if w is not None:
+            inside[w.sx, w.sy] = True
+        assert np.all(h[~inside] < H_CUTOFF)
+
+
+def test_objective_near(paper):
+    imp, _ = ImportanceGrid.from_parameters(paper)
+    chi = imp.grid.centres()
+    p = np.array([0.013, -0.2])
+    near = ((chi - p) ** 2).sum(-1) < (2 * paper.sigma) ** 2
+    assert imp.objective_near(p, 2 * paper.sigma) == pytest.approx(
+        imp.psi[near].sum() * imp.cell_volume, rel=1e-12)

@@ -1,0 +1,98 @@
+import math
+
+import pytest
+import yaml
+
+from angle_coverage_ros.core.parameters import (SPECS, MissionParameters, ParameterError,
+                                                load_parameters)
+from angle_coverage_ros.paths import default_config
+
+
+def test_paper_file_is_the_paper_case(paper):
+    assert paper == MissionParameters()
+    assert paper.n == 3
+
+
+def write(tmp_path, values, section="/**"):
+    nested: dict = {}
+    for key, v in values.items():
+        d = nested
+        *head, last = key.split(".")
+        for h in head:
+            d = d.setdefault(h, {})
+        d[last] = v
+    path = tmp_path / "case.yaml"
+    path.write_text(yaml.safe_dump({section: {"ros__parameters": nested}}))
+    return path
+
+
+BAD = [
+    ("coverage.sigma", 0.0), ("coverage.sigma", -0.1), ("coverage.delta", 0.0),
+    ("coverage.epsilon", -1e-4), ("coverage.gamma", 0.0), ("coverage.a", -5.0),
+    ("coverage.sigma", "wide"), ("coverage.sigma", float("nan")), ("coverage.sigma", True),
+    ("drone_field.x_range", [1.5, -1.5]), ("drone_field.x_range", [0.0, 0.0]),
+    ("drone_field.x_range", [0.0]), ("target.z_range", [0.5, 0.0]),
+    ("drone_field.cell", 0.07), ("drone_field.cell", 0.0), ("target.cell_xy", 0.03),
+    ("target.cell_z", 0.3), ("target.cell_theta_h_deg", 7.0),
+    ("target.theta_v_range_deg", [0.0, 90.0]), ("target.theta_v_range_deg", [60.0, 95.0]),
+    ("target.theta_h_range_deg", [-200.0, 180.0]),
+    ("team.initial_positions", []), ("team.initial_positions", [1.0, 0.2, 3.0]),
+    ("team.initial_positions", [2.0, 0.0]), ("team.initial_positions", [0.0, 0.0, 0.3, 0.0]),
+    ("team.altitude", 0.4), ("team.velocity_min", [0.1, -0.5]), ("team.velocity_max", [0.5]),
+    ("safety.collision_distance", -1.0), ("safety.barrier_gain", 0.0),
+    ("safety.barrier_gain", 20.0), ("safety.collision_mode", "sometimes"),
+    ("safety.sensing_radius", 0.55), ("control.dt", 0.0), ("control.duration", -1.0),
+    ("control.solver", "gurobi"), ("target.initial_importance", -1.0),
+]
+
+
+@pytest.mark.parametrize("key,value", BAD, ids=[f"{k}={v!r}" for k, v in BAD])
+def test_each_bad_parameter_is_refused_with_its_name(tmp_path, key, value):
+    values = MissionParameters().to_dict()
+    values[key] = value
+    with pytest.raises(ParameterError) as err:
+        load_parameters(write(tmp_path, values))
+    assert err.value.name == key
+    assert f"'{key}'" in str(err.value)
+    assert str(err.value).split(": ", 1)[1]  # says what is allowed
+
+
+def test_missing_and_unknown_keys_are_named(tmp_path):
+    values = MissionParameters().to_dict()
+    del values["coverage.sigma"]
+    with pytest.raises(ParameterError, match="'coverage.sigma'.*missing"):
+        load_parameters(write(tmp_path, values))
+    values = MissionParameters().to_dict()
+    values["coverage.sigmaa"] = 0.1
+    with pytest.raises(ParameterError, match="'coverage.sigmaa'.*unknown"):
+        load_parameters(write(tmp_path, values))
+
+
+def test_node_section_overrides_wildcard(tmp_path):
+    path = write(tmp_path, MissionParameters().to_dict())
+    doc = yaml.safe_load(path.read_text())
+    doc["/**/controller_node"] = {"ros__parameters": {"control": {"solver": "daqp"}}}
+    path.write_text(yaml.safe_dump(doc))
+    assert load_parameters(path).solver == "quadprog"
+    assert load_parameters(path, node_name="controller_node").solver == "daqp"
+
+
+def test_unreadable_file_is_a_clear_error(tmp_path):
+    with pytest.raises(ParameterError, match="cannot be read"):
+        load_parameters(tmp_path / "nope.yaml")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("a: [")
+    with pytest.raises(ParameterError, match="not valid YAML"):
+        load_parameters(bad)
+
+
+def test_every_parameter_is_in_the_paper_file():
+    text = default_config().read_text()
+    for s in SPECS:
+        assert s.key.rsplit(".", 1)[1] + ":" in text, s.key
+
+
+def test_replace_validates():
+    with pytest.raises(ParameterError, match="'coverage.sigma'"):
+        MissionParameters().replace(sigma=-1.0)
+    assert math.isclose(MissionParameters().replace(dt=0.05).dt, 0.05)

@@ -1,0 +1,116 @@
+import dataclasses
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from angle_coverage_ros.core.parameters import SOLVERS, MissionParameters
+from angle_coverage_ros.core.qp import CoverageQP, closed_form_unconstrained
+
+
+def qp_for(solver="quadprog", **kw):
+    p = MissionParameters(**kw)
+    return dataclasses.replace(CoverageQP.from_parameters(p, solver), closed_form_first=False)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_box_inactive_equals_closed_form(solver):
+    qp = qp_for(solver)
+    rng = np.random.default_rng(11)
+    lone = np.array([[0.0, 0.0]])
+    checked = 0
+    for _ in range(200):
+        xi1 = rng.normal(0, 1, 2)
+        xi2 = rng.uniform(-0.6, 0.6)
+        u, w = closed_form_unconstrained(xi1, xi2, qp.epsilon)
+        if np.any(np.abs(u) > 0.5):
+            continue
+        checked += 1
+        r = qp.solve(xi1, xi2, lone, 0)
+        assert not r.fallback
+        np.testing.assert_allclose(r.u, u, atol=1e-6)
+        assert r.w == pytest.approx(w, abs=1e-6)
+        if xi2 >= 0:
+            np.testing.assert_allclose(r.u, 0.0, atol=1e-6)
+    assert checked > 50
+
+
+def random_problem(rng, n=4, d_ca=0.5):
+    while True:
+        pos = rng.uniform(-0.8, 0.8, (n, 2))
+        d = np.linalg.norm(pos[:, None] - pos[None], axis=-1) + np.eye(n) * 9
+        if d.min() >= d_ca:
+            return rng.normal(0, 0.6, 2), float(rng.uniform(-1, 0.5)), pos
+
+
+@pytest.mark.parametrize("mode", ["all_within_radius", "nearest"])
+def test_solvers_agree_and_meet_every_row(mode):
+    rng = np.random.default_rng(12)
+    qps = {s: qp_for(s, collision_mode=mode, initial_positions=(0.0, 0.0)) for s in SOLVERS}
+    active = 0
+    for _ in range(60):
+        xi1, xi2, pos = random_problem(rng)
+        results = {s: qp.solve(xi1, xi2, pos, 0) for s, qp in qps.items()}
+        ref = results["quadprog"].u
+        rows = qps["quadprog"].safety_rows(pos, 0)
+        for s, r in results.items():
+            assert not r.fallback, (s, r.reason)
+            np.testing.assert_allclose(r.u, ref, atol=1e-6, err_msg=s)
+            assert np.all(r.u >= -0.5) and np.all(r.u <= 0.5)
+            assert np.all(rows.G @ r.u <= rows.h + 1e-7)
+        free, _ = closed_form_unconstrained(xi1, xi2, 1e-4)
+        active += not np.allclose(free, ref, atol=1e-9)
+    assert active >= 10  # the test exercised binding rows, not only the closed form
+
+
+def test_closed_form_shortcut_gives_the_solver_answer():
+    rng = np.random.default_rng(13)
+    fast = CoverageQP.from_parameters(MissionParameters())
+    slow = dataclasses.replace(fast, closed_form_first=False)
+    for _ in range(100):
+        xi1, xi2, pos = random_problem(rng, n=3)
+        np.testing.assert_allclose(fast.solve(xi1, xi2, pos, 1).u, slow.solve(xi1, xi2, pos, 1).u,
+                                   atol=1e-9)
+
+
+def test_rows_per_mode():
+    pos = np.array([[0.0, 0.0], [0.6, 0.0], [0.0, 0.8], [5.0, 5.0]])
+    p = MissionParameters()
+    rows = CoverageQP.from_parameters(p).safety_rows(pos, 0)
+    assert len(rows.h) == 2                       # the drone at (5, 5) is beyond sensing_radius
+    np.testing.assert_allclose(rows.h, 0.5 * 5.0 * (np.array([0.36, 0.64]) - 0.25))
+    nearest = CoverageQP.from_parameters(p.replace(collision_mode="nearest")).safety_rows(pos, 0)
+    assert len(nearest.h) == 1
+    np.testing.assert_allclose(nearest.G, [[1.2, 0.0]])   # -2 (p_i - p_j)
+    assert nearest.h[0] == pytest.approx(5.0 * (0.36 - 0.25))
+
+
+def test_infeasible_rows_brake_safely():
+    qp = CoverageQP.from_parameters(MissionParameters())
+    # drone 0 squeezed between two drones already inside d_ca: no u in the box separates both
+    pos = np.array([[0.0, 0.0], [0.3, 0.0], [-0.3, 0.0]])
+    r = qp.solve(np.array([1.0, 0.0]), -1.0, pos, 0)
+    assert r.fallback and "infeasible" in r.reason
+    np.testing.assert_array_equal(r.u, [0.0, 0.0])
+
+
+def test_non_finite_input_brakes():
+    qp = CoverageQP.from_parameters(MissionParameters())
+    pos = np.array([[0.0, 0.0], [1.0, 0.0]])
+    for xi1, xi2, p in [([np.nan, 0.0], -1.0, pos), ([1.0, 0.0], np.inf, pos),
+                        ([1.0, 0.0], -1.0, np.array([[0.0, np.nan], [1.0, 0.0]]))]:
+        r = qp.solve(np.array(xi1), xi2, p, 0)
+        assert r.fallback and np.all(np.isfinite(r.u))
+
+
+finite = st.floats(-1e3, 1e3, allow_nan=False)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.tuples(finite, finite), min_size=1, max_size=6),
+       st.tuples(finite, finite), finite, st.sampled_from(SOLVERS))
+def test_any_input_gives_a_finite_command_in_the_box(points, xi1, xi2, solver):
+    qp = CoverageQP.from_parameters(MissionParameters(), solver)
+    r = qp.solve(np.array(xi1), xi2, np.array(points, float), 0)
+    assert np.all(np.isfinite(r.u)) and np.all(np.abs(r.u) <= 0.5)
