@@ -60,16 +60,36 @@ class CoverageQP:
     def safety_rows(self, positions: np.ndarray, i: int) -> SafetyRows:
         """One row per neighbour within sensing_radius, each taking half of the barrier, or
         (collision_mode 'nearest', the paper's (8)) one row for the nearest drone only."""
-        d = positions[i] - positions
-        dist2 = np.einsum("ij,ij->i", d, d)
-        dist2[i] = np.inf
+        G, h = self._rows(np.asarray(positions, dtype=float).tolist(), i)
+        return SafetyRows(np.array(G, dtype=float).reshape(-1, 2), np.array(h, dtype=float))
+
+    def _rows(self, pts: list, i: int) -> tuple[list, list]:
+        # Plain Python: teams are small and this runs every step for every drone.
+        xi, yi = pts[i]
+        d2ca = self.collision_distance ** 2
         if self.collision_mode == "nearest":
-            sel = np.argmin(dist2)[None] if len(d) > 1 else np.zeros(0, dtype=int)
-            share = 1.0
-        else:
-            sel, share = np.flatnonzero(dist2 <= self.sensing_radius ** 2), 0.5
-        b = dist2[sel] - self.collision_distance ** 2
-        return SafetyRows(-2.0 * d[sel], share * self.barrier_gain * b)
+            best = None
+            for k, (xk, yk) in enumerate(pts):
+                if k != i:
+                    dx, dy = xi - xk, yi - yk
+                    d2 = dx * dx + dy * dy
+                    if best is None or d2 < best[0]:
+                        best = (d2, dx, dy)
+            if best is None:
+                return [], []
+            d2, dx, dy = best
+            return [(-2.0 * dx, -2.0 * dy)], [self.barrier_gain * (d2 - d2ca)]
+        r2 = self.sensing_radius ** 2
+        half = 0.5 * self.barrier_gain
+        G, h = [], []
+        for k, (xk, yk) in enumerate(pts):
+            if k != i:
+                dx, dy = xi - xk, yi - yk
+                d2 = dx * dx + dy * dy
+                if d2 <= r2:
+                    G.append((-2.0 * dx, -2.0 * dy))
+                    h.append(half * (d2 - d2ca))
+        return G, h
 
     def solve(self, xi1: np.ndarray, xi2: float, positions: np.ndarray, i: int) -> QPResult:
         """u_i of (8); never raises, never returns a non-finite command.
@@ -79,26 +99,31 @@ class CoverageQP:
         solver is called only when a hard row binds.
         """
         try:
-            positions = np.asarray(positions, dtype=float)
+            pts = np.asarray(positions, dtype=float).tolist()
             x1, x2 = float(xi1[0]), float(xi1[1])
             xi2 = float(xi2)
             if not (math.isfinite(x1) and math.isfinite(x2) and math.isfinite(xi2)
-                    and np.isfinite(positions).all()):
+                    and all(math.isfinite(c) for pt in pts for c in pt)):
                 return self._brake("non-finite input")
-            rows = self.safety_rows(positions, i)
+            rows_G, rows_h = self._rows(pts, i)
             if self.closed_form_first:
-                u, w = closed_form_unconstrained((x1, x2), xi2, self.epsilon)
-                lo, hi = self.u_min, self.u_max
-                if (lo[0] <= u[0] <= hi[0] and lo[1] <= u[1] <= hi[1]
-                        and (rows.G @ u <= rows.h).all()):
-                    return QPResult(u, w)
-            k = len(rows.h)
+                if xi2 >= 0:
+                    u0 = u1 = 0.0
+                else:
+                    s = -xi2 / (self.epsilon + x1 * x1 + x2 * x2)
+                    u0, u1 = s * x1, s * x2
+                lo, hi = self._box
+                if (lo[0] <= u0 <= hi[0] and lo[1] <= u1 <= hi[1]
+                        and all(g0 * u0 + g1 * u1 <= hk for (g0, g1), hk in zip(rows_G, rows_h))):
+                    return QPResult(np.array([u0, u1]), min(0.0, x1 * u0 + x2 * u1 + xi2))
+            k = len(rows_h)
             G = np.zeros((1 + k, 3))
             G[0] = (-x1, -x2, 1.0)
-            G[1:, :2] = rows.G
+            if k:
+                G[1:, :2] = rows_G
             h = np.empty(1 + k)
             h[0] = xi2
-            h[1:] = rows.h
+            h[1:] = rows_h
             x = _SOLVE[self.solver](self.epsilon, G, h, self.u_min, self.u_max)
             if x is None or not np.all(np.isfinite(x)):
                 return self._brake(f"{self.solver}: no solution (rows infeasible)")
@@ -106,11 +131,15 @@ class CoverageQP:
             if np.any(u < self.u_min - FEASIBILITY_TOL) or np.any(u > self.u_max + FEASIBILITY_TOL):
                 return self._brake(f"{self.solver}: solution outside the input box")
             u = np.clip(u, self.u_min, self.u_max)
-            if k and np.any(rows.G @ u > rows.h + FEASIBILITY_TOL):
+            if k and np.any(G[1:, :2] @ u > h[1:] + FEASIBILITY_TOL):
                 return self._brake(f"{self.solver}: solution violates a collision row")
-            return QPResult(u, min(float(x[2]), x1 * u[0] + x2 * u[1] + xi2))
+            return QPResult(u, min(0.0, float(x1 * u[0] + x2 * u[1] + xi2)))
         except Exception as e:  # a control loop must keep running whatever a solver does
             return self._brake(f"{self.solver}: {type(e).__name__}: {e}")
+
+    @property
+    def _box(self):
+        return self.u_min.tolist(), self.u_max.tolist()
 
     def _brake(self, reason: str) -> QPResult:
         return QPResult(np.zeros(2), 0.0, True, reason)

@@ -1,0 +1,99 @@
+"""One control step of the paper's case: the product against a straightforward implementation.
+
+    python benchmarks/bench_step.py          (or: make bench)
+
+A step is the partition + xi + QP for every drone plus the importance update. The
+straightforward step is numpy over the whole grid with CVXOPT through qpsolvers, as the
+paper describes its implementation (core/reference.py). Both are measured in this run on
+the same psi and positions, taken from the paper's mission at t = 10 s. Also timed: each QP
+back end on the same problems, and the compression (6) of the paper's 1.5e7 cells.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import statistics
+import time
+
+import numpy as np
+
+from angle_coverage_ros.core.controller import DroneController
+from angle_coverage_ros.core.coverage import coverage_terms
+from angle_coverage_ros.core.field import SquareGrid, VirtualField, compress_importance
+from angle_coverage_ros.core.importance import ImportanceGrid
+from angle_coverage_ros.core.parameters import SOLVERS, load_parameters
+from angle_coverage_ros.core.reference import reference_step
+from angle_coverage_ros.paths import default_config
+from angle_coverage_ros.sim.mission import run_mission
+
+
+def per_call(fn, reps: int, rounds: int = 5) -> float:
+    """Median over rounds of the mean seconds per call."""
+    fn()
+    out = []
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        for _ in range(reps):
+            fn()
+        out.append((time.perf_counter() - t0) / reps)
+    return statistics.median(out)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default=str(default_config()))
+    ap.add_argument("--at", type=float, default=10.0, help="mission time of the benchmarked state")
+    args = ap.parse_args()
+    p = load_parameters(args.config)
+    rec, _ = run_mission(p, duration=args.at)
+    pos = rec.positions[-1]
+    state, _ = ImportanceGrid.from_parameters(p)
+    # replay the decay to reach psi(t = at)
+    for k in range(len(rec.t) - 1):
+        state.decay(rec.positions[k], p.dt)
+    controller = DroneController.from_parameters(p)
+
+    work = state.copy()
+
+    def product_step():
+        windows = [work.window(q) for q in pos]
+        controller.team_commands(work, pos, windows)
+        work.decay(pos, p.dt, windows)
+
+    centres, A = state.grid.centres(), state.cell_volume
+    ref_psi = state.psi.copy()
+
+    def reference():
+        reference_step(ref_psi, centres, pos, p, A)
+
+    t_prod = per_call(product_step, 2000)
+    work = state.copy()
+    t_ref = per_call(reference, 40)
+    print(f"paper's case, n = {p.n}, l = {state.grid.l}, state at t = {args.at:g} s")
+    print(f"  product step        {t_prod * 1e3:9.4f} ms")
+    print(f"  straightforward     {t_ref * 1e3:9.4f} ms   (numpy over the grid, CVXOPT via qpsolvers)")
+    print(f"  ratio               {t_ref / t_prod:9.1f} x faster")
+    print(f"  paper (i7-8650U)    {57.9:9.4f} ms   ({57.9e-3 / t_prod:.0f} x the product's step)")
+
+    print("QP back ends on this step's problems (solver always called, no closed-form shortcut):")
+    terms = [coverage_terms(state, pos, i, p.gamma, p.a) for i in range(p.n)]
+    base = None
+    for name in SOLVERS:
+        qp = dataclasses.replace(controller.qp, solver=name, closed_form_first=False)
+        us = np.array([qp.solve(t.xi1, t.xi2, pos, i).u for i, t in enumerate(terms)])
+        base = us if base is None else base
+        sec = per_call(lambda: [qp.solve(t.xi1, t.xi2, pos, i) for i, t in enumerate(terms)],
+                       200 if name in ("quadprog", "daqp") else 20)
+        print(f"  {name:9s} {sec / p.n * 1e6:9.1f} us per QP   max |u - u_quadprog| = "
+              f"{np.abs(us - base).max():.1e}")
+
+    field, grid = VirtualField.from_parameters(p), SquareGrid.from_parameters(p)
+    t_c = per_call(lambda: compress_importance(field, grid, p.initial_importance), 5, 3)
+    phi = np.full(field.shape, p.initial_importance)
+    t_g = per_call(lambda: compress_importance(field, grid, phi), 1, 3)
+    print(f"compression of m = {field.m:.3g} cells: {t_c * 1e3:.1f} ms (uniform phi0), "
+          f"{t_g * 1e3:.0f} ms (arbitrary phi0 array of {phi.nbytes / 1e6:.0f} MB)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,85 @@
+import csv
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from angle_coverage_ros.core.parameters import MissionParameters
+from angle_coverage_ros.paths import default_config
+from angle_coverage_ros.sim.mission import pair_distances, run_mission, summarise
+
+
+@pytest.fixture(scope="module")
+def paper_run(paper):
+    rec, info = run_mission(paper, duration=40.0)
+    return rec, info, summarise(rec, info, paper, 40.0, paper.dt, paper.solver)
+
+
+def test_objective_never_rises_and_falls_far(paper_run):
+    rec, info, s = paper_run
+    assert rec.J[0] == pytest.approx(info["J0"], rel=1e-12)
+    assert np.all(np.diff(rec.J) <= 0.0)
+    assert rec.J[-1] / rec.J[0] < 0.1       # well below the 0.2 the paper's Fig. 3a shows
+    assert s["J_final"] == rec.J[-1]
+
+
+def test_speed_falls_where_importance_is_high(paper_run):
+    assert paper_run[2]["corr_u1_Jnear"] < -0.5
+
+
+def test_no_two_drones_closer_than_d_ca(paper_run, paper):
+    rec, _, s = paper_run
+    assert pair_distances(rec.positions).min() >= paper.collision_distance - 1e-3
+    assert s["qp_fallbacks"] == 0
+
+
+def test_commands_stay_in_the_box(paper_run):
+    u = paper_run[0].commands
+    assert np.all(np.isfinite(u)) and np.all(np.abs(u) <= 0.5 + 1e-12)
+
+
+def test_paper_nearest_only_rows_let_drones_closer(paper, paper_run):
+    """The paper's (8) constrains only the nearest drone: on its own case two drones then come
+    closer than d_ca (DESIGN.md); one row per neighbour (the default) keeps them apart."""
+    rec, _ = run_mission(paper.replace(collision_mode="nearest"))
+    assert pair_distances(rec.positions).min() < paper.collision_distance - 0.01
+    assert pair_distances(paper_run[0].positions).min() >= paper.collision_distance - 1e-3
+
+
+def test_crowded_start_keeps_distance():
+    crowded = MissionParameters(initial_positions=(0.0, 0.0, 0.6, 0.0, 0.3, 0.52, -0.3, 0.52,
+                                                   -0.6, 0.0, 0.3, -0.52), duration=20.0)
+    rec, _ = run_mission(crowded)
+    assert pair_distances(rec.positions).min() >= crowded.collision_distance - 1e-3
+    assert rec.fallbacks == 0
+
+
+def test_cli_writes_summary_and_timeseries(tmp_path):
+    out = tmp_path / "run"
+    proc = subprocess.run([sys.executable, "-m", "angle_coverage_ros.sim.cli", "--config",
+                           str(default_config()), "--duration", "2", "--dt", "0.1", "--solver",
+                           "daqp", "--out", str(out)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "[sim] t =" in proc.stderr           # progress line
+    s = json.loads((out / "summary.json").read_text())
+    for key in ("m", "l", "A", "J0", "J_final", "duration", "dt", "n", "min_pair_distance",
+                "corr_u1_Jnear", "mean_step_ms", "solver"):
+        assert key in s, key
+    assert s["solver"] == "daqp" and s["duration"] == 2.0 and s["n"] == 3
+    rows = list(csv.reader((out / "timeseries.csv").open()))
+    assert rows[0][:8] == ["t", "J", "J_near", "u1_norm", "x1", "y1", "ux1", "uy1"]
+    assert len(rows[0]) == 4 + 4 * 3
+    assert len(rows) == 1 + 21
+    assert float(rows[-1][1]) == pytest.approx(s["J_final"], rel=1e-15)
+
+
+def test_cli_refuses_a_bad_parameter(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(default_config().read_text().replace("sigma: 0.1", "sigma: -0.1"))
+    proc = subprocess.run([sys.executable, "-m", "angle_coverage_ros.sim.cli", "--config", str(bad),
+                           "--out", str(tmp_path / "o")], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    assert "'coverage.sigma'" in proc.stderr and "must be > 0" in proc.stderr
+    assert not (tmp_path / "o").exists()
