@@ -32,6 +32,8 @@ def main(argv: list[str] | None = None) -> int:
     rec, info = run_mission(params, progress=progress)
     summary = summarise(rec, info, params, params.duration, params.dt, params.solver)
     write_outputs(args.out, rec, summary)
+    print(f"m = {summary['m']} cells ({summary['cells_outside']} seen only from outside P, "
+          f"dropped), l = {summary['l']} squares, A = {summary['A']:.6g}")
     print(f"J(0) = {summary['J0']:.6g}, J({params.duration:g}) = {summary['J_final']:.6g} "
           f"({100 * summary['J_final_over_J0']:.2f} % of J0), min pair distance "
           f"{summary['min_pair_distance']} m, corr(|u1|, J_near) = {summary['corr_u1_Jnear']}, "

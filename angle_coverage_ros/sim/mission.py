@@ -95,6 +95,7 @@ def summarise(rec: MissionRecord, info: dict, params: MissionParameters, duratio
         "mean_step_ms": float(steps.mean() * 1e3),
         "solver": solver, "collision_mode": params.collision_mode,
         "qp_fallbacks": rec.fallbacks,
+        "qp_fallback_examples": rec.fallback_reasons,
     }
 
 
