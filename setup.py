@@ -18,7 +18,7 @@ setup(
         ("share/" + package_name + "/config", glob("config/*.yaml")),
     ],
     python_requires=">=3.10",
-    install_requires=["setuptools", "numpy>=1.24", "pyyaml>=6", "scipy>=1.10", "quadprog>=0.1.12",
+    install_requires=["setuptools", "numpy>=1.24", "numba>=0.60", "pyyaml>=6", "scipy>=1.10", "quadprog>=0.1.12",
                       "daqp>=0.6", "cvxopt>=1.3", "qpsolvers>=4.0", "osqp>=1.0"],
     extras_require={"ros": ros, "test": ros + ["pytest>=8", "hypothesis>=6"]},
     zip_safe=True,

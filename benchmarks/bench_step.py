@@ -55,10 +55,13 @@ def main() -> None:
 
     work = state.copy()
 
+    def restore():  # every repetition starts from psi(t = at), not from a psi decayed 1e4 times
+        np.copyto(work.psi, state.psi)
+
     def product_step():
-        windows = [work.window(q) for q in pos]
-        controller.team_commands(work, pos, windows)
-        work.decay(pos, p.dt, windows)
+        restore()
+        controller.team_commands(work, pos)
+        work.decay(pos, p.dt)
 
     centres, A = state.grid.centres(), state.cell_volume
     ref_psi = state.psi.copy()
@@ -66,14 +69,16 @@ def main() -> None:
     def reference():
         reference_step(ref_psi, centres, pos, p, A)
 
-    t_prod = per_call(product_step, 2000)
-    work = state.copy()
+    t_prod = per_call(product_step, 2000) - per_call(restore, 2000)
     t_ref = per_call(reference, 40)
+    full, _ = run_mission(p)
     print(f"paper's case, n = {p.n}, l = {state.grid.l}, state at t = {args.at:g} s")
     print(f"  product step        {t_prod * 1e3:9.4f} ms")
     print(f"  straightforward     {t_ref * 1e3:9.4f} ms   (numpy over the grid, CVXOPT via qpsolvers)")
     print(f"  ratio               {t_ref / t_prod:9.1f} x faster")
     print(f"  paper (i7-8650U)    {57.9:9.4f} ms   ({57.9e-3 / t_prod:.0f} x the product's step)")
+    print(f"  mean over the {p.duration:g} s mission: {full.step_seconds[:-1].mean() * 1e3:.4f} ms per "
+          f"step, {full.step_seconds.sum():.3f} s in all")
 
     print("QP back ends on this step's problems (solver always called, no closed-form shortcut):")
     terms = [coverage_terms(state, pos, i, p.gamma, p.a) for i in range(p.n)]

@@ -38,4 +38,4 @@
     control:
       dt: 0.1                        # control and integration period
       duration: 40.0                 # mission length
-      solver: quadprog               # quadprog | daqp | cvxopt | osqp
+      solver: daqp                   # daqp | quadprog | cvxopt | osqp

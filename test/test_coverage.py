@@ -3,6 +3,7 @@ import pytest
 
 from angle_coverage_ros.core.coverage import coverage_terms
 from angle_coverage_ros.core.importance import ImportanceGrid
+from angle_coverage_ros.core.kernels import accumulate_hmax
 from angle_coverage_ros.core.parameters import H_CUTOFF
 from angle_coverage_ros.core.reference import reference_decay, reference_terms
 
@@ -96,15 +97,19 @@ def test_decay_is_exact_decay_of_the_ode(paper):
     np.testing.assert_allclose(imp.psi, expected, rtol=1e-13)
 
 
-def test_window_keeps_every_square_above_the_cutoff(paper, paper_importance):
-    chi = paper_importance.grid.centres()
-    for p in ([0.0, 0.0], [1.49, -1.49], [0.37, 0.91], [3.0, 0.0]):
-        h = np.exp(-((chi - p) ** 2).sum(-1) / (2 * paper.sigma ** 2))
-        w = paper_importance.window(np.array(p))
-        inside = np.zeros(h.shape, bool)
-        if w is not None:
-            inside[w.sx, w.sy] = True
-        assert np.all(h[~inside] < H_CUTOFF)
+def test_windows_keep_every_square_above_the_cutoff(paper, paper_importance):
+    """The decay's windows hold exactly max_i hbar wherever it is >= H_CUTOFF."""
+    g = paper_importance.grid
+    chi = g.centres()
+    pos = np.array([[0.0, 0.0], [1.49, -1.49], [0.37, 0.91], [3.0, 0.0], [-9.0, 9.0]])
+    hmax = np.zeros(g.shape)
+    boxes = accumulate_hmax(hmax, g.x0, g.y0, g.cell, pos, paper.sigma,
+                            paper_importance.cutoff_radius)
+    exact = np.exp(-((chi[None] - pos[:, None, None]) ** 2).sum(-1) / (2 * paper.sigma ** 2)).max(0)
+    keep = exact >= H_CUTOFF
+    np.testing.assert_allclose(hmax[keep], exact[keep], rtol=1e-12)
+    assert np.all(hmax <= exact * (1 + 1e-12))
+    assert boxes[4].tolist() == [0, 0, 0, 0]           # far outside: no window
 
 
 def test_objective_near(paper):

@@ -71,10 +71,10 @@ def test_missing_and_unknown_keys_are_named(tmp_path):
 def test_node_section_overrides_wildcard(tmp_path):
     path = write(tmp_path, MissionParameters().to_dict())
     doc = yaml.safe_load(path.read_text())
-    doc["/**/controller_node"] = {"ros__parameters": {"control": {"solver": "daqp"}}}
+    doc["/**/controller_node"] = {"ros__parameters": {"control": {"solver": "cvxopt"}}}
     path.write_text(yaml.safe_dump(doc))
-    assert load_parameters(path).solver == "quadprog"
-    assert load_parameters(path, node_name="controller_node").solver == "daqp"
+    assert load_parameters(path).solver == "daqp"
+    assert load_parameters(path, node_name="controller_node").solver == "cvxopt"
 
 
 def test_unreadable_file_is_a_clear_error(tmp_path):

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .coverage import CoverageTerms, coverage_terms
-from .importance import GaussianWindow, ImportanceGrid
+from .importance import ImportanceGrid
 from .parameters import MissionParameters
 from .qp import CoverageQP, QPResult
 
@@ -23,19 +23,15 @@ class DroneController:
     def from_parameters(cls, p: MissionParameters, solver: str | None = None) -> "DroneController":
         return cls(CoverageQP.from_parameters(p, solver), p.gamma, p.a)
 
-    def command(self, importance: ImportanceGrid, positions: np.ndarray, i: int,
-                window: GaussianWindow | None = None) -> tuple[QPResult, CoverageTerms]:
+    def command(self, importance: ImportanceGrid, positions: np.ndarray,
+                i: int) -> tuple[QPResult, CoverageTerms]:
         """u_i from psi and every drone's position; never raises."""
         positions = np.asarray(positions, dtype=float)
         if not np.isfinite(positions).all():
             return self.qp.solve(np.zeros(2), 0.0, positions, i), CoverageTerms(np.zeros(2), 0.0, 0.0)
-        terms = coverage_terms(importance, positions, i, self.gamma, self.a, window)
+        terms = coverage_terms(importance, positions, i, self.gamma, self.a)
         return self.qp.solve(terms.xi1, terms.xi2, positions, i), terms
 
-    def team_commands(self, importance: ImportanceGrid, positions: np.ndarray,
-                      windows: list[GaussianWindow | None] | None = None
-                      ) -> list[QPResult]:
+    def team_commands(self, importance: ImportanceGrid, positions: np.ndarray) -> list[QPResult]:
         """Every drone's command for the same psi and positions (one lock-step round)."""
-        if windows is None:
-            windows = [importance.window(p) for p in positions]
-        return [self.command(importance, positions, i, windows[i])[0] for i in range(len(positions))]
+        return [self.command(importance, positions, i)[0] for i in range(len(positions))]

@@ -2,37 +2,12 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from functools import cached_property
 
 import numpy as np
 
 from .field import SquareGrid, VirtualField, compress_importance
+from .kernels import accumulate_hmax
 from .parameters import H_CUTOFF, MissionParameters
-
-
-@dataclass(frozen=True)
-class GaussianWindow:
-    """The squares around a drone where hbar(p, chi_k) >= H_CUTOFF, as a rectangle of the grid.
-
-    hbar is separable: hbar = gx[a] * gy[b] with 1-D Gaussians along x and y, so a window
-    costs two short exps and one outer product.
-    """
-
-    sx: slice
-    sy: slice
-    dx: np.ndarray      # chi_x - p_x over the window's columns
-    dy: np.ndarray
-    gx: np.ndarray
-    gy: np.ndarray
-
-    @cached_property
-    def h(self) -> np.ndarray:
-        return np.multiply.outer(self.gx, self.gy)
-
-    @property
-    def dist2(self) -> np.ndarray:
-        return np.add.outer(self.dx * self.dx, self.dy * self.dy)
 
 
 def cutoff_radius(sigma: float) -> float:
@@ -52,11 +27,8 @@ class ImportanceGrid:
             raise ValueError("psi must be finite and >= 0")
         self.grid, self.psi = grid, psi
         self.cell_volume, self.sigma, self.delta = cell_volume, sigma, delta
-        self._cx, self._cy = grid.cx, grid.cy
         self._radius = cutoff_radius(sigma)
-        self._half = int(math.ceil(self._radius / grid.cell))
-        self._inv2s2 = 1.0 / (2.0 * sigma * sigma)
-        self._hmax = np.zeros(grid.shape)
+        self._hmax = np.zeros(grid.shape)   # scratch for decay(), zero between calls
 
     @classmethod
     def from_parameters(cls, p: MissionParameters) -> tuple["ImportanceGrid", dict]:
@@ -75,24 +47,6 @@ class ImportanceGrid:
     def copy(self) -> "ImportanceGrid":
         return ImportanceGrid(self.grid, self.psi, self.cell_volume, self.sigma, self.delta)
 
-    def window(self, p: np.ndarray) -> GaussianWindow | None:
-        """The window around position p, or None if it misses the grid entirely."""
-        g = self.grid
-        px, py = float(p[0]), float(p[1])
-        cx0 = (px - g.x0) / g.cell - 0.5      # fractional index of p
-        cy0 = (py - g.y0) / g.cell - 0.5
-        if not (math.isfinite(cx0) and math.isfinite(cy0)):
-            return None
-        r = self._radius / g.cell
-        a0, a1 = max(0, math.ceil(cx0 - r)), min(g.nx, math.floor(cx0 + r) + 1)
-        b0, b1 = max(0, math.ceil(cy0 - r)), min(g.ny, math.floor(cy0 + r) + 1)
-        if a0 >= a1 or b0 >= b1:
-            return None
-        dx = self._cx[a0:a1] - px
-        dy = self._cy[b0:b1] - py
-        return GaussianWindow(slice(a0, a1), slice(b0, b1), dx, dy,
-                              np.exp(-self._inv2s2 * dx * dx), np.exp(-self._inv2s2 * dy * dy))
-
     def objective(self) -> float:
         """J ~ sum_k psi_k A."""
         return float(self.psi.sum()) * self.cell_volume
@@ -106,31 +60,25 @@ class ImportanceGrid:
         b1 = min(g.ny, math.ceil((p[1] + radius - g.y0) / g.cell) + 1)
         if a0 >= a1 or b0 >= b1:
             return 0.0
-        dx, dy = self._cx[a0:a1] - p[0], self._cy[b0:b1] - p[1]
+        dx, dy = g.cx[a0:a1] - p[0], g.cy[b0:b1] - p[1]
         inside = np.add.outer(dx * dx, dy * dy) < radius * radius
         return float(self.psi[a0:a1, b0:b1][inside].sum()) * self.cell_volume
 
-    def decay(self, positions: np.ndarray, dt: float,
-              windows: list[GaussianWindow | None] | None = None) -> None:
+    def decay(self, positions: np.ndarray, dt: float) -> None:
         """psi_k <- psi_k exp(-delta dt max_i hbar(p_i, chi_k)): (2) integrated exactly with
-        the drones held at `positions` over dt.
+        the drones held at `positions` over dt. Drones with non-finite positions are ignored.
 
         Squares outside every window have delta dt hbar < 2^-53 (H_CUTOFF and the bound on
         delta dt), so exp(-delta dt hbar) rounds to 1.0 there and skipping them is exact.
         """
         if not dt >= 0:
             raise ValueError(f"dt = {dt!r}: must be >= 0 (psi never rises)")
-        if windows is None:
-            windows = [self.window(p) for p in np.asarray(positions, dtype=float)]
-        boxes = []
-        for w in windows:
-            if w is None:
-                continue
-            region = self._hmax[w.sx, w.sy]
-            np.maximum(region, w.h, out=region)
-            boxes.append([w.sx.start, w.sx.stop, w.sy.start, w.sy.stop])
+        g = self.grid
+        boxes = accumulate_hmax(self._hmax, g.x0, g.y0, g.cell,
+                                np.ascontiguousarray(positions, dtype=float).reshape(-1, 2),
+                                self.sigma, self._radius)
         c = -self.delta * dt
-        for a0, a1, b0, b1 in _merge_boxes(boxes):
+        for a0, a1, b0, b1 in _merge_boxes([b for b in boxes.tolist() if b[1] > b[0]]):
             hm = self._hmax[a0:a1, b0:b1]
             self.psi[a0:a1, b0:b1] *= np.exp(c * hm)
             hm.fill(0.0)

@@ -112,7 +112,7 @@ class MissionParameters:
     sensing_radius: float = 1.0
     dt: float = 0.1
     duration: float = 40.0
-    solver: str = "quadprog"
+    solver: str = "daqp"
 
     def __post_init__(self):
         validate(self)

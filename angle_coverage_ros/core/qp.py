@@ -46,7 +46,7 @@ class CoverageQP:
     barrier_gain: float
     collision_mode: str = "all_within_radius"
     sensing_radius: float = math.inf
-    solver: str = "quadprog"
+    solver: str = "daqp"
     closed_form_first: bool = True
 
     @classmethod
@@ -116,24 +116,19 @@ class CoverageQP:
                 if (lo[0] <= u0 <= hi[0] and lo[1] <= u1 <= hi[1]
                         and all(g0 * u0 + g1 * u1 <= hk for (g0, g1), hk in zip(rows_G, rows_h))):
                     return QPResult(np.array([u0, u1]), min(0.0, x1 * u0 + x2 * u1 + xi2))
-            k = len(rows_h)
-            G = np.zeros((1 + k, 3))
-            G[0] = (-x1, -x2, 1.0)
-            if k:
-                G[1:, :2] = rows_G
-            h = np.empty(1 + k)
-            h[0] = xi2
-            h[1:] = rows_h
-            x = _SOLVE[self.solver](self.epsilon, G, h, self.u_min, self.u_max)
-            if x is None or not np.all(np.isfinite(x)):
+            x = _SOLVE[self.solver](self.epsilon, (x1, x2, xi2), rows_G, rows_h,
+                                    self.u_min, self.u_max)
+            if x is None or not all(math.isfinite(v) for v in x):
                 return self._brake(f"{self.solver}: no solution (rows infeasible)")
-            u = x[:2]
-            if np.any(u < self.u_min - FEASIBILITY_TOL) or np.any(u > self.u_max + FEASIBILITY_TOL):
+            u0, u1, w = float(x[0]), float(x[1]), float(x[2])
+            lo, hi = self._box
+            tol = FEASIBILITY_TOL
+            if not (lo[0] - tol <= u0 <= hi[0] + tol and lo[1] - tol <= u1 <= hi[1] + tol):
                 return self._brake(f"{self.solver}: solution outside the input box")
-            u = np.clip(u, self.u_min, self.u_max)
-            if k and np.any(G[1:, :2] @ u > h[1:] + FEASIBILITY_TOL):
+            u0, u1 = min(max(u0, lo[0]), hi[0]), min(max(u1, lo[1]), hi[1])
+            if not all(g0 * u0 + g1 * u1 <= hk + tol for (g0, g1), hk in zip(rows_G, rows_h)):
                 return self._brake(f"{self.solver}: solution violates a collision row")
-            return QPResult(u, min(0.0, float(x1 * u[0] + x2 * u[1] + xi2)))
+            return QPResult(np.array([u0, u1]), min(0.0, w, x1 * u0 + x2 * u1 + xi2))
         except Exception as e:  # a control loop must keep running whatever a solver does
             return self._brake(f"{self.solver}: {type(e).__name__}: {e}")
 
@@ -162,58 +157,80 @@ def closed_form_unconstrained(xi1: np.ndarray, xi2: float, epsilon: float) -> tu
     return u, x1 * u[0] + x2 * u[1] + xi2
 
 
-# -- solver back ends: each gets the rows G x <= h over x = (u, w) and the box on u -----------
+# -- solver back ends ---------------------------------------------------------------------
+# Each gets xi = (xi1_x, xi1_y, xi2), the collision rows G u <= h (lists) and the box on u,
+# and returns x = (u_x, u_y, w) or None. The coverage row is -xi1 . u + w <= xi2.
 
 def _hessian(eps: float) -> np.ndarray:
     return np.diag([2.0 * eps, 2.0 * eps, 2.0])
 
 
-_BOX_G = np.array([[1.0, 0, 0], [0, 1.0, 0], [-1.0, 0, 0], [0, -1.0, 0]])
+def _stacked_rows(xi, G, h, lo, hi, with_box=True):
+    """All rows as C x <= b: coverage, collisions, then (optionally) the four box faces."""
+    k = len(h)
+    C = np.zeros((1 + k + 4 * with_box, 3))
+    b = np.empty(len(C))
+    C[0] = (-xi[0], -xi[1], 1.0)
+    b[0] = xi[2]
+    if k:
+        C[1:1 + k, :2] = G
+        b[1:1 + k] = h
+    if with_box:
+        C[1 + k:, :2] = ((1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0))
+        b[1 + k:] = (hi[0], hi[1], -lo[0], -lo[1])
+    return C, b
 
 
-def _quadprog(eps, G, h, lo, hi):
+def _quadprog(eps, xi, G, h, lo, hi):
     import quadprog
-    C = np.vstack([G, _BOX_G])
-    b = np.concatenate([h, hi, -lo])
-    try:
+    C, b = _stacked_rows(xi, G, h, lo, hi)
+    try:  # quadprog: min 1/2 x'Hx - a'x  s.t.  C'x >= b
         return quadprog.solve_qp(_hessian(eps), np.zeros(3), -C.T, -b, 0)[0]
     except ValueError:  # "constraints are inconsistent, no solution"
         return None
 
 
-def _daqp(eps, G, h, lo, hi):
+def _daqp(eps, xi, G, h, lo, hi):
     import daqp
-    upper = np.concatenate([hi, h])
-    lower = np.concatenate([lo, np.full(len(h), -1e30)])
-    x, _, flag, _ = daqp.solve(_hessian(eps), np.zeros(3), np.ascontiguousarray(G), upper, lower,
+    C, b = _stacked_rows(xi, G, h, lo, hi, with_box=False)
+    upper = np.concatenate([hi, b])           # the first two bounds are simple bounds on u
+    lower = np.concatenate([lo, np.full(len(b), -1e30)])
+    x, _, flag, _ = daqp.solve(_hessian(eps), np.zeros(3), C, upper, lower,
                                np.zeros(len(upper), dtype=np.int32))
     return np.asarray(x) if flag >= 1 else None
 
 
-def _cvxopt(eps, G, h, lo, hi):
+def _cvxopt(eps, xi, G, h, lo, hi):
     from cvxopt import matrix, solvers
-    C = np.vstack([G, _BOX_G])
-    b = np.concatenate([h, hi, -lo])
-    opts = {"show_progress": False, "abstol": 1e-10, "reltol": 1e-10, "feastol": 1e-10,
-            "maxiters": 200}
+    C, b = _stacked_rows(xi, G, h, lo, hi)
     # The optimum is flat in u (eps is small), so the duality-gap test stops early unless
-    # the objective is scaled up; the minimiser is unchanged.
-    sol = solvers.qp(matrix(_hessian(eps) / eps), matrix(np.zeros(3)), matrix(C), matrix(b),
-                     options=opts)
-    if sol["status"] != "optimal" and sol["status"] != "unknown":
-        return None
-    x = np.array(sol["x"]).ravel()
-    return x if np.all(C @ x <= b + FEASIBILITY_TOL) else None
+    # the objective is scaled up by 1/eps (the minimiser is unchanged). That scaling now and
+    # then ends in a "domain error"; then the unscaled problem is tried.
+    for scale, tol in ((1.0 / eps, 1e-10), (1.0, 1e-12), (1.0, 1e-8)):
+        opts = {"show_progress": False, "abstol": tol, "reltol": tol, "feastol": tol,
+                "maxiters": 200}
+        try:
+            sol = solvers.qp(matrix(_hessian(eps) * scale), matrix(np.zeros(3)), matrix(C),
+                             matrix(b), options=opts)
+        except (ValueError, ArithmeticError):
+            continue
+        if sol["status"] not in ("optimal", "unknown"):
+            continue
+        x = np.array(sol["x"]).ravel()
+        if np.all(C @ x <= b + FEASIBILITY_TOL):
+            return x
+    return None
 
 
-def _osqp(eps, G, h, lo, hi):
+def _osqp(eps, xi, G, h, lo, hi):
     import osqp
     from scipy import sparse
-    C = np.vstack([G, _BOX_G[:2]])
-    l = np.concatenate([np.full(len(h), -np.inf), lo])
-    u = np.concatenate([h, hi])
+    C, b = _stacked_rows(xi, G, h, lo, hi, with_box=False)
+    A = np.vstack([C, [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]])
+    l = np.concatenate([np.full(len(b), -np.inf), lo])
+    u = np.concatenate([b, hi])
     solver = osqp.OSQP()
-    solver.setup(sparse.csc_matrix(np.triu(_hessian(eps))), np.zeros(3), sparse.csc_matrix(C), l, u,
+    solver.setup(sparse.csc_matrix(np.triu(_hessian(eps))), np.zeros(3), sparse.csc_matrix(A), l, u,
                  eps_abs=1e-12, eps_rel=1e-12, max_iter=50000, polishing=False, verbose=False)
     res = solver.solve(raise_error=False)
     if res.info.status_val not in (1, 2):  # solved, solved inaccurate

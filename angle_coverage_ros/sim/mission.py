@@ -57,16 +57,18 @@ def run_mission(params: MissionParameters, duration: float | None = None, dt: fl
     rec = MissionRecord(np.arange(steps + 1) * dt, np.zeros(steps + 1), np.zeros(steps + 1),
                         np.zeros((steps + 1, n, 2)), np.zeros((steps + 1, n, 2)), np.zeros(steps + 1))
     near = 2.0 * params.sigma
+    # load (or compile) the kernels before the clock runs
+    controller.team_commands(importance, pos)
+    importance.copy().decay(pos, 0.0)
     for k in range(steps + 1):
         rec.J[k] = importance.objective()
         rec.J_near[k] = importance.objective_near(pos[0], near)
         rec.positions[k] = pos
         t0 = time.perf_counter()
-        windows = [importance.window(p) for p in pos]
-        results = controller.team_commands(importance, pos, windows)
+        results = controller.team_commands(importance, pos)
         u = np.array([r.u for r in results])
         if k < steps:
-            importance.decay(pos, dt, windows)
+            importance.decay(pos, dt)
         rec.step_seconds[k] = time.perf_counter() - t0
         rec.commands[k] = u
         for i, r in enumerate(results):

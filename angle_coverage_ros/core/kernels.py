@@ -1,0 +1,161 @@
+"""Compiled inner loops (numba, cached on disk after the first run).
+
+Each loop is the plain sum that its numpy caller documents; it exists because the numpy form
+of the partition test costs several array passes per drone and step.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, nogil=True)
+def _first_own(c, two_ey, dy, strict, lo, hi):
+    """Smallest b in [lo, hi) with c + two_ey dy[b] (>, or >= if not strict) 0; hi if none.
+    The test is monotone increasing in b (two_ey > 0, dy ascending), so bisection is exact."""
+    while lo < hi:
+        mid = (lo + hi) // 2
+        v = c + two_ey * dy[mid]
+        if v > 0.0 or (not strict and v == 0.0):
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo
+
+
+@njit(cache=True, nogil=True)
+def _last_own(c, two_ey, dy, strict, lo, hi):
+    """One past the largest b in [lo, hi) passing the test, which decreases in b (two_ey < 0)."""
+    while lo < hi:
+        mid = (lo + hi) // 2
+        v = c + two_ey * dy[mid]
+        if v > 0.0 or (not strict and v == 0.0):
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True, nogil=True)
+def partition_window_sums(psi, x0, y0, cell, positions, i, sigma, radius, reach):
+    """Over drone i's window (squares within `radius` of p_i along x and y) and its Voronoi
+    cell Vbar_i, return (sum hbar psi, sum (chi_x - p_x) hbar psi, sum (chi_y - p_y) hbar psi,
+    sum hbar^2 psi) and the window's bounds (a0, a1, b0, b1).
+
+    Square k is drone i's when, for every other drone j within `reach`, with d = chi_k - p_i
+    and e = p_i - p_j, 2 e.d + |e|^2 >= 0 (|d| <= |d + e|), strictly when j < i, so ties go
+    to the lower index. Per row of the window that is a half-line in the column index,
+    found by bisection; the sums then run over one contiguous range per row.
+    """
+    nx, ny = psi.shape
+    n = positions.shape[0]
+    px, py = positions[i, 0], positions[i, 1]
+    inv = 1.0 / (2.0 * sigma * sigma)
+    fx = (px - x0) / cell - 0.5
+    fy = (py - y0) / cell - 0.5
+    r = radius / cell
+    a0 = max(0, math.ceil(fx - r))
+    a1 = min(nx, math.floor(fx + r) + 1)
+    b0 = max(0, math.ceil(fy - r))
+    b1 = min(ny, math.floor(fy + r) + 1)
+    s0 = 0.0
+    sx = 0.0
+    sy = 0.0
+    s2 = 0.0
+    if a0 >= a1 or b0 >= b1:
+        return s0, sx, sy, s2, a0, a0, b0, b0
+    nb = b1 - b0
+    gy = np.empty(nb)
+    dy = np.empty(nb)
+    for b in range(nb):
+        d = (y0 + cell * (b0 + b + 0.5)) - py
+        dy[b] = d
+        gy[b] = math.exp(-inv * d * d)
+    ex = np.empty(n)
+    ey2 = np.empty(n)
+    e2 = np.empty(n)
+    nbr = np.empty(n, np.int64)
+    m = 0
+    for k in range(n):
+        if k != i:
+            dxk = px - positions[k, 0]
+            dyk = py - positions[k, 1]
+            if dxk * dxk + dyk * dyk <= reach * reach:
+                nbr[m] = k
+                ex[m] = dxk
+                ey2[m] = 2.0 * dyk
+                e2[m] = dxk * dxk + dyk * dyk
+                m += 1
+    for a in range(a0, a1):
+        dxa = (x0 + cell * (a + 0.5)) - px
+        lo = 0
+        hi = nb
+        for q in range(m):
+            c = 2.0 * ex[q] * dxa + e2[q]
+            strict = nbr[q] < i
+            if ey2[q] > 0.0:
+                lo = _first_own(c, ey2[q], dy, strict, lo, hi)
+            elif ey2[q] < 0.0:
+                hi = _last_own(c, ey2[q], dy, strict, lo, hi)
+            elif c < 0.0 or (strict and c == 0.0):
+                hi = lo
+            if lo >= hi:
+                break
+        if lo >= hi:
+            continue
+        r0 = 0.0
+        r1 = 0.0
+        r2 = 0.0
+        for b in range(lo, hi):
+            w = psi[a, b0 + b] * gy[b]
+            r0 += w
+            r1 += w * dy[b]
+            r2 += w * gy[b]
+        gxa = math.exp(-inv * dxa * dxa)
+        s0 += gxa * r0
+        sx += gxa * dxa * r0
+        sy += gxa * r1
+        s2 += gxa * gxa * r2
+    return s0, sx, sy, s2, a0, a1, b0, b1
+
+
+@njit(cache=True, nogil=True)
+def accumulate_hmax(hmax, x0, y0, cell, positions, sigma, radius):
+    """hmax <- max(hmax, hbar(p_i, chi)) over each drone's window (squares within `radius`
+    along x and y), hbar = gx gy separably. Returns each window's bounds (a0, a1, b0, b1),
+    empty for drones whose window misses the grid."""
+    nx, ny = hmax.shape
+    n = positions.shape[0]
+    inv = 1.0 / (2.0 * sigma * sigma)
+    r = radius / cell
+    boxes = np.zeros((n, 4), np.int64)
+    for i in range(n):
+        px, py = positions[i, 0], positions[i, 1]
+        fx = (px - x0) / cell - 0.5
+        fy = (py - y0) / cell - 0.5
+        if not (math.isfinite(fx) and math.isfinite(fy)):
+            continue
+        a0 = max(0, math.ceil(fx - r))
+        a1 = min(nx, math.floor(fx + r) + 1)
+        b0 = max(0, math.ceil(fy - r))
+        b1 = min(ny, math.floor(fy + r) + 1)
+        if a0 >= a1 or b0 >= b1:
+            continue
+        boxes[i, 0] = a0
+        boxes[i, 1] = a1
+        boxes[i, 2] = b0
+        boxes[i, 3] = b1
+        gy = np.empty(b1 - b0)
+        for b in range(b0, b1):
+            d = (y0 + cell * (b + 0.5)) - py
+            gy[b - b0] = math.exp(-inv * d * d)
+        for a in range(a0, a1):
+            d = (x0 + cell * (a + 0.5)) - px
+            gxa = math.exp(-inv * d * d)
+            for b in range(b0, b1):
+                h = gxa * gy[b - b0]
+                if h > hmax[a, b]:
+                    hmax[a, b] = h
+    return boxes
