@@ -16,9 +16,14 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*.yaml")),
+        # ros2 run looks for executables in lib/<package>; pip ignores setup.cfg's script
+        # dirs, so the node executables travel as data files (colcon installs them too).
+        ("lib/" + package_name, ["scripts/importance_node", "scripts/controller_node",
+                                 "scripts/simulator_node"]),
     ],
     python_requires=">=3.10",
-    install_requires=["setuptools", "numpy>=1.24", "numba>=0.60", "pyyaml>=6", "scipy>=1.10", "quadprog>=0.1.12",
+    install_requires=["setuptools", "numpy>=1.24", "numba>=0.60", "pyyaml>=6",
+                      "mcap-ros2-support>=0.5", "scipy>=1.10", "quadprog>=0.1.12",
                       "daqp>=0.6", "cvxopt>=1.3", "qpsolvers>=4.0", "osqp>=1.0"],
     extras_require={"ros": ros, "test": ros + ["pytest>=8", "hypothesis>=6"]},
     zip_safe=True,
@@ -29,6 +34,7 @@ setup(
     entry_points={
         "console_scripts": [
             "angle-coverage-sim = angle_coverage_ros.sim.cli:main",
+            "angle-coverage-launch = angle_coverage_ros.launcher:main",
         ],
     },
 )

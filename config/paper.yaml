@@ -39,3 +39,11 @@
       dt: 0.1                        # control and integration period
       duration: 40.0                 # mission length
       solver: daqp                   # daqp | quadprog | cvxopt | osqp
+    ros:                             # the ROS 2 graph (ignored by the offline simulator)
+      timing: lock_step              # or free_running (real drones: timers on the latest inputs)
+      command_type: twist            # cmd_vel as geometry_msgs/Twist, or twist_stamped
+      drone_namespace: drone{id}     # /drone1/pose, /drone1/cmd_vel, ...
+      input_timeout: 0.5             # free_running: stale controller inputs -> zero command [s]
+      command_timeout: 0.5           # free_running: simulator holds a drone without commands [s]
+      lockstep_timeout: 10.0         # lock_step: wall seconds to wait for a missing command
+      visualization_period: 0.5      # RViz map and markers, every this many mission seconds

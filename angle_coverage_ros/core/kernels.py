@@ -159,3 +159,11 @@ def accumulate_hmax(hmax, x0, y0, cell, positions, sigma, radius):
                 if h > hmax[a, b]:
                     hmax[a, b] = h
     return boxes
+
+
+def warm_up() -> None:
+    """Load (or compile) every kernel now, so that the first control step is not slowed."""
+    psi = np.ones((4, 4))
+    pos = np.array([[0.0, 0.0], [0.05, 0.05]])
+    partition_window_sums(psi, -0.1, -0.1, 0.05, pos, 0, 0.05, 0.1, 1.0)
+    accumulate_hmax(np.zeros((4, 4)), -0.1, -0.1, 0.05, pos, 0.05, 0.1)

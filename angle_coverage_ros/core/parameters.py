@@ -7,14 +7,17 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
 import yaml
 
-SOLVERS = ("quadprog", "daqp", "cvxopt", "osqp")
+SOLVERS = ("daqp", "quadprog", "cvxopt", "osqp")
 COLLISION_MODES = ("all_within_radius", "nearest")
+TIMING_MODES = ("lock_step", "free_running")
+COMMAND_TYPES = ("twist", "twist_stamped")
 
 # Terms with h below this are dropped (see importance.py for why this is exact for psi).
 H_CUTOFF = 1e-18
@@ -75,6 +78,21 @@ SPECS: tuple[Spec, ...] = (
     Spec("control.dt", "dt", "float", "control and integration period [s]"),
     Spec("control.duration", "duration", "float", "mission length [s]"),
     Spec("control.solver", "solver", "str", "QP solver: " + ", ".join(SOLVERS)),
+    Spec("ros.timing", "timing", "str",
+         "lock_step (simulation: every step waits for every controller) or free_running"),
+    Spec("ros.command_type", "command_type", "str",
+         "cmd_vel message: twist (geometry_msgs/Twist) or twist_stamped"),
+    Spec("ros.drone_namespace", "drone_namespace", "str",
+         "namespace of drone i, with {id} for i = 1..n, e.g. drone{id}"),
+    Spec("ros.input_timeout", "input_timeout", "float",
+         "free_running: a controller whose inputs are older than this commands zero [s]"),
+    Spec("ros.command_timeout", "command_timeout", "float",
+         "free_running: the simulator holds a drone whose commands are older than this [s]"),
+    Spec("ros.lockstep_timeout", "lockstep_timeout", "float",
+         "lock_step: wall time the simulator waits for a missing command before holding "
+         "that drone still for the step [s]"),
+    Spec("ros.visualization_period", "visualization_period", "float",
+         "period of the RViz map and markers [s of mission time]"),
 )
 SPEC_BY_KEY = {s.key: s for s in SPECS}
 SPEC_BY_ATTR = {s.attr: s for s in SPECS}
@@ -113,6 +131,13 @@ class MissionParameters:
     dt: float = 0.1
     duration: float = 40.0
     solver: str = "daqp"
+    timing: str = "lock_step"
+    command_type: str = "twist"
+    drone_namespace: str = "drone{id}"
+    input_timeout: float = 0.5
+    command_timeout: float = 0.5
+    lockstep_timeout: float = 10.0
+    visualization_period: float = 0.5
 
     def __post_init__(self):
         validate(self)
@@ -121,6 +146,10 @@ class MissionParameters:
     @property
     def n(self) -> int:
         return len(self.initial_positions) // 2
+
+    def namespace(self, drone: int) -> str:
+        """The absolute namespace of drone 1..n."""
+        return "/" + self.drone_namespace.format(id=drone).strip("/")
 
     def initial_positions_array(self):
         import numpy as np
@@ -219,7 +248,8 @@ def validate(p: MissionParameters) -> None:
             _fail("velocity_min", list(p.velocity_min), "must be <= 0 (hovering must be allowed)")
         if not p.velocity_max[k] >= 0.0:
             _fail("velocity_max", list(p.velocity_max), "must be >= 0 (hovering must be allowed)")
-    for attr in ("sigma", "delta", "gamma", "a", "epsilon", "barrier_gain", "dt", "duration"):
+    for attr in ("sigma", "delta", "gamma", "a", "epsilon", "barrier_gain", "dt", "duration",
+                 "input_timeout", "command_timeout", "lockstep_timeout", "visualization_period"):
         if not getattr(p, attr) > 0:
             _fail(attr, getattr(p, attr), "must be > 0")
     if not p.initial_importance >= 0:
@@ -235,6 +265,16 @@ def validate(p: MissionParameters) -> None:
         _fail("solver", p.solver, "must be one of " + ", ".join(SOLVERS))
     if p.collision_mode not in COLLISION_MODES:
         _fail("collision_mode", p.collision_mode, "must be one of " + ", ".join(COLLISION_MODES))
+    if p.timing not in TIMING_MODES:
+        _fail("timing", p.timing, "must be one of " + ", ".join(TIMING_MODES))
+    if p.command_type not in COMMAND_TYPES:
+        _fail("command_type", p.command_type, "must be one of " + ", ".join(COMMAND_TYPES))
+    ns = p.drone_namespace
+    if "{id}" not in ns or not re.fullmatch(r"/?[A-Za-z][A-Za-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)*",
+                                             ns.replace("{id}", "x")):
+        _fail("drone_namespace", ns, "must be a ROS namespace containing {id}, e.g. drone{id}")
+    if round(p.dt * 1e9) < 1:
+        _fail("dt", p.dt, "must be at least 1 ns")
     if p.collision_mode == "all_within_radius":
         reach = p.collision_distance + 2 * p.dt * math.hypot(*(max(abs(a), abs(b)) for a, b in
                                                                zip(p.velocity_min, p.velocity_max)))

@@ -14,6 +14,7 @@ import numpy as np
 
 from ..core.controller import DroneController
 from ..core.importance import ImportanceGrid
+from ..core.kernels import warm_up
 from ..core.parameters import MissionParameters
 
 
@@ -57,9 +58,7 @@ def run_mission(params: MissionParameters, duration: float | None = None, dt: fl
     rec = MissionRecord(np.arange(steps + 1) * dt, np.zeros(steps + 1), np.zeros(steps + 1),
                         np.zeros((steps + 1, n, 2)), np.zeros((steps + 1, n, 2)), np.zeros(steps + 1))
     near = 2.0 * params.sigma
-    # load (or compile) the kernels before the clock runs
-    controller.team_commands(importance, pos)
-    importance.copy().decay(pos, 0.0)
+    warm_up()   # load (or compile) the kernels before the clock runs
     for k in range(steps + 1):
         rec.J[k] = importance.objective()
         rec.J_near[k] = importance.objective_near(pos[0], near)

@@ -1,0 +1,397 @@
+"""angle-coverage-launch: the mission as a ROS 2 graph of separate processes.
+
+Spawns the importance node, one controller per drone and the simulator, records every topic
+they publish into DIR/mission.mcap, shows progress in mission time, stops every process at
+the end (or on Ctrl-C) and writes DIR/summary.json and DIR/timeseries.csv like
+angle-coverage-sim. The run is isolated: its own ROS_DOMAIN_ID (unless given) and
+localhost-only discovery. A node that dies is named and makes the exit code non-zero.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .core.importance import ImportanceGrid
+from .core.parameters import TIMING_MODES, MissionParameters, ParameterError, load_parameters
+from .paths import default_config
+
+NODE_MODULES = {"importance_node": "angle_coverage_ros.nodes.importance_node",
+                "controller_node": "angle_coverage_ros.nodes.controller_node",
+                "simulator_node": "angle_coverage_ros.nodes.simulator_node"}
+
+
+@dataclass
+class Child:
+    name: str
+    argv: list[str]
+    log: Path
+    proc: subprocess.Popen | None = None
+
+    def start(self, env: dict) -> None:
+        self._log = open(self.log, "wb")
+        self.proc = subprocess.Popen(self.argv, env=env, stdout=self._log, stderr=subprocess.STDOUT,
+                                     stdin=subprocess.DEVNULL, start_new_session=True)
+
+    def tail(self, lines: int = 6) -> str:
+        try:
+            text = self.log.read_text(errors="replace").strip().splitlines()
+        except OSError:
+            return ""
+        return "\n".join("    " + t for t in text[-lines:])
+
+
+@dataclass
+class Collected:
+    """What the recorder decoded for the summary and the time series."""
+
+    J: list[float] = field(default_factory=list)
+    poses: dict[int, dict[int, np.ndarray]] = field(default_factory=dict)      # drone -> t_ns -> p
+    commands: dict[int, list[np.ndarray]] = field(default_factory=dict)        # drone -> in order
+    command_stamps: dict[int, list[int | None]] = field(default_factory=dict)
+    j_near: dict[int, float] = field(default_factory=dict)                     # t_ns -> J_near
+    psi_waiting: dict[int, np.ndarray] = field(default_factory=dict)
+    round_wall: dict[int, float] = field(default_factory=dict)                 # t_ns -> wall time
+    clock_ns: int = 0
+
+
+def node_commands(params: MissionParameters, config: Path, overrides: list[str],
+                  pose_subscribers: int) -> list[tuple[str, list[str]]]:
+    """(name, argv) of every node process, as `ros2 run` would start them."""
+    def argv(node, *extra):
+        cmd = [sys.executable, "-m", NODE_MODULES[node], "--ros-args", "--params-file", str(config)]
+        for o in overrides:
+            cmd += ["-p", o]
+        return cmd + list(extra)
+
+    out = [("importance_node", argv("importance_node", "-p", "use_sim_time:=true"))]
+    for i in range(1, params.n + 1):
+        ns = params.namespace(i)
+        out.append((f"{ns.strip('/')}/controller_node",
+                    argv("controller_node", "-r", f"__ns:={ns}", "-p", f"drone_id:={i}",
+                         "-p", "use_sim_time:=true")))
+    out.append(("simulator_node", argv("simulator_node", "-p",
+                                       f"pose_subscribers:={pose_subscribers}")))
+    return out
+
+
+class MissionLauncher:
+    def __init__(self, params: MissionParameters, config: Path, out: Path, overrides: list[str],
+                 domain_id: int, record: bool = True, timeout: float = 600.0, quiet: bool = False):
+        self.params, self.config, self.out = params, config, out
+        self.overrides, self.domain_id = overrides, domain_id
+        self.recording_enabled, self.timeout, self.quiet = record, timeout, quiet
+        self.children: list[Child] = []
+        self.data = Collected()
+        self.recorder = None
+        self.stop_requested = False
+        self.grid_view = None
+
+    # -- environment and processes --------------------------------------------------------
+    def environment(self) -> dict:
+        env = dict(os.environ)
+        env["ROS_DOMAIN_ID"] = str(self.domain_id)
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        env.pop("ROS_LOCALHOST_ONLY", None)       # deprecated in Jazzy, warns
+        env["PYTHONUNBUFFERED"] = "1"
+        return env
+
+    def start_children(self, env: dict) -> None:
+        logs = self.out / "logs"
+        logs.mkdir(parents=True, exist_ok=True)
+        for name, argv in node_commands(self.params, self.config, self.overrides,
+                                        self.params.n + 2):
+            child = Child(name, argv, logs / (name.replace("/", "_") + ".log"))
+            child.start(env)
+            self.children.append(child)
+
+    def dead_child(self) -> Child | None:
+        for c in self.children:
+            if c.proc is not None and c.proc.poll() is not None:
+                return c
+        return None
+
+    def stop_children(self, grace: float = 10.0) -> list[tuple[str, int]]:
+        """SIGINT every node, then SIGKILL what is left after `grace` s: (name, code) of those
+        that did not exit with 0 on SIGINT."""
+        for c in self.children:
+            if c.proc is not None and c.proc.poll() is None:
+                c.proc.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + grace
+        bad = []
+        for c in self.children:
+            if c.proc is None:
+                continue
+            try:
+                code = c.proc.wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                os.killpg(c.proc.pid, signal.SIGKILL)
+                code = c.proc.wait()
+            if code != 0:
+                bad.append((c.name, code))
+        return bad
+
+    # -- recording ------------------------------------------------------------------------
+    def topics(self):
+        from geometry_msgs.msg import PoseStamped
+        from nav_msgs.msg import OccupancyGrid
+        from rosgraph_msgs.msg import Clock
+        from std_msgs.msg import Float64, Float64MultiArray
+        from visualization_msgs.msg import MarkerArray
+
+        from .nodes.common import (IMPORTANCE_TOPIC, MAP_TOPIC, MARKERS_TOPIC, OBJECTIVE_TOPIC,
+                                   cmd_topic, command_class, pose_topic)
+        p = self.params
+        first = [("/clock", Clock), (IMPORTANCE_TOPIC, Float64MultiArray),
+                 (OBJECTIVE_TOPIC, Float64), (MAP_TOPIC, OccupancyGrid),
+                 (MARKERS_TOPIC, MarkerArray)]
+        first += [(cmd_topic(p, i + 1), command_class(p)) for i in range(p.n)]
+        poses = [(pose_topic(p, i + 1), PoseStamped) for i in range(p.n)]
+        return first, poses
+
+    def on_message(self, topic: str, cls, data: bytes, info: dict) -> None:
+        from rclpy.serialization import deserialize_message
+
+        from .nodes.common import (IMPORTANCE_TOPIC, OBJECTIVE_TOPIC, read_command, read_importance,
+                                   read_pose, time_to_ns)
+        now = time.time_ns()
+        if self.recorder is not None:
+            self.recorder.write(topic, data, info.get("received_timestamp", now) or now,
+                                info.get("source_timestamp", 0))
+        d = self.data
+        if topic == OBJECTIVE_TOPIC:
+            d.J.append(deserialize_message(data, cls).data)
+        elif topic == "/clock":
+            d.clock_ns = time_to_ns(deserialize_message(data, cls).clock)
+            d.round_wall.setdefault(d.clock_ns, time.perf_counter())
+        elif topic == IMPORTANCE_TOPIC:
+            psi, t = read_importance(deserialize_message(data, cls), self.grid_view.grid)
+            t_ns = round(t * 1e9)
+            d.psi_waiting[t_ns] = psi.copy()
+            self._near(t_ns)
+        elif topic.endswith("/pose"):
+            i = self._drone_of(topic)
+            pos, t_ns = read_pose(deserialize_message(data, cls))
+            d.poses.setdefault(i, {})[t_ns] = pos
+            if i == 0:
+                self._near(t_ns)
+        elif topic.endswith("/cmd_vel"):
+            i = self._drone_of(topic)
+            u, stamp = read_command(deserialize_message(data, cls))
+            d.commands.setdefault(i, []).append(u)
+            d.command_stamps.setdefault(i, []).append(stamp)
+
+    def _drone_of(self, topic: str) -> int:
+        return self._drone_index[topic.rsplit("/", 1)[0]]
+
+    def _near(self, t_ns: int) -> None:
+        d = self.data
+        p1 = d.poses.get(0, {}).get(t_ns)
+        psi = d.psi_waiting.get(t_ns)
+        if p1 is None or psi is None:
+            return
+        self.grid_view.psi = psi
+        d.j_near[t_ns] = self.grid_view.objective_near(p1, 2.0 * self.params.sigma)
+        del d.psi_waiting[t_ns]
+
+    def finished(self) -> bool:
+        p, d = self.params, self.data
+        steps = int(round(p.duration / p.dt))
+        if p.timing == "free_running":
+            return d.clock_ns >= round(p.duration * 1e9)
+        return (len(d.J) >= steps + 1 and len(d.j_near) >= steps + 1
+                and all(len(d.commands.get(i, [])) >= steps + 1 for i in range(p.n))
+                and all(len(d.poses.get(i, {})) >= steps + 1 for i in range(p.n)))
+
+    # -- the run --------------------------------------------------------------------------
+    def run(self) -> int:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+
+        self.out.mkdir(parents=True, exist_ok=True)
+        env = self.environment()
+        os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+        os.environ.pop("ROS_LOCALHOST_ONLY", None)
+        self.grid_view, self.info = ImportanceGrid.from_parameters(self.params)
+        self._drone_index = {self.params.namespace(i + 1): i for i in range(self.params.n)}
+        previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        ctx = rclpy.Context()
+        rclpy.init(context=ctx, domain_id=self.domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        node = rclpy.create_node("mission_recorder", context=ctx)
+        executor = SingleThreadedExecutor(context=ctx)
+        executor.add_node(node)
+        if self.recording_enabled:
+            from .recording import McapRecorder
+            self.recorder = McapRecorder(self.out / "mission.mcap")
+        code = 1
+        started = time.perf_counter()
+        try:
+            first, poses = self.topics()
+            subs = [self._subscribe(node, t, c) for t, c in first]
+            self.start_children(env)
+            self.say(f"[launch] domain {self.domain_id}: {len(self.children)} nodes, logs in "
+                     f"{self.out / 'logs'}")
+            # Pose topics last: the simulator starts once they have every subscriber, and by
+            # then the recorder hears every other topic, so it misses nothing.
+            code = self._wait(executor, lambda: all(s.get_publisher_count() >= 1 for s in subs),
+                              "waiting for every node to publish")
+            if code == 0:
+                for t, c in poses:
+                    self._subscribe(node, t, c)
+                code = self._wait(executor, self.finished, "mission", progress=True)
+            mission_wall = time.perf_counter() - self._mission_start if code == 0 else None
+        finally:
+            bad = self.stop_children()
+            executor.shutdown()
+            node.destroy_node()
+            rclpy.shutdown(context=ctx)
+            if self.recorder is not None:
+                self.recorder.close()
+            for s, h in previous.items():
+                signal.signal(s, h)
+        if code != 0:
+            return code
+        if bad:
+            for name, c in bad:
+                self.say(f"[launch] {name} did not exit cleanly (exit code {c})", err=True)
+            return 1
+        self.write_results(time.perf_counter() - started, mission_wall)
+        return 0
+
+    def _subscribe(self, node, topic, cls):
+        from .nodes.common import CLOCK_QOS, IMPORTANCE_QOS, STATE_QOS
+        qos = IMPORTANCE_QOS if topic in ("/importance", "/importance_map", "/drone_markers") \
+            else CLOCK_QOS if topic == "/clock" else STATE_QOS
+        if self.recorder is not None:
+            self.recorder.add_topic(topic, cls)
+        return node.create_subscription(cls, topic, lambda data, info, t=topic, c=cls:
+                                        self.on_message(t, c, data, info), qos, raw=True)
+
+    def _wait(self, executor, done, what: str, progress: bool = False) -> int:
+        deadline = time.monotonic() + self.timeout
+        last = 0.0
+        self._mission_start = time.perf_counter()
+        while not done():
+            if self.stop_requested:
+                self.say("[launch] interrupted: stopping every node", err=True)
+                return 130
+            dead = self.dead_child()
+            if dead is not None:
+                self.say(f"[launch] {dead.name} exited with code {dead.proc.returncode} while "
+                         f"{what}; its log ({dead.log}):\n{dead.tail()}", err=True)
+                return 1
+            if time.monotonic() > deadline:
+                d = self.data
+                self.say(f"[launch] timed out after {self.timeout:g} s while {what} (received: "
+                         f"{len(d.J)} J, {len(d.j_near)} psi, poses "
+                         f"{[len(d.poses.get(i, {})) for i in range(self.params.n)]}, commands "
+                         f"{[len(d.commands.get(i, [])) for i in range(self.params.n)]})", err=True)
+                return 1
+            executor.spin_once(timeout_sec=0.05)
+            if progress and time.monotonic() - last >= 1.0:
+                last = time.monotonic()
+                self._progress()
+        if progress:
+            self._progress()
+        return 0
+
+    def _progress(self) -> None:
+        d = self.data
+        j = f"  J/J0 = {d.J[-1] / self.info['J0']:.4f}" if d.J else ""
+        self.say(f"[launch] t = {d.clock_ns * 1e-9:6.1f} / {self.params.duration:g} s{j}  "
+                 f"wall {time.perf_counter() - self._mission_start:5.1f} s")
+
+    def _on_signal(self, signum, frame) -> None:
+        self.stop_requested = True
+
+    def say(self, text: str, err: bool = False) -> None:
+        if not self.quiet or err:
+            print(text, file=sys.stderr if err else sys.stdout, flush=True)
+
+    # -- results --------------------------------------------------------------------------
+    def mission_record(self):
+        """The run as the offline simulator's MissionRecord (lock-step rows t = k dt)."""
+        from .sim.mission import MissionRecord
+        p, d = self.params, self.data
+        steps = int(round(p.duration / p.dt))
+        dt_ns = round(p.dt * 1e9)
+        stamps = [k * dt_ns for k in range(steps + 1)]
+        positions = np.array([[d.poses[i][s] for i in range(p.n)] for s in stamps])
+        commands = np.array([[d.commands[i][k] for i in range(p.n)] for k in range(steps + 1)])
+        walls = [d.round_wall.get(s) for s in stamps]
+        step_s = np.array([(b - a) if a is not None and b is not None else np.nan
+                           for a, b in zip(walls[:-1], walls[1:])] + [np.nan])
+        return MissionRecord(np.array(stamps) * 1e-9, np.array(d.J[:steps + 1]),
+                             np.array([d.j_near[s] for s in stamps]), positions, commands, step_s)
+
+    def write_results(self, total_wall: float, mission_wall: float | None) -> None:
+        from .sim.mission import summarise, write_outputs
+        p = self.params
+        if p.timing != "lock_step":
+            self.say("[launch] free-running run: no time series is written (rows would not "
+                     "fall on t = k dt)")
+            return
+        rec = self.mission_record()
+        summary = summarise(rec, self.info, p, p.duration, p.dt, p.solver)
+        summary["mean_step_ms"] = float(np.nanmean(rec.step_seconds) * 1e3)
+        summary["qp_fallbacks"] = None       # counted inside each controller, see its log
+        summary.pop("qp_fallback_examples", None)
+        summary.update({"driver": "ros2", "timing": p.timing, "domain_id": self.domain_id,
+                        "wall_seconds": total_wall, "mission_wall_seconds": mission_wall,
+                        "realtime_factor": p.duration / mission_wall if mission_wall else None})
+        if self.recorder is not None:
+            summary["recording"] = "mission.mcap"
+            summary["recorded_messages"] = dict(self.recorder.counts)
+        write_outputs(self.out, rec, summary)
+        self.say(f"[launch] J({p.duration:g}) / J0 = {summary['J_final_over_J0']:.4f}, min pair "
+                 f"distance {summary['min_pair_distance']:.4f} m, {mission_wall:.2f} s of wall time "
+                 f"for {p.duration:g} s ({summary['realtime_factor']:.1f} x real time); wrote "
+                 f"{self.out}/")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="angle-coverage-launch", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--config", type=Path, default=default_config(),
+                    help="ROS 2 parameter file (default: the paper's case, %(default)s)")
+    ap.add_argument("--duration", type=float, help="mission length [s] (default: control.duration)")
+    ap.add_argument("--out", type=Path, default=Path("results/ros"), help="output folder")
+    ap.add_argument("--timing", choices=TIMING_MODES, help="default: ros.timing")
+    ap.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: a random one in 100-199)")
+    ap.add_argument("--no-record", action="store_true", help="no MCAP recording")
+    ap.add_argument("--timeout", type=float, default=600.0,
+                    help="wall seconds before the run is given up (default %(default)s)")
+    ap.add_argument("--quiet", action="store_true")
+    args = ap.parse_args(argv)
+    overrides = []
+    try:
+        params = load_parameters(args.config)
+        if args.duration is not None:
+            params = params.replace(duration=args.duration)
+            overrides.append(f"control.duration:={args.duration!r}")
+        if args.timing is not None:
+            params = params.replace(timing=args.timing)
+            overrides.append(f"ros.timing:={args.timing}")
+    except ParameterError as e:
+        print(f"angle-coverage-launch: {args.config}: {e}", file=sys.stderr)
+        return 2
+    domain = args.domain_id if args.domain_id is not None else random.randint(100, 199)
+    if not 0 <= domain <= 232:
+        print(f"angle-coverage-launch: --domain-id {domain}: must be in 0..232", file=sys.stderr)
+        return 2
+    launcher = MissionLauncher(params, args.config.resolve(), args.out, overrides, domain,
+                               record=not args.no_record, timeout=args.timeout, quiet=args.quiet)
+    return launcher.run()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

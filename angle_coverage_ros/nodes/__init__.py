@@ -1,0 +1,1 @@
+"""rclpy adapters over the core: parameters -> core objects, messages <-> arrays."""

@@ -1,0 +1,210 @@
+"""What the three nodes share: parameters, QoS, topic names and message conversions."""
+from __future__ import annotations
+
+import array
+import math
+import os
+import sys
+from typing import Callable
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from ..core.field import SquareGrid
+from ..core.parameters import SPECS, MissionParameters, ParameterError, parameters_from_mapping
+
+# psi: a late subscriber must get the latest grid at once (transient local); a few more are
+# kept so that a slow reader such as a recorder misses none of a lock-step run.
+IMPORTANCE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
+                            reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# poses, commands and J: every message of a lock-step round must arrive, also at a reader
+# whose match the writer completes a moment after the reader's (discovery is not symmetric).
+STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+# /clock: what rclpy's time source subscribes with.
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+
+IMPORTANCE_TOPIC = "/importance"
+OBJECTIVE_TOPIC = "/objective"
+MAP_TOPIC = "/importance_map"
+MARKERS_TOPIC = "/drone_markers"
+
+# Layout of the importance message: data[:META] is a header (the multi-array's padding,
+# data_offset = META): stamp [s], x0, y0, cell [m]; then psi row-major over (x, y).
+META = 4
+
+NODE_PARAMETERS = {
+    "drone_id": "controller_node: which drone this controller flies, 1..n",
+    "pose_subscribers": "simulator_node, lock_step: start once every pose topic has this many "
+                        "subscribers (0: n + 1, the importance node and n controllers)",
+}
+
+
+def ns_to_time(t_ns: int) -> Time:
+    return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
+
+
+def time_to_ns(t: Time) -> int:
+    return int(t.sec) * 1_000_000_000 + int(t.nanosec)
+
+
+def declare_mission_parameters(node: Node, extra: dict[str, str] | None = None) -> MissionParameters:
+    """Declare every mission parameter (with its description) and build the validated
+    parameters; a bad, missing or unknown one raises ParameterError naming it."""
+    values = {}
+    for s in SPECS:
+        desc = ParameterDescriptor(name=s.key, description=s.description, dynamic_typing=True)
+        v = node.declare_parameter(s.key, None, desc).value
+        if v is not None:
+            values[s.key] = list(v) if not isinstance(v, (str, int, float, bool)) else v
+    for key, text in (extra or {}).items():
+        node.declare_parameter(key, None, ParameterDescriptor(name=key, description=text,
+                                                              dynamic_typing=True))
+    known = {s.key for s in SPECS} | set(extra or {}) | set(NODE_PARAMETERS)
+    for key, param in getattr(node, "_parameter_overrides", {}).items():
+        if key not in known and key not in ("use_sim_time", "start_type_description_service") \
+                and not key.startswith("qos_overrides."):
+            raise ParameterError(key, param.value, "unknown parameter; known: "
+                                 + ", ".join(s.key for s in SPECS))
+    return parameters_from_mapping(values, extra_keys=frozenset(NODE_PARAMETERS))
+
+
+def node_parameter(node: Node, key: str, default):
+    v = node.get_parameter(key).value
+    return default if v is None else v
+
+
+def pose_topic(p: MissionParameters, drone: int) -> str:
+    return p.namespace(drone) + "/pose"
+
+
+def cmd_topic(p: MissionParameters, drone: int) -> str:
+    return p.namespace(drone) + "/cmd_vel"
+
+
+def command_class(p: MissionParameters):
+    return TwistStamped if p.command_type == "twist_stamped" else Twist
+
+
+# -- importance grid <-> Float64MultiArray ------------------------------------------------
+
+def importance_message(psi: np.ndarray, grid: SquareGrid, t_ns: int) -> Float64MultiArray:
+    msg = Float64MultiArray()
+    nx, ny = psi.shape
+    msg.layout.dim = [MultiArrayDimension(label="x", size=nx, stride=nx * ny),
+                      MultiArrayDimension(label="y", size=ny, stride=ny)]
+    msg.layout.data_offset = META
+    data = np.empty(META + nx * ny)
+    data[:META] = (t_ns * 1e-9, grid.x0, grid.y0, grid.cell)
+    data[META:] = psi.ravel()
+    buf = array.array("d")
+    buf.frombytes(data.tobytes())   # a numpy array would be converted element by element
+    msg.data = buf
+    return msg
+
+
+def read_importance(msg: Float64MultiArray, grid: SquareGrid) -> tuple[np.ndarray, float]:
+    """(psi, stamp [s]) from an importance message; ValueError naming what is wrong."""
+    dims = msg.layout.dim
+    if len(dims) != 2 or (dims[0].label, dims[1].label) != ("x", "y"):
+        raise ValueError("layout must have two dims labelled x and y")
+    nx, ny = int(dims[0].size), int(dims[1].size)
+    if (nx, ny) != grid.shape:
+        raise ValueError(f"grid is {nx} x {ny}, expected {grid.nx} x {grid.ny}")
+    if msg.layout.data_offset != META or len(msg.data) != META + nx * ny:
+        raise ValueError(f"data must hold {META} header values and {nx * ny} squares")
+    data = np.frombuffer(msg.data, dtype=float) if isinstance(msg.data, array.array) \
+        else np.asarray(msg.data, dtype=float)
+    t, x0, y0, cell = data[:META]
+    if not (math.isclose(x0, grid.x0, abs_tol=1e-9) and math.isclose(y0, grid.y0, abs_tol=1e-9)
+            and math.isclose(cell, grid.cell, rel_tol=1e-9)):
+        raise ValueError(f"grid geometry ({x0:g}, {y0:g}, {cell:g}) differs from the "
+                         f"parameters ({grid.x0:g}, {grid.y0:g}, {grid.cell:g})")
+    psi = data[META:].reshape(nx, ny)
+    if not (np.isfinite(psi).all() and (psi >= 0).all()):
+        raise ValueError("psi must be finite and >= 0")
+    return psi, float(t)
+
+
+def pose_message(p: np.ndarray, altitude: float, t_ns: int, frame: str = "world") -> PoseStamped:
+    msg = PoseStamped()
+    msg.header.stamp = ns_to_time(t_ns)
+    msg.header.frame_id = frame
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = float(p[0]), float(p[1]), altitude
+    msg.pose.orientation.w = 1.0
+    return msg
+
+
+def read_pose(msg: PoseStamped) -> tuple[np.ndarray, int]:
+    x, y = msg.pose.position.x, msg.pose.position.y
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise ValueError("position is not finite")
+    return np.array([x, y]), time_to_ns(msg.header.stamp)
+
+
+def command_message(u: np.ndarray, cls, t_ns: int):
+    if cls is TwistStamped:
+        msg = TwistStamped()
+        msg.header.stamp = ns_to_time(t_ns)
+        msg.header.frame_id = "world"
+        tw = msg.twist
+    else:
+        msg = tw = Twist()
+    tw.linear.x, tw.linear.y = float(u[0]), float(u[1])
+    return msg
+
+
+def read_command(msg) -> tuple[np.ndarray, int | None]:
+    tw = msg.twist if isinstance(msg, TwistStamped) else msg
+    u = np.array([tw.linear.x, tw.linear.y])
+    if not np.isfinite(u).all():
+        raise ValueError("velocity is not finite")
+    stamp = time_to_ns(msg.header.stamp) if isinstance(msg, TwistStamped) else None
+    return u, stamp
+
+
+def run_node(factory: Callable[[], Node], name: str, args=None) -> int:
+    """rclpy.init, build the node, spin until shutdown; a bad parameter exits with 2."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    rclpy.init(args=args)
+    node = None
+    try:
+        try:
+            node = factory()
+        except ParameterError as e:
+            print(f"{name}: {e}", file=sys.stderr, flush=True)
+            return 2
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        profile_dir = os.environ.get("ANGLE_COVERAGE_PROFILE_DIR")
+        profiler = None
+        if profile_dir:  # where a node's time goes, for the launcher benchmark
+            import cProfile
+            profiler = cProfile.Profile()
+            profiler.enable()
+        try:
+            executor.spin()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        finally:
+            if profiler is not None:
+                profiler.disable()
+                qualified = (node.get_namespace().strip("/") + "_" + node.get_name()).strip("_")
+                profiler.dump_stats(os.path.join(profile_dir, qualified + ".prof"))
+        return getattr(node, "exit_code", 0)
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()

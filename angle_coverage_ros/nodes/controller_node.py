@@ -1,0 +1,128 @@
+"""controller_node: one per drone; solves the QP (8) and publishes the drone's velocity.
+
+Runs in the drone's namespace (drone_id = i): it reads `pose` and publishes `cmd_vel`
+(relative names, so a remap puts it on a real drone's topics), and reads the other drones'
+poses and psi. Lock-step: it answers each time t once, when psi(t) and every pose stamped t
+have arrived. Free-running: a timer at 1 / dt on the latest inputs; if psi or the drone's own
+pose is older than ros.input_timeout it commands zero velocity.
+"""
+from __future__ import annotations
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+from std_msgs.msg import Float64MultiArray
+
+from ..core.controller import DroneController
+from ..core.importance import ImportanceGrid
+from ..core.kernels import warm_up
+from ..core.parameters import ParameterError
+from .common import (IMPORTANCE_QOS, IMPORTANCE_TOPIC, STATE_QOS, command_class, command_message,
+                     declare_mission_parameters, node_parameter, pose_topic, read_importance,
+                     read_pose)
+from .warnings import RateLimitedWarnings
+
+
+class ControllerNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("controller_node", **kwargs)
+        self.params = p = declare_mission_parameters(self, {"drone_id": "which drone, 1..n"})
+        drone_id = node_parameter(self, "drone_id", None)
+        if not isinstance(drone_id, int) or isinstance(drone_id, bool) or not 1 <= drone_id <= p.n:
+            raise ParameterError("drone_id", drone_id, f"must be an integer in 1..{p.n} "
+                                 "(team.initial_positions holds n drones)")
+        self.i = drone_id - 1
+        self.controller = DroneController.from_parameters(p)
+        self.importance, _ = ImportanceGrid.from_parameters(p)
+        warm_up()
+        self.psi_ns: int | None = None
+        self.poses: dict[int, tuple[np.ndarray, int]] = {}
+        self.answered_ns = -1
+        self.fallbacks = 0
+        self.warn = RateLimitedWarnings(self.get_logger())
+        self.cmd_cls = command_class(p)
+        self.pub = self.create_publisher(self.cmd_cls, "cmd_vel", STATE_QOS)
+        self.create_subscription(Float64MultiArray, IMPORTANCE_TOPIC, self.on_importance,
+                                 IMPORTANCE_QOS)
+        self.pose_topics = {k: ("pose" if k == self.i else pose_topic(p, k + 1)) for k in range(p.n)}
+        for k, topic in self.pose_topics.items():
+            self.create_subscription(PoseStamped, topic, lambda msg, k=k: self.on_pose(k, msg),
+                                     STATE_QOS)
+        if p.timing == "free_running":
+            self.timer = self.create_timer(p.dt, self.on_timer)
+        self.get_logger().info(f"drone {drone_id} of {p.n}, {p.timing}, solver {p.solver}")
+
+    def on_importance(self, msg: Float64MultiArray):
+        try:
+            psi, t = read_importance(msg, self.importance.grid)
+        except ValueError as e:
+            self.warn(IMPORTANCE_TOPIC, str(e))
+            return None
+        t_ns = round(t * 1e9)
+        if self.psi_ns is not None and t_ns < self.psi_ns:
+            self.warn(IMPORTANCE_TOPIC, f"stamp {t:.9f} s is older than the last one")
+            return None
+        self.importance.psi = np.array(psi)   # own copy: the message buffer is read-only
+        self.psi_ns = t_ns
+        return self.try_answer()
+
+    def on_pose(self, k: int, msg: PoseStamped):
+        try:
+            pos, stamp = read_pose(msg)
+        except ValueError as e:
+            self.warn(self.pose_topics[k], str(e))
+            return None
+        last = self.poses.get(k)
+        if last is not None and stamp < last[1]:
+            self.warn(self.pose_topics[k], f"stamp {stamp * 1e-9:.9f} s is older than the last one")
+            return None
+        self.poses[k] = (pos, stamp)
+        return self.try_answer()
+
+    def try_answer(self):
+        """Lock-step: the command for time t once psi(t) and all poses(t) are in; else None."""
+        if self.params.timing != "lock_step" or self.psi_ns is None:
+            return None
+        t = self.psi_ns
+        if t <= self.answered_ns or len(self.poses) < self.params.n:
+            return None
+        if any(s != t for _, s in self.poses.values()):
+            return None
+        self.answered_ns = t
+        return self.publish_command(np.array([self.poses[k][0] for k in range(self.params.n)]), t)
+
+    def on_timer(self):
+        now = self.get_clock().now().nanoseconds
+        limit = round(self.params.input_timeout * 1e9)
+        own = self.poses.get(self.i)
+        if self.psi_ns is None or own is None or now - self.psi_ns > limit or now - own[1] > limit:
+            return self.publish_zero(now, "inputs are stale")
+        # other drones keep their last known position (safer than forgetting them)
+        positions = np.array([self.poses.get(k, own)[0] if k != self.i else own[0]
+                              for k in range(self.params.n)])
+        return self.publish_command(positions, now)
+
+    def publish_command(self, positions: np.ndarray, t_ns: int):
+        result, _ = self.controller.command(self.importance, positions, self.i)
+        if result.fallback:
+            self.fallbacks += 1
+            self.warn("cmd_vel", f"QP fallback (braking): {result.reason}")
+        msg = command_message(result.u, self.cmd_cls, t_ns)
+        self.pub.publish(msg)
+        return msg
+
+    def publish_zero(self, t_ns: int, why: str):
+        self.warn("cmd_vel", f"zero velocity: {why}")
+        msg = command_message(np.zeros(2), self.cmd_cls, t_ns)
+        self.pub.publish(msg)
+        return msg
+
+
+def main(args=None) -> int:
+    from .common import run_node
+    return run_node(lambda: ControllerNode(), "controller_node", args)
+
+
+if __name__ == "__main__":
+    import sys
+    sys.exit(main())

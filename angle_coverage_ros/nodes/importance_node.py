@@ -1,0 +1,167 @@
+"""importance_node: holds psi, integrates its decay from the drones' poses, publishes it.
+
+Lock-step: once the poses of every drone stamped t have arrived, psi is decayed from the
+previous stamp to t with the previous poses held (the core's exact step) and psi(t) and J(t)
+are published. Free-running: a timer at 1 / dt decays psi with the latest fresh poses.
+"""
+from __future__ import annotations
+
+import array
+import math
+
+import numpy as np
+from geometry_msgs.msg import Point, PoseStamped
+from nav_msgs.msg import OccupancyGrid
+from rclpy.node import Node
+from std_msgs.msg import ColorRGBA, Float64, Float64MultiArray
+from visualization_msgs.msg import Marker, MarkerArray
+
+from ..core.importance import ImportanceGrid
+from ..core.kernels import warm_up
+from .common import (IMPORTANCE_QOS, IMPORTANCE_TOPIC, MAP_TOPIC, MARKERS_TOPIC, OBJECTIVE_TOPIC,
+                     STATE_QOS, declare_mission_parameters, importance_message, ns_to_time,
+                     pose_topic, read_pose)
+from .warnings import RateLimitedWarnings
+
+
+class ImportanceNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("importance_node", **kwargs)
+        self.params = p = declare_mission_parameters(self)
+        self.importance, self.info = ImportanceGrid.from_parameters(p)
+        warm_up()
+        self.dt_ns = round(p.dt * 1e9)
+        self.t_ns: int | None = None          # time psi belongs to (None: no poses yet)
+        self.positions: np.ndarray | None = None   # poses at t_ns, held until the next set
+        self.pending: dict[int, dict[int, np.ndarray]] = {}
+        self.latest: dict[int, tuple[np.ndarray, int]] = {}
+        self.next_view_ns = 0
+        self.warn = RateLimitedWarnings(self.get_logger())
+        self.pub_psi = self.create_publisher(Float64MultiArray, IMPORTANCE_TOPIC, IMPORTANCE_QOS)
+        self.pub_j = self.create_publisher(Float64, OBJECTIVE_TOPIC, STATE_QOS)
+        self.pub_map = self.create_publisher(OccupancyGrid, MAP_TOPIC, IMPORTANCE_QOS)
+        self.pub_markers = self.create_publisher(MarkerArray, MARKERS_TOPIC, IMPORTANCE_QOS)
+        self.subs = [self.create_subscription(PoseStamped, pose_topic(p, i + 1),
+                                              lambda msg, i=i: self.on_pose(i, msg), STATE_QOS)
+                     for i in range(p.n)]
+        if p.timing == "free_running":
+            self.timer = self.create_timer(p.dt, self.on_timer)
+        self.get_logger().info(
+            f"psi over {self.importance.grid.nx} x {self.importance.grid.ny} squares from "
+            f"m = {self.info['m']} cells ({self.info['cells_outside']} outside P), "
+            f"J0 = {self.info['J0']:.6g}; {p.timing}, {p.n} drones")
+
+    # -- inputs -------------------------------------------------------------------------
+    def on_pose(self, i: int, msg: PoseStamped) -> list:
+        """Returns the messages this pose caused to be published."""
+        topic = pose_topic(self.params, i + 1)
+        try:
+            pos, stamp = read_pose(msg)
+        except ValueError as e:
+            self.warn(topic, str(e))
+            return []
+        last = self.latest.get(i)
+        if last is not None and stamp < last[1]:
+            self.warn(topic, f"stamp {stamp * 1e-9:.9f} s is older than the last one")
+            return []
+        self.latest[i] = (pos, stamp)
+        if self.params.timing != "lock_step":
+            return []
+        if self.t_ns is not None and stamp <= self.t_ns:
+            return []       # a set for this time was already complete
+        self.pending.setdefault(stamp, {})[i] = pos
+        if len(self.pending[stamp]) < self.params.n:
+            return []
+        positions = np.array([self.pending[stamp][k] for k in range(self.params.n)])
+        for s in [s for s in self.pending if s <= stamp]:
+            del self.pending[s]
+        return self.advance(stamp, positions)
+
+    def on_timer(self) -> list:
+        now = self.get_clock().now().nanoseconds
+        limit = round(self.params.input_timeout * 1e9)
+        fresh = [p for p, s in self.latest.values() if now - s <= limit]
+        return self.advance(now, np.array(fresh).reshape(-1, 2), hold=False)
+
+    # -- the step -----------------------------------------------------------------------
+    def advance(self, t_ns: int, positions: np.ndarray, hold: bool = True) -> list:
+        """Decay psi from t_ns' predecessor to t_ns and publish psi(t_ns) and J(t_ns).
+
+        hold: decay with the poses of the previous set (lock-step, the offline simulator's
+        order); otherwise with these poses (free-running, latest inputs)."""
+        if self.t_ns is not None and t_ns > self.t_ns:
+            elapsed = t_ns - self.t_ns
+            dt = self.params.dt if elapsed == self.dt_ns else elapsed * 1e-9
+            used = self.positions if hold else positions
+            if used is not None and len(used):
+                self.importance.decay(used, dt)
+        elif self.t_ns is not None:
+            return []
+        self.t_ns, self.positions = t_ns, positions
+        out = [importance_message(self.importance.psi, self.importance.grid, t_ns),
+               Float64(data=self.importance.objective())]
+        self.pub_psi.publish(out[0])
+        self.pub_j.publish(out[1])
+        if t_ns >= self.next_view_ns:
+            self.next_view_ns = t_ns + round(self.params.visualization_period * 1e9)
+            view = [self.map_message(t_ns), self.markers_message(t_ns, positions)]
+            self.pub_map.publish(view[0])
+            self.pub_markers.publish(view[1])
+            out += view
+        return out
+
+    # -- RViz -----------------------------------------------------------------------------
+    def map_message(self, t_ns: int) -> OccupancyGrid:
+        """psi as an occupancy grid, 0..100 relative to the initial maximum."""
+        g, psi = self.importance.grid, self.importance.psi
+        msg = OccupancyGrid()
+        msg.header.stamp = ns_to_time(t_ns)
+        msg.header.frame_id = "world"
+        msg.info.resolution = float(g.cell)
+        msg.info.width, msg.info.height = g.nx, g.ny
+        msg.info.origin.position.x, msg.info.origin.position.y = g.x0, g.y0
+        msg.info.origin.orientation.w = 1.0
+        top = getattr(self, "_psi_top", None) or float(psi.max()) or 1.0
+        self._psi_top = top
+        # OccupancyGrid is row-major in y (rows) then x (columns)
+        cells = np.clip(np.rint(100.0 * psi.T / top), 0, 100).astype(np.int8)
+        buf = array.array("b")
+        buf.frombytes(cells.tobytes())
+        msg.data = buf
+        return msg
+
+    def markers_message(self, t_ns: int, positions: np.ndarray) -> MarkerArray:
+        """Each drone as a sphere and its 2-sigma view circle on the drone plane."""
+        arr = MarkerArray()
+        z = self.params.altitude
+        r = 2.0 * self.params.sigma
+        for i, p in enumerate(positions):
+            for kind in (Marker.SPHERE, Marker.LINE_STRIP):
+                m = Marker()
+                m.header.stamp = ns_to_time(t_ns)
+                m.header.frame_id = "world"
+                m.ns = "drones" if kind == Marker.SPHERE else "view"
+                m.id = i
+                m.type = kind
+                m.action = Marker.ADD
+                m.pose.orientation.w = 1.0
+                m.color = ColorRGBA(r=1.0, g=0.1, b=0.1, a=1.0)
+                if kind == Marker.SPHERE:
+                    m.pose.position.x, m.pose.position.y, m.pose.position.z = float(p[0]), float(p[1]), z
+                    m.scale.x = m.scale.y = m.scale.z = 0.08
+                else:
+                    m.scale.x = 0.01
+                    m.points = [Point(x=float(p[0] + r * math.cos(a)), y=float(p[1] + r * math.sin(a)), z=z)
+                                for a in np.linspace(0, 2 * math.pi, 33)]
+                arr.markers.append(m)
+        return arr
+
+
+def main(args=None) -> int:
+    from .common import run_node
+    return run_node(lambda: ImportanceNode(), "importance_node", args)
+
+
+if __name__ == "__main__":
+    import sys
+    sys.exit(main())

@@ -1,0 +1,152 @@
+"""simulator_node: the kinematic model p' = u for every drone; publishes poses and /clock.
+
+Lock-step: it publishes /clock and every pose at time t, waits until every controller has
+answered for t, then integrates to t + dt. Each step runs as fast as the controllers answer;
+a command missing for ros.lockstep_timeout wall seconds holds that drone still for the step.
+Free-running: a wall-clock timer at 1 / dt integrates the latest commands; a drone whose
+command is older than ros.command_timeout is held still.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from ..core.parameters import ParameterError
+from .common import (CLOCK_QOS, STATE_QOS, cmd_topic, command_class, declare_mission_parameters, node_parameter,
+                     ns_to_time, pose_message, pose_topic, read_command)
+from .warnings import RateLimitedWarnings
+
+class SimulatorNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("simulator_node", **kwargs)
+        self.params = p = declare_mission_parameters(
+            self, {"pose_subscribers": "lock_step: start once every pose topic has this many "
+                                       "subscribers (0: n + 1)"})
+        if self.get_parameter("use_sim_time").value:
+            raise ParameterError("use_sim_time", True, "must be false for the simulator: it is "
+                                 "the node that publishes /clock")
+        subs = node_parameter(self, "pose_subscribers", 0)
+        if not isinstance(subs, int) or isinstance(subs, bool) or subs < 0:
+            raise ParameterError("pose_subscribers", subs, "must be an integer >= 0")
+        self.expected_subscribers = subs or p.n + 1
+        self.positions = p.initial_positions_array()
+        self.commands = np.zeros((p.n, 2))
+        self.command_time = np.full(p.n, -np.inf)    # wall time of each drone's latest command
+        self.dt_ns = round(p.dt * 1e9)
+        self.end_ns = round(p.duration * 1e9)
+        self.k = 0
+        self.awaiting: set[int] = set()
+        self.round_started = 0.0
+        self.started = False
+        self.finished = False
+        self.held_steps = 0
+        self.warn = RateLimitedWarnings(self.get_logger())
+        self.cmd_cls = command_class(p)
+        self.pub_clock = self.create_publisher(Clock, "/clock", CLOCK_QOS)
+        self.pub_pose = [self.create_publisher(PoseStamped, pose_topic(p, i + 1), STATE_QOS)
+                         for i in range(p.n)]
+        self.cmd_topics = [cmd_topic(p, i + 1) for i in range(p.n)]
+        for i, topic in enumerate(self.cmd_topics):
+            self.create_subscription(self.cmd_cls, topic, lambda msg, i=i: self.on_command(i, msg),
+                                     STATE_QOS)
+        if p.timing == "lock_step":
+            self.timer = self.create_timer(0.02, self.on_lockstep_timer)
+        else:
+            self.timer = self.create_timer(p.dt, self.on_free_timer)
+        self.get_logger().info(f"{p.n} drones, dt = {p.dt:g} s, {p.duration:g} s, {p.timing}")
+
+    @property
+    def t_ns(self) -> int:
+        return self.k * self.dt_ns
+
+    def ready(self) -> bool:
+        """Every pose topic read by the expected nodes and every controller publishing."""
+        return (all(pub.get_subscription_count() >= self.expected_subscribers for pub in self.pub_pose)
+                and all(self.count_publishers(t) >= 1 for t in self.cmd_topics))
+
+    def publish_state(self) -> list:
+        t = self.t_ns
+        out = [Clock(clock=ns_to_time(t))]
+        self.pub_clock.publish(out[0])
+        for i, pub in enumerate(self.pub_pose):
+            msg = pose_message(self.positions[i], self.params.altitude, t)
+            pub.publish(msg)
+            out.append(msg)
+        return out
+
+    # -- lock-step ------------------------------------------------------------------------
+    def open_round(self) -> list:
+        self.awaiting = set(range(self.params.n))
+        self.round_started = time.monotonic()
+        return self.publish_state()
+
+    def on_lockstep_timer(self):
+        if not self.started:
+            if self.ready():
+                self.started = True
+                self.get_logger().info("every node is up: starting")
+                return self.open_round()
+            return None
+        if self.awaiting and not self.finished and \
+                time.monotonic() - self.round_started > self.params.lockstep_timeout:
+            for i in sorted(self.awaiting):
+                self.warn(self.cmd_topics[i], f"no command for t = {self.t_ns * 1e-9:.3f} s "
+                          f"within {self.params.lockstep_timeout:g} s: holding the drone still")
+                self.commands[i] = 0.0
+            self.held_steps += 1
+            self.awaiting.clear()
+            return self.close_round()
+        return None
+
+    def on_command(self, i: int, msg):
+        try:
+            u, stamp = read_command(msg)
+        except ValueError as e:
+            self.warn(self.cmd_topics[i], str(e))
+            return None
+        if self.params.timing != "lock_step":
+            self.commands[i] = u
+            self.command_time[i] = time.monotonic()
+            return None
+        if i not in self.awaiting or (stamp is not None and stamp != self.t_ns):
+            return None     # not for the open round (late, early or duplicate)
+        self.commands[i] = u
+        self.awaiting.discard(i)
+        return self.close_round() if not self.awaiting else None
+
+    def close_round(self):
+        if self.t_ns >= self.end_ns:
+            if not self.finished:
+                self.finished = True
+                self.get_logger().info(f"mission complete at t = {self.t_ns * 1e-9:g} s")
+            return None
+        self.positions = self.positions + self.params.dt * self.commands
+        self.k += 1
+        return self.open_round()
+
+    # -- free-running ---------------------------------------------------------------------
+    def on_free_timer(self):
+        if self.t_ns >= self.end_ns:
+            self.finished = True
+            return None
+        stale = time.monotonic() - self.command_time > self.params.command_timeout
+        u = np.where(stale[:, None], 0.0, self.commands)
+        if self.k > 0:
+            self.positions = self.positions + self.params.dt * u
+        out = self.publish_state()
+        self.k += 1
+        return out
+
+
+def main(args=None) -> int:
+    from .common import run_node
+    return run_node(lambda: SimulatorNode(), "simulator_node", args)
+
+
+if __name__ == "__main__":
+    import sys
+    sys.exit(main())

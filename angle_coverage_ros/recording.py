@@ -1,0 +1,100 @@
+"""MCAP recording of raw ROS 2 messages, readable by ros2 bag and Foxglove.
+
+Each channel carries CDR bytes as received; its schema is the message's full "ros2msg"
+definition: the .msg text, then every dependency once, depth first in sorted order, each
+after a line of 80 '=' and "MSG: pkg/Type" (what rosbag2 writes).
+"""
+from __future__ import annotations
+
+import os
+import re
+import sys
+from pathlib import Path
+
+PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
+              "int32", "uint32", "int64", "uint64", "string", "wstring"}
+SEPARATOR = "=" * 80
+
+
+def type_name(msg_class) -> str:
+    """geometry_msgs.msg.PoseStamped -> 'geometry_msgs/msg/PoseStamped'."""
+    pkg, ns = msg_class.__module__.split(".")[:2]
+    return f"{pkg}/{ns}/{msg_class.__name__}"
+
+
+def _msg_text(pkg: str, name: str) -> str:
+    prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    for prefix in prefixes + [sys.prefix]:
+        path = Path(prefix) / "share" / pkg / "msg" / f"{name}.msg"
+        if path.is_file():
+            return path.read_text(encoding="utf-8")
+    raise FileNotFoundError(f"{pkg}/msg/{name}.msg is in no prefix of AMENT_PREFIX_PATH or {sys.prefix}")
+
+
+def _dependencies(text: str, pkg: str) -> set[str]:
+    deps = set()
+    for line in text.splitlines():
+        line = line.strip()
+        if not line or line.startswith("#"):
+            continue
+        tok = re.sub(r"<=\d+$", "", re.sub(r"\[[^\]]*\]$", "", line.split()[0]))
+        if tok in PRIMITIVES:
+            continue
+        parts = tok.split("/")
+        deps.add(f"{parts[0]}/{parts[-1]}" if len(parts) > 1 else f"{pkg}/{tok}")
+    return deps
+
+
+def full_definition(name: str) -> str:
+    """The concatenated definition of 'pkg/msg/Type'."""
+    seen: set[str] = set()
+
+    def walk(pkg: str, msg: str) -> str:
+        text = _msg_text(pkg, msg)
+        out = text
+        for dep in sorted(_dependencies(text, pkg)):
+            if dep not in seen:
+                seen.add(dep)
+                out += f"\n{SEPARATOR}\nMSG: {dep}\n" + walk(*dep.split("/"))
+        return out
+
+    pkg, _, msg = name.split("/")
+    return walk(pkg, msg)
+
+
+class McapRecorder:
+    """Writes raw messages of registered topics to one MCAP file."""
+
+    def __init__(self, path: Path):
+        from mcap.writer import CompressionType, Writer
+        self._file = open(path, "wb")
+        # LZ4: a lock-step run must not wait for the recorder; zstd costs several times more CPU
+        self._writer = Writer(self._file, compression=CompressionType.LZ4)
+        self._writer.start(profile="ros2", library="angle_coverage_ros")
+        self._channels: dict[str, int] = {}
+        self._schemas: dict[str, int] = {}
+        self._seq: dict[str, int] = {}
+        self.counts: dict[str, int] = {}
+
+    def add_topic(self, topic: str, msg_class) -> None:
+        name = type_name(msg_class)
+        if name not in self._schemas:
+            self._schemas[name] = self._writer.register_schema(
+                name=name, encoding="ros2msg", data=full_definition(name).encode())
+        self._channels[topic] = self._writer.register_channel(
+            topic=topic, message_encoding="cdr", schema_id=self._schemas[name])
+        self._seq[topic] = 0
+        self.counts[topic] = 0
+
+    def write(self, topic: str, data: bytes, log_ns: int, publish_ns: int) -> None:
+        self._writer.add_message(channel_id=self._channels[topic], data=bytes(data),
+                                 sequence=self._seq[topic], log_time=log_ns,
+                                 publish_time=publish_ns or log_ns)
+        self._seq[topic] += 1
+        self.counts[topic] += 1
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._writer.finish()
+            self._file.close()
+            self._file = None

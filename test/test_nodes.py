@@ -1,0 +1,133 @@
+"""Node logic without spinning: real rclpy nodes, callbacks called with real messages."""
+import os
+
+import numpy as np
+import pytest
+import rclpy
+from geometry_msgs.msg import PoseStamped, Twist
+from std_msgs.msg import Float64, Float64MultiArray
+
+from angle_coverage_ros.core.parameters import ParameterError
+from angle_coverage_ros.nodes.common import (META, importance_message, ns_to_time, read_importance)
+from angle_coverage_ros.nodes.controller_node import ControllerNode
+from angle_coverage_ros.nodes.importance_node import ImportanceNode
+from angle_coverage_ros.nodes.simulator_node import SimulatorNode
+from angle_coverage_ros.paths import default_config
+from angle_coverage_ros.sim.mission import run_mission
+
+
+@pytest.fixture(scope="module")
+def ctx():
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=(os.getpid() % 50) + 151)
+    yield context
+    rclpy.shutdown(context=context)
+
+
+def make(cls, ctx, *params, config=None):
+    args = ["--ros-args", "--params-file", str(config or default_config())]
+    for p in params:
+        args += ["-p", p]
+    return cls(context=ctx, cli_args=args, use_global_arguments=False)
+
+
+def of_type(msgs, cls):
+    return [m for m in msgs if isinstance(m, cls)]
+
+
+def test_lock_step_round_trip_reproduces_the_offline_mission(ctx, paper):
+    """Drive the three nodes' callbacks by hand for 5 s: J(t) equals the offline simulator's."""
+    sim = make(SimulatorNode, ctx)
+    imp = make(ImportanceNode, ctx)
+    ctrls = [make(ControllerNode, ctx, f"drone_id:={i + 1}") for i in range(paper.n)]
+    offline, _ = run_mission(paper, duration=5.0)
+    try:
+        J = []
+        out = sim.open_round()
+        for k in range(len(offline.t)):
+            poses = of_type(out, PoseStamped)
+            assert len(poses) == paper.n
+            psi_msgs = []
+            for i, msg in enumerate(poses):
+                psi_msgs += imp.on_pose(i, msg)
+            arr = of_type(psi_msgs, Float64MultiArray)
+            assert len(arr) == 1                       # one psi per complete pose set
+            J.append(of_type(psi_msgs, Float64)[0].data)
+            cmds = []
+            for c in ctrls:
+                for j, msg in enumerate(poses):
+                    assert c.on_pose(j, msg) is None   # psi(t) not in yet
+                cmds.append(c.on_importance(arr[0]))
+            for c in ctrls:
+                assert c.on_importance(arr[0]) is None  # answered once per time
+            np.testing.assert_array_equal([[m.linear.x, m.linear.y] for m in cmds], offline.commands[k])
+            if k == len(offline.t) - 1:
+                break
+            for i, msg in enumerate(cmds[:-1]):
+                assert sim.on_command(i, msg) is None  # waits for the last drone
+            out = sim.on_command(paper.n - 1, cmds[-1])
+            np.testing.assert_array_equal(sim.positions, offline.positions[k + 1])
+        np.testing.assert_allclose(J, offline.J, rtol=1e-12)
+    finally:
+        for n in [sim, imp, *ctrls]:
+            n.destroy_node()
+
+
+def test_importance_message_round_trip(paper, paper_importance):
+    msg = importance_message(paper_importance.psi, paper_importance.grid, 12_300_000_000)
+    assert msg.layout.data_offset == META and [d.label for d in msg.layout.dim] == ["x", "y"]
+    psi, t = read_importance(msg, paper_importance.grid)
+    assert t == pytest.approx(12.3)
+    np.testing.assert_array_equal(psi, paper_importance.psi)
+
+
+def test_bad_inputs_are_dropped_and_state_kept(ctx, paper, paper_importance):
+    c = make(ControllerNode, ctx, "drone_id:=2")
+    imp = make(ImportanceNode, ctx)
+    try:
+        good = importance_message(paper_importance.psi, paper_importance.grid, 0)
+        c.on_importance(good)
+        before = c.importance.psi.copy()
+        wrong = importance_message(paper_importance.psi[:50], paper_importance.grid, 10**8)
+        nan = importance_message(paper_importance.psi * np.nan, paper_importance.grid, 10**8)
+        for bad in (wrong, nan):
+            assert c.on_importance(bad) is None
+        np.testing.assert_array_equal(c.importance.psi, before)
+        assert c.warn.dropped == 2
+        pose = PoseStamped()
+        pose.header.stamp = ns_to_time(10**8)
+        pose.pose.position.x = float("inf")
+        assert imp.on_pose(0, pose) == [] and c.on_pose(0, pose) is None
+        pose.pose.position.x = 0.3
+        imp.on_pose(0, pose)
+        pose.header.stamp = ns_to_time(0)         # backwards
+        assert imp.on_pose(0, pose) == []
+        assert imp.warn.dropped == 2
+    finally:
+        c.destroy_node()
+        imp.destroy_node()
+
+
+def test_bad_parameters_stop_the_node(ctx, tmp_path):
+    with pytest.raises(ParameterError, match="'drone_id'"):
+        make(ControllerNode, ctx, "drone_id:=4")
+    with pytest.raises(ParameterError, match="'drone_id'"):
+        make(ControllerNode, ctx)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(default_config().read_text().replace("sigma: 0.1", "sigma: -0.1"))
+    with pytest.raises(ParameterError, match="'coverage.sigma'.*must be > 0"):
+        make(ImportanceNode, ctx, config=bad)
+    unknown = tmp_path / "unknown.yaml"
+    unknown.write_text(default_config().read_text().replace("sigma: 0.1", "sigma: 0.1\n      sigmaa: 2.0"))
+    with pytest.raises(ParameterError, match="'coverage.sigmaa'.*unknown"):
+        make(SimulatorNode, ctx, config=unknown)
+
+
+def test_free_running_controller_brakes_on_stale_inputs(ctx, paper_importance):
+    c = make(ControllerNode, ctx, "drone_id:=1", "ros.timing:=free_running")
+    try:
+        msg = c.on_timer()                     # nothing received yet
+        assert isinstance(msg, Twist) and (msg.linear.x, msg.linear.y) == (0.0, 0.0)
+    finally:
+        c.destroy_node()
