@@ -64,7 +64,7 @@ class Collected:
 
 
 def node_commands(params: MissionParameters, config: Path, overrides: list[str],
-                  pose_subscribers: int) -> list[tuple[str, list[str]]]:
+                  recorders: int = 1) -> list[tuple[str, list[str]]]:
     """(name, argv) of every node process, as `ros2 run` would start them."""
     def argv(node, *extra):
         cmd = [sys.executable, "-m", NODE_MODULES[node], "--ros-args", "--params-file", str(config)]
@@ -72,14 +72,15 @@ def node_commands(params: MissionParameters, config: Path, overrides: list[str],
             cmd += ["-p", o]
         return cmd + list(extra)
 
-    out = [("importance_node", argv("importance_node", "-p", "use_sim_time:=true"))]
+    out = [("importance_node", argv("importance_node", "-p", "use_sim_time:=true",
+                                    "-p", f"expected_readers:={params.n + recorders}"))]
     for i in range(1, params.n + 1):
         ns = params.namespace(i)
         out.append((f"{ns.strip('/')}/controller_node",
                     argv("controller_node", "-r", f"__ns:={ns}", "-p", f"drone_id:={i}",
-                         "-p", "use_sim_time:=true")))
+                         "-p", "use_sim_time:=true", "-p", f"expected_readers:={1 + recorders}")))
     out.append(("simulator_node", argv("simulator_node", "-p",
-                                       f"pose_subscribers:={pose_subscribers}")))
+                                       f"expected_readers:={params.n + 1 + recorders}")))
     return out
 
 
@@ -107,8 +108,7 @@ class MissionLauncher:
     def start_children(self, env: dict) -> None:
         logs = self.out / "logs"
         logs.mkdir(parents=True, exist_ok=True)
-        for name, argv in node_commands(self.params, self.config, self.overrides,
-                                        self.params.n + 2):
+        for name, argv in node_commands(self.params, self.config, self.overrides):
             child = Child(name, argv, logs / (name.replace("/", "_") + ".log"))
             child.start(env)
             self.children.append(child)
@@ -269,9 +269,9 @@ class MissionLauncher:
         return 0
 
     def _subscribe(self, node, topic, cls):
-        from .nodes.common import CLOCK_QOS, IMPORTANCE_QOS, STATE_QOS
+        from .nodes.common import IMPORTANCE_QOS, STATE_QOS
         qos = IMPORTANCE_QOS if topic in ("/importance", "/importance_map", "/drone_markers") \
-            else CLOCK_QOS if topic == "/clock" else STATE_QOS
+            else STATE_QOS
         if self.recorder is not None:
             self.recorder.add_topic(topic, cls)
         return node.create_subscription(cls, topic, lambda data, info, t=topic, c=cls:

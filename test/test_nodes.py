@@ -38,9 +38,11 @@ def of_type(msgs, cls):
 
 def test_lock_step_round_trip_reproduces_the_offline_mission(ctx, paper):
     """Drive the three nodes' callbacks by hand for 5 s: J(t) equals the offline simulator's."""
-    sim = make(SimulatorNode, ctx)
-    imp = make(ImportanceNode, ctx)
-    ctrls = [make(ControllerNode, ctx, f"drone_id:={i + 1}") for i in range(paper.n)]
+    # expected_readers:=0: publish without waiting for DDS matches (callbacks are called here)
+    sim = make(SimulatorNode, ctx, "expected_readers:=0")
+    imp = make(ImportanceNode, ctx, "expected_readers:=0")
+    ctrls = [make(ControllerNode, ctx, f"drone_id:={i + 1}", "expected_readers:=0")
+             for i in range(paper.n)]
     offline, _ = run_mission(paper, duration=5.0)
     try:
         J = []
@@ -83,8 +85,8 @@ def test_importance_message_round_trip(paper, paper_importance):
 
 
 def test_bad_inputs_are_dropped_and_state_kept(ctx, paper, paper_importance):
-    c = make(ControllerNode, ctx, "drone_id:=2")
-    imp = make(ImportanceNode, ctx)
+    c = make(ControllerNode, ctx, "drone_id:=2", "expected_readers:=0")
+    imp = make(ImportanceNode, ctx, "expected_readers:=0")
     try:
         good = importance_message(paper_importance.psi, paper_importance.grid, 0)
         c.on_importance(good)
@@ -122,6 +124,24 @@ def test_bad_parameters_stop_the_node(ctx, tmp_path):
     unknown.write_text(default_config().read_text().replace("sigma: 0.1", "sigma: 0.1\n      sigmaa: 2.0"))
     with pytest.raises(ParameterError, match="'coverage.sigmaa'.*unknown"):
         make(SimulatorNode, ctx, config=unknown)
+
+
+def test_first_publication_waits_for_every_reader(ctx, paper):
+    """Lock-step: with readers expected but not matched, a complete pose set is deferred."""
+    imp = make(ImportanceNode, ctx, "expected_readers:=5")
+    try:
+        sent = []
+        for i, p in enumerate(paper.initial_positions_array()):
+            msg = PoseStamped()
+            msg.pose.position.x, msg.pose.position.y = float(p[0]), float(p[1])
+            sent += imp.on_pose(i, msg)
+        assert sent == [] and imp.deferred is not None and imp.t_ns is None
+        assert imp.on_gate_timer() == []           # still nobody listening
+        imp.expected_readers = 0
+        out = imp.on_gate_timer()
+        assert isinstance(out[0], Float64MultiArray) and imp.t_ns == 0
+    finally:
+        imp.destroy_node()
 
 
 def test_free_running_controller_brakes_on_stale_inputs(ctx, paper_importance):

@@ -11,6 +11,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
@@ -29,10 +30,8 @@ STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
-# /clock: what rclpy's time source subscribes with.
-CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                       reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE)
+# For timers that must run while sim time stands still (lock-step start-up, watchdogs).
+STEADY_CLOCK = Clock(clock_type=ClockType.STEADY_TIME)
 
 IMPORTANCE_TOPIC = "/importance"
 OBJECTIVE_TOPIC = "/objective"
@@ -45,9 +44,29 @@ META = 4
 
 NODE_PARAMETERS = {
     "drone_id": "controller_node: which drone this controller flies, 1..n",
-    "pose_subscribers": "simulator_node, lock_step: start once every pose topic has this many "
-                        "subscribers (0: n + 1, the importance node and n controllers)",
+    "expected_readers": "lock_step: a node publishes its first message only once each of its "
+                        "topics has this many matched readers (default: the nodes of the "
+                        "graph itself; a recorder adds one; 0: do not wait)",
 }
+
+
+def expected_readers(node: Node, default: int) -> int:
+    """The expected_readers parameter (declared here), refusing anything but an int >= 0."""
+    node.declare_parameter("expected_readers", None, ParameterDescriptor(
+        name="expected_readers", description=NODE_PARAMETERS["expected_readers"],
+        dynamic_typing=True))
+    v = node.get_parameter("expected_readers").value
+    if v is None:
+        return default
+    if not isinstance(v, int) or isinstance(v, bool) or v < 0:
+        raise ParameterError("expected_readers", v, "must be an integer >= 0")
+    return v
+
+
+def readers_matched(publishers, expected: int) -> bool:
+    """Every publisher sees `expected` readers. Checked on the writer's side: a reader can
+    match a writer before the writer matches it, and what is published in between is lost."""
+    return all(p.get_subscription_count() >= expected for p in publishers)
 
 
 def ns_to_time(t_ns: int) -> Time:

@@ -17,9 +17,9 @@ from ..core.controller import DroneController
 from ..core.importance import ImportanceGrid
 from ..core.kernels import warm_up
 from ..core.parameters import ParameterError
-from .common import (IMPORTANCE_QOS, IMPORTANCE_TOPIC, STATE_QOS, command_class, command_message,
-                     declare_mission_parameters, node_parameter, pose_topic, read_importance,
-                     read_pose)
+from .common import (IMPORTANCE_QOS, IMPORTANCE_TOPIC, STATE_QOS, STEADY_CLOCK, command_class,
+                     command_message, declare_mission_parameters, expected_readers,
+                     node_parameter, pose_topic, read_importance, read_pose, readers_matched)
 from .warnings import RateLimitedWarnings
 
 
@@ -27,6 +27,7 @@ class ControllerNode(Node):
     def __init__(self, **kwargs):
         super().__init__("controller_node", **kwargs)
         self.params = p = declare_mission_parameters(self, {"drone_id": "which drone, 1..n"})
+        self.expected_readers = expected_readers(self, 1)     # the simulator
         drone_id = node_parameter(self, "drone_id", None)
         if not isinstance(drone_id, int) or isinstance(drone_id, bool) or not 1 <= drone_id <= p.n:
             raise ParameterError("drone_id", drone_id, f"must be an integer in 1..{p.n} "
@@ -50,6 +51,9 @@ class ControllerNode(Node):
                                      STATE_QOS)
         if p.timing == "free_running":
             self.timer = self.create_timer(p.dt, self.on_timer)
+        else:
+            # steady clock: sim time stands still until the first round completes
+            self.gate_timer = self.create_timer(0.005, self.on_gate_timer, clock=STEADY_CLOCK)
         self.get_logger().info(f"drone {drone_id} of {p.n}, {p.timing}, solver {p.solver}")
 
     def on_importance(self, msg: Float64MultiArray):
@@ -88,8 +92,16 @@ class ControllerNode(Node):
             return None
         if any(s != t for _, s in self.poses.values()):
             return None
+        if self.answered_ns < 0 and not readers_matched([self.pub], self.expected_readers):
+            return None             # first command waits for every reader; the timer retries
         self.answered_ns = t
         return self.publish_command(np.array([self.poses[k][0] for k in range(self.params.n)]), t)
+
+    def on_gate_timer(self):
+        if self.answered_ns >= 0:
+            self.gate_timer.cancel()
+            return None
+        return self.try_answer()
 
     def on_timer(self):
         now = self.get_clock().now().nanoseconds

@@ -19,8 +19,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 from ..core.importance import ImportanceGrid
 from ..core.kernels import warm_up
 from .common import (IMPORTANCE_QOS, IMPORTANCE_TOPIC, MAP_TOPIC, MARKERS_TOPIC, OBJECTIVE_TOPIC,
-                     STATE_QOS, declare_mission_parameters, importance_message, ns_to_time,
-                     pose_topic, read_pose)
+                     STATE_QOS, STEADY_CLOCK, declare_mission_parameters, expected_readers,
+                     importance_message, ns_to_time, pose_topic, read_pose, readers_matched)
 from .warnings import RateLimitedWarnings
 
 
@@ -28,6 +28,8 @@ class ImportanceNode(Node):
     def __init__(self, **kwargs):
         super().__init__("importance_node", **kwargs)
         self.params = p = declare_mission_parameters(self)
+        self.expected_readers = expected_readers(self, p.n)   # of psi: the controllers
+        self.deferred: tuple[int, np.ndarray] | None = None
         self.importance, self.info = ImportanceGrid.from_parameters(p)
         warm_up()
         self.dt_ns = round(p.dt * 1e9)
@@ -46,6 +48,9 @@ class ImportanceNode(Node):
                      for i in range(p.n)]
         if p.timing == "free_running":
             self.timer = self.create_timer(p.dt, self.on_timer)
+        else:
+            # steady clock: sim time stands still until the first round completes
+            self.gate_timer = self.create_timer(0.005, self.on_gate_timer, clock=STEADY_CLOCK)
         self.get_logger().info(
             f"psi over {self.importance.grid.nx} x {self.importance.grid.ny} squares from "
             f"m = {self.info['m']} cells ({self.info['cells_outside']} outside P), "
@@ -75,6 +80,22 @@ class ImportanceNode(Node):
         positions = np.array([self.pending[stamp][k] for k in range(self.params.n)])
         for s in [s for s in self.pending if s <= stamp]:
             del self.pending[s]
+        if self.t_ns is None and not self.gate_open():
+            self.deferred = (stamp, positions)    # first publication waits for every reader
+            return []
+        return self.advance(stamp, positions)
+
+    def gate_open(self) -> bool:
+        """psi is read by the controllers and any recorder; J and the RViz view by recorders."""
+        recorders = max(0, self.expected_readers - self.params.n)
+        return (readers_matched([self.pub_psi], self.expected_readers)
+                and readers_matched([self.pub_j, self.pub_map, self.pub_markers], recorders))
+
+    def on_gate_timer(self) -> list:
+        if self.deferred is None or not self.gate_open():
+            return []
+        (stamp, positions), self.deferred = self.deferred, None
+        self.gate_timer.cancel()
         return self.advance(stamp, positions)
 
     def on_timer(self) -> list:

@@ -16,23 +16,20 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from ..core.parameters import ParameterError
-from .common import (CLOCK_QOS, STATE_QOS, cmd_topic, command_class, declare_mission_parameters, node_parameter,
-                     ns_to_time, pose_message, pose_topic, read_command)
+from .common import (STATE_QOS, cmd_topic, command_class, declare_mission_parameters,
+                     expected_readers, ns_to_time, pose_message, pose_topic, read_command,
+                     readers_matched)
 from .warnings import RateLimitedWarnings
 
 class SimulatorNode(Node):
     def __init__(self, **kwargs):
         super().__init__("simulator_node", **kwargs)
-        self.params = p = declare_mission_parameters(
-            self, {"pose_subscribers": "lock_step: start once every pose topic has this many "
-                                       "subscribers (0: n + 1)"})
+        self.params = p = declare_mission_parameters(self)
         if self.get_parameter("use_sim_time").value:
             raise ParameterError("use_sim_time", True, "must be false for the simulator: it is "
                                  "the node that publishes /clock")
-        subs = node_parameter(self, "pose_subscribers", 0)
-        if not isinstance(subs, int) or isinstance(subs, bool) or subs < 0:
-            raise ParameterError("pose_subscribers", subs, "must be an integer >= 0")
-        self.expected_subscribers = subs or p.n + 1
+        # the importance node and every controller read each pose and /clock
+        self.expected_readers = expected_readers(self, p.n + 1)
         self.positions = p.initial_positions_array()
         self.commands = np.zeros((p.n, 2))
         self.command_time = np.full(p.n, -np.inf)    # wall time of each drone's latest command
@@ -46,7 +43,8 @@ class SimulatorNode(Node):
         self.held_steps = 0
         self.warn = RateLimitedWarnings(self.get_logger())
         self.cmd_cls = command_class(p)
-        self.pub_clock = self.create_publisher(Clock, "/clock", CLOCK_QOS)
+        # reliable and transient local: matches rclpy's time sources and a late recorder alike
+        self.pub_clock = self.create_publisher(Clock, "/clock", STATE_QOS)
         self.pub_pose = [self.create_publisher(PoseStamped, pose_topic(p, i + 1), STATE_QOS)
                          for i in range(p.n)]
         self.cmd_topics = [cmd_topic(p, i + 1) for i in range(p.n)]
@@ -65,7 +63,7 @@ class SimulatorNode(Node):
 
     def ready(self) -> bool:
         """Every pose topic read by the expected nodes and every controller publishing."""
-        return (all(pub.get_subscription_count() >= self.expected_subscribers for pub in self.pub_pose)
+        return (readers_matched(self.pub_pose + [self.pub_clock], self.expected_readers)
                 and all(self.count_publishers(t) >= 1 for t in self.cmd_topics))
 
     def publish_state(self) -> list:
