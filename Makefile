@@ -1,4 +1,4 @@
-# The two commands:  make mission  (the paper's mission, results in results/paper/)
+# The two commands:  make mission  (the paper's mission through the ROS 2 graph: results/paper/)
 #                    make test     (the whole test suite)
 # Both create .venv/ with everything they need on first use.
 PYTHON ?= python3
@@ -7,7 +7,7 @@ PY     := $(VENV)/bin/python
 OUT    ?= results/paper
 STAMP  := $(VENV)/.installed
 
-.PHONY: mission test bench venv clean
+.PHONY: mission sim test bench bench-ros venv clean
 
 venv: $(STAMP)
 
@@ -19,7 +19,10 @@ $(STAMP): setup.py package.xml
 	@touch $@
 
 mission: $(STAMP)
-	$(VENV)/bin/angle-coverage-sim --config config/paper.yaml --duration 40 --out $(OUT)
+	$(VENV)/bin/angle-coverage-launch --config config/paper.yaml --duration 40 --out $(OUT)
+
+sim: $(STAMP)
+	$(VENV)/bin/angle-coverage-sim --config config/paper.yaml --duration 40 --out results/sim
 
 # pytest exits 5 when it collected no test: that is a failure here.
 test: $(STAMP)
@@ -28,6 +31,9 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_step.py
+
+bench-ros: $(STAMP)
+	$(PY) benchmarks/bench_launch.py
 
 clean:
 	rm -rf $(VENV) results build *.egg-info
