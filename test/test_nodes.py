@@ -151,3 +151,21 @@ def test_free_running_controller_brakes_on_stale_inputs(ctx, paper_importance):
         assert isinstance(msg, Twist) and (msg.linear.x, msg.linear.y) == (0.0, 0.0)
     finally:
         c.destroy_node()
+
+
+def test_free_running_simulator_holds_a_drone_whose_commands_stop(ctx, paper):
+    sim = make(SimulatorNode, ctx, "ros.timing:=free_running")
+    try:
+        start = paper.initial_positions_array()
+        sim.on_free_timer()                                   # publishes t = 0, nothing moves
+        cmd = Twist()
+        cmd.linear.x = 0.5
+        sim.on_command(0, cmd)                                # drone 1 flies, 2 and 3 never do
+        sim.on_free_timer()
+        np.testing.assert_allclose(sim.positions[0], start[0] + [0.05, 0.0])
+        np.testing.assert_array_equal(sim.positions[1:], start[1:])
+        sim.command_time[0] -= paper.command_timeout + 0.01   # drone 1's command goes stale
+        sim.on_free_timer()
+        np.testing.assert_allclose(sim.positions[0], start[0] + [0.05, 0.0])
+    finally:
+        sim.destroy_node()

@@ -98,3 +98,43 @@ def test_launcher_names_a_node_that_dies(tmp_path):
     assert proc.returncode == 1
     assert "controller_node exited with code 2" in proc.stderr
     assert "'control.solver'" in proc.stderr
+
+
+def node_processes(domain: int) -> list[int]:
+    """Pids of this package's node processes running on ROS_DOMAIN_ID = domain."""
+    pids = []
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            cmd = (proc / "cmdline").read_bytes()
+            env = (proc / "environ").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if b"angle_coverage_ros.nodes." in cmd and f"ROS_DOMAIN_ID={domain}".encode() in env:
+            pids.append(int(proc.name))
+    return pids
+
+
+def test_ctrl_c_stops_every_node(tmp_path):
+    import signal
+    import time
+    domain = 188
+    proc = subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.launcher", "--out",
+                             str(tmp_path / "out"), "--duration", "100000", "--domain-id",
+                             str(domain), "--no-record"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:   # until the mission is under way
+            line = proc.stdout.readline()
+            if line.startswith("[launch] t =") and "J/J0" in line:
+                break
+        assert len(node_processes(domain)) == 5
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(60) == 130
+        assert "interrupted" in proc.stderr.read()
+        assert node_processes(domain) == []          # no orphans
+    finally:
+        if proc.poll() is None:
+            proc.kill()
