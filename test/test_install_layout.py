@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 import rclpy
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import Twist
 from rclpy.executors import SingleThreadedExecutor
 
 from angle_coverage_ros.nodes.common import STATE_QOS
@@ -51,25 +51,27 @@ def venv_env(**extra) -> dict:
     return env
 
 
-def answers_on_pose(exe: Path, config: Path, env: dict, domain: int) -> None:
-    """Start the installed simulator free-running and receive a pose from it."""
+def answers_on_its_topic(exe: Path, config: Path, env: dict, domain: int) -> None:
+    """Start the installed controller of drone 1 free-running (on wall time) and receive its
+    command: with no psi or pose yet, the documented zero velocity."""
     env = {**env, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     proc = subprocess.Popen([str(exe), "--ros-args", "--params-file", str(config),
-                             "-p", "ros.timing:=free_running"], env=env,
+                             "-p", "ros.timing:=free_running", "-r", "__ns:=/drone1",
+                             "-p", "drone_id:=1"], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)
     try:
         node = rclpy.create_node("layout_probe", context=ctx)
         got = []
-        node.create_subscription(PoseStamped, "/drone1/pose", got.append, STATE_QOS)
+        node.create_subscription(Twist, "/drone1/cmd_vel", got.append, STATE_QOS)
         ex = SingleThreadedExecutor(context=ctx)
         ex.add_node(node)
         deadline = time.monotonic() + 60
         while not got and time.monotonic() < deadline and proc.poll() is None:
             ex.spin_once(timeout_sec=0.1)
         assert got, proc.stdout.read().decode() if proc.poll() is not None else "no pose in 60 s"
-        assert got[0].pose.position.x == pytest.approx(1.0)
+        assert (got[0].linear.x, got[0].linear.y) == (0.0, 0.0)
         node.destroy_node()
     finally:
         rclpy.shutdown(context=ctx)
@@ -95,7 +97,7 @@ def test_colcon_build_installs_executables_and_marker(tmp_path):
     site = next((prefix / "lib").glob("python3*/site-packages"))
     env = venv_env(PYTHONPATH=f"{site}{os.pathsep}{os.environ.get('PYTHONPATH', '')}",
                    AMENT_PREFIX_PATH=f"{prefix}{os.pathsep}{sys.prefix}")
-    answers_on_pose(ros2_run([prefix], "simulator_node"), config, env, 190)
+    answers_on_its_topic(ros2_run([prefix], "controller_node"), config, env, 190)
 
 
 def test_pip_install_puts_executables_where_ros2_run_looks(tmp_path):
@@ -113,5 +115,5 @@ def test_pip_install_puts_executables_where_ros2_run_looks(tmp_path):
     assert (prefix / "share" / PACKAGE / "config" / "paper.yaml").is_file()
     site = next((prefix / "lib").glob("python3*/site-packages"))
     env = venv_env(PYTHONPATH=str(site))
-    answers_on_pose(ros2_run([prefix], "simulator_node"),
+    answers_on_its_topic(ros2_run([prefix], "controller_node"),
                     prefix / "share" / PACKAGE / "config" / "paper.yaml", env, 191)

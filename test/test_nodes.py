@@ -25,11 +25,11 @@ def ctx():
     rclpy.shutdown(context=context)
 
 
-def make(cls, ctx, *params, config=None):
+def make(cls, ctx, *params, config=None, namespace=None):
     args = ["--ros-args", "--params-file", str(config or default_config())]
     for p in params:
         args += ["-p", p]
-    return cls(context=ctx, cli_args=args, use_global_arguments=False)
+    return cls(context=ctx, cli_args=args, use_global_arguments=False, namespace=namespace)
 
 
 def of_type(msgs, cls):
@@ -154,10 +154,18 @@ def test_free_running_controller_brakes_on_stale_inputs(ctx, paper_importance):
 
 
 def test_free_running_simulator_holds_a_drone_whose_commands_stop(ctx, paper):
-    sim = make(SimulatorNode, ctx, "ros.timing:=free_running")
+    import time
+    sim = make(SimulatorNode, ctx, "ros.timing:=free_running", "expected_readers:=0")
+    ctrls = []
     try:
         start = paper.initial_positions_array()
-        sim.on_free_timer()                                   # publishes t = 0, nothing moves
+        assert sim.on_free_timer() is None                    # no controller is up yet
+        ctrls = [make(ControllerNode, ctx, f"drone_id:={i + 1}", namespace=f"/drone{i + 1}")
+                 for i in range(paper.n)]
+        deadline = time.monotonic() + 20
+        while not sim.ready() and time.monotonic() < deadline:   # discovery of their cmd_vel
+            time.sleep(0.05)
+        assert len(sim.on_free_timer()) == 1 + paper.n        # publishes t = 0, nothing moves
         cmd = Twist()
         cmd.linear.x = 0.5
         sim.on_command(0, cmd)                                # drone 1 flies, 2 and 3 never do
@@ -168,4 +176,5 @@ def test_free_running_simulator_holds_a_drone_whose_commands_stop(ctx, paper):
         sim.on_free_timer()
         np.testing.assert_allclose(sim.positions[0], start[0] + [0.05, 0.0])
     finally:
-        sim.destroy_node()
+        for n in [sim, *ctrls]:
+            n.destroy_node()

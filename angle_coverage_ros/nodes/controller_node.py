@@ -118,13 +118,13 @@ class ControllerNode(Node):
         result, _ = self.controller.command(self.importance, positions, self.i)
         if result.fallback:
             self.fallbacks += 1
-            self.warn("cmd_vel", f"QP fallback (braking): {result.reason}")
+            self.warn("cmd_vel", f"QP fallback (braking): {result.reason}", dropped=False)
         msg = command_message(result.u, self.cmd_cls, t_ns)
         self.pub.publish(msg)
         return msg
 
     def publish_zero(self, t_ns: int, why: str):
-        self.warn("cmd_vel", f"zero velocity: {why}")
+        self.warn("cmd_vel", f"zero velocity: {why}", dropped=False)
         msg = command_message(np.zeros(2), self.cmd_cls, t_ns)
         self.pub.publish(msg)
         return msg

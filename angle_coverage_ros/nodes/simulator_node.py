@@ -93,7 +93,8 @@ class SimulatorNode(Node):
                 time.monotonic() - self.round_started > self.params.lockstep_timeout:
             for i in sorted(self.awaiting):
                 self.warn(self.cmd_topics[i], f"no command for t = {self.t_ns * 1e-9:.3f} s "
-                          f"within {self.params.lockstep_timeout:g} s: holding the drone still")
+                          f"within {self.params.lockstep_timeout:g} s: holding the drone still",
+                          dropped=False)
                 self.commands[i] = 0.0
             self.held_steps += 1
             self.awaiting.clear()
@@ -128,14 +129,21 @@ class SimulatorNode(Node):
 
     # -- free-running ---------------------------------------------------------------------
     def on_free_timer(self):
-        if self.t_ns >= self.end_ns:
-            self.finished = True
+        if self.finished:
             return None
+        if not self.started:        # the clock starts once every node is up, as in lock-step
+            if not self.ready():
+                return None
+            self.started = True
+            self.get_logger().info("every node is up: starting")
         stale = time.monotonic() - self.command_time > self.params.command_timeout
         u = np.where(stale[:, None], 0.0, self.commands)
         if self.k > 0:
             self.positions = self.positions + self.params.dt * u
         out = self.publish_state()
+        if self.t_ns >= self.end_ns:
+            self.finished = True
+            self.get_logger().info(f"mission complete at t = {self.t_ns * 1e-9:g} s")
         self.k += 1
         return out
 

@@ -11,13 +11,15 @@ class RateLimitedWarnings:
         self._count: dict[tuple[str, str], int] = {}
         self.dropped = 0
 
-    def __call__(self, topic: str, reason: str) -> None:
-        self.dropped += 1
+    def __call__(self, topic: str, reason: str, dropped: bool = True) -> None:
+        """Log `reason` for `topic`; dropped: a message on it was discarded."""
+        self.dropped += dropped
         key = (topic, reason.split(" ")[0])
         self._count[key] = self._count.get(key, 0) + 1
         now = time.monotonic()
         if now - self._last.get(key, -1e9) >= self.period:
             n = self._count.pop(key)
-            more = f" ({n} such messages dropped)" if n > 1 else ""
-            self.logger.warning(f"dropped a message on {topic}: {reason}{more}")
+            what = "dropped a message on " if dropped else ""
+            more = f" ({n} times)" if n > 1 else ""
+            self.logger.warning(f"{what}{topic}: {reason}{more}")
             self._last[key] = now
