@@ -23,6 +23,7 @@ import numpy as np
 from .core.importance import ImportanceGrid
 from .core.parameters import TIMING_MODES, MissionParameters, ParameterError, load_parameters
 from .paths import default_config
+from .sim.mission import snapshot_steps
 
 NODE_MODULES = {"importance_node": "angle_coverage_ros.nodes.importance_node",
                 "controller_node": "angle_coverage_ros.nodes.controller_node",
@@ -60,6 +61,7 @@ class Collected:
     j_near: dict[int, float] = field(default_factory=dict)                     # t_ns -> J_near
     psi_waiting: dict[int, np.ndarray] = field(default_factory=dict)
     round_wall: dict[int, float] = field(default_factory=dict)                 # t_ns -> wall time
+    snapshots: dict[int, np.ndarray] = field(default_factory=dict)             # t_ns -> psi
     clock_ns: int = 0
 
 
@@ -176,6 +178,8 @@ class MissionLauncher:
             psi, t = read_importance(deserialize_message(data, cls), self.grid_view.grid)
             t_ns = round(t * 1e9)
             d.psi_waiting[t_ns] = psi.copy()
+            if t_ns in self._snapshot_ns:
+                d.snapshots[t_ns] = d.psi_waiting[t_ns]
             self._near(t_ns)
         elif topic.endswith("/pose"):
             i = self._drone_of(topic)
@@ -223,6 +227,8 @@ class MissionLauncher:
         os.environ.pop("ROS_LOCALHOST_ONLY", None)
         self.grid_view, self.info = ImportanceGrid.from_parameters(self.params)
         self._drone_index = {self.params.namespace(i + 1): i for i in range(self.params.n)}
+        dt_ns = round(self.params.dt * 1e9)
+        self._snapshot_ns = {k * dt_ns for k in snapshot_steps(self.params.duration, self.params.dt)}
         previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         ctx = rclpy.Context()
         rclpy.init(context=ctx, domain_id=self.domain_id,
@@ -332,9 +338,11 @@ class MissionLauncher:
         step_s = np.array([(b - a) if a is not None and b is not None else np.nan
                            for a, b in zip(walls[:-1], walls[1:])] + [np.nan])
         return MissionRecord(np.array(stamps) * 1e-9, np.array(d.J[:steps + 1]),
-                             np.array([d.j_near[s] for s in stamps]), positions, commands, step_s)
+                             np.array([d.j_near[s] for s in stamps]), positions, commands, step_s,
+                             psi_snapshots={s * 1e-9: psi for s, psi in sorted(d.snapshots.items())})
 
     def write_results(self, total_wall: float, mission_wall: float | None) -> None:
+        from .report import write_report
         from .sim.mission import summarise, write_outputs
         p = self.params
         if p.timing != "lock_step":
@@ -353,6 +361,7 @@ class MissionLauncher:
             summary["recording"] = "mission.mcap"
             summary["recorded_messages"] = dict(self.recorder.counts)
         write_outputs(self.out, rec, summary)
+        write_report(self.out, rec, summary, p, self.grid_view.grid)
         self.say(f"[launch] J({p.duration:g}) / J0 = {summary['J_final_over_J0']:.4f}, min pair "
                  f"distance {summary['min_pair_distance']:.4f} m, {mission_wall:.2f} s of wall time "
                  f"for {p.duration:g} s ({summary['realtime_factor']:.1f} x real time); wrote "

@@ -83,3 +83,28 @@ def test_cli_refuses_a_bad_parameter(tmp_path):
     assert proc.returncode == 2
     assert "'coverage.sigma'" in proc.stderr and "must be > 0" in proc.stderr
     assert not (tmp_path / "o").exists()
+
+
+def assert_report(out, summary):
+    """The figures exist and are not blank; report.md's numbers are summary.json's."""
+    import matplotlib.image as mpimg
+    from angle_coverage_ros.report import FIGURES
+    for name in FIGURES:
+        img = mpimg.imread(out / name)
+        assert img.shape[0] > 300 and img.shape[1] > 500, name
+        assert img[..., :3].std() > 0.05, name          # not a blank canvas
+    text = (out / "report.md").read_text()
+    for name in FIGURES:
+        assert f"]({name})" in text
+    assert f"{summary['corr_u1_Jnear']:.4f}" in text
+    assert f"{summary['min_pair_distance']:.6f} m" in text
+    assert f"{summary['mean_step_ms']:.3f} ms" in text
+    assert f"{summary['J_final'] / summary['J0']:.4f} |" in text
+
+
+def test_cli_writes_figures_and_report(tmp_path, paper):
+    out = tmp_path / "run"
+    proc = subprocess.run([sys.executable, "-m", "angle_coverage_ros.sim.cli", "--duration", "10",
+                           "--out", str(out), "--quiet"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert_report(out, json.loads((out / "summary.json").read_text()))

@@ -10,6 +10,7 @@ import pytest
 
 from angle_coverage_ros.paths import default_config
 from angle_coverage_ros.sim.mission import run_mission
+from test_mission import assert_report
 
 DURATION = 10.0
 
@@ -50,6 +51,7 @@ def test_ros_J_equals_the_offline_simulator(ros_run, paper):
     s = json.loads((out / "summary.json").read_text())
     assert s["driver"] == "ros2" and s["J_final"] == pytest.approx(offline.J[-1], rel=1e-9)
     assert s["realtime_factor"] > 1.0
+    assert_report(out, s)
 
 
 def test_recording_holds_every_topic_with_the_expected_counts(ros_run, paper):

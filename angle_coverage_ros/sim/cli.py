@@ -6,7 +6,9 @@ import sys
 from pathlib import Path
 
 from ..core.parameters import SOLVERS, ParameterError, load_parameters
+from ..core.field import SquareGrid
 from ..paths import default_config
+from ..report import write_report
 from .mission import ProgressLine, run_mission, summarise, write_outputs
 
 
@@ -32,6 +34,7 @@ def main(argv: list[str] | None = None) -> int:
     rec, info = run_mission(params, progress=progress)
     summary = summarise(rec, info, params, params.duration, params.dt, params.solver)
     write_outputs(args.out, rec, summary)
+    write_report(args.out, rec, summary, params, SquareGrid.from_parameters(params))
     print(f"m = {summary['m']} cells ({summary['cells_outside']} seen only from outside P, "
           f"dropped), l = {summary['l']} squares, A = {summary['A']:.6g}")
     print(f"J(0) = {summary['J0']:.6g}, J({params.duration:g}) = {summary['J_final']:.6g} "

@@ -30,6 +30,13 @@ class MissionRecord:
     step_seconds: np.ndarray   # wall time of controller + importance update per step
     fallbacks: int = 0
     fallback_reasons: list[str] = field(default_factory=list)
+    psi_snapshots: dict[float, np.ndarray] = field(default_factory=dict)   # t -> psi(t)
+
+
+def snapshot_steps(duration: float, dt: float, count: int = 5) -> set[int]:
+    """The steps of Fig. 2's snapshots: t = 0, duration / 4, ..., duration."""
+    steps = int(round(duration / dt))
+    return {int(round(k * steps / (count - 1))) for k in range(count)}
 
 
 def pair_distances(positions: np.ndarray) -> np.ndarray:
@@ -58,11 +65,14 @@ def run_mission(params: MissionParameters, duration: float | None = None, dt: fl
     rec = MissionRecord(np.arange(steps + 1) * dt, np.zeros(steps + 1), np.zeros(steps + 1),
                         np.zeros((steps + 1, n, 2)), np.zeros((steps + 1, n, 2)), np.zeros(steps + 1))
     near = 2.0 * params.sigma
+    snaps = snapshot_steps(duration, dt)
     warm_up()   # load (or compile) the kernels before the clock runs
     for k in range(steps + 1):
         rec.J[k] = importance.objective()
         rec.J_near[k] = importance.objective_near(pos[0], near)
         rec.positions[k] = pos
+        if k in snaps:
+            rec.psi_snapshots[float(rec.t[k])] = importance.psi.copy()
         t0 = time.perf_counter()
         results = controller.team_commands(importance, pos)
         u = np.array([r.u for r in results])

@@ -1,0 +1,144 @@
+"""Figures of a mission in the paper's layout (Figs. 2, 3a, 3b) and a report.md embedding them.
+
+Both drivers call write_report() after writing summary.json, so the figures and the report's
+numbers come from the same record.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .core.field import SquareGrid
+from .core.parameters import MissionParameters
+
+PAPER_STEP_MS = 57.9   # the paper's compressed algorithm per time step (i7-8650U)
+FIGURES = ("fig2_psi.png", "fig3a_objective.png", "fig3b_speed_vs_jnear.png")
+
+
+def _pyplot():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def fig2_psi(path: Path, rec, params: MissionParameters, grid: SquareGrid) -> None:
+    """psi over P at the snapshot times, with the drones, their trails and 2-sigma circles."""
+    plt = _pyplot()
+    times = sorted(rec.psi_snapshots)
+    fig, axes = plt.subplots(1, len(times), figsize=(3.3 * len(times) + 1.2, 3.6),
+                             constrained_layout=True, squeeze=False)
+    top = max(float(psi.max()) for psi in rec.psi_snapshots.values()) or 1.0
+    extent = (grid.x0, grid.x1, grid.y0, grid.y1)
+    for ax, t in zip(axes[0], times):
+        im = ax.imshow(rec.psi_snapshots[t].T, origin="lower", extent=extent, cmap="jet",
+                       vmin=0.0, vmax=top, interpolation="nearest")
+        k = int(np.argmin(np.abs(rec.t - t)))
+        for i in range(rec.positions.shape[1]):
+            trail = rec.positions[:k + 1, i]
+            ax.plot(trail[:, 0], trail[:, 1], color="white", lw=0.8, alpha=0.9)
+            ax.plot(*rec.positions[k, i], "o", color="white", mec="black", ms=5)
+            ax.add_patch(plt.Circle(rec.positions[k, i], 2 * params.sigma, fill=False,
+                                    color="red", lw=1.4))
+        ax.set_title(f"t = {t:g} s")
+        ax.set_xlabel("x [m]")
+        ax.set_xlim(grid.x0, grid.x1)
+        ax.set_ylim(grid.y0, grid.y1)
+        ax.set_aspect("equal")
+    axes[0][0].set_ylabel("y [m]")
+    fig.colorbar(im, ax=axes[0].tolist(), shrink=0.85, label="psi (cells' importance per square)")
+    fig.suptitle("Importance psi over the drone field; drones, trails and 2-sigma view circles (red)")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def fig3a_objective(path: Path, rec, J0: float) -> None:
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 3.8), constrained_layout=True)
+    ax.plot(rec.t, rec.J, color="tab:blue")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("J [m^3 rad^2]")
+    ax.set_xlim(rec.t[0], rec.t[-1])
+    ax.set_ylim(0, 1.05 * J0)
+    ax.grid(alpha=0.3)
+    right = ax.twinx()
+    right.set_ylim(0, 1.05)
+    right.set_ylabel("J / J0")
+    ax.set_title(f"Objective J(t): J({rec.t[-1]:g} s) / J0 = {rec.J[-1] / J0:.3f}")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def fig3b_speed_vs_jnear(path: Path, rec, corr) -> None:
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 3.8), constrained_layout=True)
+    speed = np.linalg.norm(rec.commands[:, 0], axis=1)
+    ax.plot(rec.t, speed, color="tab:blue", label="|u1|")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("|u1| [m/s]", color="tab:blue")
+    ax.set_xlim(rec.t[0], rec.t[-1])
+    ax.grid(alpha=0.3)
+    right = ax.twinx()
+    right.plot(rec.t, rec.J_near, color="tab:orange", label="J_near")
+    right.set_ylabel("J_near [m^3 rad^2]", color="tab:orange")
+    c = "n/a" if corr is None else f"{corr:.2f}"
+    ax.set_title(f"Drone 1: speed against importance within 2 sigma (Pearson r = {c})")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _at(rec, t: float) -> int | None:
+    k = int(np.argmin(np.abs(rec.t - t)))
+    return k if abs(rec.t[k] - t) < 1e-9 else None
+
+
+def report_text(rec, summary: dict) -> str:
+    J0 = summary["J0"]
+    rows = []
+    for t in (10.0, 20.0, 30.0, 40.0):
+        k = _at(rec, t)
+        if k is not None:
+            rows.append(f"| {t:g} | {rec.J[k]:.6g} | {rec.J[k] / J0:.4f} |")
+    corr = summary["corr_u1_Jnear"]
+    dist = summary["min_pair_distance"]
+    step = summary["mean_step_ms"]
+    driver = summary.get("driver", "offline")
+    step_what = ("wall time of one lock-step round of the whole ROS 2 graph" if driver == "ros2"
+                 else "controller and importance update, all drones")
+    lines = [
+        "# Mission report",
+        "",
+        f"{summary['n']} drones, {summary['duration']:g} s, dt = {summary['dt']:g} s, solver "
+        f"{summary['solver']}, {driver} driver. Virtual field: m = {summary['m']} cells of "
+        f"A = {summary['A']:.6g}, compressed onto l = {summary['l']} squares; J0 = m A = "
+        f"{J0:.6g}.",
+        "",
+        "![psi snapshots](fig2_psi.png)",
+        "",
+        "| t [s] | J | J / J0 |",
+        "|---|---|---|",
+        *rows,
+        "",
+        "![J(t)](fig3a_objective.png)",
+        "",
+        "![speed and J_near](fig3b_speed_vs_jnear.png)",
+        "",
+        "| quantity | value |",
+        "|---|---|",
+        f"| Pearson correlation of \\|u1\\| and J_near | {'n/a' if corr is None else f'{corr:.4f}'} |",
+        f"| minimum distance between two drones | {'n/a' if dist is None else f'{dist:.6f} m'} |",
+        f"| compute per step ({step_what}) | {step:.3f} ms (the paper: {PAPER_STEP_MS} ms) |",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def write_report(out: Path, rec, summary: dict, params: MissionParameters, grid: SquareGrid) -> None:
+    """DIR/fig2_psi.png, fig3a_objective.png, fig3b_speed_vs_jnear.png and report.md."""
+    out = Path(out)
+    if rec.psi_snapshots:
+        fig2_psi(out / FIGURES[0], rec, params, grid)
+    fig3a_objective(out / FIGURES[1], rec, summary["J0"])
+    fig3b_speed_vs_jnear(out / FIGURES[2], rec, summary["corr_u1_Jnear"])
+    (out / "report.md").write_text(report_text(rec, summary))
