@@ -95,6 +95,8 @@ class MissionLauncher:
         self.children: list[Child] = []
         self.data = Collected()
         self.recorder = None
+        self.raw: dict[str, list[tuple[bytes, float]]] = {}
+        self._classes: dict[str, type] = {}
         self.stop_requested = False
         self.grid_view = None
 
@@ -159,39 +161,46 @@ class MissionLauncher:
         poses = [(pose_topic(p, i + 1), PoseStamped) for i in range(p.n)]
         return first, poses
 
-    def on_message(self, topic: str, cls, data: bytes, info: dict) -> None:
-        from rclpy.serialization import deserialize_message
-
-        from .nodes.common import (IMPORTANCE_TOPIC, OBJECTIVE_TOPIC, read_command, read_importance,
-                                   read_pose, time_to_ns)
+    def on_message(self, topic: str, data: bytes, info: dict) -> None:
+        """Record and keep the raw bytes; decoding waits for the end of the run, so that the
+        recorder never falls behind a lock-step mission."""
         now = time.time_ns()
         if self.recorder is not None:
             self.recorder.write(topic, data, info.get("received_timestamp", now) or now,
                                 info.get("source_timestamp", 0))
-        d = self.data
-        if topic == OBJECTIVE_TOPIC:
-            d.J.append(deserialize_message(data, cls).data)
-        elif topic == "/clock":
-            d.clock_ns = time_to_ns(deserialize_message(data, cls).clock)
-            d.round_wall.setdefault(d.clock_ns, time.perf_counter())
-        elif topic == IMPORTANCE_TOPIC:
-            psi, t = read_importance(deserialize_message(data, cls), self.grid_view.grid)
-            t_ns = round(t * 1e9)
-            d.psi_waiting[t_ns] = psi.copy()
-            if t_ns in self._snapshot_ns:
-                d.snapshots[t_ns] = d.psi_waiting[t_ns]
+        self.raw.setdefault(topic, []).append((bytes(data), time.perf_counter()))
+
+    def decode(self) -> None:
+        """Fill self.data from every message received, in order."""
+        from rclpy.serialization import deserialize_message
+
+        from .nodes.common import (IMPORTANCE_TOPIC, OBJECTIVE_TOPIC, read_command, read_importance,
+                                   read_pose, time_to_ns)
+        d = self.data = Collected()
+        for topic, cls in self._classes.items():
+            for data, wall in self.raw.get(topic, []):
+                msg = deserialize_message(data, cls)
+                if topic == OBJECTIVE_TOPIC:
+                    d.J.append(msg.data)
+                elif topic == "/clock":
+                    d.clock_ns = time_to_ns(msg.clock)
+                    d.round_wall.setdefault(d.clock_ns, wall)
+                elif topic == IMPORTANCE_TOPIC:
+                    psi, t = read_importance(msg, self.grid_view.grid)
+                    t_ns = round(t * 1e9)
+                    d.psi_waiting[t_ns] = psi.copy()
+                    if t_ns in self._snapshot_ns:
+                        d.snapshots[t_ns] = d.psi_waiting[t_ns]
+                elif topic.endswith("/pose"):
+                    pos, t_ns = read_pose(msg)
+                    d.poses.setdefault(self._drone_of(topic), {})[t_ns] = pos
+                elif topic.endswith("/cmd_vel"):
+                    i = self._drone_of(topic)
+                    u, stamp = read_command(msg)
+                    d.commands.setdefault(i, []).append(u)
+                    d.command_stamps.setdefault(i, []).append(stamp)
+        for t_ns in list(d.psi_waiting):
             self._near(t_ns)
-        elif topic.endswith("/pose"):
-            i = self._drone_of(topic)
-            pos, t_ns = read_pose(deserialize_message(data, cls))
-            d.poses.setdefault(i, {})[t_ns] = pos
-            if i == 0:
-                self._near(t_ns)
-        elif topic.endswith("/cmd_vel"):
-            i = self._drone_of(topic)
-            u, stamp = read_command(deserialize_message(data, cls))
-            d.commands.setdefault(i, []).append(u)
-            d.command_stamps.setdefault(i, []).append(stamp)
 
     def _drone_of(self, topic: str) -> int:
         return self._drone_index[topic.rsplit("/", 1)[0]]
@@ -206,14 +215,29 @@ class MissionLauncher:
         d.j_near[t_ns] = self.grid_view.objective_near(p1, 2.0 * self.params.sigma)
         del d.psi_waiting[t_ns]
 
+    def count(self, topic: str) -> int:
+        return len(self.raw.get(topic, []))
+
+    def latest(self, topic: str):
+        from rclpy.serialization import deserialize_message
+        if not self.raw.get(topic):
+            return None
+        return deserialize_message(self.raw[topic][-1][0], self._classes[topic])
+
+    def clock_ns(self) -> int:
+        from .nodes.common import time_to_ns
+        msg = self.latest("/clock")
+        return 0 if msg is None else time_to_ns(msg.clock)
+
     def finished(self) -> bool:
-        p, d = self.params, self.data
+        from .nodes.common import IMPORTANCE_TOPIC, OBJECTIVE_TOPIC, cmd_topic, pose_topic
+        p = self.params
         steps = int(round(p.duration / p.dt))
         if p.timing == "free_running":
-            return d.clock_ns >= round(p.duration * 1e9)
-        return (len(d.J) >= steps + 1 and len(d.j_near) >= steps + 1
-                and all(len(d.commands.get(i, [])) >= steps + 1 for i in range(p.n))
-                and all(len(d.poses.get(i, {})) >= steps + 1 for i in range(p.n)))
+            return self.clock_ns() >= round(p.duration * 1e9)
+        topics = [IMPORTANCE_TOPIC, OBJECTIVE_TOPIC]
+        topics += [pose_topic(p, i + 1) for i in range(p.n)] + [cmd_topic(p, i + 1) for i in range(p.n)]
+        return all(self.count(t) >= steps + 1 for t in topics)
 
     # -- the run --------------------------------------------------------------------------
     def run(self) -> int:
@@ -275,13 +299,15 @@ class MissionLauncher:
         return 0
 
     def _subscribe(self, node, topic, cls):
-        from .nodes.common import IMPORTANCE_QOS, STATE_QOS
-        qos = IMPORTANCE_QOS if topic in ("/importance", "/importance_map", "/drone_markers") \
-            else STATE_QOS
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+        # keep-all: a reader's own keep-last history would overwrite what it has not taken yet
+        qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
         if self.recorder is not None:
             self.recorder.add_topic(topic, cls)
-        return node.create_subscription(cls, topic, lambda data, info, t=topic, c=cls:
-                                        self.on_message(t, c, data, info), qos, raw=True)
+        self._classes[topic] = cls
+        return node.create_subscription(cls, topic, lambda data, info, t=topic:
+                                        self.on_message(t, data, info), qos, raw=True)
 
     def _wait(self, executor, done, what: str, progress: bool = False) -> int:
         deadline = time.monotonic() + self.timeout
@@ -297,11 +323,9 @@ class MissionLauncher:
                          f"{what}; its log ({dead.log}):\n{dead.tail()}", err=True)
                 return 1
             if time.monotonic() > deadline:
-                d = self.data
+                got = ", ".join(f"{t} {len(v)}" for t, v in sorted(self.raw.items()))
                 self.say(f"[launch] timed out after {self.timeout:g} s while {what} (received: "
-                         f"{len(d.J)} J, {len(d.j_near)} psi, poses "
-                         f"{[len(d.poses.get(i, {})) for i in range(self.params.n)]}, commands "
-                         f"{[len(d.commands.get(i, [])) for i in range(self.params.n)]})", err=True)
+                         f"{got or 'nothing'})", err=True)
                 return 1
             executor.spin_once(timeout_sec=0.05)
             if progress and time.monotonic() - last >= 1.0:
@@ -312,9 +336,10 @@ class MissionLauncher:
         return 0
 
     def _progress(self) -> None:
-        d = self.data
-        j = f"  J/J0 = {d.J[-1] / self.info['J0']:.4f}" if d.J else ""
-        self.say(f"[launch] t = {d.clock_ns * 1e-9:6.1f} / {self.params.duration:g} s{j}  "
+        from .nodes.common import OBJECTIVE_TOPIC
+        last = self.latest(OBJECTIVE_TOPIC)
+        j = f"  J/J0 = {last.data / self.info['J0']:.4f}" if last is not None else ""
+        self.say(f"[launch] t = {self.clock_ns() * 1e-9:6.1f} / {self.params.duration:g} s{j}  "
                  f"wall {time.perf_counter() - self._mission_start:5.1f} s")
 
     def _on_signal(self, signum, frame) -> None:
@@ -349,6 +374,7 @@ class MissionLauncher:
             self.say("[launch] free-running run: no time series is written (rows would not "
                      "fall on t = k dt)")
             return
+        self.decode()
         rec = self.mission_record()
         summary = summarise(rec, self.info, p, p.duration, p.dt, p.solver)
         summary["mean_step_ms"] = float(np.nanmean(rec.step_seconds) * 1e3)
