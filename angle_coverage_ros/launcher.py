@@ -230,14 +230,18 @@ class MissionLauncher:
         return 0 if msg is None else time_to_ns(msg.clock)
 
     def finished(self) -> bool:
-        from .nodes.common import IMPORTANCE_TOPIC, OBJECTIVE_TOPIC, cmd_topic, pose_topic
+        """Lock-step: every message of every round is in, RViz views included."""
+        from .nodes.common import (IMPORTANCE_TOPIC, MAP_TOPIC, MARKERS_TOPIC, OBJECTIVE_TOPIC,
+                                   cmd_topic, pose_topic, view_count)
         p = self.params
         steps = int(round(p.duration / p.dt))
         if p.timing == "free_running":
             return self.clock_ns() >= round(p.duration * 1e9)
-        topics = [IMPORTANCE_TOPIC, OBJECTIVE_TOPIC]
+        topics = ["/clock", IMPORTANCE_TOPIC, OBJECTIVE_TOPIC]
         topics += [pose_topic(p, i + 1) for i in range(p.n)] + [cmd_topic(p, i + 1) for i in range(p.n)]
-        return all(self.count(t) >= steps + 1 for t in topics)
+        views = view_count(p)
+        return (all(self.count(t) >= steps + 1 for t in topics)
+                and self.count(MAP_TOPIC) >= views and self.count(MARKERS_TOPIC) >= views)
 
     # -- the run --------------------------------------------------------------------------
     def run(self) -> int:

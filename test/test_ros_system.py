@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from angle_coverage_ros.nodes.common import view_count
 from angle_coverage_ros.paths import default_config
 from angle_coverage_ros.sim.mission import run_mission
 from test_mission import assert_report
@@ -61,6 +62,7 @@ def test_recording_holds_every_topic_with_the_expected_counts(ros_run, paper):
     assert proc.returncode == 0, proc.stderr
     steps = int(DURATION / paper.dt) + 1
     views = int(DURATION / paper.visualization_period) + 1
+    assert views == view_count(paper.replace(duration=DURATION))
     with open(out / "mission.mcap", "rb") as f:
         summary = make_reader(f).get_summary()
     topics = {c.id: c.topic for c in summary.channels.values()}

@@ -69,6 +69,17 @@ def readers_matched(publishers, expected: int) -> bool:
     return all(p.get_subscription_count() >= expected for p in publishers)
 
 
+def view_count(p: MissionParameters) -> int:
+    """How many RViz views (map and markers) a lock-step run publishes: at t = 0 and then at
+    the first step at least ros.visualization_period after the previous view."""
+    dt_ns, period = round(p.dt * 1e9), round(p.visualization_period * 1e9)
+    count, next_ns = 0, 0
+    for k in range(int(round(p.duration / p.dt)) + 1):
+        if k * dt_ns >= next_ns:
+            count, next_ns = count + 1, k * dt_ns + period
+    return count
+
+
 def ns_to_time(t_ns: int) -> Time:
     return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
 
