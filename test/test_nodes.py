@@ -178,3 +178,25 @@ def test_free_running_simulator_holds_a_drone_whose_commands_stop(ctx, paper):
     finally:
         for n in [sim, *ctrls]:
             n.destroy_node()
+
+
+def test_twist_stamped_commands_carry_and_are_checked_by_time(ctx, paper, paper_importance):
+    from geometry_msgs.msg import TwistStamped
+    stamped = "ros.command_type:=twist_stamped"
+    sim = make(SimulatorNode, ctx, stamped, "expected_readers:=0")
+    c = make(ControllerNode, ctx, "drone_id:=1", stamped, "expected_readers:=0")
+    try:
+        poses = of_type(sim.open_round(), PoseStamped)
+        for k, msg in enumerate(poses):
+            c.on_pose(k, msg)
+        cmd = c.on_importance(importance_message(paper_importance.psi, paper_importance.grid, 0))
+        assert isinstance(cmd, TwistStamped) and (cmd.header.stamp.sec, cmd.header.stamp.nanosec) == (0, 0)
+        late = TwistStamped()
+        late.header.stamp = ns_to_time(10**8)           # answers a round that is not open
+        sim.on_command(0, late)
+        assert 0 in sim.awaiting
+        sim.on_command(0, cmd)
+        assert 0 not in sim.awaiting
+    finally:
+        sim.destroy_node()
+        c.destroy_node()
