@@ -1,4 +1,4 @@
-"""Where the package's data files are, installed (share/angle_coverage_ros) or in a checkout."""
+"""Where the package's data files are: a checkout's own, else its install prefix's share/."""
 from __future__ import annotations
 
 import sys
@@ -8,10 +8,16 @@ PACKAGE = "angle_coverage_ros"
 
 
 def share_dir() -> Path:
-    """share/angle_coverage_ros of the prefix this package is installed in, else the checkout."""
+    """The checkout (editable installs use its files, not the copies made at install time),
+    else share/angle_coverage_ros of the prefix: the venv (pip) or the colcon install space."""
     here = Path(__file__).resolve().parent
-    for prefix in (Path(sys.prefix), here.parents[3] if len(here.parents) > 3 else None):
-        if prefix is not None and (prefix / "share" / PACKAGE / "config").is_dir():
+    if (here.parent / "config" / "paper.yaml").is_file() and (here.parent / "package.xml").is_file():
+        return here.parent
+    prefixes = [Path(sys.prefix)]
+    if len(here.parents) > 3:   # <prefix>/lib/pythonX.Y/site-packages/angle_coverage_ros
+        prefixes.insert(0, here.parents[3])
+    for prefix in prefixes:
+        if (prefix / "share" / PACKAGE / "config").is_dir():
             return prefix / "share" / PACKAGE
     return here.parent
 
