@@ -77,7 +77,7 @@ def main() -> None:
     print(f"  ROS 2 graph, rounds  {mission:7.3f} s wall   {s['realtime_factor']:8.1f} x real time "
           f"({1e3 * mission / steps:.2f} ms per round)")
     print(f"  ROS 2 graph, whole   {launch_wall:7.3f} s wall   {args.duration / launch_wall:8.1f} x real time "
-          f"(start-up and shutdown {launch_wall - mission:.2f} s)")
+          f"(start-up, shutdown, figures {launch_wall - mission:.2f} s)")
     print(f"  offline / ROS rounds {s['realtime_factor'] and (args.duration / offline_wall) / s['realtime_factor']:7.1f} x")
     print(f"  J(end) ROS {s['J_final']:.12g}, offline {rec.J[-1]:.12g}")
     print(f"where each node's time goes while it spins (profiled run: {profiled['mission_wall_seconds']:.2f} s "
