@@ -14,6 +14,8 @@ from .core.parameters import MissionParameters
 
 PAPER_STEP_MS = 57.9   # the paper's compressed algorithm per time step (i7-8650U)
 FIGURES = ("fig2_psi.png", "fig3a_objective.png", "fig3b_speed_vs_jnear.png")
+FIG4 = "fig4_angles.png"
+FIG4_POINTS = ((-0.5, -0.2, 0.0), (0.0, 0.0, 0.0), (0.7, 0.7, 0.0))   # the paper's Fig. 4
 
 
 def _pyplot():
@@ -88,12 +90,57 @@ def fig3b_speed_vs_jnear(path: Path, rec, corr) -> None:
     plt.close(fig)
 
 
+def angle_maps(records: dict, params: MissionParameters) -> dict:
+    """phi at the end of each record over every (th_h, th_v) cell of each Fig. 4 point:
+    {label: [(nh, nv) array per point]}."""
+    from .core.field import VirtualField
+    from .core.trajectory import angle_cells, phi_along_trajectory
+    field = VirtualField.from_parameters(params)
+    out = {}
+    for label, rec in records.items():
+        out[label] = []
+        for point in FIG4_POINTS:
+            q = angle_cells(point, field.ths_h, field.ths_v)
+            phi = phi_along_trajectory(q.reshape(-1, 5), rec.positions, params.dt, params.sigma,
+                                       params.delta, params.altitude, params.initial_importance)
+            out[label].append(phi.reshape(q.shape[:2]))
+    return out
+
+
+def fig4_angles(path: Path, maps: dict, params: MissionParameters, t_end: float) -> None:
+    """phi over (th_h, th_v) at the three points, one row per controller."""
+    plt = _pyplot()
+    from .core.field import VirtualField
+    field = VirtualField.from_parameters(params)
+    deg = 180.0 / np.pi
+    dh, dv = params.cell_theta_h_deg, params.cell_theta_v_deg
+    extent = (field.ths_h[0] * deg - dh / 2, field.ths_h[-1] * deg + dh / 2,
+              field.ths_v[0] * deg - dv / 2, field.ths_v[-1] * deg + dv / 2)
+    rows = list(maps)
+    fig, axes = plt.subplots(len(rows), len(FIG4_POINTS), figsize=(13, 2.3 * len(rows) + 0.9),
+                             constrained_layout=True, squeeze=False)
+    for r, label in enumerate(rows):
+        for c, point in enumerate(FIG4_POINTS):
+            ax = axes[r][c]
+            phi = maps[label][c]
+            im = ax.imshow(phi.T, origin="lower", extent=extent, aspect="auto", cmap="jet",
+                           vmin=0.0, vmax=params.initial_importance, interpolation="nearest")
+            ax.set_title(f"{label}: ({point[0]:g}, {point[1]:g}, {point[2]:g}), "
+                         f"mean phi {phi.mean():.3f}", fontsize=9)
+            ax.set_xlabel("theta_h [deg]")
+            ax.set_ylabel("theta_v [deg]")
+    fig.colorbar(im, ax=axes.ravel().tolist(), shrink=0.9, label="phi")
+    fig.suptitle(f"Importance phi of every viewing angle of three target points at t = {t_end:g} s")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def _at(rec, t: float) -> int | None:
     k = int(np.argmin(np.abs(rec.t - t)))
     return k if abs(rec.t[k] - t) < 1e-9 else None
 
 
-def report_text(rec, summary: dict) -> str:
+def report_text(rec, summary: dict, maps: dict | None = None) -> str:
     J0 = summary["J0"]
     rows = []
     for t in (10.0, 20.0, 30.0, 40.0):
@@ -131,14 +178,32 @@ def report_text(rec, summary: dict) -> str:
         f"| compute per step ({step_what}) | {step:.3f} ms (the paper: {PAPER_STEP_MS} ms) |",
         "",
     ]
+    if maps:
+        lines += [f"![viewing angles]({FIG4})", "",
+                  "Mean phi over the viewing-angle cells of each point at the end (lower is "
+                  "better photographed):", "",
+                  "| controller | " + " | ".join(f"({p[0]:g}, {p[1]:g}, {p[2]:g})" for p in FIG4_POINTS)
+                  + " |", "|---" * (len(FIG4_POINTS) + 1) + "|"]
+        for label, per_point in maps.items():
+            lines.append(f"| {label} | " + " | ".join(f"{m.mean():.4f}" for m in per_point) + " |")
+        lines.append("")
     return "\n".join(lines)
 
 
-def write_report(out: Path, rec, summary: dict, params: MissionParameters, grid: SquareGrid) -> None:
-    """DIR/fig2_psi.png, fig3a_objective.png, fig3b_speed_vs_jnear.png and report.md."""
+def write_report(out: Path, rec, summary: dict, params: MissionParameters, grid: SquareGrid,
+                 compare_angle_unaware: bool = True) -> None:
+    """DIR/fig2_psi.png, fig3a_objective.png, fig3b_speed_vs_jnear.png, fig4_angles.png and
+    report.md. Fig. 4 sets this run beside the angle-unaware baseline flown offline on the
+    same case (it takes well under a second)."""
     out = Path(out)
     if rec.psi_snapshots:
         fig2_psi(out / FIGURES[0], rec, params, grid)
     fig3a_objective(out / FIGURES[1], rec, summary["J0"])
     fig3b_speed_vs_jnear(out / FIGURES[2], rec, summary["corr_u1_Jnear"])
-    (out / "report.md").write_text(report_text(rec, summary))
+    maps = None
+    if compare_angle_unaware:
+        from .sim.mission import run_mission
+        baseline, _ = run_mission(params, controller="angle_unaware")
+        maps = angle_maps({"proposed": rec, "angle-unaware": baseline}, params)
+        fig4_angles(out / FIG4, maps, params, float(rec.t[-1]))
+    (out / "report.md").write_text(report_text(rec, summary, maps))

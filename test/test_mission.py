@@ -88,13 +88,13 @@ def test_cli_refuses_a_bad_parameter(tmp_path):
 def assert_report(out, summary):
     """The figures exist and are not blank; report.md's numbers are summary.json's."""
     import matplotlib.image as mpimg
-    from angle_coverage_ros.report import FIGURES
-    for name in FIGURES:
+    from angle_coverage_ros.report import FIG4, FIGURES
+    for name in FIGURES + (FIG4,):
         img = mpimg.imread(out / name)
         assert img.shape[0] > 300 and img.shape[1] > 500, name
         assert img[..., :3].std() > 0.05, name          # not a blank canvas
     text = (out / "report.md").read_text()
-    for name in FIGURES:
+    for name in FIGURES + (FIG4,):
         assert f"]({name})" in text
     assert f"{summary['corr_u1_Jnear']:.4f}" in text
     assert f"{summary['min_pair_distance']:.6f} m" in text
@@ -108,3 +108,33 @@ def test_cli_writes_figures_and_report(tmp_path, paper):
                            "--out", str(out), "--quiet"], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert_report(out, json.loads((out / "summary.json").read_text()))
+
+
+def test_fig4_claim_proposed_sees_more_angles_than_angle_unaware(paper_run, paper):
+    """At t = 40 s the proposed controller leaves less importance over the viewing-angle cells
+    of the paper's three points than the angle-unaware controller of [16]."""
+    from angle_coverage_ros.report import angle_maps
+    baseline, _ = run_mission(paper, controller="angle_unaware")
+    maps = angle_maps({"proposed": paper_run[0], "unaware": baseline}, paper)
+    for ours, theirs in zip(maps["proposed"], maps["unaware"]):
+        assert ours.mean() < theirs.mean()
+        assert ours.shape == (60, 5)
+
+
+def test_angle_unaware_baseline_keeps_the_safety_rows(paper):
+    rec, info = run_mission(paper, controller="angle_unaware")
+    assert info["controller"] == "angle_unaware"
+    assert info["J0"] == pytest.approx(100 * 100 * info["A"], rel=1e-12)   # ground cells only
+    assert np.all(np.diff(rec.J) <= 0)
+    assert pair_distances(rec.positions).min() >= paper.collision_distance - 1e-3
+
+
+def test_phi_along_a_trajectory_is_the_exact_decay():
+    from angle_coverage_ros.core.field import monitoring_position
+    from angle_coverage_ros.core.trajectory import angle_cells, phi_along_trajectory
+    q = angle_cells((0.1, -0.2, 0.0), np.array([-1.0, 0.5]), np.array([1.2, 1.5])).reshape(-1, 5)
+    hold = np.array([[0.15, -0.1], [1.4, 1.4]])             # drone 2 far away
+    steps = np.repeat(hold[None], 11, axis=0)               # held for 10 steps of 0.1 s
+    phi = phi_along_trajectory(q, steps, 0.1, 0.1, 5.0, 1.0)
+    h = np.exp(-((monitoring_position(q, 1.0) - hold[0]) ** 2).sum(-1) / (2 * 0.1 ** 2))
+    np.testing.assert_allclose(phi, np.exp(-5.0 * 1.0 * h), rtol=1e-12)

@@ -9,7 +9,7 @@ from ..core.parameters import SOLVERS, ParameterError, load_parameters
 from ..core.field import SquareGrid
 from ..paths import default_config
 from ..report import write_report
-from .mission import ProgressLine, run_mission, summarise, write_outputs
+from .mission import CONTROLLERS, ProgressLine, run_mission, summarise, write_outputs
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -19,6 +19,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, help="mission length [s] (default: control.duration)")
     ap.add_argument("--dt", type=float, help="control period [s] (default: control.dt)")
     ap.add_argument("--solver", choices=SOLVERS, help="QP solver (default: control.solver)")
+    ap.add_argument("--controller", choices=CONTROLLERS, default="proposed",
+                    help="proposed (angle-aware) or angle_unaware (the paper's [16])")
     ap.add_argument("--out", type=Path, default=Path("results/sim"), help="output folder")
     ap.add_argument("--quiet", action="store_true", help="no progress line")
     args = ap.parse_args(argv)
@@ -31,10 +33,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"angle-coverage-sim: {args.config}: {e}", file=sys.stderr)
         return 2
     progress = None if args.quiet else ProgressLine("sim")
-    rec, info = run_mission(params, progress=progress)
+    rec, info = run_mission(params, progress=progress, controller=args.controller)
     summary = summarise(rec, info, params, params.duration, params.dt, params.solver)
     write_outputs(args.out, rec, summary)
-    write_report(args.out, rec, summary, params, SquareGrid.from_parameters(params))
+    write_report(args.out, rec, summary, params, SquareGrid.from_parameters(params),
+                 compare_angle_unaware=args.controller == "proposed")
     print(f"m = {summary['m']} cells ({summary['cells_outside']} seen only from outside P, "
           f"dropped), l = {summary['l']} squares, A = {summary['A']:.6g}")
     print(f"J(0) = {summary['J0']:.6g}, J({params.duration:g}) = {summary['J_final']:.6g} "

@@ -12,6 +12,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..core.baselines import angle_unaware_controller
 from ..core.controller import DroneController
 from ..core.importance import ImportanceGrid
 from ..core.kernels import warm_up
@@ -49,16 +50,30 @@ def pair_distances(positions: np.ndarray) -> np.ndarray:
     return np.sqrt((d ** 2).sum(-1))[:, iu[0], iu[1]].min(axis=1)
 
 
+CONTROLLERS = ("proposed", "angle_unaware")
+
+
 def run_mission(params: MissionParameters, duration: float | None = None, dt: float | None = None,
                 solver: str | None = None,
-                progress: Callable[[float, float, float], None] | None = None) -> tuple[MissionRecord, dict]:
-    """Fly the mission and record it; returns the record and facts about the field."""
+                progress: Callable[[float, float, float], None] | None = None,
+                controller: str = "proposed") -> tuple[MissionRecord, dict]:
+    """Fly the mission and record it; returns the record and facts about the field.
+
+    controller: "proposed" (the paper's angle-aware controller) or "angle_unaware" (the
+    paper's [16]: the same QP on ground-plane importance, core/baselines.py), in which case J
+    and J_near are those of its own importance."""
     duration = params.duration if duration is None else duration
     dt = params.dt if dt is None else dt
     if dt != params.dt or duration != params.duration or (solver and solver != params.solver):
         params = params.replace(dt=dt, duration=duration, **({"solver": solver} if solver else {}))
     importance, info = ImportanceGrid.from_parameters(params)
-    controller = DroneController.from_parameters(params)
+    if controller == "proposed":
+        controller = DroneController.from_parameters(params)
+    elif controller == "angle_unaware":
+        importance, controller = angle_unaware_controller(params)
+        info = {**info, "J0": importance.objective(), "controller": "angle_unaware"}
+    else:
+        raise ValueError(f"controller {controller!r}: must be one of {', '.join(CONTROLLERS)}")
     steps = int(round(duration / dt))
     n = params.n
     pos = params.initial_positions_array()
@@ -105,6 +120,7 @@ def summarise(rec: MissionRecord, info: dict, params: MissionParameters, duratio
         "corr_u1_Jnear": corr,
         "mean_step_ms": float(steps.mean() * 1e3),
         "solver": solver, "collision_mode": params.collision_mode,
+        "controller": info.get("controller", "proposed"),
         "qp_fallbacks": rec.fallbacks,
         "qp_fallback_examples": rec.fallback_reasons,
     }
