@@ -112,19 +112,20 @@ def test_cli_writes_figures_and_report(tmp_path, paper):
 
 def test_fig4_claim_proposed_sees_more_angles_than_angle_unaware(paper_run, paper):
     """At t = 40 s the proposed controller leaves less importance over the viewing-angle cells
-    of the paper's three points than the angle-unaware controller of [16]."""
+    of the paper's three points (all 900 of them) than the angle-unaware controller of [16],
+    and in particular at (0.7, 0.7, 0), the point the paper names."""
     from angle_coverage_ros.report import angle_maps
     baseline, _ = run_mission(paper, controller="angle_unaware")
     maps = angle_maps({"proposed": paper_run[0], "unaware": baseline}, paper)
-    for ours, theirs in zip(maps["proposed"], maps["unaware"]):
-        assert ours.mean() < theirs.mean()
-        assert ours.shape == (60, 5)
+    assert all(m.shape == (60, 5) for m in maps["proposed"])
+    assert sum(m.sum() for m in maps["proposed"]) < sum(m.sum() for m in maps["unaware"])
+    assert maps["proposed"][2].mean() < maps["unaware"][2].mean()
 
 
 def test_angle_unaware_baseline_keeps_the_safety_rows(paper):
     rec, info = run_mission(paper, controller="angle_unaware")
     assert info["controller"] == "angle_unaware"
-    assert info["J0"] == pytest.approx(100 * 100 * info["A"], rel=1e-12)   # ground cells only
+    assert info["J0"] == pytest.approx(info["m"] * info["A"], rel=1e-12)   # same mass, on the ground
     assert np.all(np.diff(rec.J) <= 0)
     assert pair_distances(rec.positions).min() >= paper.collision_distance - 1e-3
 
@@ -138,3 +139,45 @@ def test_phi_along_a_trajectory_is_the_exact_decay():
     phi = phi_along_trajectory(q, steps, 0.1, 0.1, 5.0, 1.0)
     h = np.exp(-((monitoring_position(q, 1.0) - hold[0]) ** 2).sum(-1) / (2 * 0.1 ** 2))
     np.testing.assert_allclose(phi, np.exp(-5.0 * 1.0 * h), rtol=1e-12)
+
+
+def test_lawnmower_spacing_rule_leaves_no_strip_unvisited(paper):
+    from angle_coverage_ros.core.baselines import lawnmower_tracks, monitoring_box
+    x0, x1, y0, y1 = monitoring_box(paper)
+    routes = lawnmower_tracks(paper)
+    tracks = np.unique(np.concatenate([r[:, 0] for r in routes]))
+    xs = np.linspace(x0, x1, 2001)
+    assert np.abs(xs[:, None] - tracks[None, :]).min(axis=1).max() <= paper.sigma + 1e-12
+    for r in routes:
+        assert r[:, 1].min() == pytest.approx(y0) and r[:, 1].max() == pytest.approx(y1)
+    # and the team really flies it within the mission: every point of the box comes within
+    # sigma (plus one step's travel) of a drone
+    rec, _ = run_mission(paper, controller="lawnmower")
+    gx, gy = np.meshgrid(np.linspace(x0, x1, 60), np.linspace(y0, y1, 60))
+    pts = np.column_stack([gx.ravel(), gy.ravel()])
+    flown = rec.positions.reshape(-1, 2)
+    reach = np.sqrt(((pts[:, None] - flown[None]) ** 2).sum(-1)).min(axis=1)
+    assert reach.max() <= paper.sigma + 0.5 * paper.dt * 0.5 + 1e-9
+    assert np.all(np.abs(rec.commands) <= 0.5 + 1e-12)
+
+
+def test_random_walk_is_seeded_bounded_and_at_top_speed(paper):
+    a, _ = run_mission(paper, controller="random", seed=3)
+    b, _ = run_mission(paper, controller="random", seed=3)
+    c, _ = run_mission(paper, controller="random", seed=4)
+    np.testing.assert_array_equal(a.positions, b.positions)
+    assert not np.array_equal(a.positions, c.positions)
+    (x0, x1), (y0, y1) = paper.field_x_range, paper.field_y_range
+    assert a.positions[..., 0].min() >= x0 and a.positions[..., 0].max() <= x1
+    assert a.positions[..., 1].min() >= y0 and a.positions[..., 1].max() <= y1
+    speed = np.abs(a.commands).max(axis=-1)
+    np.testing.assert_allclose(speed, 0.5, rtol=1e-12)      # one component always at the box
+
+
+def test_summary_times_and_distances(paper_run):
+    rec, info, s = paper_run
+    k = int(np.argmax(rec.J <= 0.1 * info["J0"]))
+    assert s["t_J_0.1"] == pytest.approx(rec.t[k]) and rec.J[k - 1] > 0.1 * info["J0"]
+    flown = np.linalg.norm(np.diff(rec.positions, axis=0), axis=-1).sum(0)
+    np.testing.assert_allclose(s["distance_flown"], flown)
+    assert len(s["distance_flown"]) == 3

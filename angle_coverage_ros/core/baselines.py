@@ -2,9 +2,11 @@
 
 It is the same QP controller, but its importance lives on the ground plane only: one cell per
 (x, y) square of the target box, initially uniform, seen best from straight above
-(zeta = (x, y)). Cells keep the virtual field's volume A, so the ground plane holds
-1 / (nz nh nv) of the 5-D field's mass J0; gamma is scaled by the same ratio so that
-I_i >= gamma asks for the same share of the mass per drone as in the angle-aware case.
+(zeta = (x, y)). Each ground cell weighs nz nh nv = m / l_ground cells of volume A, so the
+ground plane carries the 5-D field's whole mass J0 and gamma needs no rescaling (gamma scales
+with the total mass, whose ratio is 1). With unit weight instead (mass J0 / 1500) gamma would
+have to be divided by 1500, and the QP's terms would be 1500 times smaller against the same
+epsilon: the drones then barely move (0.007 m in the paper's 40 s).
 """
 from __future__ import annotations
 
@@ -23,11 +25,121 @@ def ground_plane_importance(p: MissionParameters) -> tuple[ImportanceGrid, float
     grid = SquareGrid(x0, y0, p.target_cell_xy, cell_count(x0, x1, p.target_cell_xy),
                       cell_count(y0, y1, p.target_cell_xy))
     psi = np.full(grid.shape, p.initial_importance)
-    share = grid.l / field.m
-    return ImportanceGrid(grid, psi, field.cell_volume, p.sigma, p.delta), p.gamma * share
+    weight = field.m / grid.l
+    return ImportanceGrid(grid, psi, field.cell_volume * weight, p.sigma, p.delta), p.gamma
 
 
 def angle_unaware_controller(p: MissionParameters) -> tuple[ImportanceGrid, DroneController]:
     importance, gamma = ground_plane_importance(p)
     ctl = DroneController.from_parameters(p)
     return importance, DroneController(ctl.qp, gamma, ctl.a)
+
+
+def _top_speed_towards(d: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The fastest velocity along direction d that the input box allows."""
+    scale = np.inf
+    for k in range(2):
+        if d[k] > 0:
+            scale = min(scale, hi[k] / d[k])
+        elif d[k] < 0:
+            scale = min(scale, lo[k] / d[k])
+    return d * scale if np.isfinite(scale) else np.zeros(2)
+
+
+def monitoring_box(p: MissionParameters) -> tuple[float, float, float, float]:
+    """The rectangle holding every cell's monitoring position zeta, within P."""
+    field = VirtualField.from_parameters(p)
+    off = field.view_offsets().reshape(-1, 2)
+    x0 = max(p.field_x_range[0], field.xs.min() - off[:, 0].max())
+    x1 = min(p.field_x_range[1], field.xs.max() - off[:, 0].min())
+    y0 = max(p.field_y_range[0], field.ys.min() - off[:, 1].max())
+    y1 = min(p.field_y_range[1], field.ys.max() - off[:, 1].min())
+    return x0, x1, y0, y1
+
+
+def lawnmower_tracks(p: MissionParameters, spacing: float | None = None) -> list[np.ndarray]:
+    """Boustrophedon routes, one strip of the monitoring box per drone (left to right in the
+    order of the drones' initial x). Rule: tracks at most 2 sigma apart, spread evenly over
+    the strip, so no point of the box is farther than sigma from a track (there
+    hbar >= exp(-1/2))."""
+    spacing = 2.0 * p.sigma if spacing is None else spacing
+    x0, x1, y0, y1 = monitoring_box(p)
+    n = p.n
+    width = (x1 - x0) / n
+    order = np.argsort(p.initial_positions_array()[:, 0], kind="stable")
+    routes: list[np.ndarray] = [np.zeros((0, 2))] * n
+    for strip, drone in enumerate(order):
+        lo = x0 + strip * width
+        k = max(1, int(np.ceil(width / spacing - 1e-12)))
+        xs = lo + (np.arange(k) + 0.5) * width / k
+        pts = []
+        for j, x in enumerate(xs):
+            ends = (y0, y1) if j % 2 == 0 else (y1, y0)
+            pts += [(x, ends[0]), (x, ends[1])]
+        routes[drone] = np.array(pts)
+    return routes
+
+
+class ScriptedController:
+    """A controller that ignores importance: a velocity per drone from its own rule."""
+
+    def __init__(self, p: MissionParameters):
+        self.lo, self.hi = np.asarray(p.velocity_min, float), np.asarray(p.velocity_max, float)
+        self.dt = p.dt
+
+    def team_commands(self, importance, positions) -> list:
+        from .qp import QPResult
+        return [QPResult(u, 0.0) for u in self.velocities(np.asarray(positions, float))]
+
+
+class LawnmowerController(ScriptedController):
+    """The survey pattern mapping software plans: each drone sweeps its strip at top speed."""
+
+    def __init__(self, p: MissionParameters, spacing: float | None = None):
+        super().__init__(p)
+        self.routes = lawnmower_tracks(p, spacing)
+        self.next = [0] * p.n
+
+    def velocities(self, positions: np.ndarray) -> list[np.ndarray]:
+        out = []
+        for i, pos in enumerate(positions):
+            u = np.zeros(2)
+            while self.next[i] < len(self.routes[i]):
+                d = self.routes[i][self.next[i]] - pos
+                fast = _top_speed_towards(d, self.lo, self.hi)
+                if np.all(np.abs(d) <= np.abs(fast) * self.dt + 1e-12):
+                    self.next[i] += 1          # reached within this step
+                    if np.linalg.norm(d) > 1e-12:
+                        u = d / self.dt
+                        break
+                    continue
+                u = fast
+                break
+            out.append(u)
+        return out
+
+
+class RandomWalkController(ScriptedController):
+    """A bounded random walk at top speed: the heading turns by N(0, turn) each step and the
+    walk reflects off the walls of P. Seeded: the same seed flies the same walk."""
+
+    def __init__(self, p: MissionParameters, seed: int = 0, turn: float = 0.6):
+        super().__init__(p)
+        self.rng = np.random.default_rng(seed)
+        self.heading = self.rng.uniform(-np.pi, np.pi, p.n)
+        self.turn = turn
+        self.box = (p.field_x_range, p.field_y_range)
+
+    def velocities(self, positions: np.ndarray) -> list[np.ndarray]:
+        self.heading += self.rng.normal(0.0, self.turn, len(self.heading))
+        out = []
+        for i, pos in enumerate(positions):
+            u = _top_speed_towards(np.array([np.cos(self.heading[i]), np.sin(self.heading[i])]),
+                                   self.lo, self.hi)
+            nxt = pos + self.dt * u
+            for k, (lo, hi) in enumerate(self.box):
+                if not lo <= nxt[k] <= hi:
+                    u[k] = -u[k]
+            self.heading[i] = np.arctan2(u[1], u[0])
+            out.append(u)
+        return out

@@ -20,7 +20,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--dt", type=float, help="control period [s] (default: control.dt)")
     ap.add_argument("--solver", choices=SOLVERS, help="QP solver (default: control.solver)")
     ap.add_argument("--controller", choices=CONTROLLERS, default="proposed",
-                    help="proposed (angle-aware) or angle_unaware (the paper's [16])")
+                    help="proposed (angle-aware), angle_unaware (the paper's [16]), lawnmower "
+                         "or random")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the random controller")
     ap.add_argument("--out", type=Path, default=Path("results/sim"), help="output folder")
     ap.add_argument("--quiet", action="store_true", help="no progress line")
     args = ap.parse_args(argv)
@@ -33,7 +35,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"angle-coverage-sim: {args.config}: {e}", file=sys.stderr)
         return 2
     progress = None if args.quiet else ProgressLine("sim")
-    rec, info = run_mission(params, progress=progress, controller=args.controller)
+    rec, info = run_mission(params, progress=progress, controller=args.controller, seed=args.seed)
     summary = summarise(rec, info, params, params.duration, params.dt, params.solver)
     write_outputs(args.out, rec, summary)
     write_report(args.out, rec, summary, params, SquareGrid.from_parameters(params),

@@ -12,7 +12,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..core.baselines import angle_unaware_controller
+from ..core.baselines import LawnmowerController, RandomWalkController, angle_unaware_controller
 from ..core.controller import DroneController
 from ..core.importance import ImportanceGrid
 from ..core.kernels import warm_up
@@ -50,18 +50,19 @@ def pair_distances(positions: np.ndarray) -> np.ndarray:
     return np.sqrt((d ** 2).sum(-1))[:, iu[0], iu[1]].min(axis=1)
 
 
-CONTROLLERS = ("proposed", "angle_unaware")
+CONTROLLERS = ("proposed", "angle_unaware", "lawnmower", "random")
 
 
 def run_mission(params: MissionParameters, duration: float | None = None, dt: float | None = None,
                 solver: str | None = None,
                 progress: Callable[[float, float, float], None] | None = None,
-                controller: str = "proposed") -> tuple[MissionRecord, dict]:
+                controller: str = "proposed", seed: int = 0) -> tuple[MissionRecord, dict]:
     """Fly the mission and record it; returns the record and facts about the field.
 
-    controller: "proposed" (the paper's angle-aware controller) or "angle_unaware" (the
-    paper's [16]: the same QP on ground-plane importance, core/baselines.py), in which case J
-    and J_near are those of its own importance."""
+    controller: "proposed" (the paper's angle-aware controller), "angle_unaware" (the
+    paper's [16]: the same QP on ground-plane importance, core/baselines.py; J and J_near are
+    then those of its own importance), "lawnmower" or "random" (seeded by `seed`); the last
+    two fly their own rule while psi is integrated as for the proposed controller."""
     duration = params.duration if duration is None else duration
     dt = params.dt if dt is None else dt
     if dt != params.dt or duration != params.duration or (solver and solver != params.solver):
@@ -72,6 +73,11 @@ def run_mission(params: MissionParameters, duration: float | None = None, dt: fl
     elif controller == "angle_unaware":
         importance, controller = angle_unaware_controller(params)
         info = {**info, "J0": importance.objective(), "controller": "angle_unaware"}
+    elif controller == "lawnmower":
+        controller, info = LawnmowerController(params), {**info, "controller": "lawnmower"}
+    elif controller == "random":
+        controller = RandomWalkController(params, seed)
+        info = {**info, "controller": "random", "seed": seed}
     else:
         raise ValueError(f"controller {controller!r}: must be one of {', '.join(CONTROLLERS)}")
     steps = int(round(duration / dt))
@@ -121,9 +127,19 @@ def summarise(rec: MissionRecord, info: dict, params: MissionParameters, duratio
         "mean_step_ms": float(steps.mean() * 1e3),
         "solver": solver, "collision_mode": params.collision_mode,
         "controller": info.get("controller", "proposed"),
+        **({"seed": info["seed"]} if "seed" in info else {}),
+        "t_J_0.1": first_time(rec.t, rec.J <= 0.1 * info["J0"]),
+        "t_J_0.05": first_time(rec.t, rec.J <= 0.05 * info["J0"]),
+        "distance_flown": np.linalg.norm(np.diff(rec.positions, axis=0), axis=-1).sum(0).tolist(),
         "qp_fallbacks": rec.fallbacks,
         "qp_fallback_examples": rec.fallback_reasons,
     }
+
+
+def first_time(t: np.ndarray, reached: np.ndarray):
+    """The first t where `reached` holds, or None."""
+    idx = np.flatnonzero(reached)
+    return float(t[idx[0]]) if len(idx) else None
 
 
 def _finite_or_none(x: float):
