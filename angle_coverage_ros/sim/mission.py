@@ -60,9 +60,9 @@ def run_mission(params: MissionParameters, duration: float | None = None, dt: fl
     """Fly the mission and record it; returns the record and facts about the field.
 
     controller: "proposed" (the paper's angle-aware controller), "angle_unaware" (the
-    paper's [16]: the same QP on ground-plane importance, core/baselines.py; J and J_near are
-    then those of its own importance), "lawnmower" or "random" (seeded by `seed`); the last
-    two fly their own rule while psi is integrated as for the proposed controller."""
+    paper's [16]: the same QP on ground-plane importance, core/baselines.py), "lawnmower" or
+    "random" (seeded by `seed`). Whatever flies, the angle-aware psi is integrated along and
+    J, J_near are its, so every controller is measured by the same objective."""
     duration = params.duration if duration is None else duration
     dt = params.dt if dt is None else dt
     if dt != params.dt or duration != params.duration or (solver and solver != params.solver):
@@ -71,8 +71,8 @@ def run_mission(params: MissionParameters, duration: float | None = None, dt: fl
     if controller == "proposed":
         controller = DroneController.from_parameters(params)
     elif controller == "angle_unaware":
-        importance, controller = angle_unaware_controller(params)
-        info = {**info, "J0": importance.objective(), "controller": "angle_unaware"}
+        controls_on, controller = angle_unaware_controller(params)
+        info = {**info, "controller": "angle_unaware"}
     elif controller == "lawnmower":
         controller, info = LawnmowerController(params), {**info, "controller": "lawnmower"}
     elif controller == "random":
@@ -80,6 +80,8 @@ def run_mission(params: MissionParameters, duration: float | None = None, dt: fl
         info = {**info, "controller": "random", "seed": seed}
     else:
         raise ValueError(f"controller {controller!r}: must be one of {', '.join(CONTROLLERS)}")
+    if info.get("controller") != "angle_unaware":
+        controls_on = importance          # the importance the controller reads
     steps = int(round(duration / dt))
     n = params.n
     pos = params.initial_positions_array()
@@ -95,10 +97,12 @@ def run_mission(params: MissionParameters, duration: float | None = None, dt: fl
         if k in snaps:
             rec.psi_snapshots[float(rec.t[k])] = importance.psi.copy()
         t0 = time.perf_counter()
-        results = controller.team_commands(importance, pos)
+        results = controller.team_commands(controls_on, pos)
         u = np.array([r.u for r in results])
         if k < steps:
             importance.decay(pos, dt)
+            if controls_on is not importance:
+                controls_on.decay(pos, dt)
         rec.step_seconds[k] = time.perf_counter() - t0
         rec.commands[k] = u
         for i, r in enumerate(results):
