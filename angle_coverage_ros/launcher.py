@@ -371,6 +371,7 @@ class MissionLauncher:
                              psi_snapshots={s * 1e-9: psi for s, psi in sorted(d.snapshots.items())})
 
     def write_results(self, total_wall: float, mission_wall: float | None) -> None:
+        from .core.angle_coverage import angle_coverage, coverage_summary
         from .report import write_report
         from .sim.mission import summarise, write_outputs
         p = self.params
@@ -381,6 +382,7 @@ class MissionLauncher:
         self.decode()
         rec = self.mission_record()
         summary = summarise(rec, self.info, p, p.duration, p.dt, p.solver)
+        summary.update(coverage_summary(rec.t, angle_coverage(p, rec.positions)))
         summary["mean_step_ms"] = float(np.nanmean(rec.step_seconds) * 1e3)
         summary["qp_fallbacks"] = None       # counted inside each controller, see its log
         summary.pop("qp_fallback_examples", None)

@@ -65,7 +65,8 @@ def test_cli_writes_summary_and_timeseries(tmp_path):
     assert "[sim] t =" in proc.stderr           # progress line
     s = json.loads((out / "summary.json").read_text())
     for key in ("m", "l", "A", "J0", "J_final", "duration", "dt", "n", "min_pair_distance",
-                "corr_u1_Jnear", "mean_step_ms", "solver"):
+                "corr_u1_Jnear", "mean_step_ms", "solver", "t_J_0.1", "t_J_0.05", "C_final",
+                "t_C_0.9", "t_C_0.95", "distance_flown"):
         assert key in s, key
     assert s["solver"] == "daqp" and s["duration"] == 2.0 and s["n"] == 3
     rows = list(csv.reader((out / "timeseries.csv").open()))
@@ -181,3 +182,13 @@ def test_summary_times_and_distances(paper_run):
     flown = np.linalg.norm(np.diff(rec.positions, axis=0), axis=-1).sum(0)
     np.testing.assert_allclose(s["distance_flown"], flown)
     assert len(s["distance_flown"]) == 3
+
+
+def test_angle_coverage_of_the_paper_mission(paper_run, paper):
+    from angle_coverage_ros.core.angle_coverage import angle_coverage, coverage_summary
+    rec = paper_run[0]
+    C = angle_coverage(paper, rec.positions)
+    assert C[0] == 0.0 and np.all(np.diff(C) >= 0) and C[-1] > 0.8
+    s = coverage_summary(rec.t, C)
+    assert s["C_final"] == C[-1]
+    assert s["t_C_0.9"] is None or C[int(round(s["t_C_0.9"] / paper.dt))] >= 0.9

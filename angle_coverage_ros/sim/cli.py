@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from ..core.parameters import SOLVERS, ParameterError, load_parameters
+from ..core.angle_coverage import angle_coverage, coverage_summary
 from ..core.field import SquareGrid
 from ..paths import default_config
 from ..report import write_report
@@ -37,6 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     progress = None if args.quiet else ProgressLine("sim")
     rec, info = run_mission(params, progress=progress, controller=args.controller, seed=args.seed)
     summary = summarise(rec, info, params, params.duration, params.dt, params.solver)
+    summary.update(coverage_summary(rec.t, angle_coverage(params, rec.positions)))
     write_outputs(args.out, rec, summary)
     write_report(args.out, rec, summary, params, SquareGrid.from_parameters(params),
                  compare_angle_unaware=args.controller == "proposed")
@@ -45,7 +47,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"J(0) = {summary['J0']:.6g}, J({params.duration:g}) = {summary['J_final']:.6g} "
           f"({100 * summary['J_final_over_J0']:.2f} % of J0), min pair distance "
           f"{summary['min_pair_distance']} m, corr(|u1|, J_near) = {summary['corr_u1_Jnear']}, "
-          f"{summary['mean_step_ms']:.3f} ms per step; wrote {args.out}/")
+          f"{summary['mean_step_ms']:.3f} ms per step; C({params.duration:g}) = "
+          f"{summary['C_final']:.4f} of the cells photographed; wrote {args.out}/")
     return 0
 
 
