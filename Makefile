@@ -19,10 +19,10 @@ $(STAMP): setup.py package.xml
 	@touch $@
 
 mission: $(STAMP)
-	$(VENV)/bin/angle-coverage-launch --config config/paper.yaml --duration 40 --out $(OUT)
+	$(VENV)/bin/angle-coverage-launch --config config/paper.yaml --duration 40 --out $(OUT) --compare
 
 sim: $(STAMP)
-	$(VENV)/bin/angle-coverage-sim --config config/paper.yaml --duration 40 --out results/sim
+	$(VENV)/bin/angle-coverage-sim --config config/paper.yaml --duration 40 --out results/sim --compare
 
 # pytest exits 5 when it collected no test: that is a failure here.
 test: $(STAMP)

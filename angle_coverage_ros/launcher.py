@@ -88,10 +88,12 @@ def node_commands(params: MissionParameters, config: Path, overrides: list[str],
 
 class MissionLauncher:
     def __init__(self, params: MissionParameters, config: Path, out: Path, overrides: list[str],
-                 domain_id: int, record: bool = True, timeout: float = 600.0, quiet: bool = False):
+                 domain_id: int, record: bool = True, timeout: float = 600.0, quiet: bool = False,
+                 compare: bool = False):
         self.params, self.config, self.out = params, config, out
         self.overrides, self.domain_id = overrides, domain_id
         self.recording_enabled, self.timeout, self.quiet = record, timeout, quiet
+        self.compare = compare
         self.children: list[Child] = []
         self.data = Collected()
         self.recorder = None
@@ -393,7 +395,9 @@ class MissionLauncher:
             summary["recording"] = "mission.mcap"
             summary["recorded_messages"] = dict(self.recorder.counts)
         write_outputs(self.out, rec, summary)
-        write_report(self.out, rec, summary, p, self.grid_view.grid)
+        if self.compare:
+            self.say("[launch] flying every baseline offline for report.md (about a minute)")
+        write_report(self.out, rec, summary, p, self.grid_view.grid, baselines=self.compare)
         self.say(f"[launch] J({p.duration:g}) / J0 = {summary['J_final_over_J0']:.4f}, min pair "
                  f"distance {summary['min_pair_distance']:.4f} m, {mission_wall:.2f} s of wall time "
                  f"for {p.duration:g} s ({summary['realtime_factor']:.1f} x real time); wrote "
@@ -411,6 +415,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-record", action="store_true", help="no MCAP recording")
     ap.add_argument("--timeout", type=float, default=600.0,
                     help="wall seconds before the run is given up (default %(default)s)")
+    ap.add_argument("--compare", action="store_true",
+                    help="also fly every baseline offline and add the comparison to report.md")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
     overrides = []
@@ -430,7 +436,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"angle-coverage-launch: --domain-id {domain}: must be in 0..232", file=sys.stderr)
         return 2
     launcher = MissionLauncher(params, args.config.resolve(), args.out, overrides, domain,
-                               record=not args.no_record, timeout=args.timeout, quiet=args.quiet)
+                               record=not args.no_record, timeout=args.timeout, quiet=args.quiet,
+                               compare=args.compare)
     return launcher.run()
 
 

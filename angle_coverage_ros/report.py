@@ -140,7 +140,7 @@ def _at(rec, t: float) -> int | None:
     return k if abs(rec.t[k] - t) < 1e-9 else None
 
 
-def report_text(rec, summary: dict, maps: dict | None = None) -> str:
+def report_text(rec, summary: dict, maps: dict | None = None, baselines: str | None = None) -> str:
     J0 = summary["J0"]
     rows = []
     for t in (10.0, 20.0, 30.0, 40.0):
@@ -187,14 +187,20 @@ def report_text(rec, summary: dict, maps: dict | None = None) -> str:
         for label, per_point in maps.items():
             lines.append(f"| {label} | " + " | ".join(f"{m.mean():.4f}" for m in per_point) + " |")
         lines.append("")
+    if baselines:
+        lines += ["## Against the baselines (offline, same case)", "",
+                  "C: fraction of the m cells with exact phi <= 0.1; t_: first time J <= 0.1 J0, "
+                  "0.05 J0, C >= 0.9, 0.95; phi: mean over each Fig. 4 point's angle cells; "
+                  "'proposed' is this run.", "", baselines, ""]
     return "\n".join(lines)
 
 
 def write_report(out: Path, rec, summary: dict, params: MissionParameters, grid: SquareGrid,
-                 compare_angle_unaware: bool = True) -> None:
+                 compare_angle_unaware: bool = True, baselines: bool = False) -> None:
     """DIR/fig2_psi.png, fig3a_objective.png, fig3b_speed_vs_jnear.png, fig4_angles.png and
     report.md. Fig. 4 sets this run beside the angle-unaware baseline flown offline on the
-    same case (it takes well under a second)."""
+    same case (it takes well under a second). baselines: also fly every baseline offline and
+    add the comparison table (about a minute on two cores)."""
     out = Path(out)
     if rec.psi_snapshots:
         fig2_psi(out / FIGURES[0], rec, params, grid)
@@ -206,4 +212,8 @@ def write_report(out: Path, rec, summary: dict, params: MissionParameters, grid:
         baseline, _ = run_mission(params, controller="angle_unaware")
         maps = angle_maps({"proposed": rec, "angle-unaware": baseline}, params)
         fig4_angles(out / FIG4, maps, params, float(rec.t[-1]))
-    (out / "report.md").write_text(report_text(rec, summary, maps))
+    table = None
+    if baselines:
+        from .sim.compare import compare, markdown_table
+        table = markdown_table(compare(params, proposed=rec))
+    (out / "report.md").write_text(report_text(rec, summary, maps, table))

@@ -192,3 +192,14 @@ def test_angle_coverage_of_the_paper_mission(paper_run, paper):
     s = coverage_summary(rec.t, C)
     assert s["C_final"] == C[-1]
     assert s["t_C_0.9"] is None or C[int(round(s["t_C_0.9"] / paper.dt))] >= 0.9
+
+
+def test_comparison_table_has_every_controller(paper):
+    from angle_coverage_ros.sim.compare import COLUMNS, compare, markdown_table
+    short = paper.replace(duration=5.0)
+    rows = compare(short, seeds=2)
+    assert list(rows) == ["proposed", "angle_unaware", "lawnmower", "random (mean of 2 seeds)"]
+    proposed, _ = run_mission(short)
+    assert rows["proposed"]["J/J0"] == pytest.approx(proposed.J[-1] / proposed.J[0], rel=1e-12)
+    table = markdown_table(rows)
+    assert table.count("\n") == 1 + len(rows) and all(c in table for c in COLUMNS)

@@ -24,6 +24,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="proposed (angle-aware), angle_unaware (the paper's [16]), lawnmower "
                          "or random")
     ap.add_argument("--seed", type=int, default=0, help="seed of the random controller")
+    ap.add_argument("--compare", action="store_true",
+                    help="also fly every baseline and add the comparison table to report.md")
     ap.add_argument("--out", type=Path, default=Path("results/sim"), help="output folder")
     ap.add_argument("--quiet", action="store_true", help="no progress line")
     args = ap.parse_args(argv)
@@ -41,7 +43,8 @@ def main(argv: list[str] | None = None) -> int:
     summary.update(coverage_summary(rec.t, angle_coverage(params, rec.positions)))
     write_outputs(args.out, rec, summary)
     write_report(args.out, rec, summary, params, SquareGrid.from_parameters(params),
-                 compare_angle_unaware=args.controller == "proposed")
+                 compare_angle_unaware=args.controller == "proposed",
+                 baselines=args.compare and args.controller == "proposed")
     print(f"m = {summary['m']} cells ({summary['cells_outside']} seen only from outside P, "
           f"dropped), l = {summary['l']} squares, A = {summary['A']:.6g}")
     print(f"J(0) = {summary['J0']:.6g}, J({params.duration:g}) = {summary['J_final']:.6g} "
