@@ -39,6 +39,19 @@ def _last_own(c, two_ey, dy, strict, lo, hi):
 
 
 @njit(cache=True, nogil=True)
+def _own_range(c, two_ey, dy, strict, lo, hi):
+    """Narrow the column range [lo, hi) to the squares passing c + two_ey dy[b] >= 0 (> 0 if
+    strict): one neighbour's half-plane on one row of a window."""
+    if two_ey > 0.0:
+        lo = _first_own(c, two_ey, dy, strict, lo, hi)
+    elif two_ey < 0.0:
+        hi = _last_own(c, two_ey, dy, strict, lo, hi)
+    elif c < 0.0 or (strict and c == 0.0):
+        hi = lo
+    return lo, hi
+
+
+@njit(cache=True, nogil=True)
 def partition_window_sums(psi, x0, y0, cell, positions, i, sigma, radius, reach):
     """Over drone i's window (squares within `radius` of p_i along x and y) and its Voronoi
     cell Vbar_i, return (sum hbar psi, sum (chi_x - p_x) hbar psi, sum (chi_y - p_y) hbar psi,
@@ -93,14 +106,7 @@ def partition_window_sums(psi, x0, y0, cell, positions, i, sigma, radius, reach)
         lo = 0
         hi = nb
         for q in range(m):
-            c = 2.0 * ex[q] * dxa + e2[q]
-            strict = nbr[q] < i
-            if ey2[q] > 0.0:
-                lo = _first_own(c, ey2[q], dy, strict, lo, hi)
-            elif ey2[q] < 0.0:
-                hi = _last_own(c, ey2[q], dy, strict, lo, hi)
-            elif c < 0.0 or (strict and c == 0.0):
-                hi = lo
+            lo, hi = _own_range(2.0 * ex[q] * dxa + e2[q], ey2[q], dy, nbr[q] < i, lo, hi)
             if lo >= hi:
                 break
         if lo >= hi:
@@ -206,15 +212,9 @@ def accumulate_exposure(E, x0, y0, cell, offsets, positions, dt, sigma, radius):
                     if k == i:
                         continue
                     ex = px - positions[k, 0]
-                    ey2 = 2.0 * (py - positions[k, 1])
-                    c = 2.0 * ex * dxa + ex * ex + 0.25 * ey2 * ey2
-                    strict = k < i
-                    if ey2 > 0.0:
-                        lo = _first_own(c, ey2, dy, strict, lo, hi)
-                    elif ey2 < 0.0:
-                        hi = _last_own(c, ey2, dy, strict, lo, hi)
-                    elif c < 0.0 or (strict and c == 0.0):
-                        hi = lo
+                    ey = py - positions[k, 1]
+                    lo, hi = _own_range(2.0 * ex * dxa + ex * ex + ey * ey, 2.0 * ey, dy, k < i,
+                                        lo, hi)
                     if lo >= hi:
                         break
                 if lo >= hi:
