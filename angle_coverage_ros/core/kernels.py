@@ -39,6 +39,14 @@ def _last_own(c, two_ey, dy, strict, lo, hi):
 
 
 @njit(cache=True, nogil=True)
+def _window(fx, fy, r, nx, ny):
+    """Index bounds [a0, a1) x [b0, b1) of the squares whose centres lie within r (in cells)
+    of the fractional index (fx, fy), clipped to the grid (empty if it misses)."""
+    return (max(0, math.ceil(fx - r)), min(nx, math.floor(fx + r) + 1),
+            max(0, math.ceil(fy - r)), min(ny, math.floor(fy + r) + 1))
+
+
+@njit(cache=True, nogil=True)
 def _own_range(c, two_ey, dy, strict, lo, hi):
     """Narrow the column range [lo, hi) to the squares passing c + two_ey dy[b] >= 0 (> 0 if
     strict): one neighbour's half-plane on one row of a window."""
@@ -69,10 +77,7 @@ def partition_window_sums(psi, x0, y0, cell, positions, i, sigma, radius, reach)
     fx = (px - x0) / cell - 0.5
     fy = (py - y0) / cell - 0.5
     r = radius / cell
-    a0 = max(0, math.ceil(fx - r))
-    a1 = min(nx, math.floor(fx + r) + 1)
-    b0 = max(0, math.ceil(fy - r))
-    b1 = min(ny, math.floor(fy + r) + 1)
+    a0, a1, b0, b1 = _window(fx, fy, r, nx, ny)
     s0 = 0.0
     sx = 0.0
     sy = 0.0
@@ -143,10 +148,7 @@ def accumulate_hmax(hmax, x0, y0, cell, positions, sigma, radius):
         fy = (py - y0) / cell - 0.5
         if not (math.isfinite(fx) and math.isfinite(fy)):
             continue
-        a0 = max(0, math.ceil(fx - r))
-        a1 = min(nx, math.floor(fx + r) + 1)
-        b0 = max(0, math.ceil(fy - r))
-        b1 = min(ny, math.floor(fy + r) + 1)
+        a0, a1, b0, b1 = _window(fx, fy, r, nx, ny)
         if a0 >= a1 or b0 >= b1:
             continue
         boxes[i, 0] = a0
@@ -191,10 +193,7 @@ def accumulate_exposure(E, x0, y0, cell, offsets, positions, dt, sigma, radius):
             px, py = positions[i, 0], positions[i, 1]
             fx = (px + offsets[o, 0] - x0) / cell     # fractional index of the cell seen at p
             fy = (py + offsets[o, 1] - y0) / cell
-            a0 = max(0, math.ceil(fx - r))
-            a1 = min(nx, math.floor(fx + r) + 1)
-            b0 = max(0, math.ceil(fy - r))
-            b1 = min(ny, math.floor(fy + r) + 1)
+            a0, a1, b0, b1 = _window(fx, fy, r, nx, ny)
             if a0 >= a1 or b0 >= b1:
                 continue
             nb = b1 - b0
