@@ -203,3 +203,16 @@ def test_comparison_table_has_every_controller(paper):
     assert rows["proposed"]["J/J0"] == pytest.approx(proposed.J[-1] / proposed.J[0], rel=1e-12)
     table = markdown_table(rows)
     assert table.count("\n") == 1 + len(rows) and all(c in table for c in COLUMNS)
+
+
+@pytest.mark.parametrize("cols,rows", [(5, 2), (5, 4)], ids=["10 drones", "20 drones"])
+def test_crowded_teams_keep_their_distance_in_discrete_time(cols, rows):
+    """Started 0.55 m apart on a lattice (d_ca = 0.5 m): no pair ever comes closer than
+    d_ca - 1 mm, and the QP never has to brake."""
+    xs = (np.arange(cols) - (cols - 1) / 2) * 0.55
+    ys = (np.arange(rows) - (rows - 1) / 2) * 0.55
+    p = MissionParameters(initial_positions=tuple(c for x in xs for y in ys for c in (x, y)),
+                          duration=20.0)
+    rec, _ = run_mission(p)
+    assert pair_distances(rec.positions).min() >= p.collision_distance - 1e-3
+    assert rec.fallbacks == 0

@@ -1,6 +1,7 @@
 """The real ROS 2 graph: separate processes, real topics, Fast DDS on loopback."""
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -142,3 +143,91 @@ def test_ctrl_c_stops_every_node(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+@pytest.mark.parametrize("edit,key,says", [
+    (lambda t: re.sub(r"\n\s*sigma: 0\.1[^\n]*", "", t), "coverage.sigma", "missing"),
+    (lambda t: t.replace("sigma: 0.1", "sigma: wide"), "coverage.sigma", "must be a number"),
+    (lambda t: t.replace("sigma: 0.1", "sigma: 0.1\n      sigmaa: 0.2"), "coverage.sigmaa", "unknown"),
+    (lambda t: t.replace("dt: 0.1 ", "dt: 0.5 "), "safety.barrier_gain", "1 / dt"),
+], ids=["missing", "wrong type", "unknown", "out of range"])
+def test_each_class_of_bad_parameter_file_stops_a_real_node(tmp_path, edit, key, says):
+    cfg = tmp_path / "bad.yaml"
+    cfg.write_text(edit(default_config().read_text()))
+    proc = subprocess.run([sys.executable, "-m", "angle_coverage_ros.nodes.controller_node",
+                           "--ros-args", "--params-file", str(cfg), "-p", "drone_id:=1"],
+                          capture_output=True, text=True, timeout=60,
+                          env={**os.environ, "ROS_DOMAIN_ID": "198"})
+    assert proc.returncode == 2, proc.stderr
+    lines = [l for l in proc.stderr.splitlines() if l.startswith("controller_node:")]
+    assert len(lines) == 1 and f"'{key}'" in lines[0] and says in lines[0]
+
+
+def test_a_running_node_drops_bad_messages_and_keeps_its_state(tmp_path, paper):
+    """Publish bad poses to a running importance node: each is dropped with a warning naming
+    the topic and the reason, and the next good round gives exactly the offline psi."""
+    import signal
+    import time
+
+    import rclpy
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import Float64
+
+    from angle_coverage_ros.core.importance import ImportanceGrid
+    from angle_coverage_ros.nodes.common import STATE_QOS, ns_to_time
+
+    domain = 197
+    env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    proc = subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.nodes.importance_node",
+                             "--ros-args", "--params-file", str(default_config()),
+                             "-p", "expected_readers:=0"], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    try:
+        node = rclpy.create_node("bad_input_probe", context=ctx)
+        J = []
+        node.create_subscription(Float64, "/objective", lambda m: J.append(m.data), STATE_QOS)
+        pubs = [node.create_publisher(PoseStamped, f"/drone{i + 1}/pose", STATE_QOS)
+                for i in range(paper.n)]
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+
+        def spin_until(cond, limit=60.0):
+            deadline = time.monotonic() + limit
+            while not cond() and time.monotonic() < deadline and proc.poll() is None:
+                ex.spin_once(timeout_sec=0.05)
+            return cond()
+
+        assert spin_until(lambda: all(p.get_subscription_count() >= 1 for p in pubs))
+        pos = paper.initial_positions_array()
+
+        def send(i, xy, t_ns):
+            msg = PoseStamped()
+            msg.header.stamp = ns_to_time(t_ns)
+            msg.pose.position.x, msg.pose.position.y = float(xy[0]), float(xy[1])
+            pubs[i].publish(msg)
+
+        for i in range(paper.n):
+            send(i, pos[i], 0)
+        assert spin_until(lambda: len(J) == 1)
+        send(0, (float("nan"), 0.0), 100_000_000)          # NaN coordinate
+        send(1, pos[1], 100_000_000)
+        send(1, pos[1], 50_000_000)                        # stamp going backwards
+        for i in (0, 2):
+            send(i, pos[i], 100_000_000)
+        assert spin_until(lambda: len(J) == 2)
+        imp, _ = ImportanceGrid.from_parameters(paper)
+        imp.decay(pos, paper.dt)
+        assert J[1] == pytest.approx(imp.objective(), rel=1e-12)  # as if the bad ones never came
+        assert proc.poll() is None                        # still running
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+        out = proc.communicate(timeout=30)[0]
+    assert proc.returncode == 0
+    assert "dropped a message on /drone1/pose: position is not finite" in out
+    assert "dropped a message on /drone2/pose: stamp 0.050000000 s is older than the last one" in out
