@@ -231,3 +231,85 @@ def test_a_running_node_drops_bad_messages_and_keeps_its_state(tmp_path, paper):
     assert proc.returncode == 0
     assert "dropped a message on /drone1/pose: position is not finite" in out
     assert "dropped a message on /drone2/pose: stamp 0.050000000 s is older than the last one" in out
+
+
+def test_importance_node_killed_restarts_from_its_checkpoint(tmp_path, paper):
+    """SIGKILL the importance node mid-mission, restart it: J resumes from the last checkpoint
+    (never higher than one checkpoint period back), and a corrupted checkpoint is refused."""
+    import signal
+    import time
+
+    import rclpy
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import Float64
+
+    from angle_coverage_ros.nodes.common import STATE_QOS, ns_to_time
+
+    domain, ckpt = 196, tmp_path / "psi.npz"
+    env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    argv = [sys.executable, "-m", "angle_coverage_ros.nodes.importance_node", "--ros-args",
+            "--params-file", str(default_config()), "-p", "expected_readers:=0",
+            "-p", f"ros.checkpoint_path:={ckpt}", "-p", "ros.checkpoint_period:=0.5"]
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    node = rclpy.create_node("checkpoint_probe", context=ctx)
+    J = []
+    node.create_subscription(Float64, "/objective", lambda m: J.append(m.data), STATE_QOS)
+    pubs = [node.create_publisher(PoseStamped, f"/drone{i + 1}/pose", STATE_QOS)
+            for i in range(paper.n)]
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    rec, _ = run_mission(paper, duration=3.0)
+    procs = []
+
+    def spin_until(cond, proc, limit=60.0):
+        deadline = time.monotonic() + limit
+        while not cond() and time.monotonic() < deadline and proc.poll() is None:
+            ex.spin_once(timeout_sec=0.02)
+        return cond()
+
+    def fly(proc, ks):
+        for k in ks:
+            for i in range(paper.n):
+                msg = PoseStamped()
+                msg.header.stamp = ns_to_time(round(rec.t[k] * 1e9))
+                msg.pose.position.x, msg.pose.position.y = map(float, rec.positions[k, i])
+                pubs[i].publish(msg)
+            assert spin_until(lambda: len(J) >= count[0] + 1, proc)
+            count[0] += 1
+
+    try:
+        count = [0]
+        first = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        procs.append(first)
+        assert spin_until(lambda: all(p.get_subscription_count() >= 1 for p in pubs), first)
+        fly(first, range(0, 18))                       # t = 0 .. 1.7 s
+        first.kill()                                   # SIGKILL: no shutdown checkpoint
+        first.wait(10)
+        before = list(J)
+        np.testing.assert_allclose(before, rec.J[:18], rtol=1e-12)
+        second = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                  text=True)
+        procs.append(second)
+        assert spin_until(lambda: all(p.get_subscription_count() >= 1 for p in pubs), second)
+        fly(second, range(18, 25))
+        resumed = J[len(before)]
+        # the last checkpoint is at most 0.5 s old at the kill: J may rise back to J(1.2 s), no more
+        assert rec.J[17] <= resumed <= rec.J[12] + 1e-12
+        assert np.all(np.diff(J[len(before):]) <= 0)   # and never rises again
+        second.send_signal(signal.SIGINT)
+        assert second.wait(20) == 0
+        assert "restored psi of t = 1.500 s" in second.stdout.read()
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+    raw = bytearray(ckpt.read_bytes())
+    raw[len(raw) // 2] ^= 0xFF
+    ckpt.write_bytes(bytes(raw))
+    bad = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2
+    assert "'ros.checkpoint_path'" in bad.stderr and ("corrupted" in bad.stderr or "cannot be read" in bad.stderr)

@@ -93,6 +93,10 @@ SPECS: tuple[Spec, ...] = (
          "that drone still for the step [s]"),
     Spec("ros.visualization_period", "visualization_period", "float",
          "period of the RViz map and markers [s of mission time]"),
+    Spec("ros.checkpoint_path", "checkpoint_path", "str",
+         "importance_node: file psi is checkpointed to and restored from ('' for none)"),
+    Spec("ros.checkpoint_period", "checkpoint_period", "float",
+         "importance_node: checkpoint every this many seconds of mission time, and on shutdown"),
 )
 SPEC_BY_KEY = {s.key: s for s in SPECS}
 SPEC_BY_ATTR = {s.attr: s for s in SPECS}
@@ -138,6 +142,8 @@ class MissionParameters:
     command_timeout: float = 0.5
     lockstep_timeout: float = 10.0
     visualization_period: float = 0.5
+    checkpoint_path: str = ""
+    checkpoint_period: float = 1.0
 
     def __post_init__(self):
         validate(self)
@@ -249,7 +255,8 @@ def validate(p: MissionParameters) -> None:
         if not p.velocity_max[k] >= 0.0:
             _fail("velocity_max", list(p.velocity_max), "must be >= 0 (hovering must be allowed)")
     for attr in ("sigma", "delta", "gamma", "a", "epsilon", "barrier_gain", "dt", "duration",
-                 "input_timeout", "command_timeout", "lockstep_timeout", "visualization_period"):
+                 "input_timeout", "command_timeout", "lockstep_timeout", "visualization_period",
+                 "checkpoint_period"):
         if not getattr(p, attr) > 0:
             _fail(attr, getattr(p, attr), "must be > 0")
     if not p.initial_importance >= 0:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import array
 import math
+from pathlib import Path
 
 import numpy as np
 from geometry_msgs.msg import Point, PoseStamped
@@ -16,8 +17,10 @@ from rclpy.node import Node
 from std_msgs.msg import ColorRGBA, Float64, Float64MultiArray
 from visualization_msgs.msg import Marker, MarkerArray
 
+from ..core.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from ..core.importance import ImportanceGrid
 from ..core.kernels import warm_up
+from ..core.parameters import ParameterError
 from .common import (IMPORTANCE_QOS, IMPORTANCE_TOPIC, MAP_TOPIC, MARKERS_TOPIC, OBJECTIVE_TOPIC,
                      STATE_QOS, STEADY_CLOCK, declare_mission_parameters, expected_readers,
                      importance_message, ns_to_time, pose_topic, read_pose, readers_matched)
@@ -38,6 +41,9 @@ class ImportanceNode(Node):
         self.pending: dict[int, dict[int, np.ndarray]] = {}
         self.latest: dict[int, tuple[np.ndarray, int]] = {}
         self.next_view_ns = 0
+        self.last_checkpoint_ns: int | None = None
+        if p.checkpoint_path and Path(p.checkpoint_path).exists():
+            self.restore(p.checkpoint_path)
         self.warn = RateLimitedWarnings(self.get_logger())
         self.pub_psi = self.create_publisher(Float64MultiArray, IMPORTANCE_TOPIC, IMPORTANCE_QOS)
         self.pub_j = self.create_publisher(Float64, OBJECTIVE_TOPIC, STATE_QOS)
@@ -55,6 +61,31 @@ class ImportanceNode(Node):
             f"psi over {self.importance.grid.nx} x {self.importance.grid.ny} squares from "
             f"m = {self.info['m']} cells ({self.info['cells_outside']} outside P), "
             f"J0 = {self.info['J0']:.6g}; {p.timing}, {p.n} drones")
+
+    # -- checkpoints ----------------------------------------------------------------------
+    def restore(self, path: str) -> None:
+        """psi and its time from the checkpoint; poses of rounds up to that time are then
+        ignored, and the first round after it is published without decay for the gap (the
+        drones' poses in between are unknown, so psi is never made lower than it was)."""
+        try:
+            psi, t_ns = load_checkpoint(path, self.params, self.importance.grid.shape)
+        except CheckpointError as e:
+            raise ParameterError("ros.checkpoint_path", path, str(e)) from None
+        self.importance.psi = psi
+        self.t_ns = self.last_checkpoint_ns = t_ns
+        self.get_logger().info(f"restored psi of t = {t_ns * 1e-9:.3f} s from {path} "
+                               f"(J = {self.importance.objective():.6g})")
+
+    def checkpoint(self) -> None:
+        if self.params.checkpoint_path and self.t_ns is not None:
+            save_checkpoint(self.params.checkpoint_path, self.importance.psi, self.t_ns, self.params)
+            self.last_checkpoint_ns = self.t_ns
+
+    def destroy_node(self):
+        try:
+            self.checkpoint()          # on shutdown, so a clean restart loses nothing
+        finally:
+            super().destroy_node()
 
     # -- inputs -------------------------------------------------------------------------
     def on_pose(self, i: int, msg: PoseStamped) -> list:
@@ -123,6 +154,9 @@ class ImportanceNode(Node):
                Float64(data=self.importance.objective())]
         self.pub_psi.publish(out[0])
         self.pub_j.publish(out[1])
+        if self.params.checkpoint_path and (self.last_checkpoint_ns is None or t_ns
+                                            - self.last_checkpoint_ns >= round(self.params.checkpoint_period * 1e9)):
+            self.checkpoint()
         if t_ns >= self.next_view_ns:
             self.next_view_ns = t_ns + round(self.params.visualization_period * 1e9)
             view = [self.map_message(t_ns), self.markers_message(t_ns, positions)]

@@ -1,0 +1,79 @@
+"""Checkpoints of the importance index: psi and the time it belongs to, written atomically.
+
+A checkpoint is refused, with a message saying why, when it cannot be read, when its checksum
+does not match its contents, or when it belongs to another mission (other field, grid or decay
+parameters): loading a wrong psi silently would be worse than starting afresh.
+"""
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import os
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from .parameters import MissionParameters
+
+FORMAT = "angle_coverage_ros.checkpoint.v1"
+# what psi depends on: a checkpoint from a run that differs in any of these is another mission's
+FIELD_KEYS = ("team.altitude", "drone_field.x_range", "drone_field.y_range", "drone_field.cell",
+              "target.x_range", "target.y_range", "target.z_range", "target.cell_xy",
+              "target.cell_z", "target.theta_h_range_deg", "target.theta_v_range_deg",
+              "target.cell_theta_h_deg", "target.cell_theta_v_deg", "target.initial_importance",
+              "coverage.sigma", "coverage.delta")
+
+
+class CheckpointError(ValueError):
+    pass
+
+
+def fingerprint(p: MissionParameters) -> str:
+    values = p.to_dict()
+    return hashlib.sha256(json.dumps({k: values[k] for k in FIELD_KEYS}, sort_keys=True)
+                          .encode()).hexdigest()
+
+
+def save_checkpoint(path: str | Path, psi: np.ndarray, t_ns: int, p: MissionParameters) -> None:
+    """Write to a temporary file in the same folder, flush it to disk, then rename it over
+    the old checkpoint: a crash at any moment leaves either the old or the new one."""
+    path = Path(path)
+    psi = np.ascontiguousarray(psi, dtype=float)
+    meta = {"format": FORMAT, "t_ns": int(t_ns), "fingerprint": fingerprint(p),
+            "shape": list(psi.shape), "sha256": hashlib.sha256(psi.tobytes()).hexdigest()}
+    buf = io.BytesIO()
+    np.savez(buf, psi=psi, meta=np.array(json.dumps(meta)))
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as f:
+        f.write(buf.getvalue())
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def load_checkpoint(path: str | Path, p: MissionParameters,
+                    shape: tuple[int, int]) -> tuple[np.ndarray, int]:
+    """(psi, t_ns) from a checkpoint of this mission; CheckpointError saying why not."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            psi = np.array(data["psi"], dtype=float)
+            meta = json.loads(str(data["meta"]))
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
+        raise CheckpointError(f"checkpoint {path} cannot be read ({type(e).__name__}: {e}); "
+                              "delete it to start afresh") from None
+    if meta.get("format") != FORMAT:
+        raise CheckpointError(f"checkpoint {path} has format {meta.get('format')!r}, "
+                              f"expected {FORMAT!r}")
+    if hashlib.sha256(np.ascontiguousarray(psi).tobytes()).hexdigest() != meta.get("sha256"):
+        raise CheckpointError(f"checkpoint {path} is corrupted: its psi does not match its checksum")
+    if meta.get("fingerprint") != fingerprint(p):
+        raise CheckpointError(f"checkpoint {path} belongs to another mission (its field, grid or "
+                              f"decay parameters differ from these: {', '.join(FIELD_KEYS)})")
+    if tuple(psi.shape) != tuple(shape):
+        raise CheckpointError(f"checkpoint {path} holds a {psi.shape} grid, expected {shape}")
+    if not (np.isfinite(psi).all() and (psi >= 0).all()):
+        raise CheckpointError(f"checkpoint {path} holds non-finite or negative importance")
+    return psi, int(meta["t_ns"])

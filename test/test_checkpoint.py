@@ -1,0 +1,34 @@
+import numpy as np
+import pytest
+
+from angle_coverage_ros.core.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+
+
+def test_round_trip_and_atomic_replace(tmp_path, paper, paper_importance):
+    path = tmp_path / "psi.npz"
+    save_checkpoint(path, paper_importance.psi, 12_300_000_000, paper)
+    save_checkpoint(path, paper_importance.psi * 0.5, 12_400_000_000, paper)   # replaces it
+    psi, t_ns = load_checkpoint(path, paper, paper_importance.grid.shape)
+    np.testing.assert_array_equal(psi, paper_importance.psi * 0.5)
+    assert t_ns == 12_400_000_000
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["psi.npz"]          # no temporary left
+
+
+def test_corrupted_and_mismatched_checkpoints_are_refused(tmp_path, paper, paper_importance):
+    path = tmp_path / "psi.npz"
+    save_checkpoint(path, paper_importance.psi, 0, paper)
+    shape = paper_importance.grid.shape
+    with pytest.raises(CheckpointError, match="another mission"):
+        load_checkpoint(path, paper.replace(sigma=0.2), shape)
+    with pytest.raises(CheckpointError, match="grid"):
+        load_checkpoint(path, paper, (50, 200))
+    raw = bytearray(path.read_bytes())
+    raw[len(raw) // 2] ^= 0xFF                                                  # flip a byte of psi
+    path.write_bytes(bytes(raw))
+    with pytest.raises(CheckpointError, match="corrupted|cannot be read"):
+        load_checkpoint(path, paper, shape)
+    path.write_bytes(b"not a checkpoint")
+    with pytest.raises(CheckpointError, match="cannot be read"):
+        load_checkpoint(path, paper, shape)
+    with pytest.raises(CheckpointError, match="cannot be read"):
+        load_checkpoint(tmp_path / "missing.npz", paper, shape)
