@@ -216,3 +216,12 @@ def test_crowded_teams_keep_their_distance_in_discrete_time(cols, rows):
     rec, _ = run_mission(p)
     assert pair_distances(rec.positions).min() >= p.collision_distance - 1e-3
     assert rec.fallbacks == 0
+
+
+def test_min_wall_distance(paper_run, paper):
+    rec, _, s = paper_run
+    x = rec.positions
+    expected = min((x[..., 0] + 1.5).min(), (1.5 - x[..., 0]).min(), (x[..., 1] + 1.5).min(),
+                   (1.5 - x[..., 1]).min())
+    assert s["min_wall_distance"] == pytest.approx(expected, rel=1e-12)
+    assert 0 < s["min_wall_distance"] < 1.5

@@ -53,6 +53,13 @@ def pair_distances(positions: np.ndarray) -> np.ndarray:
 CONTROLLERS = ("proposed", "angle_unaware", "lawnmower", "random")
 
 
+def wall_distances(positions: np.ndarray, params: MissionParameters) -> np.ndarray:
+    """Each drone's distance to the nearest wall of P at each row; negative outside P."""
+    (x0, x1), (y0, y1) = params.field_x_range, params.field_y_range
+    x, y = positions[..., 0], positions[..., 1]
+    return np.minimum.reduce([x - x0, x1 - x, y - y0, y1 - y])
+
+
 def run_mission(params: MissionParameters, duration: float | None = None, dt: float | None = None,
                 solver: str | None = None,
                 progress: Callable[[float, float, float], None] | None = None,
@@ -127,6 +134,7 @@ def summarise(rec: MissionRecord, info: dict, params: MissionParameters, duratio
         "J_final": float(rec.J[-1]), "J_final_over_J0": float(rec.J[-1] / info["J0"]) if info["J0"] else None,
         "duration": duration, "dt": dt, "n": params.n, "steps": len(rec.t) - 1,
         "min_pair_distance": _finite_or_none(pair_distances(rec.positions).min()),
+        "min_wall_distance": float(wall_distances(rec.positions, params).min()),
         "corr_u1_Jnear": corr,
         "mean_step_ms": float(steps.mean() * 1e3),
         "solver": solver, "collision_mode": params.collision_mode,
