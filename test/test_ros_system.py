@@ -163,68 +163,94 @@ def test_each_class_of_bad_parameter_file_stops_a_real_node(tmp_path, edit, key,
     assert len(lines) == 1 and f"'{key}'" in lines[0] and says in lines[0]
 
 
+class PoseProbe:
+    """A test-side node on `domain`: publishes every drone's pose and collects J."""
+
+    def __init__(self, domain: int, n: int, name: str):
+        import rclpy
+        from geometry_msgs.msg import PoseStamped
+        from rclpy.executors import SingleThreadedExecutor
+        from std_msgs.msg import Float64
+
+        from angle_coverage_ros.nodes.common import STATE_QOS
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, domain_id=domain)
+        self.node = rclpy.create_node(name, context=self.ctx)
+        self.J = []
+        self.node.create_subscription(Float64, "/objective", lambda m: self.J.append(m.data),
+                                      STATE_QOS)
+        self.pubs = [self.node.create_publisher(PoseStamped, f"/drone{i + 1}/pose", STATE_QOS)
+                     for i in range(n)]
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+
+    def spin_until(self, cond, proc, limit=60.0) -> bool:
+        import time
+        deadline = time.monotonic() + limit
+        while not cond() and time.monotonic() < deadline and proc.poll() is None:
+            self.ex.spin_once(timeout_sec=0.02)
+        return cond()
+
+    def heard_by(self, proc) -> bool:
+        return self.spin_until(lambda: all(p.get_subscription_count() >= 1 for p in self.pubs), proc)
+
+    def send(self, i, xy, t_ns) -> None:
+        from geometry_msgs.msg import PoseStamped
+
+        from angle_coverage_ros.nodes.common import ns_to_time
+        msg = PoseStamped()
+        msg.header.stamp = ns_to_time(t_ns)
+        msg.pose.position.x, msg.pose.position.y = float(xy[0]), float(xy[1])
+        self.pubs[i].publish(msg)
+
+    def close(self) -> None:
+        import rclpy
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.ctx)
+
+
+def importance_node_argv(*params):
+    argv = [sys.executable, "-m", "angle_coverage_ros.nodes.importance_node", "--ros-args",
+            "--params-file", str(default_config()), "-p", "expected_readers:=0"]
+    for p in params:
+        argv += ["-p", p]
+    return argv
+
+
+def domain_env(domain: int) -> dict:
+    return {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+
+
 def test_a_running_node_drops_bad_messages_and_keeps_its_state(tmp_path, paper):
     """Publish bad poses to a running importance node: each is dropped with a warning naming
     the topic and the reason, and the next good round gives exactly the offline psi."""
     import signal
-    import time
-
-    import rclpy
-    from geometry_msgs.msg import PoseStamped
-    from rclpy.executors import SingleThreadedExecutor
-    from std_msgs.msg import Float64
 
     from angle_coverage_ros.core.importance import ImportanceGrid
-    from angle_coverage_ros.nodes.common import STATE_QOS, ns_to_time
 
     domain = 197
-    env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
-    proc = subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.nodes.importance_node",
-                             "--ros-args", "--params-file", str(default_config()),
-                             "-p", "expected_readers:=0"], env=env, stdout=subprocess.PIPE,
+    proc = subprocess.Popen(importance_node_argv(), env=domain_env(domain), stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=domain)
+    probe = PoseProbe(domain, paper.n, "bad_input_probe")
     try:
-        node = rclpy.create_node("bad_input_probe", context=ctx)
-        J = []
-        node.create_subscription(Float64, "/objective", lambda m: J.append(m.data), STATE_QOS)
-        pubs = [node.create_publisher(PoseStamped, f"/drone{i + 1}/pose", STATE_QOS)
-                for i in range(paper.n)]
-        ex = SingleThreadedExecutor(context=ctx)
-        ex.add_node(node)
-
-        def spin_until(cond, limit=60.0):
-            deadline = time.monotonic() + limit
-            while not cond() and time.monotonic() < deadline and proc.poll() is None:
-                ex.spin_once(timeout_sec=0.05)
-            return cond()
-
-        assert spin_until(lambda: all(p.get_subscription_count() >= 1 for p in pubs))
+        J = probe.J
+        assert probe.heard_by(proc)
         pos = paper.initial_positions_array()
-
-        def send(i, xy, t_ns):
-            msg = PoseStamped()
-            msg.header.stamp = ns_to_time(t_ns)
-            msg.pose.position.x, msg.pose.position.y = float(xy[0]), float(xy[1])
-            pubs[i].publish(msg)
-
         for i in range(paper.n):
-            send(i, pos[i], 0)
-        assert spin_until(lambda: len(J) == 1)
-        send(0, (float("nan"), 0.0), 100_000_000)          # NaN coordinate
-        send(1, pos[1], 100_000_000)
-        send(1, pos[1], 50_000_000)                        # stamp going backwards
+            probe.send(i, pos[i], 0)
+        assert probe.spin_until(lambda: len(J) == 1, proc)
+        probe.send(0, (float("nan"), 0.0), 100_000_000)    # NaN coordinate
+        probe.send(1, pos[1], 100_000_000)
+        probe.send(1, pos[1], 50_000_000)                  # stamp going backwards
         for i in (0, 2):
-            send(i, pos[i], 100_000_000)
-        assert spin_until(lambda: len(J) == 2)
+            probe.send(i, pos[i], 100_000_000)
+        assert probe.spin_until(lambda: len(J) == 2, proc)
         imp, _ = ImportanceGrid.from_parameters(paper)
         imp.decay(pos, paper.dt)
         assert J[1] == pytest.approx(imp.objective(), rel=1e-12)  # as if the bad ones never came
         assert proc.poll() is None                        # still running
-        node.destroy_node()
     finally:
-        rclpy.shutdown(context=ctx)
+        probe.close()
         if proc.poll() is None:
             proc.send_signal(signal.SIGINT)
         out = proc.communicate(timeout=30)[0]
@@ -237,53 +263,27 @@ def test_importance_node_killed_restarts_from_its_checkpoint(tmp_path, paper):
     """SIGKILL the importance node mid-mission, restart it: J resumes from the last checkpoint
     (never higher than one checkpoint period back), and a corrupted checkpoint is refused."""
     import signal
-    import time
-
-    import rclpy
-    from geometry_msgs.msg import PoseStamped
-    from rclpy.executors import SingleThreadedExecutor
-    from std_msgs.msg import Float64
-
-    from angle_coverage_ros.nodes.common import STATE_QOS, ns_to_time
 
     domain, ckpt = 196, tmp_path / "psi.npz"
-    env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
-    argv = [sys.executable, "-m", "angle_coverage_ros.nodes.importance_node", "--ros-args",
-            "--params-file", str(default_config()), "-p", "expected_readers:=0",
-            "-p", f"ros.checkpoint_path:={ckpt}", "-p", "ros.checkpoint_period:=0.5"]
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=domain)
-    node = rclpy.create_node("checkpoint_probe", context=ctx)
-    J = []
-    node.create_subscription(Float64, "/objective", lambda m: J.append(m.data), STATE_QOS)
-    pubs = [node.create_publisher(PoseStamped, f"/drone{i + 1}/pose", STATE_QOS)
-            for i in range(paper.n)]
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
+    env = domain_env(domain)
+    argv = importance_node_argv(f"ros.checkpoint_path:={ckpt}", "ros.checkpoint_period:=0.5")
+    probe = PoseProbe(domain, paper.n, "checkpoint_probe")
+    J = probe.J
     rec, _ = run_mission(paper, duration=3.0)
     procs = []
-
-    def spin_until(cond, proc, limit=60.0):
-        deadline = time.monotonic() + limit
-        while not cond() and time.monotonic() < deadline and proc.poll() is None:
-            ex.spin_once(timeout_sec=0.02)
-        return cond()
 
     def fly(proc, ks):
         for k in ks:
             for i in range(paper.n):
-                msg = PoseStamped()
-                msg.header.stamp = ns_to_time(round(rec.t[k] * 1e9))
-                msg.pose.position.x, msg.pose.position.y = map(float, rec.positions[k, i])
-                pubs[i].publish(msg)
-            assert spin_until(lambda: len(J) >= count[0] + 1, proc)
+                probe.send(i, rec.positions[k, i], round(rec.t[k] * 1e9))
+            assert probe.spin_until(lambda: len(J) >= count[0] + 1, proc)
             count[0] += 1
 
     try:
         count = [0]
         first = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         procs.append(first)
-        assert spin_until(lambda: all(p.get_subscription_count() >= 1 for p in pubs), first)
+        assert probe.heard_by(first)
         fly(first, range(0, 18))                       # t = 0 .. 1.7 s
         first.kill()                                   # SIGKILL: no shutdown checkpoint
         first.wait(10)
@@ -292,7 +292,7 @@ def test_importance_node_killed_restarts_from_its_checkpoint(tmp_path, paper):
         second = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                   text=True)
         procs.append(second)
-        assert spin_until(lambda: all(p.get_subscription_count() >= 1 for p in pubs), second)
+        assert probe.heard_by(second)
         fly(second, range(18, 25))
         resumed = J[len(before)]
         # the last checkpoint is at most 0.5 s old at the kill: J may rise back to J(1.2 s), no more
@@ -305,8 +305,7 @@ def test_importance_node_killed_restarts_from_its_checkpoint(tmp_path, paper):
         for p in procs:
             if p.poll() is None:
                 p.kill()
-        node.destroy_node()
-        rclpy.shutdown(context=ctx)
+        probe.close()
     raw = bytearray(ckpt.read_bytes())
     raw[len(raw) // 2] ^= 0xFF
     ckpt.write_bytes(bytes(raw))
