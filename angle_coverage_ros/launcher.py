@@ -57,7 +57,6 @@ class Collected:
     J: list[float] = field(default_factory=list)
     poses: dict[int, dict[int, np.ndarray]] = field(default_factory=dict)      # drone -> t_ns -> p
     commands: dict[int, list[np.ndarray]] = field(default_factory=dict)        # drone -> in order
-    command_stamps: dict[int, list[int | None]] = field(default_factory=dict)
     j_near: dict[int, float] = field(default_factory=dict)                     # t_ns -> J_near
     psi_waiting: dict[int, np.ndarray] = field(default_factory=dict)
     round_wall: dict[int, float] = field(default_factory=dict)                 # t_ns -> wall time
@@ -198,9 +197,8 @@ class MissionLauncher:
                     d.poses.setdefault(self._drone_of(topic), {})[t_ns] = pos
                 elif topic.endswith("/cmd_vel"):
                     i = self._drone_of(topic)
-                    u, stamp = read_command(msg)
-                    d.commands.setdefault(i, []).append(u)
-                    d.command_stamps.setdefault(i, []).append(stamp)
+                    # one command per drone and round, in order (stamped or not)
+                    d.commands.setdefault(i, []).append(read_command(msg)[0])
         for t_ns in list(d.psi_waiting):
             self._near(t_ns)
 

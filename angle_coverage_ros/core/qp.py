@@ -106,13 +106,9 @@ class CoverageQP:
                     and all(math.isfinite(c) for pt in pts for c in pt)):
                 return self._brake("non-finite input")
             rows_G, rows_h = self._rows(pts, i)
+            lo, hi = self._box
             if self.closed_form_first:
-                if xi2 >= 0:
-                    u0 = u1 = 0.0
-                else:
-                    s = -xi2 / (self.epsilon + x1 * x1 + x2 * x2)
-                    u0, u1 = s * x1, s * x2
-                lo, hi = self._box
+                u0, u1 = _closed_form(x1, x2, xi2, self.epsilon)
                 if (lo[0] <= u0 <= hi[0] and lo[1] <= u1 <= hi[1]
                         and all(g0 * u0 + g1 * u1 <= hk for (g0, g1), hk in zip(rows_G, rows_h))):
                     return QPResult(np.array([u0, u1]), min(0.0, x1 * u0 + x2 * u1 + xi2))
@@ -121,7 +117,6 @@ class CoverageQP:
             if x is None or not all(math.isfinite(v) for v in x):
                 return self._brake(f"{self.solver}: no solution (rows infeasible)")
             u0, u1, w = float(x[0]), float(x[1]), float(x[2])
-            lo, hi = self._box
             tol = FEASIBILITY_TOL
             if not (lo[0] - tol <= u0 <= hi[0] + tol and lo[1] - tol <= u1 <= hi[1] + tol):
                 return self._brake(f"{self.solver}: solution outside the input box")
@@ -132,9 +127,9 @@ class CoverageQP:
         except Exception as e:  # a control loop must keep running whatever a solver does
             return self._brake(f"{self.solver}: {type(e).__name__}: {e}")
 
-    @property
-    def _box(self):
-        return self.u_min.tolist(), self.u_max.tolist()
+    def __post_init__(self):
+        # the box as Python floats, once: solve() compares scalars every step
+        object.__setattr__(self, "_box", (self.u_min.tolist(), self.u_max.tolist()))
 
     def _brake(self, reason: str) -> QPResult:
         return QPResult(np.zeros(2), 0.0, True, reason)
@@ -150,11 +145,15 @@ def closed_form_unconstrained(xi1: np.ndarray, xi2: float, epsilon: float) -> tu
     """The QP (7) without box and safety rows: u = 0 if xi2 >= 0, else
     u = -xi2 xi1 / (eps + |xi1|^2), w = xi1 . u + xi2."""
     x1, x2 = float(xi1[0]), float(xi1[1])
+    u0, u1 = _closed_form(x1, x2, float(xi2), epsilon)
+    return np.array([u0, u1]), (x1 * u0 + x2 * u1 + xi2) if xi2 < 0 else 0.0
+
+
+def _closed_form(x1: float, x2: float, xi2: float, epsilon: float) -> tuple[float, float]:
     if xi2 >= 0:
-        return np.zeros(2), 0.0
+        return 0.0, 0.0
     s = -xi2 / (epsilon + x1 * x1 + x2 * x2)
-    u = np.array([s * x1, s * x2])
-    return u, x1 * u[0] + x2 * u[1] + xi2
+    return s * x1, s * x2
 
 
 # -- solver back ends ---------------------------------------------------------------------
