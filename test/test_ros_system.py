@@ -254,7 +254,7 @@ def test_a_running_node_drops_bad_messages_and_keeps_its_state(tmp_path, paper):
         if proc.poll() is None:
             proc.send_signal(signal.SIGINT)
         out = proc.communicate(timeout=30)[0]
-    assert proc.returncode == 0
+    assert proc.returncode == 0, out
     assert "dropped a message on /drone1/pose: position is not finite" in out
     assert "dropped a message on /drone2/pose: stamp 0.050000000 s is older than the last one" in out
 
@@ -299,8 +299,9 @@ def test_importance_node_killed_restarts_from_its_checkpoint(tmp_path, paper):
         assert rec.J[17] <= resumed <= rec.J[12] + 1e-12
         assert np.all(np.diff(J[len(before):]) <= 0)   # and never rises again
         second.send_signal(signal.SIGINT)
-        assert second.wait(20) == 0
-        assert "restored psi of t = 1.500 s" in second.stdout.read()
+        out = second.communicate(timeout=20)[0]
+        assert second.returncode == 0, out
+        assert "restored psi of t = 1.500 s" in out
     finally:
         for p in procs:
             if p.poll() is None:
