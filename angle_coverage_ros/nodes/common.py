@@ -204,7 +204,13 @@ def read_command(msg) -> tuple[np.ndarray, int | None]:
 
 
 def run_node(factory: Callable[[], Node], name: str, args=None) -> int:
-    """rclpy.init, build the node, spin until shutdown; a bad parameter exits with 2."""
+    """rclpy.init, build the node, spin until shutdown; a bad parameter exits with 2.
+
+    SIGINT at any moment (even while the node starts) ends it with 0; once it has arrived,
+    further ones are ignored so that the teardown (the importance node's shutdown
+    checkpoint) runs to the end."""
+    import signal
+
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     rclpy.init(args=args)
@@ -233,7 +239,10 @@ def run_node(factory: Callable[[], Node], name: str, args=None) -> int:
                 qualified = (node.get_namespace().strip("/") + "_" + node.get_name()).strip("_")
                 profiler.dump_stats(os.path.join(profile_dir, qualified + ".prof"))
         return getattr(node, "exit_code", 0)
+    except KeyboardInterrupt:
+        return 0
     finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         if node is not None:
             node.destroy_node()
         if rclpy.ok():
