@@ -233,6 +233,11 @@ def run_node(factory: Callable[[], Node], name: str, args=None) -> int:
             executor.spin()
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
+        except RuntimeError:
+            # rclpy can fail to take a message that arrives while SIGINT shuts the context
+            # down; that is the end of the run, not an error of the node
+            if rclpy.ok():
+                raise
         finally:
             if profiler is not None:
                 profiler.disable()
