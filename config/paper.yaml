@@ -35,6 +35,7 @@
       barrier_gain: 5.0              # beta(b) = barrier_gain * b; barrier_gain * dt <= 1
       collision_mode: all_within_radius   # or "nearest" (the paper's (8))
       sensing_radius: 1.0            # neighbours considered in all_within_radius mode
+      geofence_margin: 0.0           # keep this far inside every wall of P (0: P itself)
     control:
       dt: 0.1                        # control and integration period
       duration: 40.0                 # mission length

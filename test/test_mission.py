@@ -8,7 +8,7 @@ import pytest
 
 from angle_coverage_ros.core.parameters import MissionParameters
 from angle_coverage_ros.paths import default_config
-from angle_coverage_ros.sim.mission import pair_distances, run_mission, summarise
+from angle_coverage_ros.sim.mission import pair_distances, run_mission, summarise, wall_distances
 
 
 @pytest.fixture(scope="module")
@@ -216,6 +216,20 @@ def test_crowded_teams_keep_their_distance_in_discrete_time(cols, rows):
     rec, _ = run_mission(p)
     assert pair_distances(rec.positions).min() >= p.collision_distance - 1e-3
     assert rec.fallbacks == 0
+    assert wall_distances(rec.positions, p).min() >= 0.0
+
+
+def test_geofence_holds_the_team_inside_the_shrunk_field(paper):
+    """The oblique views of B's edge draw the drones beyond |x| = 1.05 m when the fence is P
+    itself; with a 0.45 m margin they reach the fence and never cross it."""
+    free, _ = run_mission(paper.replace(duration=15.0))
+    assert np.abs(free.positions).max() > 1.05
+    fenced_p = paper.replace(duration=15.0, geofence_margin=0.45)
+    fenced, _ = run_mission(fenced_p)
+    inset = wall_distances(fenced.positions, fenced_p) - 0.45
+    assert inset.min() >= -1e-12
+    assert inset.min() < 1e-3               # it did bind
+    assert fenced.fallbacks == 0
 
 
 def test_min_wall_distance(paper_run, paper):

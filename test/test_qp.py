@@ -114,3 +114,43 @@ def test_any_input_gives_a_finite_command_in_the_box(points, xi1, xi2, solver):
     qp = CoverageQP.from_parameters(MissionParameters(), solver)
     r = qp.solve(np.array(xi1), xi2, np.array(points, float), 0)
     assert np.all(np.isfinite(r.u)) and np.all(np.abs(r.u) <= 0.5)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_geofence_wall_barrier_binds_with_its_closed_form(solver):
+    """A drone 1 cm inside the wall x >= -1.5, pulled outward: w = -u_x - 1 < 0 over the box, so
+    the problem is eps |u|^2 + (u_x + 1)^2, whose minimiser u_x = -1 / (1 + eps) lies beyond the
+    wall barrier u_x >= -barrier_gain * 0.01: the bound binds and u = (-0.05, 0)."""
+    qp = qp_for(solver, initial_positions=(0.0, 0.0))
+    pos = np.array([[-1.49, 0.0]])
+    r = qp.solve(np.array([-1.0, 0.0]), -1.0, pos, 0)
+    assert not r.fallback
+    np.testing.assert_allclose(r.u, [-0.05, 0.0], atol=1e-7)
+    unfenced = dataclasses.replace(qp, geofence=None).solve(np.array([-1.0, 0.0]), -1.0, pos, 0)
+    np.testing.assert_allclose(unfenced.u, [-0.5, 0.0], atol=1e-7)   # the box alone lets it out
+
+
+def test_geofence_margin_moves_the_walls_inward():
+    qp = CoverageQP.from_parameters(MissionParameters(geofence_margin=0.2))
+    assert qp.geofence == (-1.3, 1.3, -1.3, 1.3)
+    lo, hi = qp.input_bounds(1.25, -1.28)
+    assert hi[0] == pytest.approx(5.0 * 0.05) and lo[1] == pytest.approx(-5.0 * 0.02)
+    assert lo[0] == -0.5 and hi[1] == 0.5
+    lo, hi = qp.input_bounds(1.45, 0.0)         # outside: pushed back at full speed, never crossed
+    assert lo[0] == hi[0] == -0.5
+
+
+inside = st.floats(-1.5, 1.5, allow_nan=False)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.tuples(inside, inside), min_size=1, max_size=5),
+       st.tuples(finite, finite), finite, st.sampled_from(SOLVERS))
+def test_a_drone_inside_the_fence_is_inside_after_the_step(points, xi1, xi2, solver):
+    p = MissionParameters()
+    qp = CoverageQP.from_parameters(p, solver)
+    pos = np.array(points, float)
+    r = qp.solve(np.array(xi1), xi2, pos, 0)
+    nxt = pos[0] + p.dt * r.u
+    assert np.all(np.isfinite(r.u)) and np.all(np.abs(r.u) <= 0.5)
+    assert -1.5 - 1e-12 <= nxt[0] <= 1.5 + 1e-12 and -1.5 - 1e-12 <= nxt[1] <= 1.5 + 1e-12

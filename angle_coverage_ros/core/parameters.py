@@ -75,6 +75,8 @@ SPECS: tuple[Spec, ...] = (
          "all_within_radius (every neighbour within sensing_radius) or nearest (the paper's)"),
     Spec("safety.sensing_radius", "sensing_radius", "float",
          "drones closer than this get a collision row [m]"),
+    Spec("safety.geofence_margin", "geofence_margin", "float",
+         "drones keep at least this far inside every wall of the drone field P [m]"),
     Spec("control.dt", "dt", "float", "control and integration period [s]"),
     Spec("control.duration", "duration", "float", "mission length [s]"),
     Spec("control.solver", "solver", "str", "QP solver: " + ", ".join(SOLVERS)),
@@ -132,6 +134,7 @@ class MissionParameters:
     barrier_gain: float = 5.0
     collision_mode: str = "all_within_radius"
     sensing_radius: float = 1.0
+    geofence_margin: float = 0.0
     dt: float = 0.1
     duration: float = 40.0
     solver: str = "daqp"
@@ -156,6 +159,12 @@ class MissionParameters:
     def namespace(self, drone: int) -> str:
         """The absolute namespace of drone 1..n."""
         return "/" + self.drone_namespace.format(id=drone).strip("/")
+
+    def geofence(self) -> tuple[float, float, float, float]:
+        """x_lo, x_hi, y_lo, y_hi: the drone field P shrunk by safety.geofence_margin."""
+        m = self.geofence_margin
+        (x0, x1), (y0, y1) = self.field_x_range, self.field_y_range
+        return x0 + m, x1 - m, y0 + m, y1 - m
 
     def initial_positions_array(self):
         import numpy as np
@@ -288,12 +297,17 @@ def validate(p: MissionParameters) -> None:
         if not p.sensing_radius >= reach:
             _fail("sensing_radius", p.sensing_radius, f"must be >= collision_distance + 2 dt |u|max "
                   f"= {reach:.6g}, or a drone could close in unseen within one step")
-    (x0, x1), (y0, y1) = p.field_x_range, p.field_y_range
+    m = p.geofence_margin
+    half = 0.5 * min(p.field_x_range[1] - p.field_x_range[0], p.field_y_range[1] - p.field_y_range[0])
+    if not 0.0 <= m < half:
+        _fail("geofence_margin", m, f"must be in [0, {half:g}) (half the drone field's shorter side)")
+    x0, x1, y0, y1 = p.geofence()
     xy = [(pos[2 * i], pos[2 * i + 1]) for i in range(len(pos) // 2)]
     for i, (x, y) in enumerate(xy):
         if not (x0 <= x <= x1 and y0 <= y <= y1):
             _fail("initial_positions", list(pos), f"drone {i + 1} at ({x:g}, {y:g}) is outside the "
-                  f"drone field [{x0:g}, {x1:g}] x [{y0:g}, {y1:g}]")
+                  f"geofence [{x0:g}, {x1:g}] x [{y0:g}, {y1:g}] (the drone field shrunk by "
+                  f"safety.geofence_margin = {m:g})")
     for i in range(len(xy)):
         for j in range(i + 1, len(xy)):
             d = math.dist(xy[i], xy[j])

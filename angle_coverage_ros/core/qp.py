@@ -4,6 +4,13 @@ Variables x = (u_x, u_y, w). minimise eps |u|^2 + w^2 subject to
     xi1 . u + xi2 >= w                               (soft: w is free)
     2 (p_i - p_j) . u + share * beta(b_ij) >= 0      for each neighbour j, b_ij = |p_i - p_j|^2 - d_ca^2
     u_min <= u <= u_max
+    geofence (one barrier per wall of P, shrunk by the margin): for the wall x >= x_lo,
+    u_x >= -barrier_gain (x_i - x_lo), and likewise for the other three walls
+
+The wall barriers are bounds on one component of u, so they tighten the box instead of
+adding rows; inside the fence the tightened box still holds u = 0, so it is never empty.
+With barrier_gain * dt <= 1 a drone inside the fence stays inside after the step, exactly:
+x_lo <= x + dt u_x because x + dt u_x - x_lo >= (1 - barrier_gain dt)(x - x_lo) >= 0.
 
 When the rows cannot all hold (only possible once some b_ij < 0, since u = 0 meets every
 row with b_ij >= 0), or a solver fails, the drone brakes to u = 0 (hover): it never moves
@@ -48,6 +55,7 @@ class CoverageQP:
     sensing_radius: float = math.inf
     solver: str = "daqp"
     closed_form_first: bool = True
+    geofence: tuple[float, float, float, float] | None = None   # x_lo, x_hi, y_lo, y_hi
 
     @classmethod
     def from_parameters(cls, p: MissionParameters, solver: str | None = None) -> "CoverageQP":
@@ -55,7 +63,22 @@ class CoverageQP:
         if solver not in SOLVERS:
             raise ValueError(f"solver {solver!r}: must be one of {', '.join(SOLVERS)}")
         return cls(p.epsilon, np.asarray(p.velocity_min, float), np.asarray(p.velocity_max, float),
-                   p.collision_distance, p.barrier_gain, p.collision_mode, p.sensing_radius, solver)
+                   p.collision_distance, p.barrier_gain, p.collision_mode, p.sensing_radius, solver,
+                   geofence=p.geofence())
+
+    def input_bounds(self, x: float, y: float) -> tuple[list, list]:
+        """The input box tightened by the geofence's wall barriers at (x, y).
+
+        Outside the fence the bound pointing back in is capped by the box, so the drone
+        returns at full speed and the bounds never cross."""
+        lo, hi = self._box
+        if self.geofence is None:
+            return lo, hi
+        g = self.barrier_gain
+        x_lo, x_hi, y_lo, y_hi = self.geofence
+        lo = [min(max(lo[0], -g * (x - x_lo)), hi[0]), min(max(lo[1], -g * (y - y_lo)), hi[1])]
+        hi = [max(min(hi[0], g * (x_hi - x)), lo[0]), max(min(hi[1], g * (y_hi - y)), lo[1])]
+        return lo, hi
 
     def safety_rows(self, positions: np.ndarray, i: int) -> SafetyRows:
         """One row per neighbour within sensing_radius, each taking half of the barrier, or
@@ -106,14 +129,13 @@ class CoverageQP:
                     and all(math.isfinite(c) for pt in pts for c in pt)):
                 return self._brake("non-finite input")
             rows_G, rows_h = self._rows(pts, i)
-            lo, hi = self._box
+            lo, hi = self.input_bounds(*pts[i])
             if self.closed_form_first:
                 u0, u1 = _closed_form(x1, x2, xi2, self.epsilon)
                 if (lo[0] <= u0 <= hi[0] and lo[1] <= u1 <= hi[1]
                         and all(g0 * u0 + g1 * u1 <= hk for (g0, g1), hk in zip(rows_G, rows_h))):
                     return QPResult(np.array([u0, u1]), min(0.0, x1 * u0 + x2 * u1 + xi2))
-            x = _SOLVE[self.solver](self.epsilon, (x1, x2, xi2), rows_G, rows_h,
-                                    self.u_min, self.u_max)
+            x = _SOLVE[self.solver](self.epsilon, (x1, x2, xi2), rows_G, rows_h, lo, hi)
             if x is None or not all(math.isfinite(v) for v in x):
                 return self._brake(f"{self.solver}: no solution (rows infeasible)")
             u0, u1, w = float(x[0]), float(x[1]), float(x[2])
