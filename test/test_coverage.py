@@ -119,3 +119,22 @@ def test_objective_near(paper):
     near = ((chi - p) ** 2).sum(-1) < (2 * paper.sigma) ** 2
     assert imp.objective_near(p, 2 * paper.sigma) == pytest.approx(
         imp.psi[near].sum() * imp.cell_volume, rel=1e-12)
+
+
+def test_a_held_drone_leaves_its_squares_to_the_covering_drones(paper, paper_importance):
+    """With drone 2 held (not covering), drone 1's terms are those of the team without drone 2
+    (the full-grid reference), and drone 1 gains the squares drone 2 owned next to it."""
+    from angle_coverage_ros.core.controller import DroneController
+    pos = np.array([[0.11, 0.07], [0.28, 0.07], [-0.6, 0.5]])
+    ctl = DroneController.from_parameters(paper)
+    covering = np.array([True, False, True])
+    _, with_held = ctl.command(paper_importance, pos, 0, covering)
+    xi1, xi2, I = reference_terms(paper_importance.psi, paper_importance.grid.centres(),
+                                  pos[[0, 2]], 0, paper, paper_importance.cell_volume)
+    np.testing.assert_allclose(with_held.xi1, xi1, rtol=1e-10, atol=1e-14)
+    assert with_held.xi2 == pytest.approx(xi2, rel=1e-10)
+    _, everyone = ctl.command(paper_importance, pos, 0)
+    assert with_held.rate > 1.1 * everyone.rate
+    # the held drone's own controller, if it answers, still covers from where it is
+    _, own = ctl.command(paper_importance, pos, 1, covering)
+    assert own.rate == pytest.approx(rate(paper_importance, pos, 1, paper), rel=1e-12)

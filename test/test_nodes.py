@@ -165,7 +165,8 @@ def test_free_running_simulator_holds_a_drone_whose_commands_stop(ctx, paper):
         deadline = time.monotonic() + 20
         while not sim.ready() and time.monotonic() < deadline:   # discovery of their cmd_vel
             time.sleep(0.05)
-        assert len(sim.on_free_timer()) == 1 + paper.n        # publishes t = 0, nothing moves
+        out = sim.on_free_timer()                             # publishes t = 0, nothing moves
+        assert len(of_type(out, PoseStamped)) == paper.n
         cmd = Twist()
         cmd.linear.x = 0.5
         sim.on_command(0, cmd)                                # drone 1 flies, 2 and 3 never do
@@ -199,4 +200,80 @@ def test_twist_stamped_commands_carry_and_are_checked_by_time(ctx, paper, paper_
         assert 0 not in sim.awaiting
     finally:
         sim.destroy_node()
+        c.destroy_node()
+
+
+def test_lock_step_holds_a_silent_drone_then_lets_it_rejoin(ctx, paper):
+    """Drone 3's controller stops answering: after ros.lockstep_timeout it is held still, no
+    longer waited for, and /team_status reports it STALE; its next command brings it back."""
+    import time
+
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    from angle_coverage_ros.nodes.common import read_team_status
+    sim = make(SimulatorNode, ctx, "expected_readers:=0", "ros.lockstep_timeout:=0.05")
+    try:
+        out = sim.open_round()
+        sim.started = True                                # as on_lockstep_timer does
+        status = of_type(out, DiagnosticArray)
+        assert len(status) == 1 and read_team_status(status[0], paper).all()
+        go = Twist()
+        go.linear.x = 0.5
+        sim.on_command(0, go)
+        sim.on_command(1, go)
+        assert sim.awaiting == {2}
+        time.sleep(0.06)
+        out = sim.on_lockstep_timer()                     # drone 3 is given up for this round
+        status = of_type(out, DiagnosticArray)
+        assert [s.level for s in status[0].status] == [DiagnosticStatus.OK] * 2 + [DiagnosticStatus.STALE]
+        assert sim.awaiting == {0, 1} and sim.t_ns == 100_000_000
+        start = paper.initial_positions_array()
+        np.testing.assert_allclose(sim.positions[:2], start[:2] + [0.05, 0.0])
+        np.testing.assert_array_equal(sim.positions[2], start[2])
+        sim.on_command(0, go)
+        out = sim.on_command(1, go)                       # the round closes without drone 3
+        assert sim.t_ns == 200_000_000 and of_type(out, DiagnosticArray) == []
+        np.testing.assert_array_equal(sim.positions[2], start[2])
+        assert sim.held_steps.tolist() == [0, 0, 2]
+        sim.on_command(2, go)                             # its controller is back
+        assert not sim.held[2]
+        sim.on_command(0, go)
+        out = sim.on_command(1, go)
+        assert read_team_status(of_type(out, DiagnosticArray)[0], paper).all()
+        assert sim.awaiting == {0, 1, 2}                  # waited for again
+        np.testing.assert_allclose(sim.positions[2], start[2] + [0.05, 0.0])  # its command counted
+    finally:
+        sim.destroy_node()
+
+
+def test_controller_takes_over_the_squares_of_a_held_drone(ctx, paper, paper_importance):
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from angle_coverage_ros.core.controller import DroneController
+    from angle_coverage_ros.nodes.common import pose_message, team_status_message
+    c = make(ControllerNode, ctx, "drone_id:=1", "expected_readers:=0")
+    try:
+        held = np.array([False, True, False])
+        c.on_team_status(team_status_message(paper, held, np.array([0, 3, 0]), 0))
+        np.testing.assert_array_equal(c.covering, ~held)
+        stranger = team_status_message(paper.replace(initial_positions=(0.0, 0.0, 0.0, 0.6, 0.0, 1.2,
+                                                                         0.6, 0.0)),
+                                       np.ones(4, bool), np.zeros(4), 0)
+        c.on_team_status(stranger)                        # names a drone4 this team lacks
+        np.testing.assert_array_equal(c.covering, ~held)  # dropped, state kept
+        assert c.warn.dropped == 1
+        from angle_coverage_ros.core.importance import ImportanceGrid
+        pos = np.array([[0.0, 0.0], [0.55, 0.0], [-0.6, 0.5]])
+        imp, _ = ImportanceGrid.from_parameters(paper)
+        for _ in range(30):                  # drone 1 has photographed its own spot for 3 s
+            imp.decay(pos[:1], paper.dt)
+        for k in range(paper.n):
+            c.on_pose(k, pose_message(pos[k], paper.altitude, 0))
+        cmd = c.on_importance(importance_message(imp.psi, imp.grid, 0))
+        ctl = DroneController.from_parameters(paper)
+        expected, _ = ctl.command(imp, pos, 0, ~held)
+        everyone, _ = ctl.command(imp, pos, 0)
+        np.testing.assert_array_equal([cmd.linear.x, cmd.linear.y], expected.u)
+        assert not np.allclose(expected.u, everyone.u)   # the held drone's squares changed it
+    finally:
         c.destroy_node()

@@ -23,13 +23,22 @@ class DroneController:
     def from_parameters(cls, p: MissionParameters, solver: str | None = None) -> "DroneController":
         return cls(CoverageQP.from_parameters(p, solver), p.gamma, p.a)
 
-    def command(self, importance: ImportanceGrid, positions: np.ndarray,
-                i: int) -> tuple[QPResult, CoverageTerms]:
-        """u_i from psi and every drone's position; never raises."""
+    def command(self, importance: ImportanceGrid, positions: np.ndarray, i: int,
+                covering: np.ndarray | None = None) -> tuple[QPResult, CoverageTerms]:
+        """u_i from psi and every drone's position; never raises.
+
+        covering: which drones take part in the partition (default all). A drone that is
+        held (its controller is gone) still gets collision rows, but its squares go to the
+        drones still covering; drone i itself always covers."""
         positions = np.asarray(positions, dtype=float)
         if not np.isfinite(positions).all():
             return self.qp.solve(np.zeros(2), 0.0, positions, i), CoverageTerms(np.zeros(2), 0.0, 0.0)
-        terms = coverage_terms(importance, positions, i, self.gamma, self.a)
+        team, own = positions, i
+        if covering is not None and not np.all(covering):
+            keep = np.asarray(covering, dtype=bool).copy()
+            keep[i] = True
+            team, own = positions[keep], int(np.count_nonzero(keep[:i]))
+        terms = coverage_terms(importance, team, own, self.gamma, self.a)
         return self.qp.solve(terms.xi1, terms.xi2, positions, i), terms
 
     def team_commands(self, importance: ImportanceGrid, positions: np.ndarray) -> list[QPResult]:

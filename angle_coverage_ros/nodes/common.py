@@ -9,6 +9,7 @@ from typing import Callable
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
@@ -37,6 +38,9 @@ IMPORTANCE_TOPIC = "/importance"
 OBJECTIVE_TOPIC = "/objective"
 MAP_TOPIC = "/importance_map"
 MARKERS_TOPIC = "/drone_markers"
+# which drones are flown by a live controller (simulator) and each controller's QP health
+TEAM_STATUS_TOPIC = "/team_status"
+DIAGNOSTICS_TOPIC = "/diagnostics"
 
 # Layout of the importance message: data[:META] is a header (the multi-array's padding,
 # data_offset = META): stamp [s], x0, y0, cell [m]; then psi row-major over (x, y).
@@ -201,6 +205,45 @@ def read_command(msg) -> tuple[np.ndarray, int | None]:
         raise ValueError("velocity is not finite")
     stamp = time_to_ns(msg.header.stamp) if isinstance(msg, TwistStamped) else None
     return u, stamp
+
+
+# -- team status and controller health <-> diagnostic_msgs/DiagnosticArray ---------------
+
+def team_status_message(p: MissionParameters, held: np.ndarray, held_steps: np.ndarray,
+                        t_ns: int) -> DiagnosticArray:
+    """One status per drone, named after its namespace: OK while its controller answers,
+    STALE while the simulator holds it still for want of commands."""
+    msg = DiagnosticArray()
+    msg.header.stamp = ns_to_time(t_ns)
+    for i in range(p.n):
+        st = DiagnosticStatus(name=p.namespace(i + 1).strip("/"), hardware_id="simulator_node")
+        st.level = DiagnosticStatus.STALE if held[i] else DiagnosticStatus.OK
+        st.message = "held still: no command from its controller" if held[i] else "flying"
+        st.values = [KeyValue(key="held_steps", value=str(int(held_steps[i])))]
+        msg.status.append(st)
+    return msg
+
+
+def read_team_status(msg: DiagnosticArray, p: MissionParameters) -> np.ndarray:
+    """Which drones are covering (not held); ValueError naming an unknown drone."""
+    index = {p.namespace(i + 1).strip("/"): i for i in range(p.n)}
+    covering = np.ones(p.n, dtype=bool)
+    for st in msg.status:
+        if st.name not in index:
+            raise ValueError(f"unknown drone {st.name!r} (this team: {', '.join(index)})")
+        covering[index[st.name]] = st.level != DiagnosticStatus.STALE
+    return covering
+
+
+def controller_health_message(name: str, fallbacks: int, reason: str, t_ns: int) -> DiagnosticArray:
+    msg = DiagnosticArray()
+    msg.header.stamp = ns_to_time(t_ns)
+    st = DiagnosticStatus(name=name, hardware_id="controller_node")
+    st.level = DiagnosticStatus.WARN if fallbacks else DiagnosticStatus.OK
+    st.message = f"QP fallback (braking): {reason}" if fallbacks else "QP solved every step"
+    st.values = [KeyValue(key="qp_fallbacks", value=str(int(fallbacks)))]
+    msg.status.append(st)
+    return msg
 
 
 def run_node(factory: Callable[[], Node], name: str, args=None) -> int:

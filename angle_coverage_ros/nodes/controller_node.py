@@ -9,6 +9,7 @@ pose is older than ros.input_timeout it commands zero velocity.
 from __future__ import annotations
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
@@ -17,9 +18,11 @@ from ..core.controller import DroneController
 from ..core.importance import ImportanceGrid
 from ..core.kernels import warm_up
 from ..core.parameters import ParameterError
-from .common import (IMPORTANCE_QOS, IMPORTANCE_TOPIC, STATE_QOS, STEADY_CLOCK, command_class,
-                     command_message, declare_mission_parameters, expected_readers,
-                     node_parameter, pose_topic, read_importance, read_pose, readers_matched)
+from .common import (DIAGNOSTICS_TOPIC, IMPORTANCE_QOS, IMPORTANCE_TOPIC, STATE_QOS,
+                     STEADY_CLOCK, TEAM_STATUS_TOPIC, command_class, command_message,
+                     controller_health_message, declare_mission_parameters, expected_readers,
+                     node_parameter, pose_topic, read_importance, read_pose, read_team_status,
+                     readers_matched)
 from .warnings import RateLimitedWarnings
 
 
@@ -40,9 +43,14 @@ class ControllerNode(Node):
         self.poses: dict[int, tuple[np.ndarray, int]] = {}
         self.answered_ns = -1
         self.fallbacks = 0
+        self.covering = np.ones(p.n, dtype=bool)
+        self.health_name = p.namespace(drone_id).strip("/") + "/controller_node"
         self.warn = RateLimitedWarnings(self.get_logger())
         self.cmd_cls = command_class(p)
         self.pub = self.create_publisher(self.cmd_cls, "cmd_vel", STATE_QOS)
+        self.pub_health = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, STATE_QOS)
+        self.pub_health.publish(controller_health_message(self.health_name, 0, "", 0))
+        self.create_subscription(DiagnosticArray, TEAM_STATUS_TOPIC, self.on_team_status, STATE_QOS)
         self.create_subscription(Float64MultiArray, IMPORTANCE_TOPIC, self.on_importance,
                                  IMPORTANCE_QOS)
         self.pose_topics = {k: ("pose" if k == self.i else pose_topic(p, k + 1)) for k in range(p.n)}
@@ -69,6 +77,12 @@ class ControllerNode(Node):
         self.importance.psi = np.array(psi)   # own copy: the message buffer is read-only
         self.psi_ns = t_ns
         return self.try_answer()
+
+    def on_team_status(self, msg: DiagnosticArray):
+        try:
+            self.covering = read_team_status(msg, self.params)
+        except ValueError as e:
+            self.warn(TEAM_STATUS_TOPIC, str(e))
 
     def on_pose(self, k: int, msg: PoseStamped):
         try:
@@ -115,10 +129,12 @@ class ControllerNode(Node):
         return self.publish_command(positions, now)
 
     def publish_command(self, positions: np.ndarray, t_ns: int):
-        result, _ = self.controller.command(self.importance, positions, self.i)
+        result, _ = self.controller.command(self.importance, positions, self.i, self.covering)
         if result.fallback:
             self.fallbacks += 1
             self.warn("cmd_vel", f"QP fallback (braking): {result.reason}", dropped=False)
+            self.pub_health.publish(controller_health_message(self.health_name, self.fallbacks,
+                                                              result.reason, t_ns))
         msg = command_message(result.u, self.cmd_cls, t_ns)
         self.pub.publish(msg)
         return msg

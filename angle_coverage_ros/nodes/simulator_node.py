@@ -1,24 +1,28 @@
 """simulator_node: the kinematic model p' = u for every drone; publishes poses and /clock.
 
 Lock-step: it publishes /clock and every pose at time t, waits until every controller has
-answered for t, then integrates to t + dt. Each step runs as fast as the controllers answer;
-a command missing for ros.lockstep_timeout wall seconds holds that drone still for the step.
+answered for t, then integrates to t + dt. Each step runs as fast as the controllers answer.
+A drone whose command is missing for ros.lockstep_timeout wall seconds is held still and no
+longer waited for, until its controller answers again (a restarted controller rejoins).
 Free-running: a wall-clock timer at 1 / dt integrates the latest commands; a drone whose
 command is older than ros.command_timeout is held still.
+Whenever the set of held drones changes, /team_status (one DiagnosticStatus per drone, STALE
+while held) says so before the poses, so that the other controllers take over its squares.
 """
 from __future__ import annotations
 
 import time
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from ..core.parameters import ParameterError
-from .common import (STATE_QOS, cmd_topic, command_class, declare_mission_parameters,
-                     expected_readers, ns_to_time, pose_message, pose_topic, read_command,
-                     readers_matched)
+from .common import (STATE_QOS, TEAM_STATUS_TOPIC, cmd_topic, command_class,
+                     declare_mission_parameters, expected_readers, ns_to_time, pose_message,
+                     pose_topic, read_command, readers_matched, team_status_message)
 from .warnings import RateLimitedWarnings
 
 class SimulatorNode(Node):
@@ -40,11 +44,14 @@ class SimulatorNode(Node):
         self.round_started = 0.0
         self.started = False
         self.finished = False
-        self.held_steps = 0
+        self.held = np.zeros(p.n, dtype=bool)          # held still, not waited for
+        self.held_steps = np.zeros(p.n, dtype=int)
+        self.published_held: np.ndarray | None = None
         self.warn = RateLimitedWarnings(self.get_logger())
         self.cmd_cls = command_class(p)
         # reliable and transient local: matches rclpy's time sources and a late recorder alike
         self.pub_clock = self.create_publisher(Clock, "/clock", STATE_QOS)
+        self.pub_status = self.create_publisher(DiagnosticArray, TEAM_STATUS_TOPIC, STATE_QOS)
         self.pub_pose = [self.create_publisher(PoseStamped, pose_topic(p, i + 1), STATE_QOS)
                          for i in range(p.n)]
         self.cmd_topics = [cmd_topic(p, i + 1) for i in range(p.n)]
@@ -68,8 +75,13 @@ class SimulatorNode(Node):
 
     def publish_state(self) -> list:
         t = self.t_ns
-        out = [Clock(clock=ns_to_time(t))]
-        self.pub_clock.publish(out[0])
+        out = []
+        if self.published_held is None or not np.array_equal(self.held, self.published_held):
+            out.append(team_status_message(self.params, self.held, self.held_steps, t))
+            self.pub_status.publish(out[0])
+            self.published_held = self.held.copy()
+        out.append(Clock(clock=ns_to_time(t)))
+        self.pub_clock.publish(out[-1])
         for i, pub in enumerate(self.pub_pose):
             msg = pose_message(self.positions[i], self.params.altitude, t)
             pub.publish(msg)
@@ -78,7 +90,8 @@ class SimulatorNode(Node):
 
     # -- lock-step ------------------------------------------------------------------------
     def open_round(self) -> list:
-        self.awaiting = set(range(self.params.n))
+        self.awaiting = {i for i in range(self.params.n) if not self.held[i]}
+        self.commands[self.held] = 0.0
         self.round_started = time.monotonic()
         return self.publish_state()
 
@@ -89,17 +102,19 @@ class SimulatorNode(Node):
                 self.get_logger().info("every node is up: starting")
                 return self.open_round()
             return None
-        if self.awaiting and not self.finished and \
-                time.monotonic() - self.round_started > self.params.lockstep_timeout:
-            for i in sorted(self.awaiting):
-                self.warn(self.cmd_topics[i], f"no command for t = {self.t_ns * 1e-9:.3f} s "
-                          f"within {self.params.lockstep_timeout:g} s: holding the drone still",
-                          dropped=False)
-                self.commands[i] = 0.0
-            self.held_steps += 1
-            self.awaiting.clear()
-            return self.close_round()
-        return None
+        if self.finished or time.monotonic() - self.round_started <= self.params.lockstep_timeout:
+            return None
+        if not self.awaiting and not self.held.all():
+            return None
+        # the open round has waited long enough: hold whoever did not answer, and go on
+        for i in sorted(self.awaiting):
+            self.warn(self.cmd_topics[i], f"no command for t = {self.t_ns * 1e-9:.3f} s "
+                      f"within {self.params.lockstep_timeout:g} s: holding the drone still "
+                      "until its controller answers again", dropped=False)
+            self.held[i] = True
+            self.commands[i] = 0.0
+        self.awaiting.clear()
+        return self.close_round()
 
     def on_command(self, i: int, msg):
         try:
@@ -111,7 +126,17 @@ class SimulatorNode(Node):
             self.commands[i] = u
             self.command_time[i] = time.monotonic()
             return None
-        if i not in self.awaiting or (stamp is not None and stamp != self.t_ns):
+        current = stamp is None or stamp == self.t_ns
+        if self.held[i]:
+            # its controller is back: waited for again from the next round on
+            self.held[i] = False
+            self.get_logger().info(f"{self.cmd_topics[i]}: commands again; the drone rejoins")
+            if current and self.started and not self.finished:
+                self.commands[i] = u
+            if self.held.sum() == self.params.n - 1 and not self.awaiting and self.started:
+                return self.close_round()   # it was the only one left: no need to wait
+            return None
+        if i not in self.awaiting or not current:
             return None     # not for the open round (late, early or duplicate)
         self.commands[i] = u
         self.awaiting.discard(i)
@@ -123,7 +148,9 @@ class SimulatorNode(Node):
                 self.finished = True
                 self.get_logger().info(f"mission complete at t = {self.t_ns * 1e-9:g} s")
             return None
-        self.positions = self.positions + self.params.dt * self.commands
+        self.held_steps += self.held
+        self.positions = self.positions + self.params.dt * np.where(self.held[:, None], 0.0,
+                                                                    self.commands)
         self.k += 1
         return self.open_round()
 
@@ -135,10 +162,12 @@ class SimulatorNode(Node):
             if not self.ready():
                 return None
             self.started = True
+            self.command_time[:] = time.monotonic()   # the timeout counts from the start
             self.get_logger().info("every node is up: starting")
-        stale = time.monotonic() - self.command_time > self.params.command_timeout
-        u = np.where(stale[:, None], 0.0, self.commands)
+        self.held = time.monotonic() - self.command_time > self.params.command_timeout
+        u = np.where(self.held[:, None], 0.0, self.commands)
         if self.k > 0:
+            self.held_steps += self.held
             self.positions = self.positions + self.params.dt * u
         out = self.publish_state()
         if self.t_ns >= self.end_ns:
