@@ -4,7 +4,10 @@ Spawns the importance node, one controller per drone and the simulator, records 
 they publish into DIR/mission.mcap, shows progress in mission time, stops every process at
 the end (or on Ctrl-C) and writes DIR/summary.json and DIR/timeseries.csv like
 angle-coverage-sim. The run is isolated: its own ROS_DOMAIN_ID (unless given) and
-localhost-only discovery. A node that dies is named and makes the exit code non-zero.
+localhost-only discovery. A node that dies is named; by default that stops the run with a
+non-zero exit; with --on-node-death restart it is started again (the importance node from its
+checkpoint, which the launcher always keeps in DIR unless ros.checkpoint_path names one); with
+--on-node-death continue a dead controller's drone is held still and the others fly on.
 """
 from __future__ import annotations
 
@@ -25,6 +28,7 @@ from .core.parameters import TIMING_MODES, MissionParameters, ParameterError, lo
 from .paths import default_config
 from .sim.mission import snapshot_steps
 
+NODE_DEATH_POLICIES = ("stop", "restart", "continue")
 NODE_MODULES = {"importance_node": "angle_coverage_ros.nodes.importance_node",
                 "controller_node": "angle_coverage_ros.nodes.controller_node",
                 "simulator_node": "angle_coverage_ros.nodes.simulator_node"}
@@ -36,9 +40,12 @@ class Child:
     argv: list[str]
     log: Path
     proc: subprocess.Popen | None = None
+    restarts: int = 0
+    restartable: bool = True
+    abandoned: bool = False     # died and left dead (--on-node-death continue)
 
     def start(self, env: dict) -> None:
-        self._log = open(self.log, "wb")
+        self._log = open(self.log, "ab" if self.proc is not None else "wb")
         self.proc = subprocess.Popen(self.argv, env=env, stdout=self._log, stderr=subprocess.STDOUT,
                                      stdin=subprocess.DEVNULL, start_new_session=True)
 
@@ -61,6 +68,7 @@ class Collected:
     psi_waiting: dict[int, np.ndarray] = field(default_factory=dict)
     round_wall: dict[int, float] = field(default_factory=dict)                 # t_ns -> wall time
     snapshots: dict[int, np.ndarray] = field(default_factory=dict)             # t_ns -> psi
+    J_at: dict[int, float] = field(default_factory=dict)                       # t_ns -> J(psi)
     clock_ns: int = 0
 
 
@@ -88,9 +96,14 @@ def node_commands(params: MissionParameters, config: Path, overrides: list[str],
 class MissionLauncher:
     def __init__(self, params: MissionParameters, config: Path, out: Path, overrides: list[str],
                  domain_id: int, record: bool = True, timeout: float = 600.0, quiet: bool = False,
-                 compare: bool = False):
+                 compare: bool = False, on_node_death: str = "stop", max_restarts: int = 3):
         self.params, self.config, self.out = params, config, out
-        self.overrides, self.domain_id = overrides, domain_id
+        self.overrides, self.domain_id = list(overrides), domain_id
+        self.on_node_death, self.max_restarts = on_node_death, max_restarts
+        self.lost: list[str] = []
+        self.checkpoint = Path(params.checkpoint_path or out / "importance_checkpoint.npz")
+        if not params.checkpoint_path:
+            self.overrides.append(f"ros.checkpoint_path:={self.checkpoint.resolve()}")
         self.recording_enabled, self.timeout, self.quiet = record, timeout, quiet
         self.compare = compare
         self.children: list[Child] = []
@@ -113,16 +126,49 @@ class MissionLauncher:
     def start_children(self, env: dict) -> None:
         logs = self.out / "logs"
         logs.mkdir(parents=True, exist_ok=True)
+        if self.checkpoint.exists():      # from an earlier run: this one starts afresh
+            self.say(f"[launch] removing the earlier run's checkpoint {self.checkpoint}")
+            self.checkpoint.unlink()
         for name, argv in node_commands(self.params, self.config, self.overrides):
             child = Child(name, argv, logs / (name.replace("/", "_") + ".log"))
+            # the simulator is the drones themselves: restarting it would teleport them
+            child.restartable = name != "simulator_node"
             child.start(env)
             self.children.append(child)
 
     def dead_child(self) -> Child | None:
         for c in self.children:
-            if c.proc is not None and c.proc.poll() is not None:
+            if c.proc is not None and not c.abandoned and c.proc.poll() is not None:
                 return c
         return None
+
+    def handle_death(self, child: Child, env: dict, what: str) -> bool:
+        """Apply --on-node-death to a node that exited; False: the run must stop."""
+        code = child.proc.returncode
+        t = self.clock_ns() * 1e-9
+        said = f"[launch] {child.name} exited with code {code} at t = {t:.1f} s while {what}"
+        policy = self.on_node_death
+        why = ""
+        if policy != "stop":
+            why = (" (the simulator is the drones: it is never restarted)" if not child.restartable
+                   else " (a bad parameter: starting it again cannot help)" if code == 2
+                   else " (the mission cannot go on without psi)"
+                   if policy == "continue" and child.name == "importance_node"
+                   else f" (restarted {child.restarts} times already, --max-restarts)"
+                   if policy == "restart" and child.restarts >= self.max_restarts else "")
+        if policy == "stop" or why:
+            self.say(f"{said}{why}; its log ({child.log}):\n{child.tail()}", err=True)
+            return False
+        if policy == "continue":
+            self.say(f"{said}; going on without it (its drone is held still)", err=True)
+            child.abandoned = True
+            self.lost.append(child.name)
+            return True
+        child.restarts += 1
+        self.say(f"{said}; restarting it ({child.restarts} of at most {self.max_restarts})",
+                 err=True)
+        child.start(env)
+        return True
 
     def stop_children(self, grace: float = 10.0) -> list[tuple[str, int]]:
         """SIGINT every node, then SIGKILL what is left after `grace` s: (name, code) of those
@@ -140,7 +186,7 @@ class MissionLauncher:
             except subprocess.TimeoutExpired:
                 os.killpg(c.proc.pid, signal.SIGKILL)
                 code = c.proc.wait()
-            if code != 0:
+            if code != 0 and not c.abandoned:
                 bad.append((c.name, code))
         return bad
 
@@ -152,12 +198,16 @@ class MissionLauncher:
         from std_msgs.msg import Float64, Float64MultiArray
         from visualization_msgs.msg import MarkerArray
 
-        from .nodes.common import (IMPORTANCE_TOPIC, MAP_TOPIC, MARKERS_TOPIC, OBJECTIVE_TOPIC,
-                                   cmd_topic, command_class, pose_topic)
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        from .nodes.common import (DIAGNOSTICS_TOPIC, IMPORTANCE_TOPIC, MAP_TOPIC, MARKERS_TOPIC,
+                                   OBJECTIVE_TOPIC, TEAM_STATUS_TOPIC, cmd_topic, command_class,
+                                   pose_topic)
         p = self.params
         first = [("/clock", Clock), (IMPORTANCE_TOPIC, Float64MultiArray),
                  (OBJECTIVE_TOPIC, Float64), (MAP_TOPIC, OccupancyGrid),
-                 (MARKERS_TOPIC, MarkerArray)]
+                 (MARKERS_TOPIC, MarkerArray), (TEAM_STATUS_TOPIC, DiagnosticArray),
+                 (DIAGNOSTICS_TOPIC, DiagnosticArray)]
         first += [(cmd_topic(p, i + 1), command_class(p)) for i in range(p.n)]
         poses = [(pose_topic(p, i + 1), PoseStamped) for i in range(p.n)]
         return first, poses
@@ -190,6 +240,9 @@ class MissionLauncher:
                     psi, t = read_importance(msg, self.grid_view.grid)
                     t_ns = round(t * 1e9)
                     d.psi_waiting[t_ns] = psi.copy()
+                    # by stamp: a restarted importance node publishes some times again
+                    self.grid_view.psi = d.psi_waiting[t_ns]
+                    d.J_at[t_ns] = self.grid_view.objective()
                     if t_ns in self._snapshot_ns:
                         d.snapshots[t_ns] = d.psi_waiting[t_ns]
                 elif topic.endswith("/pose"):
@@ -229,19 +282,39 @@ class MissionLauncher:
         msg = self.latest("/clock")
         return 0 if msg is None else time_to_ns(msg.clock)
 
+    def team_status(self) -> dict[str, dict[str, str]]:
+        """The simulator's latest /team_status: drone -> {held_steps, mission_complete}."""
+        from .nodes.common import TEAM_STATUS_TOPIC, status_values
+        msg = self.latest(TEAM_STATUS_TOPIC)
+        return {} if msg is None else status_values(msg)
+
+    def held_steps(self) -> list[int]:
+        status = self.team_status()
+        return [int(status.get(self.params.namespace(i + 1).strip("/"), {}).get("held_steps", 0))
+                for i in range(self.params.n)]
+
     def finished(self) -> bool:
-        """Lock-step: every message of every round is in, RViz views included."""
+        """Lock-step: every message of every round is in, RViz views included. A drone held
+        for some rounds sends that many commands fewer; the simulator's final status says how
+        many."""
         from .nodes.common import (IMPORTANCE_TOPIC, MAP_TOPIC, MARKERS_TOPIC, OBJECTIVE_TOPIC,
                                    cmd_topic, pose_topic, view_count)
         p = self.params
         steps = int(round(p.duration / p.dt))
         if p.timing == "free_running":
             return self.clock_ns() >= round(p.duration * 1e9)
-        topics = ["/clock", IMPORTANCE_TOPIC, OBJECTIVE_TOPIC]
-        topics += [pose_topic(p, i + 1) for i in range(p.n)] + [cmd_topic(p, i + 1) for i in range(p.n)]
+        topics = ["/clock", IMPORTANCE_TOPIC, OBJECTIVE_TOPIC] + [pose_topic(p, i + 1) for i in range(p.n)]
         views = view_count(p)
-        return (all(self.count(t) >= steps + 1 for t in topics)
-                and self.count(MAP_TOPIC) >= views and self.count(MARKERS_TOPIC) >= views)
+        if not (all(self.count(t) >= steps + 1 for t in topics)
+                and self.count(MAP_TOPIC) >= views and self.count(MARKERS_TOPIC) >= views):
+            return False
+        commands = [self.count(cmd_topic(p, i + 1)) for i in range(p.n)]
+        if all(c >= steps + 1 for c in commands):
+            return True
+        status = self.team_status()
+        if not status or next(iter(status.values())).get("mission_complete") != "true":
+            return False
+        return all(c >= steps + 1 - h for c, h in zip(commands, self.held_steps()))
 
     # -- the run --------------------------------------------------------------------------
     def run(self) -> int:
@@ -314,6 +387,7 @@ class MissionLauncher:
                                         self.on_message(t, data, info), qos, raw=True)
 
     def _wait(self, executor, done, what: str, progress: bool = False) -> int:
+        env = self.environment()
         deadline = time.monotonic() + self.timeout
         last = 0.0
         self._mission_start = time.perf_counter()
@@ -322,9 +396,7 @@ class MissionLauncher:
                 self.say("[launch] interrupted: stopping every node", err=True)
                 return 130
             dead = self.dead_child()
-            if dead is not None:
-                self.say(f"[launch] {dead.name} exited with code {dead.proc.returncode} while "
-                         f"{what}; its log ({dead.log}):\n{dead.tail()}", err=True)
+            if dead is not None and not self.handle_death(dead, env, what):
                 return 1
             if time.monotonic() > deadline:
                 got = ", ".join(f"{t} {len(v)}" for t, v in sorted(self.raw.items()))
@@ -355,20 +427,47 @@ class MissionLauncher:
 
     # -- results --------------------------------------------------------------------------
     def mission_record(self):
-        """The run as the offline simulator's MissionRecord (lock-step rows t = k dt)."""
+        """The run as the offline simulator's MissionRecord (lock-step rows t = k dt).
+
+        Rows are keyed by stamp. When a drone was held or a controller restarted, its
+        recorded commands no longer fall one per round; the velocities actually flown,
+        (p(t + dt) - p(t)) / dt, stand in for them."""
         from .sim.mission import MissionRecord
         p, d = self.params, self.data
         steps = int(round(p.duration / p.dt))
         dt_ns = round(p.dt * 1e9)
         stamps = [k * dt_ns for k in range(steps + 1)]
         positions = np.array([[d.poses[i][s] for i in range(p.n)] for s in stamps])
-        commands = np.array([[d.commands[i][k] for i in range(p.n)] for k in range(steps + 1)])
+        if all(len(d.commands.get(i, [])) == steps + 1 for i in range(p.n)):
+            commands = np.array([[d.commands[i][k] for i in range(p.n)] for k in range(steps + 1)])
+        else:
+            flown = np.diff(positions, axis=0) / p.dt
+            commands = np.concatenate([flown, np.zeros((1, p.n, 2))])
         walls = [d.round_wall.get(s) for s in stamps]
         step_s = np.array([(b - a) if a is not None and b is not None else np.nan
                            for a, b in zip(walls[:-1], walls[1:])] + [np.nan])
-        return MissionRecord(np.array(stamps) * 1e-9, np.array(d.J[:steps + 1]),
+        return MissionRecord(np.array(stamps) * 1e-9, np.array([d.J_at[s] for s in stamps]),
                              np.array([d.j_near[s] for s in stamps]), positions, commands, step_s,
                              psi_snapshots={s * 1e-9: psi for s, psi in sorted(d.snapshots.items())})
+
+    def qp_fallbacks(self) -> int:
+        """Sum over every controller of its /diagnostics count; a restarted controller counts
+        from 0 again, so each run of it adds its own last count."""
+        from rclpy.serialization import deserialize_message
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        from .nodes.common import DIAGNOSTICS_TOPIC, status_values
+        done: dict[str, int] = {}
+        last: dict[str, int] = {}
+        for data, _ in self.raw.get(DIAGNOSTICS_TOPIC, []):
+            for name, values in status_values(deserialize_message(data, DiagnosticArray)).items():
+                if "qp_fallbacks" not in values:
+                    continue
+                v = int(values["qp_fallbacks"])
+                if v < last.get(name, 0):
+                    done[name] = done.get(name, 0) + last[name]
+                last[name] = v
+        return sum(done.values()) + sum(last.values())
 
     def write_results(self, total_wall: float, mission_wall: float | None) -> None:
         from .core.angle_coverage import angle_coverage, coverage_summary
@@ -384,8 +483,12 @@ class MissionLauncher:
         summary = summarise(rec, self.info, p, p.duration, p.dt, p.solver)
         summary.update(coverage_summary(rec.t, angle_coverage(p, rec.positions)))
         summary["mean_step_ms"] = float(np.nanmean(rec.step_seconds) * 1e3)
-        summary["qp_fallbacks"] = None       # counted inside each controller, see its log
+        summary["qp_fallbacks"] = self.qp_fallbacks()   # from each controller's /diagnostics
         summary.pop("qp_fallback_examples", None)
+        summary["restarts"] = sum(c.restarts for c in self.children)
+        summary["restarts_by_node"] = {c.name: c.restarts for c in self.children if c.restarts}
+        summary["held_steps"] = self.held_steps()
+        summary["nodes_lost"] = self.lost
         summary.update({"driver": "ros2", "timing": p.timing, "domain_id": self.domain_id,
                         "wall_seconds": total_wall, "mission_wall_seconds": mission_wall,
                         "realtime_factor": p.duration / mission_wall if mission_wall else None})
@@ -415,6 +518,13 @@ def main(argv: list[str] | None = None) -> int:
                     help="wall seconds before the run is given up (default %(default)s)")
     ap.add_argument("--compare", action="store_true",
                     help="also fly every baseline offline and add the comparison to report.md")
+    ap.add_argument("--on-node-death", choices=NODE_DEATH_POLICIES, default="stop",
+                    help="a node that dies: stop the run with exit 1 (default); restart it (not "
+                         "the simulator; the importance node resumes from its checkpoint); or "
+                         "continue without it (controllers only: its drone is held still)")
+    ap.add_argument("--max-restarts", type=int, default=3,
+                    help="with --on-node-death restart: restarts per node before the run stops "
+                         "(default %(default)s)")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
     overrides = []
@@ -433,9 +543,14 @@ def main(argv: list[str] | None = None) -> int:
     if not 0 <= domain <= 232:
         print(f"angle-coverage-launch: --domain-id {domain}: must be in 0..232", file=sys.stderr)
         return 2
+    if args.max_restarts < 0:
+        print(f"angle-coverage-launch: --max-restarts {args.max_restarts}: must be >= 0",
+              file=sys.stderr)
+        return 2
     launcher = MissionLauncher(params, args.config.resolve(), args.out, overrides, domain,
                                record=not args.no_record, timeout=args.timeout, quiet=args.quiet,
-                               compare=args.compare)
+                               compare=args.compare, on_node_death=args.on_node_death,
+                               max_restarts=args.max_restarts)
     return launcher.run()
 
 

@@ -69,7 +69,9 @@ def test_recording_holds_every_topic_with_the_expected_counts(ros_run, paper):
     topics = {c.id: c.topic for c in summary.channels.values()}
     counts = {topics[k]: v for k, v in summary.statistics.channel_message_counts.items()}
     expected = {"/clock": steps, "/importance": steps, "/objective": steps,
-                "/importance_map": views, "/drone_markers": views}
+                "/importance_map": views, "/drone_markers": views,
+                "/team_status": 2,             # all flying at the start, complete at the end
+                "/diagnostics": paper.n}       # each controller's QP health at its start
     for i in range(1, paper.n + 1):
         expected[f"/drone{i}/pose"] = expected[f"/drone{i}/cmd_vel"] = steps
     assert counts == expected
@@ -313,3 +315,111 @@ def test_importance_node_killed_restarts_from_its_checkpoint(tmp_path, paper):
     bad = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2
     assert "'ros.checkpoint_path'" in bad.stderr and ("corrupted" in bad.stderr or "cannot be read" in bad.stderr)
+
+
+def launch_and_kill(out: Path, domain: int, config: Path, duration: float, policy: str,
+                    plan: list[tuple[str, float]]):
+    """Run the launcher and SIGKILL the node whose command line holds `needle` once the
+    progress line shows t >= t_kill, for each (needle, t_kill) in turn; returns (code, output)."""
+    import signal
+    import time
+    proc = subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.launcher", "--out", str(out),
+                             "--duration", str(duration), "--domain-id", str(domain), "--config",
+                             str(config), "--on-node-death", policy, "--no-record", "--timeout", "300"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    plan, lines = list(plan), []
+    deadline = time.monotonic() + 300
+    try:
+        for line in proc.stdout:
+            lines.append(line)
+            if plan and line.startswith("[launch] t =") and float(line.split()[3]) >= plan[0][1]:
+                needle = plan.pop(0)[0]
+                victims = [pid for pid in node_processes(domain)
+                           if needle.encode() in Path(f"/proc/{pid}/cmdline").read_bytes()]
+                assert len(victims) == 1, (needle, victims)
+                os.kill(victims[0], signal.SIGKILL)
+            assert time.monotonic() < deadline
+        code = proc.wait(60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert not plan, "".join(lines)                  # every kill happened
+    return code, "".join(lines)
+
+
+def longest_still_stretch(ts, drone: int) -> tuple[int, int]:
+    """(first step, length) of the longest run of steps in which the drone did not move."""
+    still = (np.diff(ts[f"x{drone}"]) == 0) & (np.diff(ts[f"y{drone}"]) == 0)
+    best, run = (0, 0), 0
+    for k, s in enumerate(still):
+        run = run + 1 if s else 0
+        if run > best[1]:
+            best = (k - run + 1, run)
+    return best
+
+
+@pytest.fixture
+def fast_timeout(tmp_path):
+    """The paper's file with a lock-step timeout of 0.5 s: a silent drone is held soon."""
+    cfg = tmp_path / "fast.yaml"
+    cfg.write_text(re.sub(r"lockstep_timeout: [0-9.]+", "lockstep_timeout: 0.5",
+                          default_config().read_text()))
+    return cfg
+
+
+def test_killed_controller_and_importance_node_are_restarted_and_rejoin(tmp_path, fast_timeout, paper):
+    """--on-node-death restart: drone 2's controller is SIGKILLed early, the importance node
+    later. Drone 2 is held while its controller is down, the others fly on and J keeps
+    falling; the restarted controller rejoins; the importance node resumes from its checkpoint,
+    so J never rises above its value one checkpoint period earlier. Nothing collides."""
+    out = tmp_path / "out"
+    code, log = launch_and_kill(out, 187, fast_timeout, 80.0, "restart",
+                                [("drone_id:=2", 3.0), ("importance_node", 30.0)])
+    assert code == 0, log
+    assert "drone2/controller_node exited with code -9" in log and "importance_node exited with code -9" in log
+    assert log.count("restarting it (1 of at most 3)") == 2
+    s = json.loads((out / "summary.json").read_text())
+    assert s["restarts"] == 2
+    assert s["restarts_by_node"] == {"importance_node": 1, "drone2/controller_node": 1}
+    assert s["nodes_lost"] == [] and s["qp_fallbacks"] == 0
+    assert s["min_pair_distance"] >= paper.collision_distance - 1e-3
+    steps = int(80.0 / paper.dt)
+    held = s["held_steps"]
+    assert 5 <= held[1] < steps                      # held for a while, then back
+    ts = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
+    start, length = longest_still_stretch(ts, 2)
+    # held while its controller was down (and for a few rounds while the importance node was)
+    assert start > 0 and held[1] - 10 <= length <= held[1]
+    assert np.any(np.diff(ts["x2"])[start + length:] != 0)   # it flies again: rejoined
+    J = ts["J"]
+    assert np.all(np.diff(J[start:start + length]) < 0)   # the others keep working
+    lag = int(round(paper.checkpoint_period / paper.dt)) + 1
+    assert np.all(J[lag:] <= J[:-lag])               # no rise beyond one checkpoint period
+    assert J[-1] < 0.01 * J[0]
+    assert "restored psi of t =" in (out / "logs" / "importance_node.log").read_text()
+
+
+def test_a_controller_lost_for_good_leaves_its_drone_held_and_the_mission_finishes(tmp_path, fast_timeout, paper):
+    """--on-node-death continue: drone 3's controller dies and stays dead; its drone is held
+    still to the end, J keeps falling, and the run ends with 0, naming the lost node."""
+    out = tmp_path / "out"
+    code, log = launch_and_kill(out, 186, fast_timeout, 20.0, "continue", [("drone_id:=3", 3.0)])
+    assert code == 0, log
+    assert "drone3/controller_node exited with code -9" in log and "going on without it" in log
+    s = json.loads((out / "summary.json").read_text())
+    assert s["nodes_lost"] == ["drone3/controller_node"] and s["restarts"] == 0
+    held = s["held_steps"][2]
+    assert held > 50 and s["held_steps"][:2] == [0, 0]
+    ts = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
+    start, length = longest_still_stretch(ts, 3)
+    assert start + length == len(ts) - 1 and length >= held - 1   # still from the kill to the end
+    assert np.all(np.diff(ts["J"][start:]) < 0)
+    assert s["min_pair_distance"] >= paper.collision_distance - 1e-3
+
+
+def test_the_stop_policy_ends_the_run_when_a_controller_is_killed(tmp_path, paper):
+    code, log = launch_and_kill(tmp_path / "out", 185, default_config(), 1000.0, "stop",
+                                [("drone_id:=1", 2.0)])
+    assert code == 1
+    assert "drone1/controller_node exited with code -9" in log
+    assert node_processes(185) == []

@@ -210,18 +210,25 @@ def read_command(msg) -> tuple[np.ndarray, int | None]:
 # -- team status and controller health <-> diagnostic_msgs/DiagnosticArray ---------------
 
 def team_status_message(p: MissionParameters, held: np.ndarray, held_steps: np.ndarray,
-                        t_ns: int) -> DiagnosticArray:
+                        t_ns: int, complete: bool = False) -> DiagnosticArray:
     """One status per drone, named after its namespace: OK while its controller answers,
-    STALE while the simulator holds it still for want of commands."""
+    STALE while the simulator holds it still for want of commands. held_steps: rounds it was
+    held so far; complete: the last status of a finished mission."""
     msg = DiagnosticArray()
     msg.header.stamp = ns_to_time(t_ns)
     for i in range(p.n):
         st = DiagnosticStatus(name=p.namespace(i + 1).strip("/"), hardware_id="simulator_node")
         st.level = DiagnosticStatus.STALE if held[i] else DiagnosticStatus.OK
         st.message = "held still: no command from its controller" if held[i] else "flying"
-        st.values = [KeyValue(key="held_steps", value=str(int(held_steps[i])))]
+        st.values = [KeyValue(key="held_steps", value=str(int(held_steps[i]))),
+                     KeyValue(key="mission_complete", value=str(complete).lower())]
         msg.status.append(st)
     return msg
+
+
+def status_values(msg: DiagnosticArray) -> dict[str, dict[str, str]]:
+    """name -> {key: value} of every status in a DiagnosticArray."""
+    return {st.name: {kv.key: kv.value for kv in st.values} for st in msg.status}
 
 
 def read_team_status(msg: DiagnosticArray, p: MissionParameters) -> np.ndarray:
@@ -256,9 +263,10 @@ def run_node(factory: Callable[[], Node], name: str, args=None) -> int:
 
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    rclpy.init(args=args)
+    signal.signal(signal.SIGINT, signal.default_int_handler)   # from here on: KeyboardInterrupt
     node = None
     try:
+        rclpy.init(args=args)
         try:
             node = factory()
         except ParameterError as e:

@@ -8,6 +8,10 @@ pose is older than ros.input_timeout it commands zero velocity.
 """
 from __future__ import annotations
 
+if __name__ == "__main__":  # before the slow imports
+    from angle_coverage_ros.nodes import exit_cleanly_on_sigint_while_starting
+    exit_cleanly_on_sigint_while_starting()
+
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped

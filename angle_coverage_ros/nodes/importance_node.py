@@ -6,6 +6,10 @@ are published. Free-running: a timer at 1 / dt decays psi with the latest fresh 
 """
 from __future__ import annotations
 
+if __name__ == "__main__":  # before the slow imports
+    from angle_coverage_ros.nodes import exit_cleanly_on_sigint_while_starting
+    exit_cleanly_on_sigint_while_starting()
+
 import array
 import math
 from pathlib import Path

@@ -11,6 +11,10 @@ while held) says so before the poses, so that the other controllers take over it
 """
 from __future__ import annotations
 
+if __name__ == "__main__":  # before the slow imports
+    from angle_coverage_ros.nodes import exit_cleanly_on_sigint_while_starting
+    exit_cleanly_on_sigint_while_starting()
+
 import time
 
 import numpy as np
@@ -143,16 +147,23 @@ class SimulatorNode(Node):
         return self.close_round() if not self.awaiting else None
 
     def close_round(self):
-        if self.t_ns >= self.end_ns:
-            if not self.finished:
-                self.finished = True
-                self.get_logger().info(f"mission complete at t = {self.t_ns * 1e-9:g} s")
+        if self.finished:
             return None
         self.held_steps += self.held
+        if self.t_ns >= self.end_ns:
+            return self.finish()
         self.positions = self.positions + self.params.dt * np.where(self.held[:, None], 0.0,
                                                                     self.commands)
         self.k += 1
         return self.open_round()
+
+    def finish(self) -> list:
+        self.finished = True
+        self.get_logger().info(f"mission complete at t = {self.t_ns * 1e-9:g} s; rounds held per "
+                               f"drone: {self.held_steps.tolist()}")
+        msg = team_status_message(self.params, self.held, self.held_steps, self.t_ns, complete=True)
+        self.pub_status.publish(msg)
+        return [msg]
 
     # -- free-running ---------------------------------------------------------------------
     def on_free_timer(self):
@@ -171,8 +182,7 @@ class SimulatorNode(Node):
             self.positions = self.positions + self.params.dt * u
         out = self.publish_state()
         if self.t_ns >= self.end_ns:
-            self.finished = True
-            self.get_logger().info(f"mission complete at t = {self.t_ns * 1e-9:g} s")
+            out += self.finish()
         self.k += 1
         return out
 

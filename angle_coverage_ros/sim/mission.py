@@ -144,6 +144,7 @@ def summarise(rec: MissionRecord, info: dict, params: MissionParameters, duratio
         "t_J_0.05": first_time(rec.t, rec.J <= 0.05 * info["J0"]),
         "distance_flown": np.linalg.norm(np.diff(rec.positions, axis=0), axis=-1).sum(0).tolist(),
         "qp_fallbacks": rec.fallbacks,
+        "restarts": 0,                      # offline: no process can die
         "qp_fallback_examples": rec.fallback_reasons,
     }
 
