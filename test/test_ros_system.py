@@ -423,3 +423,142 @@ def test_the_stop_policy_ends_the_run_when_a_controller_is_killed(tmp_path, pape
     assert code == 1
     assert "drone1/controller_node exited with code -9" in log
     assert node_processes(185) == []
+
+
+def test_a_running_controller_drops_bad_messages_and_keeps_its_state(paper, paper_importance):
+    """Publish bad psi (wrong size, wrong layout, NaN, stamp going backwards), an infinite
+    pose and a team status naming an unknown drone to a running controller: each is dropped
+    with a warning naming the topic and the reason, and its next command is exactly the one
+    computed offline from the good messages alone."""
+    import signal
+
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import Twist
+    from std_msgs.msg import Float64MultiArray
+
+    from angle_coverage_ros.core.controller import DroneController
+    from angle_coverage_ros.nodes.common import IMPORTANCE_QOS, STATE_QOS, importance_message, team_status_message
+
+    domain = 184
+    argv = [sys.executable, "-m", "angle_coverage_ros.nodes.controller_node", "--ros-args",
+            "--params-file", str(default_config()), "-p", "drone_id:=1", "-p", "expected_readers:=0",
+            "-r", "__ns:=/drone1"]
+    proc = subprocess.Popen(argv, env=domain_env(domain), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    probe = PoseProbe(domain, paper.n, "controller_probe")
+    try:
+        cmds = []
+        probe.node.create_subscription(Twist, "/drone1/cmd_vel",
+                                       lambda m: cmds.append((m.linear.x, m.linear.y)), STATE_QOS)
+        psi_pub = probe.node.create_publisher(Float64MultiArray, "/importance", IMPORTANCE_QOS)
+        status_pub = probe.node.create_publisher(DiagnosticArray, "/team_status", STATE_QOS)
+        assert probe.heard_by(proc)
+        assert probe.spin_until(lambda: psi_pub.get_subscription_count() >= 1
+                                and status_pub.get_subscription_count() >= 1, proc)
+        imp, grid = paper_importance, paper_importance.grid
+        pos = paper.initial_positions_array()
+        for i in range(paper.n):
+            probe.send(i, pos[i], 0)
+        psi_pub.publish(importance_message(imp.psi, grid, 0))
+        assert probe.spin_until(lambda: len(cmds) == 1, proc)
+        ctl = DroneController.from_parameters(paper)
+        np.testing.assert_array_equal(cmds[0], ctl.command(imp, pos, 0)[0].u)
+
+        t1 = 100_000_000
+        later = imp.psi * 0.5
+        wrong_size = importance_message(later[:50], grid, t1)
+        wrong_layout = importance_message(later, grid, t1)
+        wrong_layout.layout.dim[0].label = "rows"
+        not_finite = importance_message(later * np.nan, grid, t1)
+        for bad in (wrong_size, wrong_layout, not_finite):
+            psi_pub.publish(bad)
+        stranger = paper.replace(initial_positions=(0.0, 0.0, 0.0, 0.6, 0.0, 1.2, 0.6, 0.0))
+        status_pub.publish(team_status_message(stranger, np.array([False, True, True, True]),
+                                               np.zeros(4), t1))
+        moved = pos + [[0.05, 0.0], [0.0, 0.05], [-0.05, 0.0]]
+        probe.send(1, (float("inf"), 0.0), t1)
+        for i in range(paper.n):
+            probe.send(i, moved[i], t1)
+        psi_pub.publish(importance_message(later, grid, t1))
+        assert probe.spin_until(lambda: len(cmds) == 2, proc)
+        psi_pub.publish(importance_message(imp.psi, grid, 0))     # backwards
+        probe.spin_until(lambda: False, proc, limit=1.0)
+        imp2, _ = type(imp).from_parameters(paper)
+        imp2.psi = later
+        np.testing.assert_array_equal(cmds[1], ctl.command(imp2, moved, 0)[0].u)
+        assert len(cmds) == 2 and proc.poll() is None
+    finally:
+        probe.close()
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+        out = proc.communicate(timeout=30)[0]
+    assert proc.returncode == 0, out
+    for says in ("dropped a message on /importance: grid is 50 x 100, expected 100 x 100",
+                 "dropped a message on /importance: layout must have two dims labelled x and y",
+                 "dropped a message on /importance: psi must be finite and >= 0",
+                 "dropped a message on /importance: stamp 0.000000000 s is older than the last one",
+                 "dropped a message on /team_status: unknown drone 'drone4'",
+                 "dropped a message on /drone2/pose: position is not finite"):
+        assert says in out, out
+
+
+def test_a_running_simulator_drops_non_finite_commands(paper):
+    """A NaN command to a running simulator is dropped with a warning; the round closes on the
+    good commands and the drones move by exactly dt u."""
+    import signal
+
+    import rclpy
+    from geometry_msgs.msg import PoseStamped, Twist
+    from rclpy.executors import SingleThreadedExecutor
+
+    from angle_coverage_ros.nodes.common import STATE_QOS, read_pose
+
+    domain = 183
+    proc = subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.nodes.simulator_node",
+                             "--ros-args", "--params-file", str(default_config()),
+                             "-p", "expected_readers:=0"], env=domain_env(domain),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    node = rclpy.create_node("command_probe", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    poses = {}
+    try:
+        cmd_pubs = [node.create_publisher(Twist, f"/drone{i + 1}/cmd_vel", STATE_QOS)
+                    for i in range(paper.n)]
+        for i in range(paper.n):
+            node.create_subscription(PoseStamped, f"/drone{i + 1}/pose",
+                                     lambda m, i=i: poses.setdefault(read_pose(m)[1], {}).update(
+                                         {i: read_pose(m)[0]}), STATE_QOS)
+
+        def spin_until(cond, limit=60.0):
+            import time
+            deadline = time.monotonic() + limit
+            while not cond() and time.monotonic() < deadline and proc.poll() is None:
+                ex.spin_once(timeout_sec=0.02)
+            return cond()
+
+        assert spin_until(lambda: len(poses.get(0, {})) == paper.n)
+        assert spin_until(lambda: all(p.get_subscription_count() >= 1 for p in cmd_pubs))
+        nan = Twist()
+        nan.linear.x = float("nan")
+        cmd_pubs[0].publish(nan)
+        u = np.array([[0.1, 0.0], [0.0, -0.2], [0.3, 0.1]])
+        for i, pub in enumerate(cmd_pubs):
+            good = Twist()
+            good.linear.x, good.linear.y = u[i]
+            pub.publish(good)
+        assert spin_until(lambda: len(poses.get(100_000_000, {})) == paper.n)
+        start = paper.initial_positions_array()
+        for i in range(paper.n):
+            np.testing.assert_allclose(poses[100_000_000][i], start[i] + paper.dt * u[i], atol=1e-15)
+        assert proc.poll() is None
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+        out = proc.communicate(timeout=30)[0]
+    assert proc.returncode == 0, out
+    assert "dropped a message on /drone1/cmd_vel: velocity is not finite" in out
