@@ -15,7 +15,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
-        ("share/" + package_name + "/config", glob("config/*.yaml")),
+        ("share/" + package_name + "/config", glob("config/*.yaml") + glob("config/*.xml")),
         # ros2 run looks for executables in lib/<package>; pip ignores setup.cfg's script
         # dirs, so the node executables travel as data files (colcon installs them too).
         ("lib/" + package_name, ["scripts/importance_node", "scripts/controller_node",

@@ -25,7 +25,7 @@ import numpy as np
 
 from .core.importance import ImportanceGrid
 from .core.parameters import TIMING_MODES, MissionParameters, ParameterError, load_parameters
-from .paths import default_config
+from .paths import default_config, udp_only_profile
 from .sim.mission import snapshot_steps
 
 NODE_DEATH_POLICIES = ("stop", "restart", "continue")
@@ -121,6 +121,9 @@ class MissionLauncher:
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         env.pop("ROS_LOCALHOST_ONLY", None)       # deprecated in Jazzy, warns
         env["PYTHONUNBUFFERED"] = "1"
+        # UDP only: a node killed while it holds a Fast DDS shared-memory port can stall the
+        # other readers of its topics for good (eProsima/Fast-DDS#5469)
+        env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(udp_only_profile()))
         return env
 
     def start_children(self, env: dict) -> None:
@@ -294,9 +297,9 @@ class MissionLauncher:
                 for i in range(self.params.n)]
 
     def finished(self) -> bool:
-        """Lock-step: every message of every round is in, RViz views included. A drone held
-        for some rounds sends that many commands fewer; the simulator's final status says how
-        many."""
+        """Lock-step: every message of every round is in, RViz views included, and the
+        simulator's final status. A drone held for some rounds sends that many commands fewer;
+        that status says how many."""
         from .nodes.common import (IMPORTANCE_TOPIC, MAP_TOPIC, MARKERS_TOPIC, OBJECTIVE_TOPIC,
                                    cmd_topic, pose_topic, view_count)
         p = self.params
@@ -308,12 +311,13 @@ class MissionLauncher:
         if not (all(self.count(t) >= steps + 1 for t in topics)
                 and self.count(MAP_TOPIC) >= views and self.count(MARKERS_TOPIC) >= views):
             return False
-        commands = [self.count(cmd_topic(p, i + 1)) for i in range(p.n)]
-        if all(c >= steps + 1 for c in commands):
-            return True
+        last_psi = self.latest(IMPORTANCE_TOPIC)    # a restarted node publishes some times twice
+        if last_psi is None or round(last_psi.data[0] * 1e9) < round(p.duration * 1e9):
+            return False
         status = self.team_status()
         if not status or next(iter(status.values())).get("mission_complete") != "true":
             return False
+        commands = [self.count(cmd_topic(p, i + 1)) for i in range(p.n)]
         return all(c >= steps + 1 - h for c, h in zip(commands, self.held_steps()))
 
     # -- the run --------------------------------------------------------------------------
@@ -324,7 +328,8 @@ class MissionLauncher:
 
         self.out.mkdir(parents=True, exist_ok=True)
         env = self.environment()
-        os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+        os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE",
+                                                "FASTRTPS_DEFAULT_PROFILES_FILE")})
         os.environ.pop("ROS_LOCALHOST_ONLY", None)
         self.grid_view, self.info = ImportanceGrid.from_parameters(self.params)
         self._drone_index = {self.params.namespace(i + 1): i for i in range(self.params.n)}
@@ -446,8 +451,15 @@ class MissionLauncher:
         walls = [d.round_wall.get(s) for s in stamps]
         step_s = np.array([(b - a) if a is not None and b is not None else np.nan
                            for a, b in zip(walls[:-1], walls[1:])] + [np.nan])
-        return MissionRecord(np.array(stamps) * 1e-9, np.array([d.J_at[s] for s in stamps]),
-                             np.array([d.j_near[s] for s in stamps]), positions, commands, step_s,
+        missing = [s for s in stamps if s not in d.J_at]
+        if missing:   # not received (e.g. lost while a node restarted): NaN rows, and said so
+            self.say(f"[launch] psi of {len(missing)} rounds never arrived (first t = "
+                     f"{missing[0] * 1e-9:.1f} s): J is NaN there", err=True)
+        self.rounds_without_psi = len(missing)
+        return MissionRecord(np.array(stamps) * 1e-9,
+                             np.array([d.J_at.get(s, np.nan) for s in stamps]),
+                             np.array([d.j_near.get(s, np.nan) for s in stamps]), positions,
+                             commands, step_s,
                              psi_snapshots={s * 1e-9: psi for s, psi in sorted(d.snapshots.items())})
 
     def qp_fallbacks(self) -> int:
@@ -489,6 +501,7 @@ class MissionLauncher:
         summary["restarts_by_node"] = {c.name: c.restarts for c in self.children if c.restarts}
         summary["held_steps"] = self.held_steps()
         summary["nodes_lost"] = self.lost
+        summary["rounds_without_psi"] = self.rounds_without_psi
         summary.update({"driver": "ros2", "timing": p.timing, "domain_id": self.domain_id,
                         "wall_seconds": total_wall, "mission_wall_seconds": mission_wall,
                         "realtime_factor": p.duration / mission_wall if mission_wall else None})

@@ -24,3 +24,8 @@ def share_dir() -> Path:
 
 def default_config() -> Path:
     return share_dir() / "config" / "paper.yaml"
+
+
+def udp_only_profile() -> Path:
+    """Fast DDS profile with UDP as the only transport (see the file for why)."""
+    return share_dir() / "config" / "fastdds_udp.xml"

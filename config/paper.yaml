@@ -42,7 +42,7 @@
       solver: daqp                   # daqp | quadprog | cvxopt | osqp
     ros:                             # the ROS 2 graph (ignored by the offline simulator)
       timing: lock_step              # or free_running (real drones: timers on the latest inputs)
-      command_type: twist            # cmd_vel as geometry_msgs/Twist, or twist_stamped
+      command_type: twist            # free_running cmd_vel: geometry_msgs/Twist, or twist_stamped (lock_step: always stamped)
       drone_namespace: drone{id}     # /drone1/pose, /drone1/cmd_vel, ...
       input_timeout: 0.5             # free_running: stale controller inputs -> zero command [s]
       command_timeout: 0.5           # free_running: simulator holds a drone without commands [s]

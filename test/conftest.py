@@ -1,9 +1,15 @@
+import os
+
 import numpy as np
 import pytest
 
 from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.parameters import MissionParameters, load_parameters
-from angle_coverage_ros.paths import default_config
+from angle_coverage_ros.paths import default_config, udp_only_profile
+
+# The tests kill nodes with SIGKILL: every participant of this process too talks UDP only,
+# as the launcher's nodes do (a killed shared-memory peer can stall its readers).
+os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(udp_only_profile()))
 
 
 @pytest.fixture(scope="session")

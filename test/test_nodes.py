@@ -63,7 +63,8 @@ def test_lock_step_round_trip_reproduces_the_offline_mission(ctx, paper):
                 cmds.append(c.on_importance(arr[0]))
             for c in ctrls:
                 assert c.on_importance(arr[0]) is None  # answered once per time
-            np.testing.assert_array_equal([[m.linear.x, m.linear.y] for m in cmds], offline.commands[k])
+            np.testing.assert_array_equal([[m.twist.linear.x, m.twist.linear.y] for m in cmds],
+                                          offline.commands[k])
             if k == len(offline.t) - 1:
                 break
             for i, msg in enumerate(cmds[:-1]):
@@ -135,7 +136,7 @@ def test_first_publication_waits_for_every_reader(ctx, paper):
             msg = PoseStamped()
             msg.pose.position.x, msg.pose.position.y = float(p[0]), float(p[1])
             sent += imp.on_pose(i, msg)
-        assert sent == [] and imp.deferred is not None and imp.t_ns is None
+        assert sent == [] and len(imp.deferred) == 1 and imp.t_ns is None
         assert imp.on_gate_timer() == []           # still nobody listening
         imp.expected_readers = 0
         out = imp.on_gate_timer()
@@ -160,7 +161,8 @@ def test_free_running_simulator_holds_a_drone_whose_commands_stop(ctx, paper):
     try:
         start = paper.initial_positions_array()
         assert sim.on_free_timer() is None                    # no controller is up yet
-        ctrls = [make(ControllerNode, ctx, f"drone_id:={i + 1}", namespace=f"/drone{i + 1}")
+        ctrls = [make(ControllerNode, ctx, f"drone_id:={i + 1}", "ros.timing:=free_running",
+                      namespace=f"/drone{i + 1}")
                  for i in range(paper.n)]
         deadline = time.monotonic() + 20
         while not sim.ready() and time.monotonic() < deadline:   # discovery of their cmd_vel
@@ -204,44 +206,68 @@ def test_twist_stamped_commands_carry_and_are_checked_by_time(ctx, paper, paper_
 
 
 def test_lock_step_holds_a_silent_drone_then_lets_it_rejoin(ctx, paper):
-    """Drone 3's controller stops answering: after ros.lockstep_timeout it is held still, no
-    longer waited for, and /team_status reports it STALE; its next command brings it back."""
+    """Drone 3's controller stops answering after round 0: after ros.lockstep_timeout it is
+    held still, no longer waited for, and /team_status reports it STALE; its next command
+    brings it back, and a late command is not flown."""
     import time
 
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
-    from angle_coverage_ros.nodes.common import read_team_status
+    from angle_coverage_ros.nodes.common import command_class, command_message, read_team_status
+
+    def go(k):                                            # a command answering round k
+        return command_message(np.array([0.5, 0.0]), command_class(paper), k * 100_000_000)
+
     sim = make(SimulatorNode, ctx, "expected_readers:=0", "ros.lockstep_timeout:=0.05")
     try:
         out = sim.open_round()
         sim.started = True                                # as on_lockstep_timer does
         status = of_type(out, DiagnosticArray)
         assert len(status) == 1 and read_team_status(status[0], paper).all()
-        go = Twist()
-        go.linear.x = 0.5
-        sim.on_command(0, go)
-        sim.on_command(1, go)
+        for i in range(3):
+            sim.on_command(i, go(0))
+        start = sim.positions.copy()                      # at t = 0.1
+        sim.on_command(0, go(1))
+        sim.on_command(1, go(1))
         assert sim.awaiting == {2}
         time.sleep(0.06)
         out = sim.on_lockstep_timer()                     # drone 3 is given up for this round
         status = of_type(out, DiagnosticArray)
         assert [s.level for s in status[0].status] == [DiagnosticStatus.OK] * 2 + [DiagnosticStatus.STALE]
-        assert sim.awaiting == {0, 1} and sim.t_ns == 100_000_000
-        start = paper.initial_positions_array()
+        assert sim.awaiting == {0, 1} and sim.t_ns == 200_000_000
         np.testing.assert_allclose(sim.positions[:2], start[:2] + [0.05, 0.0])
         np.testing.assert_array_equal(sim.positions[2], start[2])
-        sim.on_command(0, go)
-        out = sim.on_command(1, go)                       # the round closes without drone 3
-        assert sim.t_ns == 200_000_000 and of_type(out, DiagnosticArray) == []
+        sim.on_command(0, go(2))
+        out = sim.on_command(1, go(2))                    # the round closes without drone 3
+        assert sim.t_ns == 300_000_000 and of_type(out, DiagnosticArray) == []
         np.testing.assert_array_equal(sim.positions[2], start[2])
         assert sim.held_steps.tolist() == [0, 0, 2]
-        sim.on_command(2, go)                             # its controller is back
+        sim.on_command(2, go(2))                          # its controller is back, a round late
         assert not sim.held[2]
-        sim.on_command(0, go)
-        out = sim.on_command(1, go)
+        sim.on_command(2, go(4))                          # early: not for the open round
+        sim.on_command(0, go(3))
+        out = sim.on_command(1, go(3))
         assert read_team_status(of_type(out, DiagnosticArray)[0], paper).all()
         assert sim.awaiting == {0, 1, 2}                  # waited for again
-        np.testing.assert_allclose(sim.positions[2], start[2] + [0.05, 0.0])  # its command counted
+        np.testing.assert_array_equal(sim.positions[2], start[2])   # its late command was not flown
+        for i in range(3):
+            sim.on_command(i, go(4))
+        np.testing.assert_allclose(sim.positions[2], start[2] + [0.05, 0.0])
+    finally:
+        sim.destroy_node()
+
+
+def test_the_first_round_waits_for_discovery_even_with_a_short_timeout(ctx, paper):
+    import time
+    sim = make(SimulatorNode, ctx, "expected_readers:=0", "ros.lockstep_timeout:=0.05")
+    try:
+        sim.open_round()
+        sim.started = True
+        time.sleep(0.06)
+        assert sim.on_lockstep_timer() is None and not sim.held.any()
+        sim.round_started -= 10.0                          # 10 s later: held
+        sim.on_lockstep_timer()
+        assert sim.held.all() and sim.t_ns == 100_000_000
     finally:
         sim.destroy_node()
 
@@ -273,7 +299,7 @@ def test_controller_takes_over_the_squares_of_a_held_drone(ctx, paper, paper_imp
         ctl = DroneController.from_parameters(paper)
         expected, _ = ctl.command(imp, pos, 0, ~held)
         everyone, _ = ctl.command(imp, pos, 0)
-        np.testing.assert_array_equal([cmd.linear.x, cmd.linear.y], expected.u)
+        np.testing.assert_array_equal([cmd.twist.linear.x, cmd.twist.linear.y], expected.u)
         assert not np.allclose(expected.u, everyone.u)   # the held drone's squares changed it
     finally:
         c.destroy_node()

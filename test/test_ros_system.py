@@ -76,7 +76,8 @@ def test_recording_holds_every_topic_with_the_expected_counts(ros_run, paper):
         expected[f"/drone{i}/pose"] = expected[f"/drone{i}/cmd_vel"] = steps
     assert counts == expected
     schemas = {s.name for s in summary.schemas.values()}
-    assert {"geometry_msgs/msg/PoseStamped", "geometry_msgs/msg/Twist", "rosgraph_msgs/msg/Clock",
+    assert {"geometry_msgs/msg/PoseStamped", "geometry_msgs/msg/TwistStamped",
+            "rosgraph_msgs/msg/Clock",
             "std_msgs/msg/Float64MultiArray", "std_msgs/msg/Float64", "nav_msgs/msg/OccupancyGrid",
             "visualization_msgs/msg/MarkerArray"} <= schemas
     first = {}
@@ -220,7 +221,10 @@ def importance_node_argv(*params):
 
 
 def domain_env(domain: int) -> dict:
-    return {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    """The launcher's isolation for nodes a test starts itself (UDP only: nodes are killed)."""
+    from angle_coverage_ros.paths import udp_only_profile
+    return {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+            "FASTRTPS_DEFAULT_PROFILES_FILE": str(udp_only_profile())}
 
 
 def test_a_running_node_drops_bad_messages_and_keeps_its_state(tmp_path, paper):
@@ -325,10 +329,10 @@ def launch_and_kill(out: Path, domain: int, config: Path, duration: float, polic
     import time
     proc = subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.launcher", "--out", str(out),
                              "--duration", str(duration), "--domain-id", str(domain), "--config",
-                             str(config), "--on-node-death", policy, "--no-record", "--timeout", "300"],
+                             str(config), "--on-node-death", policy, "--no-record", "--timeout", "180"],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     plan, lines = list(plan), []
-    deadline = time.monotonic() + 300
+    deadline = time.monotonic() + 240             # after the launcher's own timeout, which says why
     try:
         for line in proc.stdout:
             lines.append(line)
@@ -338,11 +342,13 @@ def launch_and_kill(out: Path, domain: int, config: Path, duration: float, polic
                            if needle.encode() in Path(f"/proc/{pid}/cmdline").read_bytes()]
                 assert len(victims) == 1, (needle, victims)
                 os.kill(victims[0], signal.SIGKILL)
-            assert time.monotonic() < deadline
+            assert time.monotonic() < deadline, "".join(lines)
         code = proc.wait(60)
     finally:
         if proc.poll() is None:
             proc.kill()
+            for pid in node_processes(domain):       # the nodes live in their own sessions
+                os.kill(pid, signal.SIGKILL)
     assert not plan, "".join(lines)                  # every kill happened
     return code, "".join(lines)
 
@@ -388,11 +394,14 @@ def test_killed_controller_and_importance_node_are_restarted_and_rejoin(tmp_path
     assert 5 <= held[1] < steps                      # held for a while, then back
     ts = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
     start, length = longest_still_stretch(ts, 2)
-    # held while its controller was down (and for a few rounds while the importance node was)
-    assert start > 0 and held[1] - 10 <= length <= held[1]
+    # held while its controller was down (and, like the others, while the importance node was)
+    assert start > 0 and 5 <= length <= held[1] and held[1] > max(held[0], held[2])
     assert np.any(np.diff(ts["x2"])[start + length:] != 0)   # it flies again: rejoined
     J = ts["J"]
-    assert np.all(np.diff(J[start:start + length]) < 0)   # the others keep working
+    # the others keep working (J stands still only in the importance node's first round
+    # after its restart, which may fall into this stretch)
+    falling = np.diff(J[start:start + length])
+    assert np.all(falling <= 0) and np.count_nonzero(falling == 0) <= 1
     lag = int(round(paper.checkpoint_period / paper.dt)) + 1
     assert np.all(J[lag:] <= J[:-lag])               # no rise beyond one checkpoint period
     assert J[-1] < 0.01 * J[0]
@@ -403,7 +412,7 @@ def test_a_controller_lost_for_good_leaves_its_drone_held_and_the_mission_finish
     """--on-node-death continue: drone 3's controller dies and stays dead; its drone is held
     still to the end, J keeps falling, and the run ends with 0, naming the lost node."""
     out = tmp_path / "out"
-    code, log = launch_and_kill(out, 186, fast_timeout, 20.0, "continue", [("drone_id:=3", 3.0)])
+    code, log = launch_and_kill(out, 186, fast_timeout, 40.0, "continue", [("drone_id:=3", 3.0)])
     assert code == 0, log
     assert "drone3/controller_node exited with code -9" in log and "going on without it" in log
     s = json.loads((out / "summary.json").read_text())
@@ -433,7 +442,7 @@ def test_a_running_controller_drops_bad_messages_and_keeps_its_state(paper, pape
     import signal
 
     from diagnostic_msgs.msg import DiagnosticArray
-    from geometry_msgs.msg import Twist
+    from geometry_msgs.msg import TwistStamped
     from std_msgs.msg import Float64MultiArray
 
     from angle_coverage_ros.core.controller import DroneController
@@ -448,8 +457,9 @@ def test_a_running_controller_drops_bad_messages_and_keeps_its_state(paper, pape
     probe = PoseProbe(domain, paper.n, "controller_probe")
     try:
         cmds = []
-        probe.node.create_subscription(Twist, "/drone1/cmd_vel",
-                                       lambda m: cmds.append((m.linear.x, m.linear.y)), STATE_QOS)
+        probe.node.create_subscription(TwistStamped, "/drone1/cmd_vel",   # lock-step: stamped
+                                       lambda m: cmds.append((m.twist.linear.x, m.twist.linear.y)),
+                                       STATE_QOS)
         psi_pub = probe.node.create_publisher(Float64MultiArray, "/importance", IMPORTANCE_QOS)
         status_pub = probe.node.create_publisher(DiagnosticArray, "/team_status", STATE_QOS)
         assert probe.heard_by(proc)
@@ -508,7 +518,7 @@ def test_a_running_simulator_drops_non_finite_commands(paper):
     import signal
 
     import rclpy
-    from geometry_msgs.msg import PoseStamped, Twist
+    from geometry_msgs.msg import PoseStamped, TwistStamped
     from rclpy.executors import SingleThreadedExecutor
 
     from angle_coverage_ros.nodes.common import STATE_QOS, read_pose
@@ -525,7 +535,7 @@ def test_a_running_simulator_drops_non_finite_commands(paper):
     ex.add_node(node)
     poses = {}
     try:
-        cmd_pubs = [node.create_publisher(Twist, f"/drone{i + 1}/cmd_vel", STATE_QOS)
+        cmd_pubs = [node.create_publisher(TwistStamped, f"/drone{i + 1}/cmd_vel", STATE_QOS)
                     for i in range(paper.n)]
         for i in range(paper.n):
             node.create_subscription(PoseStamped, f"/drone{i + 1}/pose",
@@ -541,13 +551,13 @@ def test_a_running_simulator_drops_non_finite_commands(paper):
 
         assert spin_until(lambda: len(poses.get(0, {})) == paper.n)
         assert spin_until(lambda: all(p.get_subscription_count() >= 1 for p in cmd_pubs))
-        nan = Twist()
-        nan.linear.x = float("nan")
+        nan = TwistStamped()                 # stamped 0: for the open round
+        nan.twist.linear.x = float("nan")
         cmd_pubs[0].publish(nan)
         u = np.array([[0.1, 0.0], [0.0, -0.2], [0.3, 0.1]])
         for i, pub in enumerate(cmd_pubs):
-            good = Twist()
-            good.linear.x, good.linear.y = u[i]
+            good = TwistStamped()
+            good.twist.linear.x, good.twist.linear.y = u[i]
             pub.publish(good)
         assert spin_until(lambda: len(poses.get(100_000_000, {})) == paper.n)
         start = paper.initial_positions_array()

@@ -83,7 +83,8 @@ SPECS: tuple[Spec, ...] = (
     Spec("ros.timing", "timing", "str",
          "lock_step (simulation: every step waits for every controller) or free_running"),
     Spec("ros.command_type", "command_type", "str",
-         "cmd_vel message: twist (geometry_msgs/Twist) or twist_stamped"),
+         "free_running cmd_vel message: twist (geometry_msgs/Twist) or twist_stamped "
+         "(lock_step commands are always stamped)"),
     Spec("ros.drone_namespace", "drone_namespace", "str",
          "namespace of drone i, with {id} for i = 1..n, e.g. drone{id}"),
     Spec("ros.input_timeout", "input_timeout", "float",

@@ -20,9 +20,10 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from ..core.field import SquareGrid
 from ..core.parameters import SPECS, MissionParameters, ParameterError, parameters_from_mapping
 
-# psi: a late subscriber must get the latest grid at once (transient local); a few more are
-# kept so that a slow reader such as a recorder misses none of a lock-step run.
-IMPORTANCE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
+# psi: a late subscriber must get the latest grid at once (transient local); more are kept so
+# that a slow reader such as a recorder misses none of a lock-step run, not even the burst of
+# rounds a restarted importance node catches up on (as many as the poses it is replayed).
+IMPORTANCE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                             reliability=ReliabilityPolicy.RELIABLE,
                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # poses, commands and J: every message of a lock-step round must arrive, also at a reader
@@ -127,7 +128,12 @@ def cmd_topic(p: MissionParameters, drone: int) -> str:
 
 
 def command_class(p: MissionParameters):
-    return TwistStamped if p.command_type == "twist_stamped" else Twist
+    """Lock-step commands are always stamped: after a fault (a held drone, a restarted
+    controller) only the stamp tells the simulator which round a command answers, and a
+    command applied one round late breaks the collision barrier's discrete-time proof."""
+    if p.command_type == "twist_stamped" or p.timing == "lock_step":
+        return TwistStamped
+    return Twist
 
 
 # -- importance grid <-> Float64MultiArray ------------------------------------------------
@@ -263,7 +269,13 @@ def run_node(factory: Callable[[], Node], name: str, args=None) -> int:
 
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    signal.signal(signal.SIGINT, signal.default_int_handler)   # from here on: KeyboardInterrupt
+    interrupted = []
+
+    def on_sigint(signum, frame):
+        interrupted.append(signum)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, on_sigint)     # from here on: KeyboardInterrupt, remembered
     node = None
     try:
         rclpy.init(args=args)
@@ -285,9 +297,10 @@ def run_node(factory: Callable[[], Node], name: str, args=None) -> int:
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         except RuntimeError:
-            # rclpy can fail to take a message that arrives while SIGINT shuts the context
-            # down; that is the end of the run, not an error of the node
-            if rclpy.ok():
+            # SIGINT raised inside rclpy's message conversion reaches here as pybind11's
+            # "Unable to convert call argument", or rclpy fails to take a message while the
+            # context shuts down: the end of the run, not an error of the node
+            if rclpy.ok() and not interrupted:
                 raise
         finally:
             if profiler is not None:

@@ -36,7 +36,9 @@ class ImportanceNode(Node):
         super().__init__("importance_node", **kwargs)
         self.params = p = declare_mission_parameters(self)
         self.expected_readers = expected_readers(self, p.n)   # of psi: the controllers
-        self.deferred: tuple[int, np.ndarray] | None = None
+        # complete pose sets held back until every reader of psi is matched (lock-step)
+        self.deferred: list[tuple[int, np.ndarray]] = []
+        self.gate_passed = p.timing != "lock_step"
         self.importance, self.info = ImportanceGrid.from_parameters(p)
         warm_up()
         self.dt_ns = round(p.dt * 1e9)
@@ -115,9 +117,11 @@ class ImportanceNode(Node):
         positions = np.array([self.pending[stamp][k] for k in range(self.params.n)])
         for s in [s for s in self.pending if s <= stamp]:
             del self.pending[s]
-        if self.t_ns is None and not self.gate_open():
-            self.deferred = (stamp, positions)    # first publication waits for every reader
-            return []
+        if not self.gate_passed:
+            # this process's first publication waits for every reader, also after a restart
+            # (a reader that matched before the writer matched it would miss what comes first)
+            self.deferred.append((stamp, positions))
+            return self.on_gate_timer()
         return self.advance(stamp, positions)
 
     def gate_open(self) -> bool:
@@ -127,11 +131,15 @@ class ImportanceNode(Node):
                 and readers_matched([self.pub_j, self.pub_map, self.pub_markers], recorders))
 
     def on_gate_timer(self) -> list:
-        if self.deferred is None or not self.gate_open():
+        if self.gate_passed or not self.deferred or not self.gate_open():
             return []
-        (stamp, positions), self.deferred = self.deferred, None
+        self.gate_passed = True
         self.gate_timer.cancel()
-        return self.advance(stamp, positions)
+        out = []
+        for stamp, positions in self.deferred:   # in order: every round gets its psi
+            out += self.advance(stamp, positions)
+        self.deferred = []
+        return out
 
     def on_timer(self) -> list:
         now = self.get_clock().now().nanoseconds

@@ -2,8 +2,9 @@
 
 Lock-step: it publishes /clock and every pose at time t, waits until every controller has
 answered for t, then integrates to t + dt. Each step runs as fast as the controllers answer.
-A drone whose command is missing for ros.lockstep_timeout wall seconds is held still and no
-longer waited for, until its controller answers again (a restarted controller rejoins).
+A drone whose command is missing for ros.lockstep_timeout wall seconds (at least 10 s in the
+first round, which also waits for discovery) is held still and no longer waited for, until
+its controller answers again (a restarted controller rejoins).
 Free-running: a wall-clock timer at 1 / dt integrates the latest commands; a drone whose
 command is older than ros.command_timeout is held still.
 Whenever the set of held drones changes, /team_status (one DiagnosticStatus per drone, STALE
@@ -28,6 +29,9 @@ from .common import (STATE_QOS, TEAM_STATUS_TOPIC, cmd_topic, command_class,
                      declare_mission_parameters, expected_readers, ns_to_time, pose_message,
                      pose_topic, read_command, readers_matched, team_status_message)
 from .warnings import RateLimitedWarnings
+
+FIRST_ROUND_TIMEOUT = 10.0   # wall seconds, at least, before the first round holds a drone
+
 
 class SimulatorNode(Node):
     def __init__(self, **kwargs):
@@ -106,7 +110,11 @@ class SimulatorNode(Node):
                 self.get_logger().info("every node is up: starting")
                 return self.open_round()
             return None
-        if self.finished or time.monotonic() - self.round_started <= self.params.lockstep_timeout:
+        # the first round also waits for discovery (each controller's first command waits
+        # until its readers are matched), which can take longer than a short timeout
+        limit = self.params.lockstep_timeout if self.k else max(self.params.lockstep_timeout,
+                                                                FIRST_ROUND_TIMEOUT)
+        if self.finished or time.monotonic() - self.round_started <= limit:
             return None
         if not self.awaiting and not self.held.all():
             return None
