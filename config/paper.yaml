@@ -30,6 +30,7 @@
       gamma: 0.1                     # target value of I_i
       a: 5.0                         # gain of alpha(b) = a b
       epsilon: 0.0001                # input penalty in the QP (7)
+      model: compressed              # or "exact": phi on all 1.5e7 cells, controller (5)
     safety:
       collision_distance: 0.5        # d_ca
       barrier_gain: 5.0              # beta(b) = barrier_gain * b; barrier_gain * dt <= 1

@@ -5,8 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .coverage import CoverageTerms, coverage_terms
-from .importance import ImportanceGrid
+from .coverage import CoverageTerms, coverage_terms, terms_from_sums
 from .parameters import MissionParameters
 from .qp import CoverageQP, QPResult
 
@@ -23,7 +22,7 @@ class DroneController:
     def from_parameters(cls, p: MissionParameters, solver: str | None = None) -> "DroneController":
         return cls(CoverageQP.from_parameters(p, solver), p.gamma, p.a)
 
-    def command(self, importance: ImportanceGrid, positions: np.ndarray, i: int,
+    def command(self, importance, positions: np.ndarray, i: int,
                 covering: np.ndarray | None = None) -> tuple[QPResult, CoverageTerms]:
         """u_i from psi and every drone's position; never raises.
 
@@ -41,6 +40,16 @@ class DroneController:
         terms = coverage_terms(importance, team, own, self.gamma, self.a)
         return self.qp.solve(terms.xi1, terms.xi2, positions, i), terms
 
-    def team_commands(self, importance: ImportanceGrid, positions: np.ndarray) -> list[QPResult]:
-        """Every drone's command for the same psi and positions (one lock-step round)."""
-        return [self.command(importance, positions, i)[0] for i in range(len(positions))]
+    def team_commands(self, importance, positions: np.ndarray, dt: float = 0.0) -> list[QPResult]:
+        """Every drone's command for the same importance and positions (one lock-step
+        round); with dt > 0 the importance is then decayed over dt with the drones held,
+        in the same pass over its cells where the model allows."""
+        positions = np.asarray(positions, dtype=float)
+        if not np.isfinite(positions).all():
+            out = [self.command(importance, positions, i)[0] for i in range(len(positions))]
+            if dt > 0:
+                importance.decay(positions, dt)
+            return out
+        sums = importance.team_sums(positions, dt)
+        return [self.qp.solve(t.xi1, t.xi2, positions, i)
+                for i, t in enumerate(terms_from_sums(s, importance, self.gamma, self.a) for s in sums)]

@@ -6,7 +6,7 @@ import math
 import numpy as np
 
 from .field import SquareGrid, VirtualField, compress_importance
-from .kernels import accumulate_hmax
+from .kernels import accumulate_hmax, partition_window_sums
 from .parameters import H_CUTOFF, MissionParameters
 
 
@@ -63,6 +63,29 @@ class ImportanceGrid:
         dx, dy = g.cx[a0:a1] - p[0], g.cy[b0:b1] - p[1]
         inside = np.add.outer(dx * dx, dy * dy) < radius * radius
         return float(self.psi[a0:a1, b0:b1][inside].sum()) * self.cell_volume
+
+    def partition_sums(self, positions: np.ndarray, i: int) -> tuple[float, float, float, float]:
+        """Over Vbar_i, (sum hbar psi, sum (chi_x - p_x) hbar psi, sum (chi_y - p_y) hbar psi,
+        sum hbar^2 psi): what (7) needs. Only squares with hbar >= H_CUTOFF enter; the rest
+        change xi by less than H_CUTOFF delta (1 + a) J. Drones farther than 2 sqrt(2) times
+        the cutoff radius cannot own a square of drone i's window and are not compared."""
+        g = self.grid
+        return partition_window_sums(self.psi, g.x0, g.y0, g.cell,
+                                     np.ascontiguousarray(positions, dtype=float).reshape(-1, 2),
+                                     int(i), self.sigma, self._radius,
+                                     2.0 * math.sqrt(2.0) * self._radius)[:4]
+
+    def team_sums(self, positions: np.ndarray, dt: float = 0.0) -> np.ndarray:
+        """partition_sums of every drone, (n, 4); then, with dt > 0, decay over dt."""
+        positions = np.asarray(positions, dtype=float).reshape(-1, 2)
+        sums = np.array([self.partition_sums(positions, i) for i in range(len(positions))]).reshape(-1, 4)
+        if dt > 0:
+            self.decay(positions, dt)
+        return sums
+
+    def per_square(self) -> np.ndarray:
+        """psi on the squares of P (a copy)."""
+        return self.psi.copy()
 
     def decay(self, positions: np.ndarray, dt: float) -> None:
         """psi_k <- psi_k exp(-delta dt max_i hbar(p_i, chi_k)): (2) integrated exactly with

@@ -175,6 +175,11 @@ def warm_up() -> None:
     pos = np.array([[0.0, 0.0], [0.05, 0.05]])
     partition_window_sums(psi, -0.1, -0.1, 0.05, pos, 0, 0.05, 0.1, 1.0)
     accumulate_hmax(np.zeros((4, 4)), -0.1, -0.1, 0.05, pos, 0.05, 0.1)
+    phi, off = np.ones((2, 4, 4)), np.zeros((2, 2))
+    for rate in (0.0, 0.5, 1.0):   # each branch of the decay
+        exact_pass(phi, -0.1, -0.1, 0.05, off, pos, -1, 0.05, 0.1, rate, np.zeros((2, 2, 4)),
+                   np.zeros(2))
+    exact_sum_within(phi, -0.1, -0.1, 0.05, off, pos[0], 0.1)
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -232,3 +237,160 @@ def count_at_least(E, threshold):
         if flat[j] >= threshold:
             total += 1
     return total
+
+
+# -- the exact 5-D model ---------------------------------------------------------------------
+# phi is stored as (O, nx, ny): view offset o = (z, th_h, th_v) first, then the target's x and
+# y. Cell (o, a, b) has zeta = (xs[a], ys[b]) - offsets[o], so the cells a drone at p sees
+# well, for one offset, are the window around (p + offsets[o]) of the (x, y) grid: finding
+# them is index arithmetic.
+
+@njit(cache=True, nogil=True, inline="always", fastmath={"reassoc", "contract"})
+def _exp_neg_poly(x, half, e_half):
+    """exp(-x) for 0 <= x <= 2 half <= 0.75 as e^-half * exp(half - x), Taylor to degree 13:
+    the remainder is below 1e-15 relative. Unlike math.exp it vectorises."""
+    y = half - x
+    p = 1.0 / 6227020800.0
+    p = p * y + 1.0 / 479001600.0
+    p = p * y + 1.0 / 39916800.0
+    p = p * y + 1.0 / 3628800.0
+    p = p * y + 1.0 / 362880.0
+    p = p * y + 1.0 / 40320.0
+    p = p * y + 1.0 / 5040.0
+    p = p * y + 1.0 / 720.0
+    p = p * y + 1.0 / 120.0
+    p = p * y + 1.0 / 24.0
+    p = p * y + 1.0 / 6.0
+    p = p * y + 0.5
+    p = p * y + 1.0
+    p = p * y + 1.0
+    return e_half * p
+
+
+POLY_EXP_LIMIT = 0.75   # delta * dt up to which the decay uses _exp_neg_poly
+
+
+@njit(cache=True, nogil=True, parallel=True, fastmath={"reassoc", "contract"})
+def exact_pass(phi, x0, y0, cell, offsets, positions, only, sigma, radius, rate, sums, removed):
+    """One pass over the cells within `radius` of their nearest drone (h >= exp(-radius^2 /
+    (2 sigma^2))), each visited once, by its nearest drone (ties to the lower index).
+
+    sums[o, i] += (sum h phi, sum (zeta_x - p_x) h phi, sum (zeta_y - p_y) h phi,
+    sum h^2 phi) over drone i's cells of offset o, from phi before the decay; then, if
+    rate = delta dt > 0, phi <- phi exp(-rate h) and removed[o] += the phi taken away.
+    only >= 0 restricts the pass to that drone's cells (which still depend on every drone).
+    """
+    n_off, nx, ny = phi.shape
+    n = positions.shape[0]
+    inv = 1.0 / (2.0 * sigma * sigma)
+    r = radius / cell
+    r2 = radius * radius
+    reach2 = 4.0 * r2            # a drone farther than 2 radius owns none of i's cells
+    poly = rate <= POLY_EXP_LIMIT
+    half = 0.5 * rate
+    e_half = math.exp(-half)
+    first = 0 if only < 0 else only
+    last = n if only < 0 else only + 1
+    for o in prange(n_off):
+        ox, oy = offsets[o, 0], offsets[o, 1]
+        for i in range(first, last):
+            px, py = positions[i, 0], positions[i, 1]
+            a0, a1, b0, b1 = _window((px + ox - x0) / cell, (py + oy - y0) / cell, r, nx, ny)
+            if a0 >= a1 or b0 >= b1:
+                continue
+            nb = b1 - b0
+            gy = np.empty(nb)
+            dy = np.empty(nb)
+            for b in range(nb):
+                d = (y0 + cell * (b0 + b) - oy) - py
+                dy[b] = d
+                gy[b] = math.exp(-inv * d * d)
+            s0 = 0.0
+            sx = 0.0
+            sy = 0.0
+            s2 = 0.0
+            gone = 0.0
+            for a in range(a0, a1):
+                dxa = (x0 + cell * a - ox) - px
+                w2 = r2 - dxa * dxa
+                if w2 < 0.0:
+                    continue
+                wy = math.sqrt(w2)                   # the disc |zeta - p| <= radius on this row
+                lo = max(0, math.ceil((-wy - dy[0]) / cell - 1e-9))
+                hi = min(nb, math.floor((wy - dy[0]) / cell + 1e-9) + 1)
+                for k in range(n):
+                    if k == i or lo >= hi:
+                        continue
+                    ex = px - positions[k, 0]
+                    ey = py - positions[k, 1]
+                    e2 = ex * ex + ey * ey
+                    if e2 > reach2:
+                        continue
+                    lo, hi = _own_range(2.0 * ex * dxa + e2, 2.0 * ey, dy, k < i, lo, hi)
+                if lo >= hi:
+                    continue
+                gxa = math.exp(-inv * dxa * dxa)
+                row = phi[o, a]
+                r0 = 0.0
+                r1 = 0.0
+                rr = 0.0
+                g0 = 0.0
+                if rate <= 0.0:
+                    for b in range(lo, hi):
+                        h = gxa * gy[b]
+                        w = row[b0 + b] * h
+                        r0 += w
+                        r1 += w * dy[b]
+                        rr += w * h
+                elif poly:
+                    for b in range(lo, hi):
+                        h = gxa * gy[b]
+                        v = row[b0 + b]
+                        w = v * h
+                        r0 += w
+                        r1 += w * dy[b]
+                        rr += w * h
+                        nv = v * _exp_neg_poly(rate * h, half, e_half)
+                        g0 += v - nv
+                        row[b0 + b] = nv
+                else:
+                    for b in range(lo, hi):
+                        h = gxa * gy[b]
+                        v = row[b0 + b]
+                        w = v * h
+                        r0 += w
+                        r1 += w * dy[b]
+                        rr += w * h
+                        nv = v * math.exp(-rate * h)
+                        g0 += v - nv
+                        row[b0 + b] = nv
+                s0 += r0
+                sx += dxa * r0
+                sy += r1
+                s2 += rr
+                gone += g0
+            sums[o, i, 0] += s0
+            sums[o, i, 1] += sx
+            sums[o, i, 2] += sy
+            sums[o, i, 3] += s2
+            removed[o] += gone
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def exact_sum_within(phi, x0, y0, cell, offsets, p, radius):
+    """Sum of phi over the cells with |p - zeta| < radius."""
+    n_off, nx, ny = phi.shape
+    r = radius / cell
+    total = np.zeros(n_off)
+    for o in prange(n_off):
+        ox, oy = offsets[o, 0], offsets[o, 1]
+        a0, a1, b0, b1 = _window((p[0] + ox - x0) / cell, (p[1] + oy - y0) / cell, r, nx, ny)
+        s = 0.0
+        for a in range(a0, a1):
+            dxa = (x0 + cell * a - ox) - p[0]
+            for b in range(b0, b1):
+                d = (y0 + cell * b - oy) - p[1]
+                if dxa * dxa + d * d < radius * radius:
+                    s += phi[o, a, b]
+        total[o] = s
+    return total.sum()

@@ -18,6 +18,7 @@ SOLVERS = ("daqp", "quadprog", "cvxopt", "osqp")
 COLLISION_MODES = ("all_within_radius", "nearest")
 TIMING_MODES = ("lock_step", "free_running")
 COMMAND_TYPES = ("twist", "twist_stamped")
+MODELS = ("compressed", "exact")
 
 # Terms with h below this are dropped (see importance.py for why this is exact for psi).
 H_CUTOFF = 1e-18
@@ -67,6 +68,8 @@ SPECS: tuple[Spec, ...] = (
     Spec("coverage.gamma", "gamma", "float", "target value gamma of I_i"),
     Spec("coverage.a", "a", "float", "gain a of alpha(b) = a b [1/s]"),
     Spec("coverage.epsilon", "epsilon", "float", "input penalty epsilon of the QP"),
+    Spec("coverage.model", "model", "str",
+         "compressed (psi on the squares of P, the paper's V-A) or exact (phi on every 5-D cell)"),
     Spec("safety.collision_distance", "collision_distance", "float",
          "minimum distance d_ca between drones [m]"),
     Spec("safety.barrier_gain", "barrier_gain", "float",
@@ -131,6 +134,7 @@ class MissionParameters:
     gamma: float = 0.1
     a: float = 5.0
     epsilon: float = 1e-4
+    model: str = "compressed"
     collision_distance: float = 0.5
     barrier_gain: float = 5.0
     collision_mode: str = "all_within_radius"
@@ -280,6 +284,8 @@ def validate(p: MissionParameters) -> None:
               "collision barrier also holds between control steps")
     if p.solver not in SOLVERS:
         _fail("solver", p.solver, "must be one of " + ", ".join(SOLVERS))
+    if p.model not in MODELS:
+        _fail("model", p.model, "must be one of " + ", ".join(MODELS))
     if p.collision_mode not in COLLISION_MODES:
         _fail("collision_mode", p.collision_mode, "must be one of " + ", ".join(COLLISION_MODES))
     if p.timing not in TIMING_MODES:

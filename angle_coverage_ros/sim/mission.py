@@ -60,6 +60,15 @@ def wall_distances(positions: np.ndarray, params: MissionParameters) -> np.ndarr
     return np.minimum.reduce([x - x0, x1 - x, y - y0, y1 - y])
 
 
+def importance_model(params: MissionParameters):
+    """The importance the mission integrates: psi on the squares of P (coverage.model
+    compressed) or phi on every cell (exact); returns it and facts about the field."""
+    if params.model == "exact":
+        from ..core.exact import ExactImportance
+        return ExactImportance.from_parameters(params)
+    return ImportanceGrid.from_parameters(params)
+
+
 def run_mission(params: MissionParameters, duration: float | None = None, dt: float | None = None,
                 solver: str | None = None,
                 progress: Callable[[float, float, float], None] | None = None,
@@ -74,7 +83,7 @@ def run_mission(params: MissionParameters, duration: float | None = None, dt: fl
     dt = params.dt if dt is None else dt
     if dt != params.dt or duration != params.duration or (solver and solver != params.solver):
         params = params.replace(dt=dt, duration=duration, **({"solver": solver} if solver else {}))
-    importance, info = ImportanceGrid.from_parameters(params)
+    importance, info = importance_model(params)
     if controller == "proposed":
         controller = DroneController.from_parameters(params)
     elif controller == "angle_unaware":
@@ -102,14 +111,18 @@ def run_mission(params: MissionParameters, duration: float | None = None, dt: fl
         rec.J_near[k] = importance.objective_near(pos[0], near)
         rec.positions[k] = pos
         if k in snaps:
-            rec.psi_snapshots[float(rec.t[k])] = importance.psi.copy()
+            rec.psi_snapshots[float(rec.t[k])] = importance.per_square()
         t0 = time.perf_counter()
-        results = controller.team_commands(controls_on, pos)
+        step = dt if k < steps else 0.0
+        if controls_on is importance and isinstance(controller, DroneController):
+            results = controller.team_commands(importance, pos, step)   # decays it too
+        else:
+            results = controller.team_commands(controls_on, pos)
+            if step:
+                importance.decay(pos, dt)
+                if controls_on is not importance:
+                    controls_on.decay(pos, dt)
         u = np.array([r.u for r in results])
-        if k < steps:
-            importance.decay(pos, dt)
-            if controls_on is not importance:
-                controls_on.decay(pos, dt)
         rec.step_seconds[k] = time.perf_counter() - t0
         rec.commands[k] = u
         for i, r in enumerate(results):
@@ -137,7 +150,7 @@ def summarise(rec: MissionRecord, info: dict, params: MissionParameters, duratio
         "min_wall_distance": float(wall_distances(rec.positions, params).min()),
         "corr_u1_Jnear": corr,
         "mean_step_ms": float(steps.mean() * 1e3),
-        "solver": solver, "collision_mode": params.collision_mode,
+        "solver": solver, "collision_mode": params.collision_mode, "model": params.model,
         "controller": info.get("controller", "proposed"),
         **({"seed": info["seed"]} if "seed" in info else {}),
         "t_J_0.1": first_time(rec.t, rec.J <= 0.1 * info["J0"]),

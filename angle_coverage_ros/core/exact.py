@@ -1,0 +1,125 @@
+"""The exact model: phi_j over every cell of the 5-D virtual field, no compression.
+
+phi is held as an (O, nx, ny) float64 array, O = nz nh nv view offsets (z, th_h, th_v) times
+the target's x-y grid (120 MB for the paper's 1.5e7 cells). For one offset the monitoring
+positions are the x-y grid shifted by a constant, so the cells a drone sees well are a window
+of that grid found by index arithmetic (kernels.exact_pass); no per-step search.
+
+Cells with h < H_EXACT (1e-6, beyond 5.26 sigma) are skipped, in the decay and in the sums
+of (5): per step that leaves phi_j too high by at most delta dt 1e-6 relative, and the sums
+lose the Gaussian's tail beyond the cutoff, about 1e-6 of what a drone sees over untouched
+importance (test_exact.py measures both against brute force).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .field import SquareGrid, VirtualField, compress_importance
+from .kernels import exact_pass, exact_sum_within
+from .parameters import MissionParameters
+
+H_EXACT = 1e-6
+
+
+def exact_cutoff_radius(sigma: float) -> float:
+    """|p - zeta| beyond which h < H_EXACT: sigma sqrt(2 ln 1e6) = 5.26 sigma."""
+    return sigma * math.sqrt(2.0 * math.log(1.0 / H_EXACT))
+
+
+class ExactImportance:
+    """phi_j of every virtual-field cell with its exact decay (2) and the sums of (5).
+
+    Duck-types ImportanceGrid where the controller and the simulators use it: objective(),
+    objective_near(), decay(), partition_sums(), copy()."""
+
+    def __init__(self, params: MissionParameters, phi: np.ndarray | None = None):
+        self.params = params
+        self.field = field = VirtualField.from_parameters(params)
+        self.offsets = np.ascontiguousarray(field.view_offsets().reshape(-1, 2))
+        self.shape = (len(self.offsets), len(field.xs), len(field.ys))
+        if phi is None:
+            self.phi = np.full(self.shape, float(params.initial_importance))
+        else:
+            if phi.shape != self.shape:
+                raise ValueError(f"phi has shape {phi.shape}, the exact model {self.shape}")
+            self.phi = np.array(phi, dtype=float)
+        self.cell_volume = field.cell_volume
+        self.sigma, self.delta = params.sigma, params.delta
+        self.cutoff_radius = exact_cutoff_radius(params.sigma)
+        self._origin = (float(field.xs[0]), float(field.ys[0]), params.target_cell_xy)
+        self._total = float(self.phi.sum())     # kept up to date by decay()
+
+    @classmethod
+    def from_parameters(cls, p: MissionParameters) -> tuple["ExactImportance", dict]:
+        model = cls(p)
+        f = model.field
+        info = {"m": f.m, "l": f.m, "A": f.cell_volume,
+                "J0": f.m * p.initial_importance * f.cell_volume, "cells_outside": 0}
+        return model, info
+
+    def copy(self) -> "ExactImportance":
+        return ExactImportance(self.params, self.phi)
+
+    def objective(self) -> float:
+        """J = sum_j phi_j A, eq. (3)."""
+        return self._total * self.cell_volume
+
+    def recount(self) -> float:
+        """J summed afresh over every cell (decay() keeps it by subtraction)."""
+        self._total = float(self.phi.sum())
+        return self.objective()
+
+    def objective_near(self, p: np.ndarray, radius: float) -> float:
+        """Sum of phi_j A over the cells with |p - zeta(q_j)| < radius."""
+        x0, y0, cell = self._origin
+        return float(exact_sum_within(self.phi, x0, y0, cell, self.offsets,
+                                      np.asarray(p, dtype=float), float(radius))) * self.cell_volume
+
+    def _pass(self, positions: np.ndarray, only: int, rate: float) -> np.ndarray:
+        x0, y0, cell = self._origin
+        positions = np.ascontiguousarray(positions, dtype=float).reshape(-1, 2)
+        finite = np.isfinite(positions).all(axis=1)
+        sums = np.zeros((self.shape[0], len(positions), 4))
+        removed = np.zeros(self.shape[0])
+        if not finite.all():    # drones with unknown positions take no part
+            if only >= 0 and not finite[only]:
+                return np.zeros((len(positions), 4))
+            keep = np.flatnonzero(finite)
+            only = -1 if only < 0 else int(np.searchsorted(keep, only))
+            sub = self._pass(positions[keep], only, rate)
+            out = np.zeros((len(positions), 4))
+            out[keep] = sub
+            return out
+        exact_pass(self.phi, x0, y0, cell, self.offsets, positions, int(only), self.sigma,
+                   self.cutoff_radius, float(rate), sums, removed)
+        self._total -= float(removed.sum())
+        return sums.sum(axis=0)
+
+    def partition_sums(self, positions: np.ndarray, i: int) -> tuple[float, float, float, float]:
+        """Over V_i (cells whose monitoring position is nearest drone i), the sums
+        (h phi, (zeta_x - p_x) h phi, (zeta_y - p_y) h phi, h^2 phi) of (5)."""
+        return tuple(float(v) for v in self._pass(positions, int(i), 0.0)[int(i)])
+
+    def team_sums(self, positions: np.ndarray, dt: float = 0.0) -> np.ndarray:
+        """partition_sums for every drone, (n, 4), in one pass; with dt > 0 the same pass
+        then decays phi over dt (sums from phi before the decay)."""
+        if not dt >= 0:
+            raise ValueError(f"dt = {dt!r}: must be >= 0 (phi never rises)")
+        return self._pass(positions, -1, self.delta * dt)
+
+    def decay(self, positions: np.ndarray, dt: float) -> None:
+        """phi_j <- phi_j exp(-delta dt max_i h(p_i, q_j)), (2) with the drones held over dt."""
+        self.team_sums(positions, dt)
+
+    def compressed(self, grid: SquareGrid) -> np.ndarray:
+        """phi summed per square of the drone field, (6) applied to the current phi."""
+        f = self.field
+        nz, nh, nv = len(f.zs), len(f.ths_h), len(f.ths_v)
+        five_d = self.phi.reshape(nz, nh, nv, len(f.xs), len(f.ys)).transpose(3, 4, 0, 1, 2)
+        return compress_importance(f, grid, five_d).psi
+
+    def per_square(self, grid: SquareGrid | None = None) -> np.ndarray:
+        """phi summed per square of the drone field (default: the parameters' P)."""
+        return self.compressed(grid or SquareGrid.from_parameters(self.params))
