@@ -482,7 +482,7 @@ class MissionLauncher:
         return sum(done.values()) + sum(last.values())
 
     def write_results(self, total_wall: float, mission_wall: float | None) -> None:
-        from .core.angle_coverage import angle_coverage, coverage_summary
+        from .core.angle_coverage import trajectory_summary
         from .report import write_report
         from .sim.mission import summarise, write_outputs
         p = self.params
@@ -493,7 +493,7 @@ class MissionLauncher:
         self.decode()
         rec = self.mission_record()
         summary = summarise(rec, self.info, p, p.duration, p.dt, p.solver)
-        summary.update(coverage_summary(rec.t, angle_coverage(p, rec.positions)))
+        summary.update(trajectory_summary(p, rec, self.info["J0"]))
         summary["mean_step_ms"] = float(np.nanmean(rec.step_seconds) * 1e3)
         summary["qp_fallbacks"] = self.qp_fallbacks()   # from each controller's /diagnostics
         summary.pop("qp_fallback_examples", None)

@@ -15,6 +15,7 @@ from .core.parameters import MissionParameters
 PAPER_STEP_MS = 57.9   # the paper's compressed algorithm per time step (i7-8650U)
 FIGURES = ("fig2_psi.png", "fig3a_objective.png", "fig3b_speed_vs_jnear.png")
 FIG4 = "fig4_angles.png"
+FIG_EXACT = "fig_compression_error.png"
 FIG4_POINTS = ((-0.5, -0.2, 0.0), (0.0, 0.0, 0.0), (0.7, 0.7, 0.0))   # the paper's Fig. 4
 
 
@@ -68,6 +69,31 @@ def fig3a_objective(path: Path, rec, J0: float) -> None:
     right.set_ylim(0, 1.05)
     right.set_ylabel("J / J0")
     ax.set_title(f"Objective J(t): J({rec.t[-1]:g} s) / J0 = {rec.J[-1] / J0:.3f}")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def fig_compression_error(path: Path, rec, J0: float, model: str) -> None:
+    """J(t) of the run's model beside the exact J_phi(t) along the same trajectory, and the
+    difference over J0."""
+    plt = _pyplot()
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(6.4, 5.2), sharex=True,
+                                      constrained_layout=True, height_ratios=(2, 1))
+    top.plot(rec.t, rec.J / J0, color="tab:blue", label=f"J_psi ({model} model)")
+    top.plot(rec.t, rec.J_phi / J0, color="tab:orange", ls="--", label="J_phi (exact, same trajectory)")
+    top.set_ylabel("J / J0")
+    top.set_ylim(0, 1.05)
+    top.grid(alpha=0.3)
+    top.legend()
+    err = (rec.J - rec.J_phi) / J0
+    bottom.plot(rec.t, err * 100, color="tab:red")
+    bottom.axhline(0, color="0.5", lw=0.8)
+    bottom.set_ylabel("(J_psi - J_phi) / J0 [%]")
+    bottom.set_xlabel("t [s]")
+    bottom.set_xlim(rec.t[0], rec.t[-1])
+    bottom.grid(alpha=0.3)
+    top.set_title(f"What the compression costs: max |J_psi - J_phi| / J0 = "
+                  f"{np.nanmax(np.abs(err)):.2e}")
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -140,6 +166,20 @@ def _at(rec, t: float) -> int | None:
     return k if abs(rec.t[k] - t) < 1e-9 else None
 
 
+def _fidelity_lines(rec, summary: dict) -> list[str]:
+    if getattr(rec, "J_phi", None) is None or summary.get("max_abs_J_error") is None:
+        return []
+    J0 = summary["J0"]
+    model = summary.get("model", "compressed")
+    what = ("the compressed psi against the exact phi of all m cells along the same "
+            "trajectory" if model == "compressed" else "the exact model against a second, "
+            "independent exact pass along its trajectory (0 up to rounding)")
+    return [f"![compression error]({FIG_EXACT})", "",
+            f"Fidelity ({what}): J_phi({rec.t[-1]:g} s) = {summary['J_phi_final']:.6g} "
+            f"({summary['J_phi_final'] / J0:.4f} J0), max |J - J_phi| = "
+            f"{summary['max_abs_J_error']:.3g} = {summary['max_abs_J_error'] / J0:.2e} J0.", ""]
+
+
 def report_text(rec, summary: dict, maps: dict | None = None, baselines: str | None = None) -> str:
     J0 = summary["J0"]
     rows = []
@@ -171,6 +211,7 @@ def report_text(rec, summary: dict, maps: dict | None = None, baselines: str | N
         "",
         "![speed and J_near](fig3b_speed_vs_jnear.png)",
         "",
+        *_fidelity_lines(rec, summary),
         "| quantity | value |",
         "|---|---|",
         f"| Pearson correlation of \\|u1\\| and J_near | {'n/a' if corr is None else f'{corr:.4f}'} |",
@@ -197,8 +238,8 @@ def report_text(rec, summary: dict, maps: dict | None = None, baselines: str | N
 
 def write_report(out: Path, rec, summary: dict, params: MissionParameters, grid: SquareGrid,
                  compare_angle_unaware: bool = True, baselines: bool = False) -> None:
-    """DIR/fig2_psi.png, fig3a_objective.png, fig3b_speed_vs_jnear.png, fig4_angles.png and
-    report.md. Fig. 4 sets this run beside the angle-unaware baseline flown offline on the
+    """DIR/fig2_psi.png, fig3a_objective.png, fig3b_speed_vs_jnear.png, fig4_angles.png,
+    fig_compression_error.png (when rec.J_phi is known) and report.md. Fig. 4 sets this run beside the angle-unaware baseline flown offline on the
     same case (it takes well under a second). baselines: also fly every baseline offline and
     add the comparison table (about a minute on two cores)."""
     out = Path(out)
@@ -206,6 +247,8 @@ def write_report(out: Path, rec, summary: dict, params: MissionParameters, grid:
         fig2_psi(out / FIGURES[0], rec, params, grid)
     fig3a_objective(out / FIGURES[1], rec, summary["J0"])
     fig3b_speed_vs_jnear(out / FIGURES[2], rec, summary["corr_u1_Jnear"])
+    if getattr(rec, "J_phi", None) is not None:
+        fig_compression_error(out / FIG_EXACT, rec, summary["J0"], summary.get("model", "compressed"))
     maps = None
     if compare_angle_unaware:
         from .sim.mission import run_mission

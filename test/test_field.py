@@ -99,26 +99,25 @@ def test_paper_compression_is_fast_and_lean(paper):
     assert comp.psi.sum() == field.m
 
 
-def test_angle_coverage_against_brute_force():
-    """E over every cell of a small field against numpy over all cells and drones."""
-    from angle_coverage_ros.core.angle_coverage import H_SKIP, PHOTOGRAPHED, Exposure, angle_coverage
+def test_angle_coverage_and_J_phi_against_brute_force():
+    """C(t) and J_phi(t) along a trajectory against numpy over all cells and drones."""
+    from angle_coverage_ros.core.angle_coverage import PHOTOGRAPHED, exact_along
+    from angle_coverage_ros.core.exact import H_EXACT
     p = small_case(initial_positions=(0.0, 0.0, 0.35, 0.1), collision_distance=0.2)
     field = VirtualField.from_parameters(p)
     rng = np.random.default_rng(9)
     traj = np.cumsum(rng.uniform(-0.05, 0.05, (30, 2, 2)), axis=0) + np.array([[0.0, 0.0], [0.35, 0.1]])
-    ex = Exposure(p)
-    for k in range(len(traj) - 1):
-        ex.step(traj[k], p.dt)
     idx = np.stack(np.meshgrid(*[np.arange(s) for s in field.shape], indexing="ij"), -1).reshape(-1, 5)
     zeta = monitoring_position(field.cells(idx), field.altitude)
     E = np.zeros(len(zeta))
+    J = [field.m * p.initial_importance * field.cell_volume]
     for k in range(len(traj) - 1):
         d2 = ((zeta[None] - traj[k][:, None]) ** 2).sum(-1)
         E += p.dt * np.exp(-d2.min(0) / (2 * p.sigma ** 2))
-    # ours is (z, th_h, th_v, x, y); brute force is (x, y, z, th_h, th_v)
-    ours = ex.E.reshape(field.shape[2:] + field.shape[:2]).transpose(3, 4, 0, 1, 2).reshape(-1)
-    assert np.abs(ours - E).max() <= (len(traj) - 1) * p.dt * H_SKIP
-    C = angle_coverage(p, traj)
+        J.append((p.initial_importance * np.exp(-p.delta * E)).sum() * field.cell_volume)
+    J_phi, C = exact_along(p, traj)
+    steps = len(traj) - 1
+    np.testing.assert_allclose(J_phi, J, rtol=steps * p.delta * p.dt * H_EXACT)
     assert C[0] == 0.0 and np.all(np.diff(C) >= 0)
     exact = np.mean(p.initial_importance * np.exp(-p.delta * E) <= PHOTOGRAPHED)
     assert abs(C[-1] - exact) <= 2 / field.m     # at most a borderline cell or two

@@ -66,12 +66,14 @@ def test_cli_writes_summary_and_timeseries(tmp_path):
     s = json.loads((out / "summary.json").read_text())
     for key in ("m", "l", "A", "J0", "J_final", "duration", "dt", "n", "min_pair_distance",
                 "corr_u1_Jnear", "mean_step_ms", "solver", "t_J_0.1", "t_J_0.05", "C_final",
-                "t_C_0.9", "t_C_0.95", "distance_flown"):
+                "t_C_0.9", "t_C_0.95", "distance_flown", "J_phi_final", "max_abs_J_error",
+                "max_abs_J_error_over_J0", "model"):
         assert key in s, key
     assert s["solver"] == "daqp" and s["duration"] == 2.0 and s["n"] == 3
     rows = list(csv.reader((out / "timeseries.csv").open()))
-    assert rows[0][:8] == ["t", "J", "J_near", "u1_norm", "x1", "y1", "ux1", "uy1"]
-    assert len(rows[0]) == 4 + 4 * 3
+    assert rows[0][:9] == ["t", "J", "J_near", "u1_norm", "J_phi", "x1", "y1", "ux1", "uy1"]
+    assert len(rows[0]) == 5 + 4 * 3
+    assert float(rows[-1][4]) == pytest.approx(s["J_phi_final"], rel=1e-15)
     assert len(rows) == 1 + 21
     assert float(rows[-1][1]) == pytest.approx(s["J_final"], rel=1e-15)
 
@@ -89,13 +91,14 @@ def test_cli_refuses_a_bad_parameter(tmp_path):
 def assert_report(out, summary):
     """The figures exist and are not blank; report.md's numbers are summary.json's."""
     import matplotlib.image as mpimg
-    from angle_coverage_ros.report import FIG4, FIGURES
-    for name in FIGURES + (FIG4,):
+    from angle_coverage_ros.report import FIG4, FIG_EXACT, FIGURES
+    for name in FIGURES + (FIG4, FIG_EXACT):
         img = mpimg.imread(out / name)
         assert img.shape[0] > 300 and img.shape[1] > 500, name
         assert img[..., :3].std() > 0.05, name          # not a blank canvas
     text = (out / "report.md").read_text()
-    for name in FIGURES + (FIG4,):
+    assert f"{summary['max_abs_J_error'] / summary['J0']:.2e} J0" in text
+    for name in FIGURES + (FIG4, FIG_EXACT):
         assert f"]({name})" in text
     assert f"{summary['corr_u1_Jnear']:.4f}" in text
     assert f"{summary['min_pair_distance']:.6f} m" in text
@@ -184,14 +187,36 @@ def test_summary_times_and_distances(paper_run):
     assert len(s["distance_flown"]) == 3
 
 
-def test_angle_coverage_of_the_paper_mission(paper_run, paper):
-    from angle_coverage_ros.core.angle_coverage import angle_coverage, coverage_summary
-    rec = paper_run[0]
-    C = angle_coverage(paper, rec.positions)
-    assert C[0] == 0.0 and np.all(np.diff(C) >= 0) and C[-1] > 0.8
-    s = coverage_summary(rec.t, C)
-    assert s["C_final"] == C[-1]
-    assert s["t_C_0.9"] is None or C[int(round(s["t_C_0.9"] / paper.dt))] >= 0.9
+def test_angle_coverage_and_compression_error_of_the_paper_mission(paper_run, paper):
+    """Along the paper's trajectory: C rises to most cells, and the compressed J_psi stays
+    within 1 % of J0 of the exact J_phi at every step (the fidelity goal)."""
+    from angle_coverage_ros.core.angle_coverage import trajectory_summary
+    rec, info, _ = paper_run
+    s = trajectory_summary(paper, rec, info["J0"])
+    J_phi = rec.J_phi
+    assert J_phi[0] == pytest.approx(info["J0"], rel=1e-14) and np.all(np.diff(J_phi) <= 0)
+    assert s["J_phi_final"] == J_phi[-1]
+    assert s["max_abs_J_error"] == pytest.approx(np.abs(rec.J - J_phi).max(), rel=1e-15)
+    assert 0 < s["max_abs_J_error_over_J0"] < 0.01
+    assert s["C_final"] > 0.8
+    assert s["t_C_0.9"] is None or s["t_C_0.9"] > 0
+
+
+def test_the_exact_model_flies_the_mission(paper):
+    """coverage.model: exact, offline, for 3 s: J falls, the independent exact pass along the
+    trajectory agrees with it to rounding, nothing collides."""
+    from angle_coverage_ros.core.angle_coverage import trajectory_summary
+    p = paper.replace(model="exact", duration=3.0)
+    rec, info = run_mission(p)
+    assert info["m"] == 15_000_000 and rec.J[0] == pytest.approx(6.57974, rel=1e-5)
+    assert np.all(np.diff(rec.J) < 0)
+    s = trajectory_summary(p, rec, info["J0"])
+    assert s["max_abs_J_error"] <= 1e-12 * info["J0"]
+    compressed, _ = run_mission(paper.replace(duration=3.0))
+    # the two controllers start alike (same gradients to the compression's accuracy)
+    np.testing.assert_allclose(rec.positions[:5], compressed.positions[:5], atol=2e-3)
+    assert pair_distances(rec.positions).min() >= p.collision_distance - 1e-3
+    assert summarise(rec, info, p, 3.0, p.dt, p.solver)["model"] == "exact"
 
 
 def test_comparison_table_has_every_controller(paper):

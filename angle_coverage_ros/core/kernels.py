@@ -183,58 +183,12 @@ def warm_up() -> None:
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def accumulate_exposure(E, x0, y0, cell, offsets, positions, dt, sigma, radius):
-    """E[o, a, b] += dt * max_i hbar(p_i, zeta) for every virtual-field cell, where cell
-    (a, b) of view offset o has zeta = (x0 + a cell, y0 + b cell) - offsets[o]; only cells
-    within `radius` of their nearest drone (along x and y) are touched. The maximum over
-    drones is the nearest drone's, found as in partition_window_sums (ties to the lower
-    index), so each cell is added once."""
-    n_off, nx, ny = E.shape
-    n = positions.shape[0]
-    inv = 1.0 / (2.0 * sigma * sigma)
-    r = radius / cell
-    for o in prange(n_off):
-        for i in range(n):
-            px, py = positions[i, 0], positions[i, 1]
-            fx = (px + offsets[o, 0] - x0) / cell     # fractional index of the cell seen at p
-            fy = (py + offsets[o, 1] - y0) / cell
-            a0, a1, b0, b1 = _window(fx, fy, r, nx, ny)
-            if a0 >= a1 or b0 >= b1:
-                continue
-            nb = b1 - b0
-            gy = np.empty(nb)
-            dy = np.empty(nb)
-            for b in range(nb):
-                d = (y0 + cell * (b0 + b) - offsets[o, 1]) - py
-                dy[b] = d
-                gy[b] = math.exp(-inv * d * d)
-            for a in range(a0, a1):
-                dxa = (x0 + cell * a - offsets[o, 0]) - px
-                lo = 0
-                hi = nb
-                for k in range(n):
-                    if k == i:
-                        continue
-                    ex = px - positions[k, 0]
-                    ey = py - positions[k, 1]
-                    lo, hi = _own_range(2.0 * ex * dxa + ex * ex + ey * ey, 2.0 * ey, dy, k < i,
-                                        lo, hi)
-                    if lo >= hi:
-                        break
-                if lo >= hi:
-                    continue
-                w = dt * math.exp(-inv * dxa * dxa)
-                for b in range(lo, hi):
-                    E[o, a, b0 + b] += w * gy[b]
-
-
-@njit(cache=True, nogil=True, parallel=True)
-def count_at_least(E, threshold):
-    """How many entries of E are >= threshold."""
-    flat = E.reshape(-1)
+def count_at_most(x, threshold):
+    """How many entries of x are <= threshold."""
+    flat = x.reshape(-1)
     total = 0
     for j in prange(flat.size):
-        if flat[j] >= threshold:
+        if flat[j] <= threshold:
             total += 1
     return total
 

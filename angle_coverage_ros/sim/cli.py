@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from ..core.parameters import SOLVERS, ParameterError, load_parameters
-from ..core.angle_coverage import angle_coverage, coverage_summary
+from ..core.angle_coverage import trajectory_summary
 from ..core.field import SquareGrid
 from ..paths import default_config
 from ..report import write_report
@@ -40,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     progress = None if args.quiet else ProgressLine("sim")
     rec, info = run_mission(params, progress=progress, controller=args.controller, seed=args.seed)
     summary = summarise(rec, info, params, params.duration, params.dt, params.solver)
-    summary.update(coverage_summary(rec.t, angle_coverage(params, rec.positions)))
+    summary.update(trajectory_summary(params, rec, info["J0"]))
     write_outputs(args.out, rec, summary)
     write_report(args.out, rec, summary, params, SquareGrid.from_parameters(params),
                  compare_angle_unaware=args.controller == "proposed",

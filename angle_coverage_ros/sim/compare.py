@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.angle_coverage import angle_coverage, coverage_summary
+from ..core.angle_coverage import trajectory_summary
 from ..core.parameters import MissionParameters
 from .mission import pair_distances, run_mission, summarise
 
@@ -19,7 +19,7 @@ def controller_row(params: MissionParameters, controller: str, seed: int = 0, re
     else:
         info = {"J0": rec.J[0]}
     s = {"J_final_over_J0": rec.J[-1] / info["J0"]}
-    s.update(coverage_summary(rec.t, angle_coverage(params, rec.positions)))
+    s.update(trajectory_summary(params, rec, info["J0"]))
     t01 = np.flatnonzero(rec.J <= 0.1 * info["J0"])
     t005 = np.flatnonzero(rec.J <= 0.05 * info["J0"])
     phi = [float(m.mean()) for m in angle_maps({"x": rec}, params)["x"]]

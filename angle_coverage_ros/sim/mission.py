@@ -32,6 +32,7 @@ class MissionRecord:
     fallbacks: int = 0
     fallback_reasons: list[str] = field(default_factory=list)
     psi_snapshots: dict[float, np.ndarray] = field(default_factory=dict)   # t -> psi(t)
+    J_phi: np.ndarray | None = None   # the exact objective along the same positions
 
 
 def snapshot_steps(duration: float, dt: float, count: int = 5) -> set[int]:
@@ -179,13 +180,15 @@ def _pearson(a: np.ndarray, b: np.ndarray):
 
 
 def write_outputs(out: Path, rec: MissionRecord, summary: dict) -> None:
-    """DIR/summary.json and DIR/timeseries.csv (t, J, J_near, u1_norm, x1, y1, ux1, uy1, ...)."""
+    """DIR/summary.json and DIR/timeseries.csv (t, J, J_near, u1_norm, [J_phi,] x1, y1, ux1,
+    uy1, ...)."""
     out.mkdir(parents=True, exist_ok=True)
     n = rec.positions.shape[1]
-    header = ["t", "J", "J_near", "u1_norm"]
+    header = ["t", "J", "J_near", "u1_norm"] + ([] if rec.J_phi is None else ["J_phi"])
     for i in range(1, n + 1):
         header += [f"x{i}", f"y{i}", f"ux{i}", f"uy{i}"]
     cols = [rec.t, rec.J, rec.J_near, np.linalg.norm(rec.commands[:, 0], axis=1)]
+    cols += [] if rec.J_phi is None else [rec.J_phi]
     for i in range(n):
         cols += [rec.positions[:, i, 0], rec.positions[:, i, 1], rec.commands[:, i, 0],
                  rec.commands[:, i, 1]]
