@@ -7,7 +7,7 @@ PY     := $(VENV)/bin/python
 OUT    ?= results/paper
 STAMP  := $(VENV)/.installed
 
-.PHONY: mission sim test bench bench-ros compare venv clean
+.PHONY: mission sim test bench bench-ros bench-exact compare venv clean
 
 venv: $(STAMP)
 
@@ -34,6 +34,9 @@ bench: $(STAMP)
 
 bench-ros: $(STAMP)
 	$(PY) benchmarks/bench_launch.py
+
+bench-exact: $(STAMP)
+	$(PY) benchmarks/bench_exact.py
 
 compare: $(STAMP)
 	$(PY) benchmarks/compare_controllers.py
