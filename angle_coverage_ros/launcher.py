@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from .core.importance import ImportanceGrid
-from .core.parameters import TIMING_MODES, MissionParameters, ParameterError, load_parameters
+from .core.parameters import MODELS, TIMING_MODES, MissionParameters, ParameterError, load_parameters
 from .paths import default_config, udp_only_profile
 from .sim.mission import snapshot_steps
 
@@ -203,11 +203,11 @@ class MissionLauncher:
 
         from diagnostic_msgs.msg import DiagnosticArray
 
-        from .nodes.common import (DIAGNOSTICS_TOPIC, IMPORTANCE_TOPIC, MAP_TOPIC, MARKERS_TOPIC,
-                                   OBJECTIVE_TOPIC, TEAM_STATUS_TOPIC, cmd_topic, command_class,
+        from .nodes.common import (DIAGNOSTICS_TOPIC, MAP_TOPIC, MARKERS_TOPIC, OBJECTIVE_TOPIC,
+                                   TEAM_STATUS_TOPIC, cmd_topic, command_class, importance_topic,
                                    pose_topic)
         p = self.params
-        first = [("/clock", Clock), (IMPORTANCE_TOPIC, Float64MultiArray),
+        first = [("/clock", Clock), (importance_topic(p), Float64MultiArray),
                  (OBJECTIVE_TOPIC, Float64), (MAP_TOPIC, OccupancyGrid),
                  (MARKERS_TOPIC, MarkerArray), (TEAM_STATUS_TOPIC, DiagnosticArray),
                  (DIAGNOSTICS_TOPIC, DiagnosticArray)]
@@ -228,8 +228,9 @@ class MissionLauncher:
         """Fill self.data from every message received, in order."""
         from rclpy.serialization import deserialize_message
 
-        from .nodes.common import (IMPORTANCE_TOPIC, OBJECTIVE_TOPIC, read_command, read_importance,
-                                   read_pose, time_to_ns)
+        from .nodes.common import (COVERAGE_SUMS_TOPIC, IMPORTANCE_TOPIC, OBJECTIVE_TOPIC,
+                                   read_command, read_coverage_sums, read_importance, read_pose,
+                                   time_to_ns)
         d = self.data = Collected()
         for topic, cls in self._classes.items():
             for data, wall in self.raw.get(topic, []):
@@ -248,6 +249,10 @@ class MissionLauncher:
                     d.J_at[t_ns] = self.grid_view.objective()
                     if t_ns in self._snapshot_ns:
                         d.snapshots[t_ns] = d.psi_waiting[t_ns]
+                elif topic == COVERAGE_SUMS_TOPIC:     # exact model: J and J_near come along
+                    _, t, J, near = read_coverage_sums(msg, self.params.n)
+                    t_ns = round(t * 1e9)
+                    d.J_at[t_ns], d.j_near[t_ns] = J, near
                 elif topic.endswith("/pose"):
                     pos, t_ns = read_pose(msg)
                     d.poses.setdefault(self._drone_of(topic), {})[t_ns] = pos
@@ -300,18 +305,18 @@ class MissionLauncher:
         """Lock-step: every message of every round is in, RViz views included, and the
         simulator's final status. A drone held for some rounds sends that many commands fewer;
         that status says how many."""
-        from .nodes.common import (IMPORTANCE_TOPIC, MAP_TOPIC, MARKERS_TOPIC, OBJECTIVE_TOPIC,
-                                   cmd_topic, pose_topic, view_count)
+        from .nodes.common import (MAP_TOPIC, MARKERS_TOPIC, OBJECTIVE_TOPIC, cmd_topic,
+                                   importance_topic, pose_topic, view_count)
         p = self.params
         steps = int(round(p.duration / p.dt))
         if p.timing == "free_running":
             return self.clock_ns() >= round(p.duration * 1e9)
-        topics = ["/clock", IMPORTANCE_TOPIC, OBJECTIVE_TOPIC] + [pose_topic(p, i + 1) for i in range(p.n)]
+        topics = ["/clock", importance_topic(p), OBJECTIVE_TOPIC] + [pose_topic(p, i + 1) for i in range(p.n)]
         views = view_count(p)
         if not (all(self.count(t) >= steps + 1 for t in topics)
                 and self.count(MAP_TOPIC) >= views and self.count(MARKERS_TOPIC) >= views):
             return False
-        last_psi = self.latest(IMPORTANCE_TOPIC)    # a restarted node publishes some times twice
+        last_psi = self.latest(importance_topic(p))   # a restarted node publishes some times twice
         if last_psi is None or round(last_psi.data[0] * 1e9) < round(p.duration * 1e9):
             return False
         status = self.team_status()
@@ -525,6 +530,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, help="mission length [s] (default: control.duration)")
     ap.add_argument("--out", type=Path, default=Path("results/ros"), help="output folder")
     ap.add_argument("--timing", choices=TIMING_MODES, help="default: ros.timing")
+    ap.add_argument("--model", choices=MODELS, help="default: coverage.model")
     ap.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: a random one in 100-199)")
     ap.add_argument("--no-record", action="store_true", help="no MCAP recording")
     ap.add_argument("--timeout", type=float, default=600.0,
@@ -549,6 +555,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.timing is not None:
             params = params.replace(timing=args.timing)
             overrides.append(f"ros.timing:={args.timing}")
+        if args.model is not None:
+            params = params.replace(model=args.model)
+            overrides.append(f"coverage.model:={args.model}")
     except ParameterError as e:
         print(f"angle-coverage-launch: {args.config}: {e}", file=sys.stderr)
         return 2

@@ -34,7 +34,7 @@ import json, resource, sys, time
 from angle_coverage_ros.core.controller import DroneController
 from angle_coverage_ros.core.kernels import warm_up
 from angle_coverage_ros.core.parameters import load_parameters
-from angle_coverage_ros.sim.mission import importance_model
+from angle_coverage_ros.core.importance import importance_model
 p = load_parameters(sys.argv[1]).replace(model=sys.argv[2])
 warm_up()
 base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss

@@ -147,3 +147,22 @@ def test_positions_that_are_not_finite_take_no_part():
     np.testing.assert_array_equal(sums[[0, 2]], ref)
     assert np.all(sums[1] == 0) and np.isfinite(a.phi).all()
     np.testing.assert_array_equal(a.phi, b.phi)
+
+
+def test_covering_sums_give_each_held_drones_cell_to_the_others():
+    """A held drone's cells go to the covering drones; each held drone still gets its sums
+    over the partition of the covering drones and itself; the decay uses every drone."""
+    p = small_case()
+    pos = p.initial_positions_array()
+    covering = np.array([True, False, True])
+    a, b = ExactImportance(p), ExactImportance(p)
+    a.decay(pos + 0.05, p.dt)
+    b.decay(pos + 0.05, p.dt)
+    sums = a.covering_sums(pos, covering, p.dt)
+    np.testing.assert_allclose(sums[[0, 2]], b.copy().team_sums(pos[[0, 2]]), rtol=1e-12)
+    np.testing.assert_allclose(sums[1], b.copy().team_sums(pos)[1], rtol=1e-12)   # 1 owns its own
+    b.decay(pos, p.dt)
+    np.testing.assert_array_equal(a.phi, b.phi)
+    every = ExactImportance(p)
+    np.testing.assert_array_equal(every.copy().covering_sums(pos, np.ones(3, bool), 0.0),
+                                  every.team_sums(pos))

@@ -36,14 +36,17 @@ def of_type(msgs, cls):
     return [m for m in msgs if isinstance(m, cls)]
 
 
-def test_lock_step_round_trip_reproduces_the_offline_mission(ctx, paper):
-    """Drive the three nodes' callbacks by hand for 5 s: J(t) equals the offline simulator's."""
+@pytest.mark.parametrize("model,duration", [("compressed", 5.0), ("exact", 2.0)])
+def test_lock_step_round_trip_reproduces_the_offline_mission(ctx, paper, model, duration):
+    """Drive the three nodes' callbacks by hand: J(t) and every command equal the offline
+    simulator's. Exact model: the controllers get their sums, never phi."""
     # expected_readers:=0: publish without waiting for DDS matches (callbacks are called here)
-    sim = make(SimulatorNode, ctx, "expected_readers:=0")
-    imp = make(ImportanceNode, ctx, "expected_readers:=0")
-    ctrls = [make(ControllerNode, ctx, f"drone_id:={i + 1}", "expected_readers:=0")
+    m = f"coverage.model:={model}"
+    sim = make(SimulatorNode, ctx, "expected_readers:=0", m)
+    imp = make(ImportanceNode, ctx, "expected_readers:=0", m)
+    ctrls = [make(ControllerNode, ctx, f"drone_id:={i + 1}", "expected_readers:=0", m)
              for i in range(paper.n)]
-    offline, _ = run_mission(paper, duration=5.0)
+    offline, _ = run_mission(paper.replace(model=model), duration=duration)
     try:
         J = []
         out = sim.open_round()
@@ -60,9 +63,11 @@ def test_lock_step_round_trip_reproduces_the_offline_mission(ctx, paper):
             for c in ctrls:
                 for j, msg in enumerate(poses):
                     assert c.on_pose(j, msg) is None   # psi(t) not in yet
-                cmds.append(c.on_importance(arr[0]))
-            for c in ctrls:
-                assert c.on_importance(arr[0]) is None  # answered once per time
+                answer = c.on_sums if model == "exact" else c.on_importance
+                cmds.append(answer(arr[0]))
+                assert answer(arr[0]) is None           # answered once per time
+            if model == "exact":
+                assert len(arr[0].data) == 3 + 4 * paper.n   # what travels instead of phi
             np.testing.assert_array_equal([[m.twist.linear.x, m.twist.linear.y] for m in cmds],
                                           offline.commands[k])
             if k == len(offline.t) - 1:

@@ -10,6 +10,7 @@ import hashlib
 import io
 import json
 import os
+import threading
 import zipfile
 from pathlib import Path
 
@@ -36,21 +37,71 @@ def fingerprint(p: MissionParameters) -> str:
                           .encode()).hexdigest()
 
 
+def _checksum(a: np.ndarray) -> str:
+    return hashlib.sha256(memoryview(np.ascontiguousarray(a)).cast("B")).hexdigest()
+
+
 def save_checkpoint(path: str | Path, psi: np.ndarray, t_ns: int, p: MissionParameters) -> None:
     """Write to a temporary file in the same folder, flush it to disk, then rename it over
     the old checkpoint: a crash at any moment leaves either the old or the new one."""
     path = Path(path)
     psi = np.ascontiguousarray(psi, dtype=float)
     meta = {"format": FORMAT, "t_ns": int(t_ns), "fingerprint": fingerprint(p),
-            "shape": list(psi.shape), "sha256": hashlib.sha256(psi.tobytes()).hexdigest()}
-    buf = io.BytesIO()
-    np.savez(buf, psi=psi, meta=np.array(json.dumps(meta)))
+            "shape": list(psi.shape), "sha256": _checksum(psi)}
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "wb") as f:
-        f.write(buf.getvalue())
+        np.savez(f, psi=psi, meta=np.array(json.dumps(meta)))
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
+
+
+class BackgroundCheckpoints:
+    """save_checkpoint in a worker thread, for arrays too large to write inside a control
+    step (the exact model's 120 MB phi). submit() copies the array into a buffer of its own
+    (the only work in the caller's thread) and returns at once; while a write is still
+    running a new one is skipped (counted), so the checkpoint on disk is never older than
+    one period plus one write."""
+
+    def __init__(self, path: str | Path, p: MissionParameters):
+        self.path, self.params = Path(path), p
+        self.skipped = 0
+        self._buf: np.ndarray | None = None
+        self._thread: threading.Thread | None = None
+        self._error: BaseException | None = None
+
+    def busy(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    def submit(self, a: np.ndarray, t_ns: int) -> bool:
+        self._raise_pending()
+        if self.busy():
+            self.skipped += 1
+            return False
+        if self._buf is None or self._buf.shape != a.shape:
+            self._buf = np.empty_like(a, dtype=float)
+        np.copyto(self._buf, a)
+        self._thread = threading.Thread(target=self._write, args=(int(t_ns),), daemon=True,
+                                        name="checkpoint-writer")
+        self._thread.start()
+        return True
+
+    def _write(self, t_ns: int) -> None:
+        try:
+            save_checkpoint(self.path, self._buf, t_ns, self.params)
+        except BaseException as e:      # reported in the caller's thread by the next call
+            self._error = e
+
+    def wait(self) -> None:
+        """Block until the write in progress (if any) is on disk; re-raise its error."""
+        if self._thread is not None:
+            self._thread.join()
+        self._raise_pending()
+
+    def _raise_pending(self) -> None:
+        if self._error is not None:
+            e, self._error = self._error, None
+            raise e
 
 
 def load_checkpoint(path: str | Path, p: MissionParameters,

@@ -40,6 +40,17 @@ class DroneController:
         terms = coverage_terms(importance, team, own, self.gamma, self.a)
         return self.qp.solve(terms.xi1, terms.xi2, positions, i), terms
 
+    def command_from_sums(self, sums: np.ndarray, scale, positions: np.ndarray,
+                          i: int) -> tuple[QPResult, CoverageTerms]:
+        """u_i from drone i's sums over its cell computed elsewhere (coverage.model exact:
+        the importance node), scale being a CoverageScale; never raises."""
+        positions = np.asarray(positions, dtype=float)
+        sums = np.asarray(sums, dtype=float)
+        if not (np.isfinite(positions).all() and np.isfinite(sums).all()):
+            return self.qp.solve(np.zeros(2), 0.0, positions, i), CoverageTerms(np.zeros(2), 0.0, 0.0)
+        terms = terms_from_sums(sums, scale, self.gamma, self.a)
+        return self.qp.solve(terms.xi1, terms.xi2, positions, i), terms
+
     def team_commands(self, importance, positions: np.ndarray, dt: float = 0.0) -> list[QPResult]:
         """Every drone's command for the same importance and positions (one lock-step
         round); with dt > 0 the importance is then decayed over dt with the drones held,

@@ -14,6 +14,20 @@ class CoverageTerms:
     rate: float         # I_i, drone i's contribution to -J'
 
 
+@dataclass(frozen=True)
+class CoverageScale:
+    """The constants that turn a drone's sums into xi: what a controller needs of the
+    importance when the sums come from elsewhere (the exact model's importance node)."""
+    delta: float
+    sigma: float
+    cell_volume: float
+
+    @classmethod
+    def from_parameters(cls, p) -> "CoverageScale":
+        from .field import VirtualField
+        return cls(p.delta, p.sigma, VirtualField.from_parameters(p).cell_volume)
+
+
 def coverage_terms(importance, positions: np.ndarray, i: int, gamma: float,
                    a: float) -> CoverageTerms:
     """xi1, xi2 of (7) for drone i (Vbar_i, zeta -> chi_k, phi -> psi), or of (5) when

@@ -109,6 +109,33 @@ class ExactImportance:
             raise ValueError(f"dt = {dt!r}: must be >= 0 (phi never rises)")
         return self._pass(positions, -1, self.delta * dt)
 
+    def covering_sums(self, positions: np.ndarray, covering: np.ndarray | None, dt: float) -> np.ndarray:
+        """What each drone's controller needs, (n, 4): drone i's sums over its cell of the
+        partition among the covering drones and i itself (DroneController.command's
+        partition); then phi decays over dt with every drone, held ones included. One pass
+        when every drone covers."""
+        positions = np.asarray(positions, dtype=float).reshape(-1, 2)
+        n = len(positions)
+        covering = np.ones(n, dtype=bool) if covering is None else np.asarray(covering, dtype=bool)
+        if covering.all():
+            return self.team_sums(positions, dt)
+        sums = np.zeros((n, 4))
+        team = np.flatnonzero(covering)
+        if len(team):
+            sums[team] = self._pass(positions[team], -1, 0.0)
+        for i in np.flatnonzero(~covering):
+            keep = np.flatnonzero(covering | (np.arange(n) == i))
+            own = int(np.searchsorted(keep, i))
+            sums[i] = self._pass(positions[keep], own, 0.0)[own]
+        if dt > 0:
+            self.decay(positions, dt)
+        return sums
+
+    def target_map(self) -> np.ndarray:
+        """phi summed over every viewing offset at each target point, (nx, ny): what is
+        left to photograph there."""
+        return self.phi.sum(axis=0)
+
     def decay(self, positions: np.ndarray, dt: float) -> None:
         """phi_j <- phi_j exp(-delta dt max_i h(p_i, q_j)), (2) with the drones held over dt."""
         self.team_sums(positions, dt)

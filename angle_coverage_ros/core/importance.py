@@ -107,6 +107,15 @@ class ImportanceGrid:
             hm.fill(0.0)
 
 
+def importance_model(params: MissionParameters):
+    """The importance a mission integrates, chosen by coverage.model: psi on the squares of
+    P (compressed) or phi on every cell (exact, core/exact.py); and facts about the field."""
+    if params.model == "exact":
+        from .exact import ExactImportance
+        return ExactImportance.from_parameters(params)
+    return ImportanceGrid.from_parameters(params)
+
+
 def _merge_boxes(boxes: list[list[int]]) -> list[list[int]]:
     """Merge overlapping rectangles until none overlap, so no square is decayed twice."""
     merged = True

@@ -289,33 +289,24 @@ def exact_pass(phi, x0, y0, cell, offsets, positions, only, sigma, radius, rate,
                 r1 = 0.0
                 rr = 0.0
                 g0 = 0.0
-                if rate <= 0.0:
+                # the sums in one loop, the decay in another: the sums then round the same
+                # whether or not this pass decays (the row is in L1 for the second loop)
+                for b in range(lo, hi):
+                    h = gxa * gy[b]
+                    w = row[b0 + b] * h
+                    r0 += w
+                    r1 += w * dy[b]
+                    rr += w * h
+                if rate > 0.0 and poly:
                     for b in range(lo, hi):
-                        h = gxa * gy[b]
-                        w = row[b0 + b] * h
-                        r0 += w
-                        r1 += w * dy[b]
-                        rr += w * h
-                elif poly:
-                    for b in range(lo, hi):
-                        h = gxa * gy[b]
                         v = row[b0 + b]
-                        w = v * h
-                        r0 += w
-                        r1 += w * dy[b]
-                        rr += w * h
-                        nv = v * _exp_neg_poly(rate * h, half, e_half)
+                        nv = v * _exp_neg_poly(rate * (gxa * gy[b]), half, e_half)
                         g0 += v - nv
                         row[b0 + b] = nv
-                else:
+                elif rate > 0.0:
                     for b in range(lo, hi):
-                        h = gxa * gy[b]
                         v = row[b0 + b]
-                        w = v * h
-                        r0 += w
-                        r1 += w * dy[b]
-                        rr += w * h
-                        nv = v * math.exp(-rate * h)
+                        nv = v * math.exp(-rate * (gxa * gy[b]))
                         g0 += v - nv
                         row[b0 + b] = nv
                 s0 += r0

@@ -42,10 +42,17 @@ MARKERS_TOPIC = "/drone_markers"
 # which drones are flown by a live controller (simulator) and each controller's QP health
 TEAM_STATUS_TOPIC = "/team_status"
 DIAGNOSTICS_TOPIC = "/diagnostics"
+# coverage.model exact: phi (1.5e7 cells) stays in the importance node, which publishes
+# each drone's sums of (5) instead
+COVERAGE_SUMS_TOPIC = "/coverage_sums"
 
 # Layout of the importance message: data[:META] is a header (the multi-array's padding,
 # data_offset = META): stamp [s], x0, y0, cell [m]; then psi row-major over (x, y).
 META = 4
+# Layout of the coverage sums: header stamp [s], J, J_near (of drone 1); then per drone
+# (sum h phi, sum dx h phi, sum dy h phi, sum h^2 phi) over its cell V_i.
+SUMS_META = 3
+SUM_LABELS = ("h_phi", "dx_h_phi", "dy_h_phi", "h2_phi")
 
 NODE_PARAMETERS = {
     "drone_id": "controller_node: which drone this controller flies, 1..n",
@@ -119,6 +126,11 @@ def node_parameter(node: Node, key: str, default):
     return default if v is None else v
 
 
+def importance_topic(p: MissionParameters) -> str:
+    """What the importance node sends the controllers each round: psi, or (exact) their sums."""
+    return COVERAGE_SUMS_TOPIC if p.model == "exact" else IMPORTANCE_TOPIC
+
+
 def pose_topic(p: MissionParameters, drone: int) -> str:
     return p.namespace(drone) + "/pose"
 
@@ -174,6 +186,39 @@ def read_importance(msg: Float64MultiArray, grid: SquareGrid) -> tuple[np.ndarra
     if not (np.isfinite(psi).all() and (psi >= 0).all()):
         raise ValueError("psi must be finite and >= 0")
     return psi, float(t)
+
+
+def coverage_sums_message(sums: np.ndarray, t_ns: int, J: float, J_near: float) -> Float64MultiArray:
+    msg = Float64MultiArray()
+    n = len(sums)
+    msg.layout.dim = [MultiArrayDimension(label="drone", size=n, stride=4 * n),
+                      MultiArrayDimension(label="sum", size=4, stride=4)]
+    msg.layout.data_offset = SUMS_META
+    data = np.concatenate(([t_ns * 1e-9, J, J_near], np.asarray(sums, dtype=float).ravel()))
+    buf = array.array("d")
+    buf.frombytes(data.tobytes())
+    msg.data = buf
+    return msg
+
+
+def read_coverage_sums(msg: Float64MultiArray, n: int) -> tuple[np.ndarray, float, float, float]:
+    """(sums (n, 4), stamp [s], J, J_near) from a coverage-sums message; ValueError naming
+    what is wrong."""
+    dims = msg.layout.dim
+    if len(dims) != 2 or (dims[0].label, dims[1].label) != ("drone", "sum"):
+        raise ValueError("layout must have two dims labelled drone and sum")
+    if (int(dims[0].size), int(dims[1].size)) != (n, 4):
+        raise ValueError(f"sums are {dims[0].size} x {dims[1].size}, expected {n} drones x 4")
+    if msg.layout.data_offset != SUMS_META or len(msg.data) != SUMS_META + 4 * n:
+        raise ValueError(f"data must hold {SUMS_META} header values and {4 * n} sums")
+    data = np.frombuffer(msg.data, dtype=float) if isinstance(msg.data, array.array) \
+        else np.asarray(msg.data, dtype=float)
+    if not np.isfinite(data).all():
+        raise ValueError("sums, stamp and J must be finite")
+    sums = data[SUMS_META:].reshape(n, 4)
+    if (sums[:, 0] < 0).any() or (sums[:, 3] < 0).any() or data[1] < 0 or data[2] < 0:
+        raise ValueError("sum h phi, sum h^2 phi, J and J_near must be >= 0")
+    return sums.copy(), float(data[0]), float(data[1]), float(data[2])
 
 
 def pose_message(p: np.ndarray, altitude: float, t_ns: int, frame: str = "world") -> PoseStamped:

@@ -2,7 +2,8 @@
 
 Runs in the drone's namespace (drone_id = i): it reads `pose` and publishes `cmd_vel`
 (relative names, so a remap puts it on a real drone's topics), and reads the other drones'
-poses and psi. Lock-step: it answers each time t once, when psi(t) and every pose stamped t
+poses and psi (coverage.model exact: its own sums of (5) from /coverage_sums, so phi never
+travels). Lock-step: it answers each time t once, when psi(t) and every pose stamped t
 have arrived. Free-running: a timer at 1 / dt on the latest inputs; if psi or the drone's own
 pose is older than ros.input_timeout it commands zero velocity.
 """
@@ -19,14 +20,15 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
 from ..core.controller import DroneController
+from ..core.coverage import CoverageScale
 from ..core.importance import ImportanceGrid
 from ..core.kernels import warm_up
 from ..core.parameters import ParameterError
-from .common import (DIAGNOSTICS_TOPIC, IMPORTANCE_QOS, IMPORTANCE_TOPIC, STATE_QOS,
-                     STEADY_CLOCK, TEAM_STATUS_TOPIC, command_class, command_message,
+from .common import (COVERAGE_SUMS_TOPIC, DIAGNOSTICS_TOPIC, IMPORTANCE_QOS, IMPORTANCE_TOPIC,
+                     STATE_QOS, STEADY_CLOCK, TEAM_STATUS_TOPIC, command_class, command_message,
                      controller_health_message, declare_mission_parameters, expected_readers,
-                     node_parameter, pose_topic, read_importance, read_pose, read_team_status,
-                     readers_matched)
+                     node_parameter, pose_topic, read_coverage_sums, read_importance, read_pose,
+                     read_team_status, readers_matched)
 from .warnings import RateLimitedWarnings
 
 
@@ -41,7 +43,11 @@ class ControllerNode(Node):
                                  "(team.initial_positions holds n drones)")
         self.i = drone_id - 1
         self.controller = DroneController.from_parameters(p)
-        self.importance, _ = ImportanceGrid.from_parameters(p)
+        self.exact = p.model == "exact"
+        if self.exact:      # no field here: the importance node sends this drone's sums
+            self.scale, self.sums = CoverageScale.from_parameters(p), None
+        else:
+            self.importance, _ = ImportanceGrid.from_parameters(p)
         warm_up()
         self.psi_ns: int | None = None
         self.poses: dict[int, tuple[np.ndarray, int]] = {}
@@ -55,8 +61,12 @@ class ControllerNode(Node):
         self.pub_health = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, STATE_QOS)
         self.pub_health.publish(controller_health_message(self.health_name, 0, "", 0))
         self.create_subscription(DiagnosticArray, TEAM_STATUS_TOPIC, self.on_team_status, STATE_QOS)
-        self.create_subscription(Float64MultiArray, IMPORTANCE_TOPIC, self.on_importance,
-                                 IMPORTANCE_QOS)
+        if self.exact:
+            self.create_subscription(Float64MultiArray, COVERAGE_SUMS_TOPIC, self.on_sums,
+                                     IMPORTANCE_QOS)
+        else:
+            self.create_subscription(Float64MultiArray, IMPORTANCE_TOPIC, self.on_importance,
+                                     IMPORTANCE_QOS)
         self.pose_topics = {k: ("pose" if k == self.i else pose_topic(p, k + 1)) for k in range(p.n)}
         for k, topic in self.pose_topics.items():
             self.create_subscription(PoseStamped, topic, lambda msg, k=k: self.on_pose(k, msg),
@@ -66,7 +76,8 @@ class ControllerNode(Node):
         else:
             # steady clock: sim time stands still until the first round completes
             self.gate_timer = self.create_timer(0.005, self.on_gate_timer, clock=STEADY_CLOCK)
-        self.get_logger().info(f"drone {drone_id} of {p.n}, {p.timing}, solver {p.solver}")
+        self.get_logger().info(f"drone {drone_id} of {p.n}, {p.timing}, solver {p.solver}, "
+                               f"{p.model} model")
 
     def on_importance(self, msg: Float64MultiArray):
         try:
@@ -80,6 +91,19 @@ class ControllerNode(Node):
             return None
         self.importance.psi = np.array(psi)   # own copy: the message buffer is read-only
         self.psi_ns = t_ns
+        return self.try_answer()
+
+    def on_sums(self, msg: Float64MultiArray):
+        try:
+            sums, t, _, _ = read_coverage_sums(msg, self.params.n)
+        except ValueError as e:
+            self.warn(COVERAGE_SUMS_TOPIC, str(e))
+            return None
+        t_ns = round(t * 1e9)
+        if self.psi_ns is not None and t_ns < self.psi_ns:
+            self.warn(COVERAGE_SUMS_TOPIC, f"stamp {t:.9f} s is older than the last one")
+            return None
+        self.sums, self.psi_ns = sums[self.i], t_ns
         return self.try_answer()
 
     def on_team_status(self, msg: DiagnosticArray):
@@ -133,7 +157,10 @@ class ControllerNode(Node):
         return self.publish_command(positions, now)
 
     def publish_command(self, positions: np.ndarray, t_ns: int):
-        result, _ = self.controller.command(self.importance, positions, self.i, self.covering)
+        if self.exact:
+            result, _ = self.controller.command_from_sums(self.sums, self.scale, positions, self.i)
+        else:
+            result, _ = self.controller.command(self.importance, positions, self.i, self.covering)
         if result.fallback:
             self.fallbacks += 1
             self.warn("cmd_vel", f"QP fallback (braking): {result.reason}", dropped=False)

@@ -3,6 +3,11 @@
 Lock-step: once the poses of every drone stamped t have arrived, psi is decayed from the
 previous stamp to t with the previous poses held (the core's exact step) and psi(t) and J(t)
 are published. Free-running: a timer at 1 / dt decays psi with the latest fresh poses.
+
+coverage.model exact: phi of every cell (120 MB for the paper's case) never leaves this
+node. Each round it publishes, on /coverage_sums, every drone's four sums of (5) over its
+cell (a few hundred bytes), computed and followed by the decay over dt in one pass; phi then
+belongs to t + dt. The partition leaves out drones the simulator holds (/team_status).
 """
 from __future__ import annotations
 
@@ -21,13 +26,17 @@ from rclpy.node import Node
 from std_msgs.msg import ColorRGBA, Float64, Float64MultiArray
 from visualization_msgs.msg import Marker, MarkerArray
 
-from ..core.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from ..core.importance import ImportanceGrid
+from diagnostic_msgs.msg import DiagnosticArray
+
+from ..core.checkpoint import BackgroundCheckpoints, CheckpointError, load_checkpoint, save_checkpoint
+from ..core.importance import importance_model
 from ..core.kernels import warm_up
 from ..core.parameters import ParameterError
-from .common import (IMPORTANCE_QOS, IMPORTANCE_TOPIC, MAP_TOPIC, MARKERS_TOPIC, OBJECTIVE_TOPIC,
-                     STATE_QOS, STEADY_CLOCK, declare_mission_parameters, expected_readers,
-                     importance_message, ns_to_time, pose_topic, read_pose, readers_matched)
+from .common import (IMPORTANCE_QOS, MAP_TOPIC, MARKERS_TOPIC, OBJECTIVE_TOPIC, STATE_QOS,
+                     STEADY_CLOCK, TEAM_STATUS_TOPIC, coverage_sums_message,
+                     declare_mission_parameters, expected_readers, importance_message,
+                     importance_topic, ns_to_time, pose_topic, read_pose, read_team_status,
+                     readers_matched)
 from .warnings import RateLimitedWarnings
 
 
@@ -39,10 +48,15 @@ class ImportanceNode(Node):
         # complete pose sets held back until every reader of psi is matched (lock-step)
         self.deferred: list[tuple[int, np.ndarray]] = []
         self.gate_passed = p.timing != "lock_step"
-        self.importance, self.info = ImportanceGrid.from_parameters(p)
+        self.exact = p.model == "exact"
+        self.importance, self.info = importance_model(p)
         warm_up()
         self.dt_ns = round(p.dt * 1e9)
         self.t_ns: int | None = None          # time psi belongs to (None: no poses yet)
+        self.served_ns = -1                   # exact: the last round whose sums went out
+        self.covering = np.ones(p.n, dtype=bool)
+        self.writer = (BackgroundCheckpoints(p.checkpoint_path, p)
+                       if self.exact and p.checkpoint_path else None)
         self.positions: np.ndarray | None = None   # poses at t_ns, held until the next set
         self.pending: dict[int, dict[int, np.ndarray]] = {}
         self.latest: dict[int, tuple[np.ndarray, int]] = {}
@@ -51,45 +65,62 @@ class ImportanceNode(Node):
         if p.checkpoint_path and Path(p.checkpoint_path).exists():
             self.restore(p.checkpoint_path)
         self.warn = RateLimitedWarnings(self.get_logger())
-        self.pub_psi = self.create_publisher(Float64MultiArray, IMPORTANCE_TOPIC, IMPORTANCE_QOS)
+        # what the controllers read: psi, or in the exact model their sums
+        self.pub_psi = self.create_publisher(Float64MultiArray, importance_topic(p), IMPORTANCE_QOS)
         self.pub_j = self.create_publisher(Float64, OBJECTIVE_TOPIC, STATE_QOS)
         self.pub_map = self.create_publisher(OccupancyGrid, MAP_TOPIC, IMPORTANCE_QOS)
         self.pub_markers = self.create_publisher(MarkerArray, MARKERS_TOPIC, IMPORTANCE_QOS)
         self.subs = [self.create_subscription(PoseStamped, pose_topic(p, i + 1),
                                               lambda msg, i=i: self.on_pose(i, msg), STATE_QOS)
                      for i in range(p.n)]
+        if self.exact:
+            self.create_subscription(DiagnosticArray, TEAM_STATUS_TOPIC, self.on_team_status,
+                                     STATE_QOS)
         if p.timing == "free_running":
             self.timer = self.create_timer(p.dt, self.on_timer)
         else:
             # steady clock: sim time stands still until the first round completes
             self.gate_timer = self.create_timer(0.005, self.on_gate_timer, clock=STEADY_CLOCK)
-        self.get_logger().info(
-            f"psi over {self.importance.grid.nx} x {self.importance.grid.ny} squares from "
-            f"m = {self.info['m']} cells ({self.info['cells_outside']} outside P), "
-            f"J0 = {self.info['J0']:.6g}; {p.timing}, {p.n} drones")
+        what = (f"exact phi over all m = {self.info['m']} cells" if self.exact else
+                f"psi over {self.importance.grid.nx} x {self.importance.grid.ny} squares from "
+                f"m = {self.info['m']} cells ({self.info['cells_outside']} outside P)")
+        self.get_logger().info(f"{what}, J0 = {self.info['J0']:.6g}; {p.timing}, {p.n} drones")
 
     # -- checkpoints ----------------------------------------------------------------------
     def restore(self, path: str) -> None:
         """psi and its time from the checkpoint; poses of rounds up to that time are then
         ignored, and the first round after it is published without decay for the gap (the
         drones' poses in between are unknown, so psi is never made lower than it was)."""
+        shape = self.importance.shape if self.exact else self.importance.grid.shape
         try:
-            psi, t_ns = load_checkpoint(path, self.params, self.importance.grid.shape)
+            psi, t_ns = load_checkpoint(path, self.params, shape)
         except CheckpointError as e:
             raise ParameterError("ros.checkpoint_path", path, str(e)) from None
-        self.importance.psi = psi
+        if self.exact:
+            self.importance.phi = psi
+            self.importance.recount()
+            self.served_ns = t_ns - 1       # rounds before phi's time were served
+        else:
+            self.importance.psi = psi
         self.t_ns = self.last_checkpoint_ns = t_ns
         self.get_logger().info(f"restored psi of t = {t_ns * 1e-9:.3f} s from {path} "
                                f"(J = {self.importance.objective():.6g})")
 
-    def checkpoint(self) -> None:
-        if self.params.checkpoint_path and self.t_ns is not None:
+    def checkpoint(self, final: bool = False) -> None:
+        if not self.params.checkpoint_path or self.t_ns is None:
+            return
+        if self.writer is None:
             save_checkpoint(self.params.checkpoint_path, self.importance.psi, self.t_ns, self.params)
-            self.last_checkpoint_ns = self.t_ns
+        elif final:
+            self.writer.wait()
+            save_checkpoint(self.params.checkpoint_path, self.importance.phi, self.t_ns, self.params)
+        elif not self.writer.submit(self.importance.phi, self.t_ns):
+            return                     # the last write is still running: next round
+        self.last_checkpoint_ns = self.t_ns
 
     def destroy_node(self):
         try:
-            self.checkpoint()          # on shutdown, so a clean restart loses nothing
+            self.checkpoint(final=True)   # on shutdown, so a clean restart loses nothing
         finally:
             super().destroy_node()
 
@@ -109,7 +140,8 @@ class ImportanceNode(Node):
         self.latest[i] = (pos, stamp)
         if self.params.timing != "lock_step":
             return []
-        if self.t_ns is not None and stamp <= self.t_ns:
+        served = self.served_ns if self.exact else (-1 if self.t_ns is None else self.t_ns)
+        if stamp <= served:
             return []       # a set for this time was already complete
         self.pending.setdefault(stamp, {})[i] = pos
         if len(self.pending[stamp]) < self.params.n:
@@ -123,6 +155,12 @@ class ImportanceNode(Node):
             self.deferred.append((stamp, positions))
             return self.on_gate_timer()
         return self.advance(stamp, positions)
+
+    def on_team_status(self, msg: DiagnosticArray) -> None:
+        try:
+            self.covering = read_team_status(msg, self.params)
+        except ValueError as e:
+            self.warn(TEAM_STATUS_TOPIC, str(e))
 
     def gate_open(self) -> bool:
         """psi is read by the controllers and any recorder; J and the RViz view by recorders."""
@@ -144,6 +182,12 @@ class ImportanceNode(Node):
     def on_timer(self) -> list:
         now = self.get_clock().now().nanoseconds
         limit = round(self.params.input_timeout * 1e9)
+        if self.exact:     # a row per drone; a stale drone takes no part (NaN)
+            positions = np.full((self.params.n, 2), np.nan)
+            for i, (p, s) in self.latest.items():
+                if now - s <= limit:
+                    positions[i] = p
+            return self.advance(now, positions, hold=False)
         fresh = [p for p, s in self.latest.values() if now - s <= limit]
         return self.advance(now, np.array(fresh).reshape(-1, 2), hold=False)
 
@@ -153,6 +197,8 @@ class ImportanceNode(Node):
 
         hold: decay with the poses of the previous set (lock-step, the offline simulator's
         order); otherwise with these poses (free-running, latest inputs)."""
+        if self.exact:
+            return self.advance_exact(t_ns, positions)
         if self.t_ns is not None and t_ns > self.t_ns:
             elapsed = t_ns - self.t_ns
             dt = self.params.dt if elapsed == self.dt_ns else elapsed * 1e-9
@@ -164,6 +210,28 @@ class ImportanceNode(Node):
         self.t_ns, self.positions = t_ns, positions
         out = [importance_message(self.importance.psi, self.importance.grid, t_ns),
                Float64(data=self.importance.objective())]
+        return self.publish_round(t_ns, positions, out)
+
+    def advance_exact(self, t_ns: int, positions: np.ndarray) -> list:
+        """The sums of round t_ns, then phi decayed to t_ns + dt with these poses held (the
+        next round's hold step, done in the same pass). A gap beyond t + dt (after a restart)
+        is decayed with the poses held before it when they are known, else not at all."""
+        if t_ns <= self.served_ns:
+            return []
+        if self.params.timing == "lock_step" and self.t_ns is not None and t_ns < self.t_ns:
+            return []
+        if self.t_ns is not None and t_ns > self.t_ns and self.positions is not None:
+            self.importance.decay(self.positions, (t_ns - self.t_ns) * 1e-9)
+        J = self.importance.objective()
+        near = (self.importance.objective_near(positions[0], 2.0 * self.params.sigma)
+                if len(positions) and np.isfinite(positions[0]).all() else 0.0)
+        covering = self.covering if len(positions) == self.params.n else None
+        sums = self.importance.covering_sums(positions, covering, self.params.dt)
+        self.served_ns, self.t_ns, self.positions = t_ns, t_ns + self.dt_ns, positions
+        out = [coverage_sums_message(np.nan_to_num(sums), t_ns, J, near), Float64(data=J)]
+        return self.publish_round(t_ns, positions, out)
+
+    def publish_round(self, t_ns: int, positions: np.ndarray, out: list) -> list:
         self.pub_psi.publish(out[0])
         self.pub_j.publish(out[1])
         if self.params.checkpoint_path and (self.last_checkpoint_ns is None or t_ns
@@ -179,14 +247,21 @@ class ImportanceNode(Node):
 
     # -- RViz -----------------------------------------------------------------------------
     def map_message(self, t_ns: int) -> OccupancyGrid:
-        """psi as an occupancy grid, 0..100 relative to the initial maximum."""
-        g, psi = self.importance.grid, self.importance.psi
+        """psi as an occupancy grid, 0..100 relative to the initial maximum (exact model:
+        phi summed over the viewing angles of each target point)."""
+        if self.exact:
+            f = self.importance.field
+            psi, cell = self.importance.target_map(), self.params.target_cell_xy
+            x0, y0 = f.xs[0] - cell / 2, f.ys[0] - cell / 2
+        else:
+            g = self.importance.grid
+            psi, cell, x0, y0 = self.importance.psi, g.cell, g.x0, g.y0
         msg = OccupancyGrid()
         msg.header.stamp = ns_to_time(t_ns)
         msg.header.frame_id = "world"
-        msg.info.resolution = float(g.cell)
-        msg.info.width, msg.info.height = g.nx, g.ny
-        msg.info.origin.position.x, msg.info.origin.position.y = g.x0, g.y0
+        msg.info.resolution = float(cell)
+        msg.info.width, msg.info.height = psi.shape
+        msg.info.origin.position.x, msg.info.origin.position.y = float(x0), float(y0)
         msg.info.origin.orientation.w = 1.0
         top = getattr(self, "_psi_top", None) or float(psi.max()) or 1.0
         self._psi_top = top

@@ -5,7 +5,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..core.parameters import SOLVERS, ParameterError, load_parameters
+from ..core.parameters import MODELS, SOLVERS, ParameterError, load_parameters
 from ..core.angle_coverage import trajectory_summary
 from ..core.field import SquareGrid
 from ..paths import default_config
@@ -20,6 +20,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, help="mission length [s] (default: control.duration)")
     ap.add_argument("--dt", type=float, help="control period [s] (default: control.dt)")
     ap.add_argument("--solver", choices=SOLVERS, help="QP solver (default: control.solver)")
+    ap.add_argument("--model", choices=MODELS, help="compressed or exact (default: coverage.model)")
     ap.add_argument("--controller", choices=CONTROLLERS, default="proposed",
                     help="proposed (angle-aware), angle_unaware (the paper's [16]), lawnmower "
                          "or random")
@@ -32,7 +33,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         params = load_parameters(args.config)
         overrides = {k: v for k, v in (("duration", args.duration), ("dt", args.dt),
-                                       ("solver", args.solver)) if v is not None}
+                                       ("solver", args.solver), ("model", args.model)) if v is not None}
         params = params.replace(**overrides)
     except ParameterError as e:
         print(f"angle-coverage-sim: {args.config}: {e}", file=sys.stderr)

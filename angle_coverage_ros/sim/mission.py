@@ -14,7 +14,7 @@ import numpy as np
 
 from ..core.baselines import LawnmowerController, RandomWalkController, angle_unaware_controller
 from ..core.controller import DroneController
-from ..core.importance import ImportanceGrid
+from ..core.importance import importance_model
 from ..core.kernels import warm_up
 from ..core.parameters import MissionParameters
 
@@ -59,15 +59,6 @@ def wall_distances(positions: np.ndarray, params: MissionParameters) -> np.ndarr
     (x0, x1), (y0, y1) = params.field_x_range, params.field_y_range
     x, y = positions[..., 0], positions[..., 1]
     return np.minimum.reduce([x - x0, x1 - x, y - y0, y1 - y])
-
-
-def importance_model(params: MissionParameters):
-    """The importance the mission integrates: psi on the squares of P (coverage.model
-    compressed) or phi on every cell (exact); returns it and facts about the field."""
-    if params.model == "exact":
-        from ..core.exact import ExactImportance
-        return ExactImportance.from_parameters(params)
-    return ImportanceGrid.from_parameters(params)
 
 
 def run_mission(params: MissionParameters, duration: float | None = None, dt: float | None = None,
