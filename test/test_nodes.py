@@ -117,6 +117,32 @@ def test_bad_inputs_are_dropped_and_state_kept(ctx, paper, paper_importance):
         imp.destroy_node()
 
 
+def test_bad_coverage_sums_are_dropped_and_state_kept(ctx, paper):
+    from angle_coverage_ros.nodes.common import coverage_sums_message, read_coverage_sums
+    c = make(ControllerNode, ctx, "drone_id:=2", "expected_readers:=0", "coverage.model:=exact")
+    try:
+        sums = np.array([[3.0, 0.1, -0.2, 1.0], [2.0, 0.3, 0.1, 0.5], [1.0, 0.0, 0.0, 0.2]])
+        good = coverage_sums_message(sums, 10**8, 5.0, 0.1)
+        got, t, J, near = read_coverage_sums(good, paper.n)
+        np.testing.assert_array_equal(got, sums)
+        assert (t, J, near) == (pytest.approx(0.1), 5.0, 0.1)
+        c.on_sums(good)
+        before = c.sums.copy()
+        bad = [coverage_sums_message(sums[:2], 2 * 10**8, 5.0, 0.1),          # two drones
+               coverage_sums_message(sums * np.nan, 2 * 10**8, 5.0, 0.1),
+               coverage_sums_message(-sums, 2 * 10**8, 5.0, 0.1),
+               coverage_sums_message(sums, 0, 5.0, 0.1)]                      # backwards
+        relabelled = coverage_sums_message(sums, 2 * 10**8, 5.0, 0.1)
+        relabelled.layout.dim[0].label = "x"
+        for msg in bad + [relabelled]:
+            assert c.on_sums(msg) is None
+        np.testing.assert_array_equal(c.sums, before)
+        assert c.warn.dropped == 5
+        assert c.psi_ns == 10**8
+    finally:
+        c.destroy_node()
+
+
 def test_bad_parameters_stop_the_node(ctx, tmp_path):
     with pytest.raises(ParameterError, match="'drone_id'"):
         make(ControllerNode, ctx, "drone_id:=4")

@@ -56,6 +56,30 @@ def test_ros_J_equals_the_offline_simulator(ros_run, paper):
     assert_report(out, s)
 
 
+def test_exact_model_through_the_launcher_equals_the_offline_exact_model(tmp_path, paper):
+    """--model exact: phi stays in the importance node, the controllers get their sums on
+    /coverage_sums (a few hundred bytes a round); J(t), J_near and every position equal the
+    offline exact model's, bit for bit, and the exact pass along the trajectory agrees."""
+    from mcap.reader import make_reader
+    out = tmp_path / "exact"
+    proc = launch(out, "--duration", "2", "--model", "exact")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    ros = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
+    offline, _ = run_mission(paper.replace(model="exact"), duration=2.0)
+    np.testing.assert_array_equal(ros["J"], offline.J)
+    np.testing.assert_array_equal(ros["J_near"], offline.J_near)
+    for i in range(paper.n):
+        np.testing.assert_array_equal(ros[f"x{i + 1}"], offline.positions[:, i, 0])
+    s = json.loads((out / "summary.json").read_text())
+    assert s["model"] == "exact" and s["max_abs_J_error"] == 0.0 and s["rounds_without_psi"] == 0
+    with open(out / "mission.mcap", "rb") as f:
+        summary = make_reader(f).get_summary()
+    topics = {c.id: c.topic for c in summary.channels.values()}
+    counts = {topics[k]: v for k, v in summary.statistics.channel_message_counts.items()}
+    assert counts["/coverage_sums"] == 21 and "/importance" not in counts
+    assert "exact phi over all m = 15000000 cells" in (out / "logs" / "importance_node.log").read_text()
+
+
 def test_recording_holds_every_topic_with_the_expected_counts(ros_run, paper):
     from mcap.reader import make_reader
     from mcap_ros2.reader import read_ros2_messages
@@ -265,17 +289,23 @@ def test_a_running_node_drops_bad_messages_and_keeps_its_state(tmp_path, paper):
     assert "dropped a message on /drone2/pose: stamp 0.050000000 s is older than the last one" in out
 
 
-def test_importance_node_killed_restarts_from_its_checkpoint(tmp_path, paper):
+@pytest.mark.parametrize("model,domain", [("compressed", 196), ("exact", 195)])
+def test_importance_node_killed_restarts_from_its_checkpoint(tmp_path, paper, model, domain):
     """SIGKILL the importance node mid-mission, restart it: J resumes from the last checkpoint
-    (never higher than one checkpoint period back), and a corrupted checkpoint is refused."""
+    (never higher than one checkpoint period back), and a corrupted checkpoint is refused.
+    Exact model: phi (120 MB) is written in the background (a round that finds the writer
+    busy skips its checkpoint) and belongs to the round's t + dt; the kill waits until the
+    last write is on disk."""
     import signal
+    import time
 
-    domain, ckpt = 196, tmp_path / "psi.npz"
+    ckpt = tmp_path / "psi.npz"
     env = domain_env(domain)
-    argv = importance_node_argv(f"ros.checkpoint_path:={ckpt}", "ros.checkpoint_period:=0.5")
+    argv = importance_node_argv(f"ros.checkpoint_path:={ckpt}", "ros.checkpoint_period:=0.5",
+                                f"coverage.model:={model}")
     probe = PoseProbe(domain, paper.n, "checkpoint_probe")
     J = probe.J
-    rec, _ = run_mission(paper, duration=3.0)
+    rec, _ = run_mission(paper.replace(model=model), duration=3.0)
     procs = []
 
     def fly(proc, ks):
@@ -291,6 +321,8 @@ def test_importance_node_killed_restarts_from_its_checkpoint(tmp_path, paper):
         procs.append(first)
         assert probe.heard_by(first)
         fly(first, range(0, 18))                       # t = 0 .. 1.7 s
+        if model == "exact":
+            time.sleep(3.0)                            # the background write of t = 1.2 s
         first.kill()                                   # SIGKILL: no shutdown checkpoint
         first.wait(10)
         before = list(J)
@@ -307,7 +339,10 @@ def test_importance_node_killed_restarts_from_its_checkpoint(tmp_path, paper):
         second.send_signal(signal.SIGINT)
         out = second.communicate(timeout=20)[0]
         assert second.returncode == 0, out
-        assert "restored psi of t = 1.500 s" in out
+        t_restored = float(re.search(r"restored psi of t = ([0-9.]+) s", out).group(1))
+        if model == "compressed":
+            assert t_restored == 1.5          # written in the round, every 0.5 s
+        assert resumed == pytest.approx(rec.J[round(t_restored / paper.dt)], rel=1e-12)
     finally:
         for p in procs:
             if p.poll() is None:
