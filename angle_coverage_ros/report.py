@@ -198,8 +198,9 @@ def report_text(rec, summary: dict, maps: dict | None = None, baselines: str | N
         "",
         f"{summary['n']} drones, {summary['duration']:g} s, dt = {summary['dt']:g} s, solver "
         f"{summary['solver']}, {driver} driver. Virtual field: m = {summary['m']} cells of "
-        f"A = {summary['A']:.6g}, compressed onto l = {summary['l']} squares; J0 = m A = "
-        f"{J0:.6g}.",
+        f"A = {summary['A']:.6g}, "
+        + ("the exact model (phi on every cell)" if summary.get("model") == "exact"
+           else f"compressed onto l = {summary['l']} squares") + f"; J0 = m A = {J0:.6g}.",
         "",
         "![psi snapshots](fig2_psi.png)",
         "",

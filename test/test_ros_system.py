@@ -294,14 +294,16 @@ def test_importance_node_killed_restarts_from_its_checkpoint(tmp_path, paper, mo
     """SIGKILL the importance node mid-mission, restart it: J resumes from the last checkpoint
     (never higher than one checkpoint period back), and a corrupted checkpoint is refused.
     Exact model: phi (120 MB) is written in the background (a round that finds the writer
-    busy skips its checkpoint) and belongs to the round's t + dt; the kill waits until the
+    busy tries again the next round) and belongs to the round's t + dt; the rounds come at
+    real time, a period of 1 s leaves the writer time to finish, and the kill waits until the
     last write is on disk."""
     import signal
     import time
 
     ckpt = tmp_path / "psi.npz"
     env = domain_env(domain)
-    argv = importance_node_argv(f"ros.checkpoint_path:={ckpt}", "ros.checkpoint_period:=0.5",
+    period, pace = (0.5, 0.0) if model == "compressed" else (1.0, 0.1)
+    argv = importance_node_argv(f"ros.checkpoint_path:={ckpt}", f"ros.checkpoint_period:={period}",
                                 f"coverage.model:={model}")
     probe = PoseProbe(domain, paper.n, "checkpoint_probe")
     J = probe.J
@@ -310,6 +312,7 @@ def test_importance_node_killed_restarts_from_its_checkpoint(tmp_path, paper, mo
 
     def fly(proc, ks):
         for k in ks:
+            time.sleep(pace)
             for i in range(paper.n):
                 probe.send(i, rec.positions[k, i], round(rec.t[k] * 1e9))
             assert probe.spin_until(lambda: len(J) >= count[0] + 1, proc)
@@ -322,7 +325,7 @@ def test_importance_node_killed_restarts_from_its_checkpoint(tmp_path, paper, mo
         assert probe.heard_by(first)
         fly(first, range(0, 18))                       # t = 0 .. 1.7 s
         if model == "exact":
-            time.sleep(3.0)                            # the background write of t = 1.2 s
+            time.sleep(3.0)                            # the last background write finishes
         first.kill()                                   # SIGKILL: no shutdown checkpoint
         first.wait(10)
         before = list(J)
@@ -333,8 +336,9 @@ def test_importance_node_killed_restarts_from_its_checkpoint(tmp_path, paper, mo
         assert probe.heard_by(second)
         fly(second, range(18, 25))
         resumed = J[len(before)]
-        # the last checkpoint is at most 0.5 s old at the kill: J may rise back to J(1.2 s), no more
-        assert rec.J[17] <= resumed <= rec.J[12] + 1e-12
+        # the last checkpoint is at most one period old at the kill: J may rise back to
+        # J(1.7 s - period), no more
+        assert rec.J[17] <= resumed <= rec.J[17 - round(period / paper.dt)] + 1e-12
         assert np.all(np.diff(J[len(before):]) <= 0)   # and never rises again
         second.send_signal(signal.SIGINT)
         out = second.communicate(timeout=20)[0]

@@ -60,8 +60,8 @@ class BackgroundCheckpoints:
     """save_checkpoint in a worker thread, for arrays too large to write inside a control
     step (the exact model's 120 MB phi). submit() copies the array into a buffer of its own
     (the only work in the caller's thread) and returns at once; while a write is still
-    running a new one is skipped (counted), so the checkpoint on disk is never older than
-    one period plus one write."""
+    running submit() refuses (returns False, counted in `skipped`) and the caller tries again
+    later, so the checkpoint on disk is never older than one period plus one write."""
 
     def __init__(self, path: str | Path, p: MissionParameters):
         self.path, self.params = Path(path), p
