@@ -32,3 +32,33 @@ def test_corrupted_and_mismatched_checkpoints_are_refused(tmp_path, paper, paper
         load_checkpoint(path, paper, shape)
     with pytest.raises(CheckpointError, match="cannot be read"):
         load_checkpoint(tmp_path / "missing.npz", paper, shape)
+
+
+def test_background_checkpoints_write_a_copy_and_refuse_while_busy(tmp_path, paper):
+    from angle_coverage_ros.core.checkpoint import BackgroundCheckpoints
+    path = tmp_path / "phi.npz"
+    writer = BackgroundCheckpoints(path, paper)
+    phi = np.random.default_rng(4).uniform(0, 1, (300, 100, 100))       # 24 MB
+    assert writer.submit(phi, 1_000_000_000)
+    first = phi.copy()
+    phi *= 0.5                     # the caller goes on; the writer holds its own copy
+    refused = writer.submit(phi, 1_100_000_000) is False
+    assert refused == (writer.skipped == 1)
+    writer.wait()
+    assert not writer.busy()
+    got, t_ns = load_checkpoint(path, paper, phi.shape)
+    np.testing.assert_array_equal(got, first if refused else phi)
+    assert t_ns == (1_000_000_000 if refused else 1_100_000_000)
+    assert writer.submit(phi, 1_200_000_000)
+    writer.wait()
+    np.testing.assert_array_equal(load_checkpoint(path, paper, phi.shape)[0], phi)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["phi.npz"]
+
+
+def test_a_failed_background_write_is_reported_to_the_caller(tmp_path, paper):
+    from angle_coverage_ros.core.checkpoint import BackgroundCheckpoints
+    writer = BackgroundCheckpoints(tmp_path / "missing" / "phi.npz", paper)   # no such folder
+    assert writer.submit(np.ones((4, 4)), 0)
+    with pytest.raises(OSError):
+        writer.wait()
+    writer.wait()                  # reported once

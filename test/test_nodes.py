@@ -334,3 +334,45 @@ def test_controller_takes_over_the_squares_of_a_held_drone(ctx, paper, paper_imp
         assert not np.allclose(expected.u, everyone.u)   # the held drone's squares changed it
     finally:
         c.destroy_node()
+
+
+def test_exact_importance_node_leaves_a_held_drone_out_of_the_partition(ctx, paper):
+    """coverage.model exact: after /team_status marks drone 2 held, the sums sent for drones
+    1 and 3 are over the partition between them; drone 2 still gets its own row."""
+    from angle_coverage_ros.core.exact import ExactImportance
+    from angle_coverage_ros.nodes.common import (pose_message, read_coverage_sums,
+                                                 team_status_message)
+    imp = make(ImportanceNode, ctx, "expected_readers:=0", "coverage.model:=exact")
+    try:
+        pos = np.array([[0.0, 0.0], [0.45, 0.1], [-0.5, 0.4]])
+        held = np.array([False, True, False])
+        imp.on_team_status(team_status_message(paper, held, np.array([0, 1, 0]), 0))
+        out = []
+        for k in range(paper.n):
+            out += imp.on_pose(k, pose_message(pos[k], paper.altitude, 0))
+        sums, t, J, _ = read_coverage_sums(of_type(out, Float64MultiArray)[0], paper.n)
+        ref = ExactImportance(paper.replace(model="exact"))
+        assert t == 0.0 and J == pytest.approx(ref.objective(), rel=1e-15)
+        expected = ref.covering_sums(pos, ~held, paper.dt)
+        np.testing.assert_array_equal(sums, expected)
+        np.testing.assert_array_equal(imp.importance.phi, ref.phi)       # decayed with all three
+        assert not np.allclose(sums[0], ExactImportance(ref.params).team_sums(pos)[0])
+    finally:
+        imp.destroy_node()
+
+
+def test_exact_free_running_importance_node_gives_a_stale_drone_no_part(ctx, paper, tmp_path):
+    from angle_coverage_ros.core.exact import ExactImportance
+    from angle_coverage_ros.nodes.common import pose_message, read_coverage_sums
+    imp = make(ImportanceNode, ctx, "coverage.model:=exact", "ros.timing:=free_running")
+    try:
+        now = imp.get_clock().now().nanoseconds
+        pos = np.array([[0.0, 0.0], [0.6, 0.1], [-0.5, 0.4]])
+        for k in (0, 2):                      # drone 2 never reports
+            imp.on_pose(k, pose_message(pos[k], paper.altitude, now))
+        sums, *_ = read_coverage_sums(of_type(imp.on_timer(), Float64MultiArray)[0], paper.n)
+        ref = ExactImportance(paper.replace(model="exact")).team_sums(pos[[0, 2]])
+        assert np.all(sums[1] == 0)
+        np.testing.assert_allclose(sums[[0, 2]], ref, rtol=1e-12)
+    finally:
+        imp.destroy_node()
