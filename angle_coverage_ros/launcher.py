@@ -498,6 +498,8 @@ class MissionLauncher:
         self.decode()
         rec = self.mission_record()
         summary = summarise(rec, self.info, p, p.duration, p.dt, p.solver)
+        self.say(f"[launch] the exact phi of all {self.info['m']} cells along the flown trajectory "
+                 "(C(t), J_phi(t))")
         summary.update(trajectory_summary(p, rec, self.info["J0"]))
         summary["mean_step_ms"] = float(np.nanmean(rec.step_seconds) * 1e3)
         summary["qp_fallbacks"] = self.qp_fallbacks()   # from each controller's /diagnostics

@@ -169,12 +169,15 @@ def accumulate_hmax(hmax, x0, y0, cell, positions, sigma, radius):
     return boxes
 
 
-def warm_up() -> None:
-    """Load (or compile) every kernel now, so that the first control step is not slowed."""
+def warm_up(exact: bool = True) -> None:
+    """Load (or compile) the kernels now, so that the first control step is not slowed;
+    exact=False leaves out the exact model's (parallel) kernels."""
     psi = np.ones((4, 4))
     pos = np.array([[0.0, 0.0], [0.05, 0.05]])
     partition_window_sums(psi, -0.1, -0.1, 0.05, pos, 0, 0.05, 0.1, 1.0)
     accumulate_hmax(np.zeros((4, 4)), -0.1, -0.1, 0.05, pos, 0.05, 0.1)
+    if not exact:
+        return
     phi, off = np.ones((2, 4, 4)), np.zeros((2, 2))
     for rate in (0.0, 0.5, 1.0):   # each branch of the decay
         exact_pass(phi, -0.1, -0.1, 0.05, off, pos, -1, 0.05, 0.1, rate, np.zeros((2, 2, 4)),

@@ -338,7 +338,10 @@ def run_node(factory: Callable[[], Node], name: str, args=None) -> int:
             profiler = cProfile.Profile()
             profiler.enable()
         try:
-            executor.spin()
+            # a bounded wait: SIGINT may be delivered to any thread (DDS's, numba's), and
+            # Python runs its handler only when the main thread comes back from rcl_wait
+            while rclpy.ok() and not interrupted:
+                executor.spin_once(timeout_sec=0.2)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         except RuntimeError:

@@ -48,7 +48,7 @@ class ControllerNode(Node):
             self.scale, self.sums = CoverageScale.from_parameters(p), None
         else:
             self.importance, _ = ImportanceGrid.from_parameters(p)
-        warm_up()
+            warm_up(exact=False)         # the exact model's controller needs no kernel
         self.psi_ns: int | None = None
         self.poses: dict[int, tuple[np.ndarray, int]] = {}
         self.answered_ns = -1

@@ -50,7 +50,7 @@ class ImportanceNode(Node):
         self.gate_passed = p.timing != "lock_step"
         self.exact = p.model == "exact"
         self.importance, self.info = importance_model(p)
-        warm_up()
+        warm_up(exact=self.exact)
         self.dt_ns = round(p.dt * 1e9)
         self.t_ns: int | None = None          # time psi belongs to (None: no poses yet)
         self.served_ns = -1                   # exact: the last round whose sums went out

@@ -97,7 +97,7 @@ def run_mission(params: MissionParameters, duration: float | None = None, dt: fl
                         np.zeros((steps + 1, n, 2)), np.zeros((steps + 1, n, 2)), np.zeros(steps + 1))
     near = 2.0 * params.sigma
     snaps = snapshot_steps(duration, dt)
-    warm_up()   # load (or compile) the kernels before the clock runs
+    warm_up(exact=params.model == "exact")   # load (or compile) the kernels before the clock runs
     for k in range(steps + 1):
         rec.J[k] = importance.objective()
         rec.J_near[k] = importance.objective_near(pos[0], near)
