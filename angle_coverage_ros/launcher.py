@@ -305,13 +305,15 @@ class MissionLauncher:
         """Lock-step: every message of every round is in, RViz views included, and the
         simulator's final status. A drone held for some rounds sends that many commands fewer;
         that status says how many."""
-        from .nodes.common import (MAP_TOPIC, MARKERS_TOPIC, OBJECTIVE_TOPIC, cmd_topic,
-                                   importance_topic, pose_topic, view_count)
+        from .nodes.common import (MAP_TOPIC, MARKERS_TOPIC, cmd_topic, importance_topic,
+                                   pose_topic, view_count)
         p = self.params
         steps = int(round(p.duration / p.dt))
         if p.timing == "free_running":
             return self.clock_ns() >= round(p.duration * 1e9)
-        topics = ["/clock", importance_topic(p), OBJECTIVE_TOPIC] + [pose_topic(p, i + 1) for i in range(p.n)]
+        # not /objective: it has no stamp, and what a killed importance node had queued of it
+        # is lost (J comes from the stamped psi or coverage sums)
+        topics = ["/clock", importance_topic(p)] + [pose_topic(p, i + 1) for i in range(p.n)]
         views = view_count(p)
         if not (all(self.count(t) >= steps + 1 for t in topics)
                 and self.count(MAP_TOPIC) >= views and self.count(MARKERS_TOPIC) >= views):

@@ -23,12 +23,16 @@ from ..core.parameters import SPECS, MissionParameters, ParameterError, paramete
 # psi: a late subscriber must get the latest grid at once (transient local); more are kept so
 # that a slow reader such as a recorder misses none of a lock-step run, not even the burst of
 # rounds a restarted importance node catches up on (as many as the poses it is replayed).
-IMPORTANCE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+# Depth 1000 for psi and the state topics: once a writer's history is full, Fast DDS holds each
+# new sample until every matched reader has acknowledged the oldest, and a SIGKILLed reader
+# never does (measured: from the 101st round with depth 100, every lock-step round then waited
+# out ros.lockstep_timeout); 1000 rounds outlast the dead reader's discovery lease.
+IMPORTANCE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                             reliability=ReliabilityPolicy.RELIABLE,
                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # poses, commands and J: every message of a lock-step round must arrive, also at a reader
 # whose match the writer completes a moment after the reader's (discovery is not symmetric).
-STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
