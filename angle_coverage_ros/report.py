@@ -202,8 +202,8 @@ def report_text(rec, summary: dict, maps: dict | None = None, baselines: str | N
         + ("the exact model (phi on every cell)" if summary.get("model") == "exact"
            else f"compressed onto l = {summary['l']} squares") + f"; J0 = m A = {J0:.6g}.",
         "",
-        "![psi snapshots](fig2_psi.png)",
-        "",
+        *(["![psi snapshots](fig2_psi.png)", ""] if rec.psi_snapshots else
+          ["(No psi snapshots: an exact-model run through ROS 2 publishes no psi.)", ""]),
         "| t [s] | J | J / J0 |",
         "|---|---|---|",
         *rows,
