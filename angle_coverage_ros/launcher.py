@@ -302,21 +302,24 @@ class MissionLauncher:
                 for i in range(self.params.n)]
 
     def finished(self) -> bool:
-        """Lock-step: every message of every round is in, RViz views included, and the
-        simulator's final status. A drone held for some rounds sends that many commands fewer;
-        that status says how many."""
-        from .nodes.common import (MAP_TOPIC, MARKERS_TOPIC, cmd_topic, importance_topic,
-                                   pose_topic, view_count)
+        """Lock-step: every message of every round is in, J and the RViz views included (unless
+        the importance node was restarted), and the simulator's final status. A drone held for
+        some rounds sends that many commands fewer; that status says how many."""
+        from .nodes.common import (MAP_TOPIC, MARKERS_TOPIC, OBJECTIVE_TOPIC, cmd_topic,
+                                   importance_topic, pose_topic, view_count)
         p = self.params
         steps = int(round(p.duration / p.dt))
         if p.timing == "free_running":
             return self.clock_ns() >= round(p.duration * 1e9)
-        # not /objective: it has no stamp, and what a killed importance node had queued of it
-        # is lost (J comes from the stamped psi or coverage sums)
         topics = ["/clock", importance_topic(p)] + [pose_topic(p, i + 1) for i in range(p.n)]
-        views = view_count(p)
-        if not (all(self.count(t) >= steps + 1 for t in topics)
-                and self.count(MAP_TOPIC) >= views and self.count(MARKERS_TOPIC) >= views):
+        if not any(c.restarts for c in self.children if c.name == "importance_node"):
+            # J and the RViz views carry no round a restarted node would publish again, and
+            # what a killed one had queued of them is lost: counted only without a restart
+            views = view_count(p)
+            if not (self.count(OBJECTIVE_TOPIC) >= steps + 1 and self.count(MAP_TOPIC) >= views
+                    and self.count(MARKERS_TOPIC) >= views):
+                return False
+        if not all(self.count(t) >= steps + 1 for t in topics):
             return False
         last_psi = self.latest(importance_topic(p))   # a restarted node publishes some times twice
         if last_psi is None or round(last_psi.data[0] * 1e9) < round(p.duration * 1e9):

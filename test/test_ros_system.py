@@ -434,9 +434,10 @@ def test_killed_controller_and_importance_node_are_restarted_and_rejoin(tmp_path
     ts = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
     start, length = longest_still_stretch(ts, 2)
     # held while its controller was down (and, like the others, while the importance node was);
-    # the rejoining controller's first command is late for its round, so it is not flown and
-    # that one still step is not counted as held
-    assert start > 0 and 5 <= length <= held[1] + 1 and held[1] > max(held[0], held[2])
+    # each time the drone rejoins (after its controller's restart, and after the round every
+    # drone waited out when the importance node died) its first command is late for its round,
+    # so it is not flown and that still step is not counted as held
+    assert start > 0 and 5 <= length <= held[1] + 3 and held[1] > max(held[0], held[2])
     assert np.any(np.diff(ts["x2"])[start + length:] != 0)   # it flies again: rejoined
     J = ts["J"]
     # the others keep working (J stands still only in the importance node's first round
