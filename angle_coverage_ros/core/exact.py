@@ -12,11 +12,10 @@ importance (test_exact.py measures both against brute force).
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .field import SquareGrid, VirtualField, compress_importance
+from .importance import cutoff_radius
 from .kernels import exact_pass, exact_sum_within
 from .parameters import MissionParameters
 
@@ -25,7 +24,7 @@ H_EXACT = 1e-6
 
 def exact_cutoff_radius(sigma: float) -> float:
     """|p - zeta| beyond which h < H_EXACT: sigma sqrt(2 ln 1e6) = 5.26 sigma."""
-    return sigma * math.sqrt(2.0 * math.log(1.0 / H_EXACT))
+    return cutoff_radius(sigma, H_EXACT)
 
 
 class ExactImportance:
@@ -140,13 +139,11 @@ class ExactImportance:
         """phi_j <- phi_j exp(-delta dt max_i h(p_i, q_j)), (2) with the drones held over dt."""
         self.team_sums(positions, dt)
 
-    def compressed(self, grid: SquareGrid) -> np.ndarray:
-        """phi summed per square of the drone field, (6) applied to the current phi."""
+    def per_square(self, grid: SquareGrid | None = None) -> np.ndarray:
+        """phi summed per square of the drone field (default: the parameters' P), (6)
+        applied to the current phi."""
         f = self.field
+        grid = grid or SquareGrid.from_parameters(self.params)
         nz, nh, nv = len(f.zs), len(f.ths_h), len(f.ths_v)
         five_d = self.phi.reshape(nz, nh, nv, len(f.xs), len(f.ys)).transpose(3, 4, 0, 1, 2)
         return compress_importance(f, grid, five_d).psi
-
-    def per_square(self, grid: SquareGrid | None = None) -> np.ndarray:
-        """phi summed per square of the drone field (default: the parameters' P)."""
-        return self.compressed(grid or SquareGrid.from_parameters(self.params))

@@ -10,9 +10,9 @@ from .kernels import accumulate_hmax, partition_window_sums
 from .parameters import H_CUTOFF, MissionParameters
 
 
-def cutoff_radius(sigma: float) -> float:
-    """Distance beyond which hbar < H_CUTOFF."""
-    return sigma * math.sqrt(2.0 * math.log(1.0 / H_CUTOFF))
+def cutoff_radius(sigma: float, h_min: float = H_CUTOFF) -> float:
+    """Distance beyond which h (or hbar) < h_min."""
+    return sigma * math.sqrt(2.0 * math.log(1.0 / h_min))
 
 
 class ImportanceGrid:

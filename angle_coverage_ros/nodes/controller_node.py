@@ -85,12 +85,9 @@ class ControllerNode(Node):
         except ValueError as e:
             self.warn(IMPORTANCE_TOPIC, str(e))
             return None
-        t_ns = round(t * 1e9)
-        if self.psi_ns is not None and t_ns < self.psi_ns:
-            self.warn(IMPORTANCE_TOPIC, f"stamp {t:.9f} s is older than the last one")
+        if not self.newer(IMPORTANCE_TOPIC, t):
             return None
         self.importance.psi = np.array(psi)   # own copy: the message buffer is read-only
-        self.psi_ns = t_ns
         return self.try_answer()
 
     def on_sums(self, msg: Float64MultiArray):
@@ -99,12 +96,19 @@ class ControllerNode(Node):
         except ValueError as e:
             self.warn(COVERAGE_SUMS_TOPIC, str(e))
             return None
+        if not self.newer(COVERAGE_SUMS_TOPIC, t):
+            return None
+        self.sums = sums[self.i]
+        return self.try_answer()
+
+    def newer(self, topic: str, t: float) -> bool:
+        """Take stamp t [s] as the latest round's, unless it goes backwards (dropped)."""
         t_ns = round(t * 1e9)
         if self.psi_ns is not None and t_ns < self.psi_ns:
-            self.warn(COVERAGE_SUMS_TOPIC, f"stamp {t:.9f} s is older than the last one")
-            return None
-        self.sums, self.psi_ns = sums[self.i], t_ns
-        return self.try_answer()
+            self.warn(topic, f"stamp {t:.9f} s is older than the last one")
+            return False
+        self.psi_ns = t_ns
+        return True
 
     def on_team_status(self, msg: DiagnosticArray):
         try:
