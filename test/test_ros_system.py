@@ -405,9 +405,10 @@ def longest_still_stretch(ts, drone: int) -> tuple[int, int]:
 
 @pytest.fixture
 def fast_timeout(tmp_path):
-    """The paper's file with a lock-step timeout of 0.5 s: a silent drone is held soon."""
+    """The paper's file with a lock-step timeout of 1 s: a silent drone is held soon, and a
+    live one is not (right after a SIGKILL, DDS can take half a second to deliver a round)."""
     cfg = tmp_path / "fast.yaml"
-    cfg.write_text(re.sub(r"lockstep_timeout: [0-9.]+", "lockstep_timeout: 0.5",
+    cfg.write_text(re.sub(r"lockstep_timeout: [0-9.]+", "lockstep_timeout: 1.0",
                           default_config().read_text()))
     return cfg
 
