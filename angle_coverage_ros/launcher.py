@@ -230,7 +230,7 @@ class MissionLauncher:
 
         from .nodes.common import (COVERAGE_SUMS_TOPIC, IMPORTANCE_TOPIC, OBJECTIVE_TOPIC,
                                    read_command, read_coverage_sums, read_importance, read_pose,
-                                   time_to_ns)
+                                   sums_width, time_to_ns)
         d = self.data = Collected()
         for topic, cls in self._classes.items():
             for data, wall in self.raw.get(topic, []):
@@ -250,7 +250,7 @@ class MissionLauncher:
                     if t_ns in self._snapshot_ns:
                         d.snapshots[t_ns] = d.psi_waiting[t_ns]
                 elif topic == COVERAGE_SUMS_TOPIC:     # exact model: J and J_near come along
-                    _, t, J, near = read_coverage_sums(msg, self.params.n)
+                    _, t, J, near = read_coverage_sums(msg, self.params.n, sums_width(self.params))
                     t_ns = round(t * 1e9)
                     d.J_at[t_ns], d.j_near[t_ns] = J, near
                 elif topic.endswith("/pose"):

@@ -15,8 +15,8 @@ from __future__ import annotations
 import numpy as np
 
 from .field import SquareGrid, VirtualField, compress_importance
-from .importance import cutoff_radius
-from .kernels import exact_pass, exact_sum_within
+from .importance import Blocks, covering_mask, cutoff_radius
+from .kernels import exact_block_mass, exact_cell_moments, exact_pass, exact_sum_within
 from .parameters import MissionParameters
 
 H_EXACT = 1e-6
@@ -107,6 +107,22 @@ class ExactImportance:
         if not dt >= 0:
             raise ValueError(f"dt = {dt!r}: must be >= 0 (phi never rises)")
         return self._pass(positions, -1, self.delta * dt)
+
+    def cell_moments(self, positions: np.ndarray, covering: np.ndarray | None = None) -> np.ndarray:
+        """Per drone, over its whole cell V_i of the partition among the covering drones
+        (default all): (sum phi_j, sum phi_j zeta_x, sum phi_j zeta_y), shape (n, 3)."""
+        positions = np.ascontiguousarray(positions, dtype=float).reshape(-1, 2)
+        x0, y0, cell = self._origin
+        return exact_cell_moments(self.phi, x0, y0, cell, self.offsets, positions,
+                                  covering_mask(covering, len(positions)))
+
+    def block_mass(self) -> tuple[Blocks, np.ndarray]:
+        """phi compressed onto the squares of P (6) and summed over Blocks.of(P, sigma)."""
+        grid = SquareGrid.from_parameters(self.params)
+        blocks = Blocks.of(grid, self.sigma)
+        x0, y0, cell = self._origin
+        return blocks, exact_block_mass(self.phi, x0, y0, cell, self.offsets, grid.x0, grid.y0,
+                                        grid.cell, grid.nx, grid.ny, blocks.size)
 
     def covering_sums(self, positions: np.ndarray, covering: np.ndarray | None, dt: float) -> np.ndarray:
         """What each drone's controller needs, (n, 4): drone i's sums over its cell of the

@@ -2,17 +2,39 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from .field import SquareGrid, VirtualField, compress_importance
-from .kernels import accumulate_hmax, partition_window_sums
+from .kernels import accumulate_hmax, block_sums, cell_moments, partition_window_sums
 from .parameters import H_CUTOFF, MissionParameters
 
 
 def cutoff_radius(sigma: float, h_min: float = H_CUTOFF) -> float:
     """Distance beyond which h (or hbar) < h_min."""
     return sigma * math.sqrt(2.0 * math.log(1.0 / h_min))
+
+
+@dataclass(frozen=True)
+class Blocks:
+    """The squares of P grouped size x size (about sigma wide): where coverage.nominal
+    "rich" looks for importance. cx, cy: the blocks' centres; the last row and column of
+    blocks may hold fewer squares."""
+
+    cx: np.ndarray
+    cy: np.ndarray
+    cell: float
+    size: int
+
+    @classmethod
+    def of(cls, grid: SquareGrid, sigma: float) -> "Blocks":
+        size = max(1, int(sigma / grid.cell + 1e-9))
+
+        def centres(origin, n):
+            starts = np.arange(0, n, size)
+            return origin + grid.cell * (starts + 0.5 * np.minimum(size, n - starts))
+        return cls(centres(grid.x0, grid.nx), centres(grid.y0, grid.ny), size * grid.cell, size)
 
 
 class ImportanceGrid:
@@ -75,6 +97,19 @@ class ImportanceGrid:
                                      int(i), self.sigma, self._radius,
                                      2.0 * math.sqrt(2.0) * self._radius)[:4]
 
+    def cell_moments(self, positions: np.ndarray, covering: np.ndarray | None = None) -> np.ndarray:
+        """Per drone, over its whole cell of the partition among the covering drones
+        (default all): (sum psi_k, sum psi_k chi_x, sum psi_k chi_y), shape (n, 3)."""
+        positions = np.ascontiguousarray(positions, dtype=float).reshape(-1, 2)
+        covering = covering_mask(covering, len(positions))
+        g = self.grid
+        return cell_moments(self.psi, g.x0, g.y0, g.cell, positions, covering)
+
+    def block_mass(self) -> tuple[Blocks, np.ndarray]:
+        """psi summed over Blocks.of(grid, sigma)."""
+        blocks = Blocks.of(self.grid, self.sigma)
+        return blocks, block_sums(self.psi, blocks.size)
+
     def team_sums(self, positions: np.ndarray, dt: float = 0.0) -> np.ndarray:
         """partition_sums of every drone, (n, 4); then, with dt > 0, decay over dt."""
         positions = np.asarray(positions, dtype=float).reshape(-1, 2)
@@ -114,6 +149,13 @@ def importance_model(params: MissionParameters):
         from .exact import ExactImportance
         return ExactImportance.from_parameters(params)
     return ImportanceGrid.from_parameters(params)
+
+
+def covering_mask(covering, n: int) -> np.ndarray:
+    """Which drones take part in the partition, as a bool array (None: all)."""
+    if covering is None:
+        return np.ones(n, dtype=np.bool_)
+    return np.ascontiguousarray(covering, dtype=np.bool_).reshape(n)
 
 
 def _merge_boxes(boxes: list[list[int]]) -> list[list[int]]:

@@ -169,6 +169,192 @@ def accumulate_hmax(hmax, x0, y0, cell, positions, sigma, radius):
     return boxes
 
 
+@njit(cache=True, nogil=True)
+def _owner(zx, zy, positions, covering):
+    """The covering drone nearest (zx, zy), ties to the lower index; -1 if none covers."""
+    best = -1
+    bd = math.inf
+    for k in range(positions.shape[0]):
+        if covering[k]:
+            dx = zx - positions[k, 0]
+            dy = zy - positions[k, 1]
+            d = dx * dx + dy * dy
+            if d < bd:
+                bd = d
+                best = k
+    return best
+
+
+@njit(cache=True, nogil=True)
+def cell_moments(psi, x0, y0, cell, positions, covering):
+    """Per drone, over its whole cell of the partition among the covering drones (every
+    square, no window; ties to the lower index): (sum psi_k, sum psi_k chi_x,
+    sum psi_k chi_y), shape (n, 3); zero for a drone that does not cover.
+
+    As in partition_window_sums, each row of a drone's cell is one range of columns,
+    found by bisection against every other covering drone's half-plane."""
+    nx, ny = psi.shape
+    n = positions.shape[0]
+    out = np.zeros((n, 3))
+    cy = np.empty(ny)
+    for b in range(ny):
+        cy[b] = y0 + cell * (b + 0.5)
+    dy = np.empty(ny)
+    for i in range(n):
+        if not covering[i]:
+            continue
+        px, py = positions[i, 0], positions[i, 1]
+        for b in range(ny):
+            dy[b] = cy[b] - py
+        for a in range(nx):
+            cx = x0 + cell * (a + 0.5)
+            dxa = cx - px
+            lo = 0
+            hi = ny
+            for k in range(n):
+                if k == i or not covering[k]:
+                    continue
+                ex = px - positions[k, 0]
+                ey = py - positions[k, 1]
+                lo, hi = _own_range(2.0 * ex * dxa + ex * ex + ey * ey, 2.0 * ey, dy, k < i,
+                                    lo, hi)
+                if lo >= hi:
+                    break
+            r0 = 0.0
+            r1 = 0.0
+            for b in range(lo, hi):
+                v = psi[a, b]
+                r0 += v
+                r1 += v * cy[b]
+            out[i, 0] += r0
+            out[i, 1] += r0 * cx
+            out[i, 2] += r1
+    return out
+
+
+@njit(cache=True, nogil=True)
+def block_sums(psi, size):
+    """psi summed over blocks of size x size squares (the last row and column of blocks
+    may be smaller): shape (ceil(nx / size), ceil(ny / size))."""
+    nx, ny = psi.shape
+    out = np.zeros(((nx + size - 1) // size, (ny + size - 1) // size))
+    for a in range(nx):
+        for b in range(ny):
+            out[a // size, b // size] += psi[a, b]
+    return out
+
+
+@njit(cache=True, nogil=True)
+def rich_targets(mass, cxs, cys, bcell, sigma, positions, covering, reach, out):
+    """For each covering drone, the block centre c of its own cell of the partition (the
+    block centres nearest it among the covering drones) that maximises
+    R(c) exp(-|c - p_i| / reach), R being the blocks' mass blurred by hbar (the decay rate
+    a drone at c would give, up to the constant delta A): richest soonest. Writes
+    (1, c_x, c_y) to out[i], or zeros when the cell holds no importance. cxs, cys: the
+    blocks' centres, bcell their (nominal) side."""
+    nbx, nby = mass.shape
+    n = positions.shape[0]
+    inv = bcell * bcell / (2.0 * sigma * sigma)
+    t = int(math.ceil(4.0 * sigma / bcell))        # hbar >= 3e-4 within the kernel
+    g = np.empty(2 * t + 1)
+    for k in range(-t, t + 1):
+        g[k + t] = math.exp(-inv * k * k)
+    tmp = np.zeros((nbx, nby))
+    for a in range(nbx):
+        for b in range(nby):
+            v = mass[a, b]
+            if v == 0.0:
+                continue
+            for k in range(max(0, a - t), min(nbx, a + t + 1)):
+                tmp[k, b] += g[k - a + t] * v
+    rate = np.zeros((nbx, nby))
+    for a in range(nbx):
+        for b in range(nby):
+            v = tmp[a, b]
+            if v == 0.0:
+                continue
+            for k in range(max(0, b - t), min(nby, b + t + 1)):
+                rate[a, k] += g[k - b + t] * v
+    best = np.full(n, -1.0)
+    for i in range(n):
+        out[i, 0] = 0.0
+        out[i, 1] = 0.0
+        out[i, 2] = 0.0
+    for a in range(nbx):
+        cx = cxs[a]
+        for b in range(nby):
+            r = rate[a, b]
+            if r <= 0.0:
+                continue
+            cy = cys[b]
+            i = _owner(cx, cy, positions, covering)
+            if i < 0:
+                continue
+            dx = cx - positions[i, 0]
+            dy = cy - positions[i, 1]
+            score = r * math.exp(-math.sqrt(dx * dx + dy * dy) / reach)
+            if score > best[i]:
+                best[i] = score
+                out[i, 0] = 1.0
+                out[i, 1] = cx
+                out[i, 2] = cy
+    return out
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def exact_block_mass(phi, x0, y0, cell, offsets, gx0, gy0, gcell, gnx, gny, size):
+    """phi summed by where its monitoring positions fall on the drone field's gnx x gny
+    squares (origin gx0, gy0, side gcell), grouped in blocks of size x size: block_sums of
+    the compression (6) of the current phi; monitoring positions outside P are left out."""
+    no, nx, ny = phi.shape
+    nbx = (gnx + size - 1) // size
+    nby = (gny + size - 1) // size
+    chunks = 8
+    part = np.zeros((chunks, nbx, nby))
+    for c in prange(chunks):
+        kb = np.empty(ny, np.int64)
+        for o in range(c, no, chunks):
+            ox = offsets[o, 0]
+            oy = offsets[o, 1]
+            for b in range(ny):
+                k = int(math.floor((y0 + cell * b - oy - gy0) / gcell))
+                kb[b] = k // size if 0 <= k < gny else -1
+            for a in range(nx):
+                ka = int(math.floor((x0 + cell * a - ox - gx0) / gcell))
+                if ka < 0 or ka >= gnx:
+                    continue
+                ka //= size
+                for b in range(ny):
+                    if kb[b] >= 0:
+                        part[c, ka, kb[b]] += phi[o, a, b]
+    return part.sum(axis=0)
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def exact_cell_moments(phi, x0, y0, cell, offsets, positions, covering):
+    """cell_moments over every cell of the exact model: phi (O, nx, ny) at the monitoring
+    positions zeta = (x0 + cell a, y0 + cell b) - offsets[o] (x0, y0: the first centres)."""
+    no, nx, ny = phi.shape
+    n = positions.shape[0]
+    part = np.zeros((no, n, 3))
+    for o in prange(no):
+        ox = offsets[o, 0]
+        oy = offsets[o, 1]
+        for a in range(nx):
+            zx = x0 + cell * a - ox
+            for b in range(ny):
+                v = phi[o, a, b]
+                if v == 0.0:
+                    continue
+                zy = y0 + cell * b - oy
+                k = _owner(zx, zy, positions, covering)
+                if k >= 0:
+                    part[o, k, 0] += v
+                    part[o, k, 1] += v * zx
+                    part[o, k, 2] += v * zy
+    return part.sum(axis=0)
+
+
 def warm_up(exact: bool = True) -> None:
     """Load (or compile) the kernels now, so that the first control step is not slowed;
     exact=False leaves out the exact model's (parallel) kernels."""
@@ -176,6 +362,9 @@ def warm_up(exact: bool = True) -> None:
     pos = np.array([[0.0, 0.0], [0.05, 0.05]])
     partition_window_sums(psi, -0.1, -0.1, 0.05, pos, 0, 0.05, 0.1, 1.0)
     accumulate_hmax(np.zeros((4, 4)), -0.1, -0.1, 0.05, pos, 0.05, 0.1)
+    cell_moments(psi, -0.1, -0.1, 0.05, pos, np.ones(2, np.bool_))
+    rich_targets(block_sums(psi, 2), np.array([-0.05, 0.05]), np.array([-0.05, 0.05]), 0.1,
+                 0.05, pos, np.ones(2, np.bool_), 1.0, np.zeros((2, 3)))
     if not exact:
         return
     phi, off = np.ones((2, 4, 4)), np.zeros((2, 2))
@@ -183,6 +372,8 @@ def warm_up(exact: bool = True) -> None:
         exact_pass(phi, -0.1, -0.1, 0.05, off, pos, -1, 0.05, 0.1, rate, np.zeros((2, 2, 4)),
                    np.zeros(2))
     exact_sum_within(phi, -0.1, -0.1, 0.05, off, pos[0], 0.1)
+    exact_cell_moments(phi, -0.1, -0.1, 0.05, off, pos, np.ones(2, np.bool_))
+    exact_block_mass(phi, -0.1, -0.1, 0.05, off, -0.1, -0.1, 0.05, 4, 4, 2)
 
 
 @njit(cache=True, nogil=True, parallel=True)

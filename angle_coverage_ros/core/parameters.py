@@ -19,6 +19,7 @@ COLLISION_MODES = ("all_within_radius", "nearest")
 TIMING_MODES = ("lock_step", "free_running")
 COMMAND_TYPES = ("twist", "twist_stamped")
 MODELS = ("compressed", "exact")
+NOMINALS = ("none", "centroid", "rich")
 
 # Terms with h below this are dropped (see importance.py for why this is exact for psi).
 H_CUTOFF = 1e-18
@@ -70,6 +71,16 @@ SPECS: tuple[Spec, ...] = (
     Spec("coverage.epsilon", "epsilon", "float", "input penalty epsilon of the QP"),
     Spec("coverage.model", "model", "str",
          "compressed (psi on the squares of P, the paper's V-A) or exact (phi on every 5-D cell)"),
+    Spec("coverage.nominal", "nominal", "str",
+         "nominal input u_nom of the QP objective eps |u - u_nom|^2 + w^2: none (the paper's "
+         "u_nom = 0), centroid (toward the importance-weighted centroid of the drone's whole "
+         "cell) or rich (toward where its cell's importance is richest, nearest first)"),
+    Spec("coverage.nominal_gain", "nominal_gain", "float",
+         "u_nom = nominal_gain * (target - p_i) before the speed cap [1/s]"),
+    Spec("coverage.nominal_speed", "nominal_speed", "float",
+         "cap on |u_nom| [m/s]; the input box still bounds u"),
+    Spec("coverage.nominal_horizon", "nominal_horizon", "float",
+         "rich: importance at distance d counts exp(-d / (nominal_speed * horizon)) [s]"),
     Spec("safety.collision_distance", "collision_distance", "float",
          "minimum distance d_ca between drones [m]"),
     Spec("safety.barrier_gain", "barrier_gain", "float",
@@ -135,6 +146,10 @@ class MissionParameters:
     a: float = 5.0
     epsilon: float = 1e-4
     model: str = "compressed"
+    nominal: str = "none"
+    nominal_gain: float = 5.0
+    nominal_speed: float = 0.7
+    nominal_horizon: float = 1.0
     collision_distance: float = 0.5
     barrier_gain: float = 5.0
     collision_mode: str = "all_within_radius"
@@ -269,6 +284,7 @@ def validate(p: MissionParameters) -> None:
         if not p.velocity_max[k] >= 0.0:
             _fail("velocity_max", list(p.velocity_max), "must be >= 0 (hovering must be allowed)")
     for attr in ("sigma", "delta", "gamma", "a", "epsilon", "barrier_gain", "dt", "duration",
+                 "nominal_gain", "nominal_speed", "nominal_horizon",
                  "input_timeout", "command_timeout", "lockstep_timeout", "visualization_period",
                  "checkpoint_period"):
         if not getattr(p, attr) > 0:
@@ -286,6 +302,8 @@ def validate(p: MissionParameters) -> None:
         _fail("solver", p.solver, "must be one of " + ", ".join(SOLVERS))
     if p.model not in MODELS:
         _fail("model", p.model, "must be one of " + ", ".join(MODELS))
+    if p.nominal not in NOMINALS:
+        _fail("nominal", p.nominal, "must be one of " + ", ".join(NOMINALS))
     if p.collision_mode not in COLLISION_MODES:
         _fail("collision_mode", p.collision_mode, "must be one of " + ", ".join(COLLISION_MODES))
     if p.timing not in TIMING_MODES:

@@ -1,6 +1,6 @@
 """The per-drone QP (8): soft coverage row (7), input box and collision-avoidance rows.
 
-Variables x = (u_x, u_y, w). minimise eps |u|^2 + w^2 subject to
+Variables x = (u_x, u_y, w). minimise eps |u - u_nom|^2 + w^2 subject to
     xi1 . u + xi2 >= w                               (soft: w is free)
     2 (p_i - p_j) . u + share * beta(b_ij) >= 0      for each neighbour j, b_ij = |p_i - p_j|^2 - d_ca^2
     u_min <= u <= u_max
@@ -15,6 +15,10 @@ x_lo <= x + dt u_x because x + dt u_x - x_lo >= (1 - barrier_gain dt)(x - x_lo) 
 When the rows cannot all hold (only possible once some b_ij < 0, since u = 0 meets every
 row with b_ij >= 0), or a solver fails, the drone brakes to u = 0 (hover): it never moves
 toward anyone, and the result says so. No exception leaves solve(), no NaN is returned.
+
+u_nom is the nominal input (docs/design.md, "A nominal input"): 0 is the paper's (8); a
+nonzero u_nom only adds the linear term -2 eps u_nom . u to the objective, so every row and
+its guarantee is unchanged.
 """
 from __future__ import annotations
 
@@ -114,8 +118,10 @@ class CoverageQP:
                     h.append(half * (d2 - d2ca))
         return G, h
 
-    def solve(self, xi1: np.ndarray, xi2: float, positions: np.ndarray, i: int) -> QPResult:
-        """u_i of (8); never raises, never returns a non-finite command.
+    def solve(self, xi1: np.ndarray, xi2: float, positions: np.ndarray, i: int,
+              u_nom: tuple[float, float] | None = None) -> QPResult:
+        """u_i of (8), with the nominal input u_nom (None: 0, the paper's); never raises,
+        never returns a non-finite command.
 
         When the closed-form optimum of the soft problem (7) meets the box and every
         collision row it is the optimum of (8) too (the feasible set only shrank), so the
@@ -125,17 +131,23 @@ class CoverageQP:
             pts = np.asarray(positions, dtype=float).tolist()
             x1, x2 = float(xi1[0]), float(xi1[1])
             xi2 = float(xi2)
+            n0, n1 = (0.0, 0.0) if u_nom is None else (float(u_nom[0]), float(u_nom[1]))
             if not (math.isfinite(x1) and math.isfinite(x2) and math.isfinite(xi2)
+                    and math.isfinite(n0) and math.isfinite(n1)
                     and all(math.isfinite(c) for pt in pts for c in pt)):
                 return self._brake("non-finite input")
             rows_G, rows_h = self._rows(pts, i)
             lo, hi = self.input_bounds(*pts[i])
             if self.closed_form_first:
-                u0, u1 = _closed_form(x1, x2, xi2, self.epsilon)
+                if u_nom is None:
+                    u0, u1 = _closed_form(x1, x2, xi2, self.epsilon)
+                else:
+                    u0, u1 = _closed_form_nominal(x1, x2, xi2, self.epsilon, n0, n1)
                 if (lo[0] <= u0 <= hi[0] and lo[1] <= u1 <= hi[1]
                         and all(g0 * u0 + g1 * u1 <= hk for (g0, g1), hk in zip(rows_G, rows_h))):
                     return QPResult(np.array([u0, u1]), min(0.0, x1 * u0 + x2 * u1 + xi2))
-            x = _SOLVE[self.solver](self.epsilon, (x1, x2, xi2), rows_G, rows_h, lo, hi)
+            x = _SOLVE[self.solver](self.epsilon, (x1, x2, xi2), rows_G, rows_h, lo, hi,
+                                    (n0, n1))
             if x is None or not all(math.isfinite(v) for v in x):
                 return self._brake(f"{self.solver}: no solution (rows infeasible)")
             u0, u1, w = float(x[0]), float(x[1]), float(x[2])
@@ -178,12 +190,37 @@ def _closed_form(x1: float, x2: float, xi2: float, epsilon: float) -> tuple[floa
     return s * x1, s * x2
 
 
+def closed_form_nominal(xi1: np.ndarray, xi2: float, epsilon: float,
+                        u_nom: np.ndarray) -> tuple[np.ndarray, float]:
+    """The QP with objective eps |u - u_nom|^2 + w^2, without box and safety rows:
+    u = u_nom if xi1 . u_nom + xi2 >= 0, else u = u_nom - s xi1 with
+    s = (xi1 . u_nom + xi2) / (eps + |xi1|^2); w = min(0, xi1 . u + xi2)."""
+    x1, x2 = float(xi1[0]), float(xi1[1])
+    u0, u1 = _closed_form_nominal(x1, x2, float(xi2), epsilon, float(u_nom[0]), float(u_nom[1]))
+    return np.array([u0, u1]), min(0.0, x1 * u0 + x2 * u1 + xi2)
+
+
+def _closed_form_nominal(x1, x2, xi2, epsilon, n0, n1) -> tuple[float, float]:
+    c = x1 * n0 + x2 * n1 + xi2
+    if c >= 0:
+        return n0, n1
+    s = c / (epsilon + x1 * x1 + x2 * x2)
+    return n0 - s * x1, n1 - s * x2
+
+
 # -- solver back ends ---------------------------------------------------------------------
-# Each gets xi = (xi1_x, xi1_y, xi2), the collision rows G u <= h (lists) and the box on u,
-# and returns x = (u_x, u_y, w) or None. The coverage row is -xi1 . u + w <= xi2.
+# Each gets xi = (xi1_x, xi1_y, xi2), the collision rows G u <= h (lists), the box on u and
+# the nominal input, and returns x = (u_x, u_y, w) or None. The coverage row is
+# -xi1 . u + w <= xi2; the objective 1/2 x'Hx + q'x with q = (-2 eps u_nom, 0).
 
 def _hessian(eps: float) -> np.ndarray:
     return np.diag([2.0 * eps, 2.0 * eps, 2.0])
+
+
+def _linear(eps: float, u_nom) -> np.ndarray:
+    if u_nom[0] == 0.0 and u_nom[1] == 0.0:
+        return np.zeros(3)          # the paper's objective, exactly as the solvers had it
+    return np.array([-2.0 * eps * u_nom[0], -2.0 * eps * u_nom[1], 0.0])
 
 
 def _stacked_rows(xi, G, h, lo, hi, with_box=True):
@@ -202,26 +239,26 @@ def _stacked_rows(xi, G, h, lo, hi, with_box=True):
     return C, b
 
 
-def _quadprog(eps, xi, G, h, lo, hi):
+def _quadprog(eps, xi, G, h, lo, hi, u_nom=(0.0, 0.0)):
     import quadprog
     C, b = _stacked_rows(xi, G, h, lo, hi)
     try:  # quadprog: min 1/2 x'Hx - a'x  s.t.  C'x >= b
-        return quadprog.solve_qp(_hessian(eps), np.zeros(3), -C.T, -b, 0)[0]
+        return quadprog.solve_qp(_hessian(eps), -_linear(eps, u_nom), -C.T, -b, 0)[0]
     except ValueError:  # "constraints are inconsistent, no solution"
         return None
 
 
-def _daqp(eps, xi, G, h, lo, hi):
+def _daqp(eps, xi, G, h, lo, hi, u_nom=(0.0, 0.0)):
     import daqp
     C, b = _stacked_rows(xi, G, h, lo, hi, with_box=False)
     upper = np.concatenate([hi, b])           # the first two bounds are simple bounds on u
     lower = np.concatenate([lo, np.full(len(b), -1e30)])
-    x, _, flag, _ = daqp.solve(_hessian(eps), np.zeros(3), C, upper, lower,
+    x, _, flag, _ = daqp.solve(_hessian(eps), _linear(eps, u_nom), C, upper, lower,
                                np.zeros(len(upper), dtype=np.int32))
     return np.asarray(x) if flag >= 1 else None
 
 
-def _cvxopt(eps, xi, G, h, lo, hi):
+def _cvxopt(eps, xi, G, h, lo, hi, u_nom=(0.0, 0.0)):
     from cvxopt import matrix, solvers
     C, b = _stacked_rows(xi, G, h, lo, hi)
     # The optimum is flat in u (eps is small), so the duality-gap test stops early unless
@@ -231,7 +268,8 @@ def _cvxopt(eps, xi, G, h, lo, hi):
         opts = {"show_progress": False, "abstol": tol, "reltol": tol, "feastol": tol,
                 "maxiters": 200}
         try:
-            sol = solvers.qp(matrix(_hessian(eps) * scale), matrix(np.zeros(3)), matrix(C),
+            sol = solvers.qp(matrix(_hessian(eps) * scale), matrix(_linear(eps, u_nom) * scale),
+                             matrix(C),
                              matrix(b), options=opts)
         except (ValueError, ArithmeticError):
             continue
@@ -243,7 +281,7 @@ def _cvxopt(eps, xi, G, h, lo, hi):
     return None
 
 
-def _osqp(eps, xi, G, h, lo, hi):
+def _osqp(eps, xi, G, h, lo, hi, u_nom=(0.0, 0.0)):
     import osqp
     from scipy import sparse
     C, b = _stacked_rows(xi, G, h, lo, hi, with_box=False)
@@ -251,7 +289,8 @@ def _osqp(eps, xi, G, h, lo, hi):
     l = np.concatenate([np.full(len(b), -np.inf), lo])
     u = np.concatenate([b, hi])
     solver = osqp.OSQP()
-    solver.setup(sparse.csc_matrix(np.triu(_hessian(eps))), np.zeros(3), sparse.csc_matrix(A), l, u,
+    solver.setup(sparse.csc_matrix(np.triu(_hessian(eps))), _linear(eps, u_nom),
+                 sparse.csc_matrix(A), l, u,
                  eps_abs=1e-12, eps_rel=1e-12, max_iter=50000, polishing=False, verbose=False)
     res = solver.solve(raise_error=False)
     if res.info.status_val not in (1, 2):  # solved, solved inaccurate

@@ -192,36 +192,45 @@ def read_importance(msg: Float64MultiArray, grid: SquareGrid) -> tuple[np.ndarra
     return psi, float(t)
 
 
+def sums_width(p: MissionParameters) -> int:
+    """Values per drone on /coverage_sums: the four sums of (5), and with a nominal input
+    the drone's three nominal moments (mass, mass x, mass y; core/controller.py)."""
+    return 4 if p.nominal == "none" else 7
+
+
 def coverage_sums_message(sums: np.ndarray, t_ns: int, J: float, J_near: float) -> Float64MultiArray:
     msg = Float64MultiArray()
-    n = len(sums)
-    msg.layout.dim = [MultiArrayDimension(label="drone", size=n, stride=4 * n),
-                      MultiArrayDimension(label="sum", size=4, stride=4)]
+    sums = np.asarray(sums, dtype=float)
+    n, width = sums.shape
+    msg.layout.dim = [MultiArrayDimension(label="drone", size=n, stride=width * n),
+                      MultiArrayDimension(label="sum", size=width, stride=width)]
     msg.layout.data_offset = SUMS_META
-    data = np.concatenate(([t_ns * 1e-9, J, J_near], np.asarray(sums, dtype=float).ravel()))
+    data = np.concatenate(([t_ns * 1e-9, J, J_near], sums.ravel()))
     buf = array.array("d")
     buf.frombytes(data.tobytes())
     msg.data = buf
     return msg
 
 
-def read_coverage_sums(msg: Float64MultiArray, n: int) -> tuple[np.ndarray, float, float, float]:
-    """(sums (n, 4), stamp [s], J, J_near) from a coverage-sums message; ValueError naming
-    what is wrong."""
+def read_coverage_sums(msg: Float64MultiArray, n: int,
+                       width: int = 4) -> tuple[np.ndarray, float, float, float]:
+    """(sums (n, width), stamp [s], J, J_near) from a coverage-sums message; ValueError
+    naming what is wrong."""
     dims = msg.layout.dim
     if len(dims) != 2 or (dims[0].label, dims[1].label) != ("drone", "sum"):
         raise ValueError("layout must have two dims labelled drone and sum")
-    if (int(dims[0].size), int(dims[1].size)) != (n, 4):
-        raise ValueError(f"sums are {dims[0].size} x {dims[1].size}, expected {n} drones x 4")
-    if msg.layout.data_offset != SUMS_META or len(msg.data) != SUMS_META + 4 * n:
-        raise ValueError(f"data must hold {SUMS_META} header values and {4 * n} sums")
+    if (int(dims[0].size), int(dims[1].size)) != (n, width):
+        raise ValueError(f"sums are {dims[0].size} x {dims[1].size}, expected {n} drones x {width}")
+    if msg.layout.data_offset != SUMS_META or len(msg.data) != SUMS_META + width * n:
+        raise ValueError(f"data must hold {SUMS_META} header values and {width * n} sums")
     data = np.frombuffer(msg.data, dtype=float) if isinstance(msg.data, array.array) \
         else np.asarray(msg.data, dtype=float)
     if not np.isfinite(data).all():
         raise ValueError("sums, stamp and J must be finite")
-    sums = data[SUMS_META:].reshape(n, 4)
-    if (sums[:, 0] < 0).any() or (sums[:, 3] < 0).any() or data[1] < 0 or data[2] < 0:
-        raise ValueError("sum h phi, sum h^2 phi, J and J_near must be >= 0")
+    sums = data[SUMS_META:].reshape(n, width)
+    if (sums[:, 0] < 0).any() or (sums[:, 3] < 0).any() or data[1] < 0 or data[2] < 0 \
+            or (width > 4 and (sums[:, 4] < 0).any()):
+        raise ValueError("sum h phi, sum h^2 phi, the nominal mass, J and J_near must be >= 0")
     return sums.copy(), float(data[0]), float(data[1]), float(data[2])
 
 

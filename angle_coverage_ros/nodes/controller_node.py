@@ -28,7 +28,7 @@ from .common import (COVERAGE_SUMS_TOPIC, DIAGNOSTICS_TOPIC, IMPORTANCE_QOS, IMP
                      STATE_QOS, STEADY_CLOCK, TEAM_STATUS_TOPIC, command_class, command_message,
                      controller_health_message, declare_mission_parameters, expected_readers,
                      node_parameter, pose_topic, read_coverage_sums, read_importance, read_pose,
-                     read_team_status, readers_matched)
+                     read_team_status, readers_matched, sums_width)
 from .warnings import RateLimitedWarnings
 
 
@@ -92,7 +92,7 @@ class ControllerNode(Node):
 
     def on_sums(self, msg: Float64MultiArray):
         try:
-            sums, t, _, _ = read_coverage_sums(msg, self.params.n)
+            sums, t, _, _ = read_coverage_sums(msg, self.params.n, sums_width(self.params))
         except ValueError as e:
             self.warn(COVERAGE_SUMS_TOPIC, str(e))
             return None
@@ -162,7 +162,8 @@ class ControllerNode(Node):
 
     def publish_command(self, positions: np.ndarray, t_ns: int):
         if self.exact:
-            result, _ = self.controller.command_from_sums(self.sums, self.scale, positions, self.i)
+            result, _ = self.controller.command_from_sums(self.sums[:4], self.scale, positions,
+                                                          self.i, self.sums[4:])
         else:
             result, _ = self.controller.command(self.importance, positions, self.i, self.covering)
         if result.fallback:

@@ -29,6 +29,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from diagnostic_msgs.msg import DiagnosticArray
 
 from ..core.checkpoint import BackgroundCheckpoints, CheckpointError, load_checkpoint, save_checkpoint
+from ..core.controller import NominalInput
 from ..core.importance import importance_model
 from ..core.kernels import warm_up
 from ..core.parameters import ParameterError
@@ -55,6 +56,7 @@ class ImportanceNode(Node):
         self.t_ns: int | None = None          # time psi belongs to (None: no poses yet)
         self.served_ns = -1                   # exact: the last round whose sums went out
         self.covering = np.ones(p.n, dtype=bool)
+        self.nominal = NominalInput.from_parameters(p)   # exact: each drone's moments go out too
         self.writer = (BackgroundCheckpoints(p.checkpoint_path, p)
                        if self.exact and p.checkpoint_path else None)
         self.positions: np.ndarray | None = None   # poses at t_ns, held until the next set
@@ -226,7 +228,14 @@ class ImportanceNode(Node):
         near = (self.importance.objective_near(positions[0], 2.0 * self.params.sigma)
                 if len(positions) and np.isfinite(positions[0]).all() else 0.0)
         covering = self.covering if len(positions) == self.params.n else None
+        if self.nominal.active:     # from phi before this round's decay, as offline
+            known = np.isfinite(positions).all(axis=1)
+            team = known if covering is None else known & covering
+            moments = self.nominal.moments(self.importance, np.where(known[:, None], positions, 0.0),
+                                           team)
         sums = self.importance.covering_sums(positions, covering, self.params.dt)
+        if self.nominal.active:
+            sums = np.hstack([sums, moments])
         self.served_ns, self.t_ns, self.positions = t_ns, t_ns + self.dt_ns, positions
         out = [coverage_sums_message(np.nan_to_num(sums), t_ns, J, near), Float64(data=J)]
         return self.publish_round(t_ns, positions, out)

@@ -8,7 +8,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -64,13 +64,21 @@ def wall_distances(positions: np.ndarray, params: MissionParameters) -> np.ndarr
 def run_mission(params: MissionParameters, duration: float | None = None, dt: float | None = None,
                 solver: str | None = None,
                 progress: Callable[[float, float, float], None] | None = None,
-                controller: str = "proposed", seed: int = 0) -> tuple[MissionRecord, dict]:
+                controller: str = "proposed", seed: int = 0,
+                losses: Sequence[tuple[int, float]] = ()) -> tuple[MissionRecord, dict]:
     """Fly the mission and record it; returns the record and facts about the field.
 
-    controller: "proposed" (the paper's angle-aware controller), "angle_unaware" (the
-    paper's [16]: the same QP on ground-plane importance, core/baselines.py), "lawnmower" or
-    "random" (seeded by `seed`). Whatever flies, the angle-aware psi is integrated along and
-    J, J_near are its, so every controller is measured by the same objective."""
+    controller: "proposed" (the angle-aware controller; coverage.nominal chooses the paper's
+    or one with a nominal input), "angle_unaware" (the paper's [16]: the same QP on
+    ground-plane importance, core/baselines.py), "lawnmower" or "random" (seeded by `seed`).
+    Whatever flies, the angle-aware psi is integrated along and J, J_near are its, so every
+    controller is measured by the same objective.
+
+    losses: (drone 1..n, mission time T) pairs: from T on that drone stays where it is (an
+    obstacle that still photographs what is under it, as a held drone in the ROS graph);
+    the angle-aware controllers leave it out of the partition, the scripted ones lose its
+    track."""
+    loss_times = lost_drone_times(losses, params.n)
     duration = params.duration if duration is None else duration
     dt = params.dt if dt is None else dt
     if dt != params.dt or duration != params.duration or (solver and solver != params.solver):
@@ -90,6 +98,8 @@ def run_mission(params: MissionParameters, duration: float | None = None, dt: fl
         raise ValueError(f"controller {controller!r}: must be one of {', '.join(CONTROLLERS)}")
     if info.get("controller") != "angle_unaware":
         controls_on = importance          # the importance the controller reads
+    info["losses"] = [{"drone": i + 1, "t": float(loss_times[i])}
+                      for i in np.flatnonzero(np.isfinite(loss_times))]
     steps = int(round(duration / dt))
     n = params.n
     pos = params.initial_positions_array()
@@ -106,15 +116,21 @@ def run_mission(params: MissionParameters, duration: float | None = None, dt: fl
             rec.psi_snapshots[float(rec.t[k])] = importance.per_square()
         t0 = time.perf_counter()
         step = dt if k < steps else 0.0
+        lost = loss_times <= rec.t[k] + 1e-9 * dt
+        covering = ~lost if lost.any() else None
         if controls_on is importance and isinstance(controller, DroneController):
-            results = controller.team_commands(importance, pos, step)   # decays it too
+            results = controller.team_commands(importance, pos, step, covering)   # decays it too
         else:
-            results = controller.team_commands(controls_on, pos)
+            if isinstance(controller, DroneController):
+                results = controller.team_commands(controls_on, pos, 0.0, covering)
+            else:
+                results = controller.team_commands(controls_on, pos)
             if step:
                 importance.decay(pos, dt)
                 if controls_on is not importance:
                     controls_on.decay(pos, dt)
         u = np.array([r.u for r in results])
+        u[lost] = 0.0
         rec.step_seconds[k] = time.perf_counter() - t0
         rec.commands[k] = u
         for i, r in enumerate(results):
@@ -126,6 +142,18 @@ def run_mission(params: MissionParameters, duration: float | None = None, dt: fl
             progress(rec.t[k], duration, rec.J[k] / info["J0"] if info["J0"] else 0.0)
         pos = pos + dt * u
     return rec, info
+
+
+def lost_drone_times(losses: Sequence[tuple[int, float]], n: int) -> np.ndarray:
+    """Mission time each drone is lost at (inf: never), from (drone 1..n, T) pairs."""
+    times = np.full(n, np.inf)
+    for drone, t in losses:
+        if isinstance(drone, bool) or not isinstance(drone, (int, np.integer)) or not 1 <= drone <= n:
+            raise ValueError(f"lost drone {drone!r}: must be an integer in 1..{n}")
+        if not (isinstance(t, (int, float)) and math.isfinite(t) and t >= 0):
+            raise ValueError(f"loss time {t!r} of drone {drone}: must be a finite time >= 0 s")
+        times[drone - 1] = min(times[drone - 1], float(t))
+    return times
 
 
 def summarise(rec: MissionRecord, info: dict, params: MissionParameters, duration: float, dt: float,
@@ -144,11 +172,13 @@ def summarise(rec: MissionRecord, info: dict, params: MissionParameters, duratio
         "mean_step_ms": float(steps.mean() * 1e3),
         "solver": solver, "collision_mode": params.collision_mode, "model": params.model,
         "controller": info.get("controller", "proposed"),
+        "nominal": params.nominal if info.get("controller", "proposed") == "proposed" else None,
         **({"seed": info["seed"]} if "seed" in info else {}),
         "t_J_0.1": first_time(rec.t, rec.J <= 0.1 * info["J0"]),
         "t_J_0.05": first_time(rec.t, rec.J <= 0.05 * info["J0"]),
         "distance_flown": np.linalg.norm(np.diff(rec.positions, axis=0), axis=-1).sum(0).tolist(),
         "qp_fallbacks": rec.fallbacks,
+        "losses": info.get("losses", []),
         "restarts": 0,                      # offline: no process can die
         "qp_fallback_examples": rec.fallback_reasons,
     }
