@@ -565,6 +565,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.model is not None:
             params = params.replace(model=args.model)
             overrides.append(f"coverage.model:={args.model}")
+        if params.importance_map:       # absolute: the nodes need not know the file's folder
+            overrides.append(f"target.importance_map:={params.importance_map}")
     except ParameterError as e:
         print(f"angle-coverage-launch: {args.config}: {e}", file=sys.stderr)
         return 2

@@ -24,6 +24,7 @@
       cell_theta_h_deg: 6.0
       cell_theta_v_deg: 6.0
       initial_importance: 1.0        # phi_j(t0) for every cell
+      importance_map: ""             # weights w(x, y) of the target's x-y cells, .npy or grayscale PNG ("" for uniform)
     coverage:
       sigma: 0.1                     # width of the performance function h (1)
       delta: 5.0                     # importance decay rate (2)

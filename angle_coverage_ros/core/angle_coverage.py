@@ -3,6 +3,10 @@ angle coverage C(t), the fraction of the m cells photographed well enough (phi_j
 PHOTOGRAPHED), and J_phi(t), the exact objective, against which a compressed run's J_psi(t)
 is measured.
 
+With an importance map (core/sites.py) a cell is photographed when phi_j <= PHOTOGRAPHED
+phi_j(t0), and C weighs each cell by phi_j(t0): C = sum of phi_j(t0) over photographed cells
+/ sum of phi_j(t0), so cells of weight 0 do not count (DESIGN.md section 7).
+
 The drones are held at p(t_k) over each step, as the simulators integrate. Terms with h <
 1e-6 are skipped (exact.H_EXACT): over a 40 s mission at dt = 0.1 that leaves each phi_j
 high by at most 2e-4 relative, against the factor 10 that separates "photographed" from not.
@@ -12,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from .exact import ExactImportance
-from .kernels import count_at_most
+from .kernels import count_at_most, photographed_per_point
 from .parameters import MissionParameters
 
 PHOTOGRAPHED = 0.1     # phi_j <= 0.1: photographed well enough from that angle
@@ -20,13 +24,22 @@ PHOTOGRAPHED = 0.1     # phi_j <= 0.1: photographed well enough from that angle
 
 def exact_along(params: MissionParameters, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(J_phi, C) at every row of positions (steps, n, 2): row 0 at t = 0, row k after k steps."""
+    from .sites import load_importance_map
     exact = ExactImportance(params)
+    w = load_importance_map(params)
+    if w is not None:
+        phi0 = np.ascontiguousarray(params.initial_importance * w)
+        total0 = float(phi0.sum()) * exact.shape[0]
     J, C = np.zeros(len(positions)), np.zeros(len(positions))
     for k in range(len(positions)):
         if k:
             exact.decay(positions[k - 1], params.dt)
         J[k] = exact.objective()
-        C[k] = count_at_most(exact.phi, PHOTOGRAPHED) / exact.field.m
+        if w is None:
+            C[k] = count_at_most(exact.phi, PHOTOGRAPHED) / exact.field.m
+        else:
+            counts = photographed_per_point(exact.phi, phi0, PHOTOGRAPHED)
+            C[k] = float((counts * phi0).sum()) / total0 if total0 > 0 else 0.0
     return J, C
 
 

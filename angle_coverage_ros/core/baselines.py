@@ -24,7 +24,9 @@ def ground_plane_importance(p: MissionParameters) -> tuple[ImportanceGrid, float
     (x0, x1), (y0, y1) = p.target_x_range, p.target_y_range
     grid = SquareGrid(x0, y0, p.target_cell_xy, cell_count(x0, x1, p.target_cell_xy),
                       cell_count(y0, y1, p.target_cell_xy))
-    psi = np.full(grid.shape, p.initial_importance)
+    from .sites import load_importance_map
+    w = load_importance_map(p)
+    psi = np.full(grid.shape, p.initial_importance) if w is None else p.initial_importance * w
     weight = field.m / grid.l
     return ImportanceGrid(grid, psi, field.cell_volume * weight, p.sigma, p.delta), p.gamma
 
@@ -47,13 +49,21 @@ def _top_speed_towards(d: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndar
 
 
 def monitoring_box(p: MissionParameters) -> tuple[float, float, float, float]:
-    """The rectangle holding every cell's monitoring position zeta, within P."""
+    """The rectangle holding every cell's monitoring position zeta, within P; with an
+    importance map, of the cells whose weight is positive (what a survey planner would
+    cover). zeta = (x, y) - offset, so per axis the box is the points' range minus the
+    offsets' range."""
+    from .sites import load_importance_map
     field = VirtualField.from_parameters(p)
     off = field.view_offsets().reshape(-1, 2)
-    x0 = max(p.field_x_range[0], field.xs.min() - off[:, 0].max())
-    x1 = min(p.field_x_range[1], field.xs.max() - off[:, 0].min())
-    y0 = max(p.field_y_range[0], field.ys.min() - off[:, 1].max())
-    y1 = min(p.field_y_range[1], field.ys.max() - off[:, 1].min())
+    xs, ys = field.xs, field.ys
+    w = load_importance_map(p)
+    if w is not None:
+        xs, ys = xs[(w > 0).any(axis=1)], ys[(w > 0).any(axis=0)]
+    x0 = max(p.field_x_range[0], xs.min() - off[:, 0].max())
+    x1 = min(p.field_x_range[1], xs.max() - off[:, 0].min())
+    y0 = max(p.field_y_range[0], ys.min() - off[:, 1].max())
+    y1 = min(p.field_y_range[1], ys.max() - off[:, 1].min())
     return x0, x1, y0, y1
 
 

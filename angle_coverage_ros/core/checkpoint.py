@@ -33,8 +33,11 @@ class CheckpointError(ValueError):
 
 def fingerprint(p: MissionParameters) -> str:
     values = p.to_dict()
-    return hashlib.sha256(json.dumps({k: values[k] for k in FIELD_KEYS}, sort_keys=True)
-                          .encode()).hexdigest()
+    keyed = {k: values[k] for k in FIELD_KEYS}
+    if p.importance_map:    # the map's contents, not its path; a uniform site keeps its print
+        from .sites import load_importance_map
+        keyed["target.importance_map"] = _checksum(load_importance_map(p))
+    return hashlib.sha256(json.dumps(keyed, sort_keys=True).encode()).hexdigest()
 
 
 def _checksum(a: np.ndarray) -> str:

@@ -39,7 +39,13 @@ class ExactImportance:
         self.offsets = np.ascontiguousarray(field.view_offsets().reshape(-1, 2))
         self.shape = (len(self.offsets), len(field.xs), len(field.ys))
         if phi is None:
-            self.phi = np.full(self.shape, float(params.initial_importance))
+            from .sites import load_importance_map
+            w = load_importance_map(params)
+            if w is None:
+                self.phi = np.full(self.shape, float(params.initial_importance))
+            else:       # phi_j(t0) = initial_importance w(x_j, y_j) at every view offset
+                self.phi = np.empty(self.shape)
+                self.phi[:] = float(params.initial_importance) * w
         else:
             if phi.shape != self.shape:
                 raise ValueError(f"phi has shape {phi.shape}, the exact model {self.shape}")
@@ -54,8 +60,9 @@ class ExactImportance:
     def from_parameters(cls, p: MissionParameters) -> tuple["ExactImportance", dict]:
         model = cls(p)
         f = model.field
-        info = {"m": f.m, "l": f.m, "A": f.cell_volume,
-                "J0": f.m * p.initial_importance * f.cell_volume, "cells_outside": 0}
+        J0 = (f.m * p.initial_importance * f.cell_volume if not p.importance_map
+              else f.cell_volume * model._total)
+        info = {"m": f.m, "l": f.m, "A": f.cell_volume, "J0": J0, "cells_outside": 0}
         return model, info
 
     def copy(self) -> "ExactImportance":

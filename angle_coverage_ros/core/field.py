@@ -200,6 +200,25 @@ def compress_importance(field: VirtualField, grid: SquareGrid,
     return Compression(flat.reshape(grid.shape), outside_cells, outside_mass)
 
 
+def compress_target_map(field: VirtualField, grid: SquareGrid, phi0: np.ndarray) -> Compression:
+    """(6) for phi_j(t0) = phi0[ix, iy], a function of the cell's target point only (an
+    importance map): per view offset o the squares are an x bin times a y bin, so psi =
+    sum_o Hx_o^T phi0 Hy_o with Hx_o, Hy_o the 0/1 bin matrices; this adds phi0[a, b] into
+    square (ix_o[a], iy_o[b]) directly, m additions and no m-sized array.
+    cells_outside counts only cells with phi0 > 0 (the others carry nothing to drop)."""
+    from .kernels import bin_target_map
+    phi0 = np.ascontiguousarray(phi0, dtype=float)
+    if phi0.shape != (len(field.xs), len(field.ys)):
+        raise ValueError(f"phi0 has shape {phi0.shape}, the target's x-y cells "
+                         f"{(len(field.xs), len(field.ys))}")
+    off = field.view_offsets().reshape(-1, 2)
+    ix = np.ascontiguousarray(grid.bin_index(field.xs[None, :] - off[:, :1], 0))
+    iy = np.ascontiguousarray(grid.bin_index(field.ys[None, :] - off[:, 1:], 1))
+    psi = np.zeros(grid.shape)
+    cells_out, mass_out = bin_target_map(phi0, ix, iy, psi)
+    return Compression(psi, int(cells_out), float(mass_out))
+
+
 def _histogram_rows(idx: np.ndarray, n: int) -> np.ndarray:
     """Per row of idx, the count of each value 0..n-1 (-1 ignored): shape (rows, n)."""
     rows = idx.shape[0]

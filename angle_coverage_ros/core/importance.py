@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from .field import SquareGrid, VirtualField, compress_importance
+from .field import SquareGrid, VirtualField, compress_importance, compress_target_map
 from .kernels import accumulate_hmax, partition_window_sums
 from .parameters import H_CUTOFF, MissionParameters
 
@@ -32,11 +32,20 @@ class ImportanceGrid:
 
     @classmethod
     def from_parameters(cls, p: MissionParameters) -> tuple["ImportanceGrid", dict]:
-        """Compress phi(t0) onto the grid; also return facts about the compression."""
+        """Compress phi(t0) onto the grid; also return facts about the compression.
+        With target.importance_map, phi_j(t0) = initial_importance w(x_j, y_j) and
+        cells_outside counts the cells of positive weight seen only from outside P."""
+        from .sites import load_importance_map
         field, grid = VirtualField.from_parameters(p), SquareGrid.from_parameters(p)
-        comp = compress_importance(field, grid, p.initial_importance)
-        info = {"m": field.m, "l": grid.l, "A": field.cell_volume,
-                "J0": field.m * p.initial_importance * field.cell_volume,
+        w = load_importance_map(p)
+        if w is None:
+            comp = compress_importance(field, grid, p.initial_importance)
+            J0 = field.m * p.initial_importance * field.cell_volume
+        else:
+            phi0 = p.initial_importance * w
+            comp = compress_target_map(field, grid, phi0)
+            J0 = field.cell_volume * (field.m // phi0.size) * float(phi0.sum())
+        info = {"m": field.m, "l": grid.l, "A": field.cell_volume, "J0": J0,
                 "cells_outside": comp.cells_outside}
         return cls(grid, comp.psi, field.cell_volume, p.sigma, p.delta), info
 

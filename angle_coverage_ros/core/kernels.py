@@ -196,6 +196,47 @@ def count_at_most(x, threshold):
     return total
 
 
+@njit(cache=True, nogil=True, parallel=True)
+def photographed_per_point(phi, phi0, fraction):
+    """For each target point (a, b), how many of its O cells phi[o, a, b] (layout (O, nx, ny))
+    are at most fraction * phi0[a, b]; points with phi0 = 0 count none. Rows in parallel,
+    so every count is an integer and the result does not depend on the threads."""
+    n_off, nx, ny = phi.shape
+    out = np.zeros((nx, ny), np.int64)
+    for a in prange(nx):
+        for o in range(n_off):
+            for b in range(ny):
+                w = phi0[a, b]
+                if w > 0.0 and phi[o, a, b] <= fraction * w:
+                    out[a, b] += 1
+    return out
+
+
+@njit(cache=True, nogil=True)
+def bin_target_map(phi0, ix, iy, psi):
+    """psi[ix[o, a], iy[o, b]] += phi0[a, b] for every view offset o, skipping cells whose
+    square index is -1 (monitoring position outside P): eq. (6) for phi(t0) that depends on
+    the target point only. Returns (cells with phi0 > 0 outside P, their phi0 summed)."""
+    n_off, nx = ix.shape
+    ny = iy.shape[1]
+    cells_out = 0
+    mass_out = 0.0
+    for o in range(n_off):
+        for a in range(nx):
+            ka = ix[o, a]
+            for b in range(ny):
+                w = phi0[a, b]
+                if w == 0.0:
+                    continue
+                kb = iy[o, b]
+                if ka < 0 or kb < 0:
+                    cells_out += 1
+                    mass_out += w
+                else:
+                    psi[ka, kb] += w
+    return cells_out, mass_out
+
+
 # -- the exact 5-D model ---------------------------------------------------------------------
 # phi is stored as (O, nx, ny): view offset o = (z, th_h, th_v) first, then the target's x and
 # y. Cell (o, a, b) has zeta = (xs[a], ys[b]) - offsets[o], so the cells a drone at p sees

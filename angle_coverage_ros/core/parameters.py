@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -63,6 +64,10 @@ SPECS: tuple[Spec, ...] = (
     Spec("target.cell_theta_h_deg", "cell_theta_h_deg", "float", "theta_h size of a cell [deg]"),
     Spec("target.cell_theta_v_deg", "cell_theta_v_deg", "float", "theta_v size of a cell [deg]"),
     Spec("target.initial_importance", "initial_importance", "float", "phi_j(t0) of every cell"),
+    Spec("target.importance_map", "importance_map", "str",
+         "weights w(x, y) >= 0 of the target's x-y cells, phi_j(t0) = initial_importance w: "
+         "a .npy array (nx, ny) or a grayscale PNG (north up), relative to the parameter "
+         "file's folder ('' for uniform)"),
     Spec("coverage.sigma", "sigma", "float", "width of the performance function h [m]"),
     Spec("coverage.delta", "delta", "float", "importance decay rate delta [1/s]"),
     Spec("coverage.gamma", "gamma", "float", "target value gamma of I_i"),
@@ -129,6 +134,7 @@ class MissionParameters:
     cell_theta_h_deg: float = 6.0
     cell_theta_v_deg: float = 6.0
     initial_importance: float = 1.0
+    importance_map: str = ""
     sigma: float = 0.1
     delta: float = 5.0
     gamma: float = 0.1
@@ -154,6 +160,12 @@ class MissionParameters:
     checkpoint_period: float = 1.0
 
     def __post_init__(self):
+        # a relative map path means the current folder (load_parameters has already made a
+        # file's path absolute against the file's folder), so that every reader of these
+        # parameters, whatever its working directory, opens the same file
+        if isinstance(self.importance_map, str) and self.importance_map \
+                and not os.path.isabs(self.importance_map):
+            object.__setattr__(self, "importance_map", os.path.abspath(self.importance_map))
         validate(self)
 
     # -- derived quantities -------------------------------------------------
@@ -321,6 +333,9 @@ def validate(p: MissionParameters) -> None:
             if d < p.collision_distance:
                 _fail("initial_positions", list(pos), f"drones {i + 1} and {j + 1} start {d:.6g} m "
                       f"apart, closer than safety.collision_distance = {p.collision_distance:g}")
+    if p.importance_map:
+        from .sites import check_importance_map   # sites imports this module
+        check_importance_map(p)
 
 
 def _flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -368,6 +383,14 @@ def parameters_from_mapping(values: Mapping[str, Any], *, allow_missing: bool = 
     return MissionParameters(**kwargs)
 
 
+def _resolve_map_path(values: Mapping[str, Any], folder: Path) -> dict[str, Any]:
+    """target.importance_map made absolute against the parameter file's folder."""
+    v = values.get("target.importance_map")
+    if isinstance(v, str) and v and not os.path.isabs(v):
+        return {"target.importance_map": os.path.normpath(os.path.join(folder.absolute(), v))}
+    return {}
+
+
 def load_parameters(path: str | Path, node_name: str | None = None,
                     overrides: Mapping[str, Any] | None = None,
                     extra_keys: frozenset[str] = frozenset()) -> MissionParameters:
@@ -389,6 +412,7 @@ def load_parameters(path: str | Path, node_name: str | None = None,
         if not isinstance(block, Mapping):
             raise ParameterError("ros__parameters", block, "must be a mapping of parameters")
         values.update(_flatten(block))
+    values.update(_resolve_map_path(values, path.parent))
     values.update(overrides or {})
     return parameters_from_mapping(values, extra_keys=extra_keys)
 

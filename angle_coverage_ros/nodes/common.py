@@ -122,7 +122,22 @@ def declare_mission_parameters(node: Node, extra: dict[str, str] | None = None) 
                 and not key.startswith("qos_overrides."):
             raise ParameterError(key, param.value, "unknown parameter; known: "
                                  + ", ".join(s.key for s in SPECS))
+    v = values.get("target.importance_map")
+    if isinstance(v, str) and v and not os.path.isabs(v):
+        folder = params_file_folder(sys.argv)
+        if folder is not None:
+            values["target.importance_map"] = os.path.normpath(os.path.join(folder, v))
     return parameters_from_mapping(values, extra_keys=frozenset(NODE_PARAMETERS))
+
+
+def params_file_folder(argv: list[str]) -> str | None:
+    """The folder of the last --params-file of argv's ROS arguments (None if none): a
+    relative target.importance_map means that file's folder, as for the offline simulator."""
+    folder = None
+    for k, a in enumerate(argv[:-1]):
+        if a == "--params-file":
+            folder = os.path.dirname(os.path.abspath(argv[k + 1]))
+    return folder
 
 
 def node_parameter(node: Node, key: str, default):

@@ -1,0 +1,136 @@
+"""Sites that are not a uniform box: an importance map w(x, y) >= 0 over the target's x-y cells.
+
+phi_j(t0) = initial_importance w(x_j, y_j) for every (z, th_h, th_v) at that x-y point
+(DESIGN.md section 7, "Weighted sites"). The map is either
+
+- a `.npy` array of shape (nx, ny) = (len(VirtualField.xs), len(VirtualField.ys)), indexed
+  [ix, iy] like every array over the target; or
+- a grayscale PNG spanning the target's x-y extent, north up: pixel row 0 is the largest y,
+  column 0 the smallest x, weight = value / 255 (16-bit: / 65535). Each cell takes the pixel
+  that contains its centre (nearest pixel centre, no averaging), so an image of any size
+  works and one of exactly nx x ny pixels maps pixel for pixel. RGB(A) images are accepted
+  only when they are gray (R = G = B) and opaque; a colour image is refused rather than
+  guessed at.
+"""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from .parameters import MissionParameters, ParameterError, cell_count
+
+KEY = "target.importance_map"
+_cache: dict[tuple, np.ndarray] = {}
+
+
+def map_shape(p: MissionParameters) -> tuple[int, int]:
+    """(nx, ny): the target's x-y cells, the shape an importance map must have."""
+    return (cell_count(*p.target_x_range, p.target_cell_xy),
+            cell_count(*p.target_y_range, p.target_cell_xy))
+
+
+def load_importance_map(p: MissionParameters) -> np.ndarray | None:
+    """The weights w, float (nx, ny), read-only; None for a uniform site (no map).
+
+    Cached by (path, modification time, size, shape): the parameters are validated, and the
+    map loaded, by every consumer of them."""
+    if not p.importance_map:
+        return None
+    return _load(p.importance_map, map_shape(p))
+
+
+def check_importance_map(p: MissionParameters) -> None:
+    """Refuse a map that is missing, unreadable, of the wrong shape, negative, not finite or
+    all zero, with a ParameterError naming target.importance_map."""
+    load_importance_map(p)
+
+
+def _fail(path: str, why: str):
+    raise ParameterError(KEY, path, why)
+
+
+def _load(path: str, shape: tuple[int, int]) -> np.ndarray:
+    try:
+        st = os.stat(path)
+    except OSError as e:
+        _fail(path, f"cannot be read: {e.strerror}")
+    if not os.path.isfile(path):
+        _fail(path, "is not a file")
+    key = (path, st.st_mtime_ns, st.st_size, shape)
+    w = _cache.get(key)
+    if w is not None:
+        return w
+    ext = os.path.splitext(path)[1].lower()
+    if ext == ".npy":
+        w = _read_npy(path)
+    elif ext == ".png":
+        w = _read_png(path, shape)
+    else:
+        _fail(path, f"unknown map format {ext or '(no extension)'!r}: must be a .npy array "
+              "or a grayscale .png")
+    if w.shape != shape:
+        _fail(path, f"has shape {w.shape}; the target's x-y cells need {shape} "
+              "(len(xs), len(ys)), indexed [ix, iy]")
+    if not np.all(np.isfinite(w)):
+        _fail(path, f"has {int((~np.isfinite(w)).sum())} non-finite values (NaN or inf)")
+    if np.any(w < 0):
+        _fail(path, f"has {int((w < 0).sum())} negative values (min {w.min():g}): weights "
+              "must be >= 0")
+    if not np.any(w > 0):
+        _fail(path, "is zero everywhere: nothing to photograph")
+    w.setflags(write=False)
+    if len(_cache) >= 8:        # a few maps at most (a process flies one site)
+        _cache.pop(next(iter(_cache)))
+    _cache[key] = w
+    return w
+
+
+def _read_npy(path: str) -> np.ndarray:
+    try:
+        a = np.load(path, allow_pickle=False)
+    except (OSError, ValueError, EOFError) as e:
+        _fail(path, f"is not a readable .npy array: {e}")
+    if not isinstance(a, np.ndarray) or not (np.issubdtype(a.dtype, np.number)
+                                             or a.dtype == bool):
+        _fail(path, f"must hold numbers, not {getattr(a, 'dtype', type(a))}")
+    return np.array(a, dtype=float)
+
+
+def _read_png(path: str, shape: tuple[int, int]) -> np.ndarray:
+    from PIL import Image       # matplotlib's own image reader; installed with it
+    try:
+        with Image.open(path) as im:
+            im.load()
+            mode = im.mode
+            if mode in ("1", "P", "LA", "PA"):
+                im = im.convert("RGBA" if mode != "1" else "L")
+            a = np.asarray(im)
+            mode = im.mode
+    except (OSError, ValueError, SyntaxError) as e:
+        _fail(path, f"is not a readable PNG: {e}")
+    if mode == "L":
+        full = 255.0
+    elif mode.startswith("I;16") or mode == "I":
+        full = 65535.0
+    elif mode in ("RGB", "RGBA"):
+        full = 255.0
+        if mode == "RGBA" and np.any(a[..., 3] != 255):
+            _fail(path, "has transparent pixels: draw the map opaque (weight 0 is black)")
+        if np.any(a[..., 0] != a[..., 1]) or np.any(a[..., 0] != a[..., 2]):
+            _fail(path, "is a colour image: the map must be grayscale (R = G = B), value / "
+                  "255 is the weight")
+        a = a[..., 0]
+    else:
+        _fail(path, f"has PNG mode {mode!r}: must be grayscale (8 or 16 bit)")
+    return _resample(np.asarray(a, dtype=float) / full, shape)
+
+
+def _resample(img: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """An image (rows from the largest y down, columns from the smallest x) onto (nx, ny)
+    cells indexed [ix, iy]: each cell takes the pixel containing its centre."""
+    rows, cols = img.shape
+    nx, ny = shape
+    col = np.floor((np.arange(nx) + 0.5) * cols / nx).astype(int)
+    row = rows - 1 - np.floor((np.arange(ny) + 0.5) * rows / ny).astype(int)
+    return img[row[None, :], col[:, None]]
