@@ -16,6 +16,7 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*.yaml") + glob("config/*.xml")),
+        ("share/" + package_name + "/config/sites", glob("config/sites/*")),
         # ros2 run looks for executables in lib/<package>; pip ignores setup.cfg's script
         # dirs, so the node executables travel as data files (colcon installs them too).
         ("lib/" + package_name, ["scripts/importance_node", "scripts/controller_node",

@@ -1,0 +1,258 @@
+"""Sites that are not a uniform box: target.importance_map (core/sites.py) through the
+compression, the exact model, the angle coverage C, the lawnmower and the shipped sites."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from angle_coverage_ros.core.angle_coverage import exact_along
+from angle_coverage_ros.core.baselines import ground_plane_importance, monitoring_box
+from angle_coverage_ros.core.exact import ExactImportance
+from angle_coverage_ros.core.field import SquareGrid, VirtualField, monitoring_position
+from angle_coverage_ros.core.importance import ImportanceGrid
+from angle_coverage_ros.core.parameters import MissionParameters, ParameterError, load_parameters
+from angle_coverage_ros.core.sites import load_importance_map
+from angle_coverage_ros.paths import default_config
+
+REPO = Path(__file__).resolve().parents[1]
+SITES = sorted((REPO / "config" / "sites").glob("*.yaml"))
+
+
+def small_case(**kw):
+    """8 x 6 target points, 2 x 3 x 4 = 24 view offsets; theta_v down to 30 deg sends some
+    monitoring positions outside P."""
+    base = dict(target_x_range=(-0.4, 0.4), target_y_range=(-0.3, 0.3), target_cell_xy=0.1,
+                target_cell_z=0.25, cell_theta_h_deg=120.0, cell_theta_v_deg=15.0,
+                field_x_range=(-0.6, 0.6), field_y_range=(-0.6, 0.6), field_cell=0.05,
+                theta_v_range_deg=(30.0, 90.0), initial_positions=(0.0, 0.0))
+    base.update(kw)
+    return MissionParameters(**base)
+
+
+def save_map(tmp_path, w, name="w.npy"):
+    path = tmp_path / name
+    np.save(path, np.asarray(w, dtype=float))
+    return str(path)
+
+
+def every_cell(field):
+    """(m, 5) indices and the monitoring positions of every cell, brute force."""
+    idx = np.stack(np.meshgrid(*[np.arange(s) for s in field.shape], indexing="ij"), -1).reshape(-1, 5)
+    return idx, monitoring_position(field.cells(idx), field.altitude)
+
+
+def test_one_weighted_point_carries_its_cells_mass(tmp_path, paper):
+    # a P that the edge cell's oblique views overshoot: x in [-1.2, 1.2]
+    p = paper.replace(field_x_range=(-1.2, 1.2), initial_importance=2.5)
+    ix, iy, v = 0, 37, 0.7
+    w = np.zeros((100, 100))
+    w[ix, iy] = v
+    p = p.replace(importance_map=save_map(tmp_path, w))
+    field, grid = VirtualField.from_parameters(p), SquareGrid.from_parameters(p)
+    views = len(field.zs) * len(field.ths_h) * len(field.ths_v)
+    assert views == 1500
+    imp, info = ImportanceGrid.from_parameters(p)
+    assert info["J0"] == pytest.approx(v * 2.5 * field.cell_volume * 1500, rel=1e-15, abs=0)
+
+    z, h, vv = np.meshgrid(field.zs, field.ths_h, field.ths_v, indexing="ij")
+    q = np.stack([np.full(z.size, field.xs[ix]), np.full(z.size, field.ys[iy]),
+                  z.ravel(), h.ravel(), vv.ravel()], -1)
+    zeta = monitoring_position(q, p.altitude)
+    a, b = grid.bin_index(zeta[:, 0], 0), grid.bin_index(zeta[:, 1], 1)
+    inside = (a >= 0) & (b >= 0)
+    assert 0 < (~inside).sum() < 1500
+    assert info["cells_outside"] == int((~inside).sum())
+    assert imp.psi.sum() == pytest.approx(v * 2.5 * inside.sum(), rel=1e-12)
+    expected = np.zeros(grid.shape)
+    np.add.at(expected, (a[inside], b[inside]), v * 2.5)
+    np.testing.assert_allclose(imp.psi, expected, rtol=1e-12, atol=0)
+    assert set(zip(*np.nonzero(imp.psi))) == set(zip(a[inside], b[inside]))
+
+
+def test_compressed_psi_of_a_random_map_is_the_binning_of_every_cell(tmp_path):
+    p = small_case(initial_importance=1.5)
+    w = np.random.default_rng(4).uniform(0, 2, (8, 6))
+    w[2, :] = 0.0                 # zero-weight cells: nothing to drop
+    p = p.replace(importance_map=save_map(tmp_path, w))
+    field, grid = VirtualField.from_parameters(p), SquareGrid.from_parameters(p)
+    idx, zeta = every_cell(field)
+    phi0 = 1.5 * w[idx[:, 0], idx[:, 1]]
+    a, b = grid.bin_index(zeta[:, 0], 0), grid.bin_index(zeta[:, 1], 1)
+    ok = (a >= 0) & (b >= 0)
+    expected = np.zeros(grid.shape)
+    np.add.at(expected, (a[ok], b[ok]), phi0[ok])
+    imp, info = ImportanceGrid.from_parameters(p)
+    np.testing.assert_allclose(imp.psi, expected, rtol=1e-12, atol=0)
+    assert info["cells_outside"] == int((~ok & (phi0 > 0)).sum()) > 0
+    assert info["J0"] == pytest.approx(phi0.sum() * field.cell_volume, rel=1e-12)
+    # the exact model starts from the same phi(t0), cell for cell
+    exact, einfo = ExactImportance.from_parameters(p)
+    o = np.ravel_multi_index(tuple(idx[:, 2:].T), field.shape[2:])
+    np.testing.assert_array_equal(exact.phi[o, idx[:, 0], idx[:, 1]], phi0)
+    assert einfo["J0"] == pytest.approx(info["J0"], rel=1e-12)
+    # and the angle-unaware ground plane carries the same mass
+    ground, _ = ground_plane_importance(p)
+    assert ground.objective() == pytest.approx(info["J0"], rel=1e-12)
+
+
+def test_png_north_up_lands_at_smallest_x_largest_y(tmp_path):
+    import matplotlib.image as mpimg
+    p = small_case()               # nx = 8, ny = 6
+    img = np.zeros((6, 8))
+    img[0, 0] = 1.0                # top-left pixel
+    mpimg.imsave(tmp_path / "one.png", img, cmap="gray", vmin=0.0, vmax=1.0)
+    w = load_importance_map(p.replace(importance_map=str(tmp_path / "one.png")))
+    assert w.shape == (8, 6)
+    assert w[0, 5] == 1.0 and w.sum() == 1.0
+    # twice the resolution: each cell takes the pixel containing its centre
+    big = np.zeros((12, 16))
+    big[0:2, 0:2] = 1.0
+    big[10:12, 14:16] = 0.6        # bottom-right corner: smallest y, largest x
+    mpimg.imsave(tmp_path / "big.png", big, cmap="gray", vmin=0.0, vmax=1.0)
+    w = load_importance_map(p.replace(importance_map=str(tmp_path / "big.png")))
+    assert w[0, 5] == 1.0 and w[7, 0] == pytest.approx(0.6, abs=1 / 255)
+    assert np.count_nonzero(w) == 2
+
+
+def test_colour_png_is_refused(tmp_path):
+    import matplotlib.image as mpimg
+    mpimg.imsave(tmp_path / "c.png", np.random.default_rng(1).uniform(0, 1, (6, 8, 3)))
+    with pytest.raises(ParameterError, match="'target.importance_map'.*colour"):
+        small_case(importance_map=str(tmp_path / "c.png"))
+
+
+@pytest.mark.parametrize("make, why", [
+    (lambda d: str(d / "missing.npy"), "cannot be read"),
+    (lambda d: save_map(d, np.ones((6, 8))), r"shape \(6, 8\).*need \(8, 6\)"),
+    (lambda d: save_map(d, np.full((8, 6), -0.5)), "negative"),
+    (lambda d: save_map(d, np.where(np.eye(8, 6) > 0, np.nan, 1.0)), "non-finite"),
+    (lambda d: save_map(d, np.zeros((8, 6))), "zero everywhere"),
+    (lambda d: (d / "w.txt").write_text("1") and str(d / "w.txt"), "unknown map format"),
+    (lambda d: (d / "w.npy").write_text("not numpy") and str(d / "w.npy"), "not a readable"),
+])
+def test_each_bad_map_is_refused_naming_the_parameter(tmp_path, make, why):
+    with pytest.raises(ParameterError, match=r"'target\.importance_map'.*" + why):
+        small_case(importance_map=make(tmp_path))
+
+
+def test_map_path_is_relative_to_the_parameter_file(tmp_path, monkeypatch):
+    site = tmp_path / "site"
+    site.mkdir()
+    np.save(site / "w.npy", np.ones((100, 100)))
+    text = default_config().read_text().replace('importance_map: ""', "importance_map: w.npy")
+    (site / "case.yaml").write_text(text)
+    monkeypatch.chdir(tmp_path)    # not the file's folder
+    p = load_parameters("site/case.yaml")
+    assert p.importance_map == str(site / "w.npy")
+    monkeypatch.chdir(site)        # in code: the current folder
+    assert MissionParameters(importance_map="w.npy").importance_map == str(site / "w.npy")
+
+
+def bad_map_config(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(default_config().read_text().replace('importance_map: ""',
+                                                        "importance_map: nowhere.npy"))
+    return bad
+
+
+def test_cli_and_launcher_exit_2_with_one_line(tmp_path, capsys):
+    from angle_coverage_ros.launcher import main as launch
+    from angle_coverage_ros.sim.cli import main as sim
+    bad = bad_map_config(tmp_path)
+    for main, extra in ((sim, ["--out", str(tmp_path / "o")]), (launch, ["--out", str(tmp_path / "r")])):
+        assert main(["--config", str(bad)] + extra) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1
+        assert "'target.importance_map'" in err and str(tmp_path / "nowhere.npy") in err
+    assert not (tmp_path / "o").exists() and not (tmp_path / "r").exists()
+
+
+def hover_trajectory(steps=31):
+    return np.tile(np.array([[[0.2, 0.05]]]), (steps, 1, 1))
+
+
+def test_weighted_C_counts_only_weighted_cells(tmp_path):
+    p = small_case(initial_importance=2.0)
+    field = VirtualField.from_parameters(p)
+    w = np.zeros((8, 6))
+    w[field.xs > 0] = np.random.default_rng(5).uniform(0.5, 2.0, ((field.xs > 0).sum(), 6))
+    p = p.replace(importance_map=save_map(tmp_path, w))
+    traj = hover_trajectory()
+    _, C = exact_along(p, traj)
+
+    idx, zeta = every_cell(field)
+    E = np.zeros(len(zeta))
+    for pos in traj[:-1]:
+        d2 = ((zeta[None] - pos[:, None]) ** 2).sum(-1)
+        E += p.dt * np.exp(-d2.min(0) / (2 * p.sigma ** 2))
+    weight = w[idx[:, 0], idx[:, 1]]
+    photographed = np.exp(-p.delta * E) <= 0.1
+    expected = weight[photographed].sum() / weight.sum()
+    assert 0.1 < expected < 0.9
+    assert abs(C[-1] - expected) <= 2 * weight.max() / weight.sum()   # a borderline cell or two
+    # the unweighted fraction would also count photographed cells of weight 0
+    assert abs(photographed.mean() - expected) > 0.05
+    assert C[0] == 0.0 and np.all(np.diff(C) >= 0)
+
+
+def test_uniform_site_is_unchanged(tmp_path, paper):
+    # J0 and psi as test_field pins them for the paper's case
+    imp, info = ImportanceGrid.from_parameters(paper)
+    assert info["J0"] == pytest.approx(6.57974, rel=1e-5) and info["cells_outside"] == 0
+    ones = paper.replace(importance_map=save_map(tmp_path, np.ones((100, 100))))
+    imp1, info1 = ImportanceGrid.from_parameters(ones)
+    np.testing.assert_array_equal(imp1.psi, imp.psi)
+    assert info1["cells_outside"] == 0 and info1["J0"] == pytest.approx(info["J0"], rel=1e-15)
+    # C along a trajectory: a map of ones counts what the uniform site counts
+    p = small_case()
+    traj = hover_trajectory()
+    J_u, C_u = exact_along(p, traj)
+    J_1, C_1 = exact_along(p.replace(importance_map=save_map(tmp_path, np.ones((8, 6)), "o.npy")), traj)
+    np.testing.assert_array_equal(C_1, C_u)
+    np.testing.assert_allclose(J_1, J_u, rtol=1e-12)
+
+
+def test_lawnmower_box_bounds_the_weighted_cells_views(tmp_path):
+    from angle_coverage_ros.core.baselines import lawnmower_tracks
+    p = small_case(field_x_range=(-1.0, 1.0), field_y_range=(-1.0, 1.0), cell_theta_v_deg=5.0,
+                   theta_v_range_deg=(60.0, 90.0))
+    w = np.zeros((8, 6))
+    w[1:7, 5] = 1.0               # a facade along the north edge
+    p = p.replace(importance_map=save_map(tmp_path, w))
+    field = VirtualField.from_parameters(p)
+    idx, zeta = every_cell(field)
+    z = zeta[w[idx[:, 0], idx[:, 1]] > 0]
+    expected = (max(-1.0, z[:, 0].min()), min(1.0, z[:, 0].max()),
+                max(-1.0, z[:, 1].min()), min(1.0, z[:, 1].max()))
+    np.testing.assert_allclose(monitoring_box(p), expected, rtol=0, atol=1e-12)
+    uniform = monitoring_box(p.replace(importance_map=""))
+    assert uniform[2] < expected[2] - 0.3          # the strip's box is much shallower
+    for route in lawnmower_tracks(p):
+        assert np.all(route[:, 1] >= expected[2] - 1e-12) and np.all(route[:, 1] <= expected[3] + 1e-12)
+
+
+@pytest.mark.parametrize("config", SITES, ids=lambda c: c.stem)
+def test_each_shipped_site_flies(config):
+    from angle_coverage_ros.sim.mission import run_mission
+    p = load_parameters(config)
+    assert Path(p.importance_map).is_file() and Path(p.importance_map).parent == config.parent
+    assert VirtualField.from_parameters(p).m == 15_000_000
+    w = load_importance_map(p)
+    assert w.shape == (100, 100) and w.max() == 1.0 and (w == 0).any()
+    rec, info = run_mission(p, duration=1.0)
+    field = VirtualField.from_parameters(p)
+    assert info["J0"] == pytest.approx(field.cell_volume * 1500 * w.sum(), rel=1e-12)
+    J = np.asarray(rec.J)
+    assert np.all(np.isfinite(rec.positions)) and np.all(np.diff(J) <= 0) and J[-1] < J[0]
+
+
+def test_shipped_sites_are_the_paper_case_but_for_the_map_and_the_start():
+    for config in SITES:
+        p = load_parameters(config)
+        assert p.replace(importance_map="", initial_positions=MissionParameters().initial_positions) \
+            == load_parameters(default_config())
+        xy = p.initial_positions_array()
+        d = np.linalg.norm(xy[:, None] - xy[None], axis=-1)[np.triu_indices(p.n, 1)]
+        assert p.n == 3 and d.min() >= 0.6
+    assert {c.stem for c in SITES} >= {"building_pair", "long_facade"}
+    assert {Path(load_parameters(c).importance_map).suffix for c in SITES} == {".png", ".npy"}
