@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from .exact import ExactImportance
-from .kernels import count_at_most, photographed_per_point
+from .kernels import count_at_most, count_at_most_per_point
 from .parameters import MissionParameters
 
 PHOTOGRAPHED = 0.1     # phi_j <= 0.1: photographed well enough from that angle
@@ -28,8 +28,10 @@ def exact_along(params: MissionParameters, positions: np.ndarray) -> tuple[np.nd
     exact = ExactImportance(params)
     w = load_importance_map(params)
     if w is not None:
-        phi0 = np.ascontiguousarray(params.initial_importance * w)
+        phi0 = params.initial_importance * w
         total0 = float(phi0.sum()) * exact.shape[0]
+        # phi >= 0, so a threshold of -1 counts no cell of a point of weight 0
+        threshold = np.ascontiguousarray(np.where(phi0 > 0, PHOTOGRAPHED * phi0, -1.0))
     J, C = np.zeros(len(positions)), np.zeros(len(positions))
     for k in range(len(positions)):
         if k:
@@ -38,7 +40,7 @@ def exact_along(params: MissionParameters, positions: np.ndarray) -> tuple[np.nd
         if w is None:
             C[k] = count_at_most(exact.phi, PHOTOGRAPHED) / exact.field.m
         else:
-            counts = photographed_per_point(exact.phi, phi0, PHOTOGRAPHED)
+            counts = count_at_most_per_point(exact.phi, threshold)
             C[k] = float((counts * phi0).sum()) / total0 if total0 > 0 else 0.0
     return J, C
 

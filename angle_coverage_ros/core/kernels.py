@@ -197,19 +197,22 @@ def count_at_most(x, threshold):
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def photographed_per_point(phi, phi0, fraction):
-    """For each target point (a, b), how many of its O cells phi[o, a, b] (layout (O, nx, ny))
-    are at most fraction * phi0[a, b]; points with phi0 = 0 count none. Rows in parallel,
-    so every count is an integer and the result does not depend on the threads."""
+def count_at_most_per_point(phi, threshold):
+    """For each target point (a, b), how many of its cells phi[o, a, b] (layout (O, nx, ny))
+    are <= threshold[a, b]. Blocks of offsets in parallel, each with its own integer counts:
+    one sweep through phi in memory order, and a result that does not depend on the
+    threads."""
     n_off, nx, ny = phi.shape
-    out = np.zeros((nx, ny), np.int64)
-    for a in prange(nx):
-        for o in range(n_off):
-            for b in range(ny):
-                w = phi0[a, b]
-                if w > 0.0 and phi[o, a, b] <= fraction * w:
-                    out[a, b] += 1
-    return out
+    blocks = min(n_off, 32)
+    part = np.zeros((blocks, nx, ny), np.int32)
+    for k in prange(blocks):
+        cnt = part[k]
+        for o in range(k * n_off // blocks, (k + 1) * n_off // blocks):
+            p = phi[o]
+            for a in range(nx):
+                for b in range(ny):
+                    cnt[a, b] += np.int32(p[a, b] <= threshold[a, b])   # branch-free
+    return part.sum(axis=0)
 
 
 @njit(cache=True, nogil=True)
