@@ -256,3 +256,21 @@ def test_shipped_sites_are_the_paper_case_but_for_the_map_and_the_start():
         assert p.n == 3 and d.min() >= 0.6
     assert {c.stem for c in SITES} >= {"building_pair", "long_facade"}
     assert {Path(load_parameters(c).importance_map).suffix for c in SITES} == {".png", ".npy"}
+
+
+def test_a_node_reads_a_relative_map_against_its_params_file():
+    from angle_coverage_ros.nodes.common import params_file_folder
+    argv = ["importance_node", "--ros-args", "--params-file", "config/paper.yaml",
+            "--params-file", "config/sites/long_facade.yaml", "-p", "use_sim_time:=true"]
+    assert params_file_folder(argv) == str(Path("config/sites").absolute())
+    assert params_file_folder(["importance_node", "--ros-args"]) is None
+
+
+def test_checkpoint_fingerprint_follows_the_map_contents(tmp_path):
+    from angle_coverage_ros.core.checkpoint import fingerprint
+    p = small_case()
+    a = p.replace(importance_map=save_map(tmp_path, np.ones((8, 6)), "a.npy"))
+    same = p.replace(importance_map=save_map(tmp_path, np.ones((8, 6)), "b.npy"))
+    other = p.replace(importance_map=save_map(tmp_path, np.eye(8, 6), "c.npy"))
+    assert fingerprint(a) == fingerprint(same)
+    assert len({fingerprint(p), fingerprint(a), fingerprint(other)}) == 3
