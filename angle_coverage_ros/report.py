@@ -120,15 +120,21 @@ def angle_maps(records: dict, params: MissionParameters) -> dict:
     """phi at the end of each record over every (th_h, th_v) cell of each Fig. 4 point:
     {label: [(nh, nv) array per point]}."""
     from .core.field import VirtualField
+    from .core.sites import load_importance_map
     from .core.trajectory import angle_cells, phi_along_trajectory
     field = VirtualField.from_parameters(params)
+    w = load_importance_map(params)
     out = {}
     for label, rec in records.items():
         out[label] = []
         for point in FIG4_POINTS:
             q = angle_cells(point, field.ths_h, field.ths_v)
+            phi0 = params.initial_importance
+            if w is not None:     # the weight of the target cell nearest the point
+                phi0 = phi0 * w[np.argmin(np.abs(field.xs - point[0])),
+                                np.argmin(np.abs(field.ys - point[1]))]
             phi = phi_along_trajectory(q.reshape(-1, 5), rec.positions, params.dt, params.sigma,
-                                       params.delta, params.altitude, params.initial_importance)
+                                       params.delta, params.altitude, phi0)
             out[label].append(phi.reshape(q.shape[:2]))
     return out
 
