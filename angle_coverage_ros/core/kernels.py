@@ -387,6 +387,50 @@ def count_at_most(x, threshold):
     return total
 
 
+@njit(cache=True, nogil=True, parallel=True)
+def count_at_most_per_point(phi, threshold):
+    """For each target point (a, b), how many of its cells phi[o, a, b] (layout (O, nx, ny))
+    are <= threshold[a, b]. Blocks of offsets in parallel, each with its own integer counts:
+    one sweep through phi in memory order, and a result that does not depend on the
+    threads."""
+    n_off, nx, ny = phi.shape
+    blocks = min(n_off, 32)
+    part = np.zeros((blocks, nx, ny), np.int32)
+    for k in prange(blocks):
+        cnt = part[k]
+        for o in range(k * n_off // blocks, (k + 1) * n_off // blocks):
+            p = phi[o]
+            for a in range(nx):
+                for b in range(ny):
+                    cnt[a, b] += np.int32(p[a, b] <= threshold[a, b])   # branch-free
+    return part.sum(axis=0)
+
+
+@njit(cache=True, nogil=True)
+def bin_target_map(phi0, ix, iy, psi):
+    """psi[ix[o, a], iy[o, b]] += phi0[a, b] for every view offset o, skipping cells whose
+    square index is -1 (monitoring position outside P): eq. (6) for phi(t0) that depends on
+    the target point only. Returns (cells with phi0 > 0 outside P, their phi0 summed)."""
+    n_off, nx = ix.shape
+    ny = iy.shape[1]
+    cells_out = 0
+    mass_out = 0.0
+    for o in range(n_off):
+        for a in range(nx):
+            ka = ix[o, a]
+            for b in range(ny):
+                w = phi0[a, b]
+                if w == 0.0:
+                    continue
+                kb = iy[o, b]
+                if ka < 0 or kb < 0:
+                    cells_out += 1
+                    mass_out += w
+                else:
+                    psi[ka, kb] += w
+    return cells_out, mass_out
+
+
 # -- the exact 5-D model ---------------------------------------------------------------------
 # phi is stored as (O, nx, ny): view offset o = (z, th_h, th_v) first, then the target's x and
 # y. Cell (o, a, b) has zeta = (xs[a], ys[b]) - offsets[o], so the cells a drone at p sees
