@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -27,6 +28,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="seed of the random controller")
     ap.add_argument("--compare", action="store_true",
                     help="also fly every baseline and add the comparison table to report.md")
+    ap.add_argument("--lose-drone", action="append", default=[], metavar="I@T",
+                    help="drone I (1..n) stops at mission time T [s] and stays where it is "
+                         "(repeatable); the angle-aware controllers drop it from the partition")
     ap.add_argument("--out", type=Path, default=Path("results/sim"), help="output folder")
     ap.add_argument("--quiet", action="store_true", help="no progress line")
     args = ap.parse_args(argv)
@@ -38,8 +42,14 @@ def main(argv: list[str] | None = None) -> int:
     except ParameterError as e:
         print(f"angle-coverage-sim: {args.config}: {e}", file=sys.stderr)
         return 2
+    try:
+        losses = [parse_loss(text, params.n, params.duration) for text in args.lose_drone]
+    except ValueError as e:
+        print(f"angle-coverage-sim: --lose-drone {e}", file=sys.stderr)
+        return 2
     progress = None if args.quiet else ProgressLine("sim")
-    rec, info = run_mission(params, progress=progress, controller=args.controller, seed=args.seed)
+    rec, info = run_mission(params, progress=progress, controller=args.controller, seed=args.seed,
+                            losses=losses)
     summary = summarise(rec, info, params, params.duration, params.dt, params.solver)
     summary.update(trajectory_summary(params, rec, info["J0"]))
     write_outputs(args.out, rec, summary)
@@ -54,6 +64,24 @@ def main(argv: list[str] | None = None) -> int:
           f"{summary['mean_step_ms']:.3f} ms per step; C({params.duration:g}) = "
           f"{summary['C_final']:.4f} of the cells photographed; wrote {args.out}/")
     return 0
+
+
+def parse_loss(text: str, n: int, duration: float) -> tuple[int, float]:
+    """(drone, T) from "I@T"; ValueError naming what is wrong."""
+    drone, sep, t = text.partition("@")
+    try:
+        if not sep:
+            raise ValueError
+        i, when = int(drone), float(t)
+    except ValueError:
+        raise ValueError(f"{text!r}: must be I@T, a drone 1..{n} and a mission time in s, "
+                         "e.g. 2@10") from None
+    if not 1 <= i <= n:
+        raise ValueError(f"{text!r}: drone {i} does not exist (team.initial_positions holds "
+                         f"drones 1..{n})")
+    if not (math.isfinite(when) and 0 <= when <= duration):
+        raise ValueError(f"{text!r}: time {when:g} s must lie within the mission, 0..{duration:g} s")
+    return i, when
 
 
 if __name__ == "__main__":

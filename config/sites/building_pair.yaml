@@ -37,6 +37,10 @@
       a: 5.0                         # gain of alpha(b) = a b
       epsilon: 0.0001                # input penalty in the QP (7)
       model: compressed              # or "exact": phi on all 1.5e7 cells, controller (5)
+      nominal: rich                  # u_nom toward where the drone's decay rate is highest soonest
+      nominal_gain: 10.0             # u_nom = gain (target - p) [1/s]
+      nominal_speed: 0.7             # cap on |u_nom| [m/s]; the box still bounds u
+      nominal_horizon: 1.0           # importance d away counts exp(-d / (speed horizon)) [s]
     safety:
       collision_distance: 0.5        # d_ca
       barrier_gain: 5.0              # beta(b) = barrier_gain * b; barrier_gain * dt <= 1

@@ -1,0 +1,62 @@
+# The paper's case (Section VI) flown by the fast controller: the paper's QP (7)/(8) with every
+# row, box and geofence kept, and a nominal input in its objective, eps |u - u_nom|^2 + w^2,
+# toward the place of the drone's own cell where its decay rate would be highest soonest
+# (README, "The fast controller"). Only the coverage.nominal* keys differ from paper.yaml;
+# a copy with other team.initial_positions or a target.importance_map flies it there.
+# ROS 2 parameter-file format: "/**" applies the parameters to every node of the mission.
+# Angles are in degrees (YAML has no pi); lengths in metres, speeds in m/s, time in seconds.
+/**:
+  ros__parameters:
+    team:
+      # x1, y1, x2, y2, ... on the drone plane; n = len / 2
+      initial_positions: [1.0, 0.2, -1.0, -0.2, 0.0, 0.5]
+      altitude: 1.0                  # z_c, common flight height
+      velocity_min: [-0.5, -0.5]     # input box U, lower corner
+      velocity_max: [0.5, 0.5]       # input box U, upper corner
+    drone_field:                     # P and its compression squares A_k
+      x_range: [-1.5, 1.5]
+      y_range: [-1.5, 1.5]
+      cell: 0.03
+    target:                          # virtual field B x Theta_h x Theta_v
+      x_range: [-1.0, 1.0]
+      y_range: [-1.0, 1.0]
+      z_range: [0.0, 0.5]
+      cell_xy: 0.02
+      cell_z: 0.1
+      theta_h_range_deg: [-180.0, 180.0]
+      theta_v_range_deg: [60.0, 90.0]
+      cell_theta_h_deg: 6.0
+      cell_theta_v_deg: 6.0
+      initial_importance: 1.0        # phi_j(t0) for every cell
+      importance_map: ""             # weights w(x, y) of the target's x-y cells, .npy or grayscale PNG ("" for uniform)
+    coverage:
+      sigma: 0.1                     # width of the performance function h (1)
+      delta: 5.0                     # importance decay rate (2)
+      gamma: 0.1                     # target value of I_i
+      a: 5.0                         # gain of alpha(b) = a b
+      epsilon: 0.0001                # input penalty in the QP (7)
+      model: compressed              # or "exact": phi on all 1.5e7 cells, controller (5)
+      nominal: rich                  # u_nom toward where the drone's decay rate is highest soonest
+      nominal_gain: 10.0             # u_nom = gain (target - p) [1/s]
+      nominal_speed: 0.7             # cap on |u_nom| [m/s]; the box still bounds u
+      nominal_horizon: 1.0           # importance d away counts exp(-d / (speed horizon)) [s]
+    safety:
+      collision_distance: 0.5        # d_ca
+      barrier_gain: 5.0              # beta(b) = barrier_gain * b; barrier_gain * dt <= 1
+      collision_mode: all_within_radius   # or "nearest" (the paper's (8))
+      sensing_radius: 1.0            # neighbours considered in all_within_radius mode
+      geofence_margin: 0.0           # keep this far inside every wall of P (0: P itself)
+    control:
+      dt: 0.1                        # control and integration period
+      duration: 40.0                 # mission length
+      solver: daqp                   # daqp | quadprog | cvxopt | osqp
+    ros:                             # the ROS 2 graph (ignored by the offline simulator)
+      timing: lock_step              # or free_running (real drones: timers on the latest inputs)
+      command_type: twist            # free_running cmd_vel: geometry_msgs/Twist, or twist_stamped (lock_step: always stamped)
+      drone_namespace: drone{id}     # /drone1/pose, /drone1/cmd_vel, ...
+      input_timeout: 0.5             # free_running: stale controller inputs -> zero command [s]
+      command_timeout: 0.5           # free_running: simulator holds a drone without commands [s]
+      lockstep_timeout: 10.0         # lock_step: wall seconds to wait for a missing command
+      visualization_period: 0.5      # RViz map and markers, every this many mission seconds
+      checkpoint_path: ""            # importance node: checkpoint file for psi ("" for none)
+      checkpoint_period: 1.0         # checkpoint every this many mission seconds and on shutdown

@@ -1,0 +1,252 @@
+"""The nominal input (coverage.nominal) and lost drones: the QP with eps |u - u_nom|^2 + w^2
+against a general solver and its optimality conditions, the cell moments and the richest-
+soonest target against brute force over every square, and drones lost offline."""
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from angle_coverage_ros.core.controller import DroneController, NominalInput
+from angle_coverage_ros.core.exact import ExactImportance
+from angle_coverage_ros.core.importance import ImportanceGrid
+from angle_coverage_ros.core.parameters import SOLVERS, MissionParameters, ParameterError, load_parameters
+from angle_coverage_ros.core.qp import CoverageQP, closed_form_nominal
+from angle_coverage_ros.paths import share_dir
+from angle_coverage_ros.sim.cli import main as sim_main
+from angle_coverage_ros.sim.mission import run_mission
+
+FAST = share_dir() / "config" / "fast.yaml"
+
+
+def qp_for(solver, **kw):
+    p = MissionParameters(**kw)
+    return dataclasses.replace(CoverageQP.from_parameters(p, solver), closed_form_first=False)
+
+
+def objective(u, w, u_nom, eps):
+    return eps * float(np.sum((np.asarray(u) - u_nom) ** 2)) + w * w
+
+
+def test_closed_form_is_the_optimum_of_the_soft_problem():
+    """Without box and rows the optimum is u_nom when it meets the coverage row, else
+    u_nom - s xi1: no feasible (u, w) nearby does better, and the row holds."""
+    eps = 1e-2
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        xi1, xi2, u_nom = rng.normal(0, 1, 2), float(rng.normal(0, 1)), rng.normal(0, 0.3, 2)
+        u, w = closed_form_nominal(xi1, xi2, eps, u_nom)
+        assert w <= xi1 @ u + xi2 + 1e-12
+        if xi1 @ u_nom + xi2 >= 0:
+            np.testing.assert_array_equal(u, u_nom)
+            assert w == 0.0
+        best = objective(u, w, u_nom, eps)
+        for du in rng.normal(0, 1e-3, (50, 2)):
+            v = u + du
+            wv = min(0.0, xi1 @ v + xi2)          # the best slack for v
+            assert objective(v, wv, u_nom, eps) >= best - 1e-15
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_nominal_qp_with_box_and_rows_inactive_equals_the_closed_form(solver):
+    qp = qp_for(solver)
+    rng = np.random.default_rng(21)
+    lone = np.array([[0.0, 0.0]])
+    checked = 0
+    for _ in range(200):
+        xi1, xi2, u_nom = rng.normal(0, 1, 2), float(rng.uniform(-0.6, 0.6)), rng.uniform(-0.4, 0.4, 2)
+        u, w = closed_form_nominal(xi1, xi2, qp.epsilon, u_nom)
+        if np.any(np.abs(u) > 0.49):
+            continue
+        checked += 1
+        r = qp.solve(xi1, xi2, lone, 0, u_nom)
+        assert not r.fallback, r.reason
+        np.testing.assert_allclose(r.u, u, atol=2e-6)
+    assert checked > 50
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_nominal_qp_meets_the_box_and_the_collision_rows_when_they_bind(solver):
+    """u_nom straight at a neighbour 0.55 m away and far outside the box: the answer stays
+    in the box and meets the collision row, and every solver finds the same optimum."""
+    qp = qp_for(solver)
+    ref = qp_for("quadprog")
+    pos = np.array([[0.0, 0.0], [0.55, 0.0]])
+    u_nom = np.array([3.0, 0.4])
+    xi1, xi2 = np.array([0.2, 0.1]), 0.5
+    r = qp.solve(xi1, xi2, pos, 0, u_nom)
+    assert not r.fallback, r.reason
+    assert np.all(r.u >= -0.5 - 1e-9) and np.all(r.u <= 0.5 + 1e-9)
+    rows = qp.safety_rows(pos, 0)
+    assert np.all(rows.G @ r.u <= rows.h + 1e-7)
+    # the row binds: 2 (p_i - p_j) . u + beta b / 2 = 0 gives u_x = (5/2)(0.55^2 - 0.25)/1.1
+    assert r.u[0] == pytest.approx(2.5 * (0.55 ** 2 - 0.25) / 1.1, abs=1e-6)
+    assert r.u[1] == pytest.approx(0.4, abs=1e-6)
+    np.testing.assert_allclose(r.u, ref.solve(xi1, xi2, pos, 0, u_nom).u, atol=1e-6)
+
+
+def test_nominal_velocity_points_at_the_target_and_is_capped():
+    nom = NominalInput("centroid", gain=5.0, speed=0.7)
+    assert nom.velocity((2.0, 2.0 * 0.1, 2.0 * -0.04), (0.0, 0.0)) == pytest.approx((0.5, -0.2))
+    ux, uy = nom.velocity((1.0, 3.0, 4.0), (0.0, 0.0))
+    assert (ux, uy) == pytest.approx((0.7 * 0.6, 0.7 * 0.8))
+    assert nom.velocity((0.0, 0.0, 0.0), (0.3, 0.3)) == (0.0, 0.0)
+
+
+def owner_brute_force(points, positions, covering):
+    d = ((points[:, None, :] - positions[None]) ** 2).sum(-1)
+    d[:, ~covering] = np.inf
+    return d.argmin(axis=1)      # ties to the lower index, as the partition
+
+
+# positions off the grid's symmetry lines, so no square is equidistant from two drones
+POSITIONS = np.array([[0.9123, 0.2071], [-1.0317, -0.1893], [0.0411, 0.5377], [0.61, -0.83]])
+
+
+@pytest.mark.parametrize("covering", [(1, 1, 1, 1), (1, 0, 1, 1)])
+def test_cell_moments_are_the_sums_over_each_drones_whole_cell(paper_importance, covering):
+    covering = np.array(covering, dtype=bool)
+    imp = paper_importance
+    got = imp.cell_moments(POSITIONS, covering)
+    c = imp.grid.centres().reshape(-1, 2)
+    psi = imp.psi.ravel()
+    own = owner_brute_force(c, POSITIONS, covering)
+    for i in range(len(POSITIONS)):
+        sel = own == i if covering[i] else np.zeros(len(psi), bool)
+        want = [psi[sel].sum(), (psi * c[:, 0])[sel].sum(), (psi * c[:, 1])[sel].sum()]
+        np.testing.assert_allclose(got[i], want, rtol=1e-12, atol=1e-9)
+    assert got[:, 0].sum() == pytest.approx(psi.sum(), rel=1e-12)   # nothing unowned
+
+
+def small_exact_case():
+    return MissionParameters(initial_positions=(0.3123, 0.2071, -0.4317, -0.1893),
+                             cell_theta_h_deg=30.0, cell_theta_v_deg=10.0, target_cell_xy=0.05)
+
+
+def test_exact_cell_moments_are_the_sums_over_each_drones_cell_of_monitoring_positions():
+    p = small_exact_case()
+    ex = ExactImportance(p)
+    rng = np.random.default_rng(4)
+    ex.phi *= rng.uniform(0, 1, ex.shape)
+    pos = p.initial_positions_array()
+    got = ex.cell_moments(pos)
+    f = ex.field
+    zeta = (np.stack(np.meshgrid(f.xs, f.ys, indexing="ij"), -1)[None] - ex.offsets[:, None, None, :])
+    zeta, phi = zeta.reshape(-1, 2), ex.phi.ravel()
+    own = owner_brute_force(zeta, pos, np.ones(2, bool))
+    for i in range(2):
+        sel = own == i
+        want = [phi[sel].sum(), (phi * zeta[:, 0])[sel].sum(), (phi * zeta[:, 1])[sel].sum()]
+        np.testing.assert_allclose(got[i], want, rtol=1e-12)
+
+
+def test_exact_block_mass_is_the_compression_of_phi_summed_per_block():
+    p = small_exact_case()
+    ex = ExactImportance(p)
+    ex.phi *= np.random.default_rng(5).uniform(0, 1, ex.shape)
+    blocks, mass = ex.block_mass()
+    psi = ex.per_square()                    # eq. (6) on the current phi
+    s = blocks.size
+    want = np.add.reduceat(np.add.reduceat(psi, np.arange(0, psi.shape[0], s), 0),
+                           np.arange(0, psi.shape[1], s), 1)
+    np.testing.assert_allclose(mass, want, rtol=1e-12)
+
+
+def test_rich_target_maximises_the_discounted_blurred_importance_over_the_own_cell(paper_importance):
+    imp = paper_importance
+    nom = NominalInput("rich", gain=10.0, speed=0.7, horizon=1.0)
+    pos = POSITIONS[:3]
+    got = nom.moments(imp, pos)
+    blocks, mass = imp.block_mass()
+    centres = np.stack(np.meshgrid(blocks.cx, blocks.cy, indexing="ij"), -1).reshape(-1, 2)
+    # brute force: the blurred importance R(c) = sum_b hbar(c, c_b) mass_b over blocks on a
+    # regular lattice of side blocks.cell (kernel cut where hbar < 3e-4, as documented)
+    k = np.arange(-50, 51)
+    g = np.exp(-(k * blocks.cell) ** 2 / (2 * imp.sigma ** 2))
+    g[np.abs(k) > np.ceil(4 * imp.sigma / blocks.cell)] = 0
+    R = np.zeros_like(mass)
+    nbx, nby = mass.shape
+    for a in range(nbx):
+        for b in range(nby):
+            R += mass[a, b] * np.outer(g[50 - a:50 - a + nbx], g[50 - b:50 - b + nby])
+    own = owner_brute_force(centres, pos, np.ones(3, bool))
+    for i in range(3):
+        d = np.linalg.norm(centres - pos[i], axis=1)
+        score = np.where(own == i, R.ravel() * np.exp(-d / 0.7), -1)
+        j = int(np.argmax(score))
+        assert got[i, 0] == 1.0
+        np.testing.assert_allclose(got[i, 1:], centres[j], atol=1e-12)
+
+
+def test_nominal_none_is_the_paper_controller_bit_for_bit(paper, paper_importance):
+    """With every nominal parameter changed but the mode left at none, the commands are the
+    paper's (u_nom = 0 takes the paper's closed form and objective)."""
+    a = DroneController.from_parameters(paper)
+    b = DroneController.from_parameters(paper.replace(nominal_gain=9.0, nominal_speed=0.2,
+                                                      nominal_horizon=3.0))
+    for i in range(3):
+        np.testing.assert_array_equal(a.command(paper_importance, POSITIONS[:3], i)[0].u,
+                                      b.command(paper_importance, POSITIONS[:3], i)[0].u)
+
+
+def test_bad_nominal_parameters_are_refused_naming_them(paper):
+    for key, value in (("nominal", "greedy"), ("nominal_gain", 0.0), ("nominal_speed", -1.0),
+                       ("nominal_horizon", 0.0)):
+        with pytest.raises(ParameterError, match=f"coverage.{key}"):
+            paper.replace(**{key: value})
+
+
+def test_fast_config_is_the_paper_case_with_a_nominal_input(paper):
+    fast = load_parameters(FAST)
+    assert fast.nominal == "rich"
+    same = {k: v for k, v in fast.to_dict().items() if not k.startswith("coverage.nominal")}
+    assert same == {k: v for k, v in paper.to_dict().items() if not k.startswith("coverage.nominal")}
+
+
+@pytest.mark.parametrize("model", ["compressed", "exact"])
+def test_fast_controller_flies_safely_in_both_models(paper, model):
+    fast = load_parameters(FAST).replace(model=model)
+    rec, info = run_mission(fast, duration=3.0 if model == "exact" else 10.0)
+    assert rec.fallbacks == 0
+    d = np.linalg.norm(rec.positions[:, :, None] - rec.positions[:, None], axis=-1)
+    assert (d + np.eye(3) * 9).min() >= fast.collision_distance - 1e-3
+    assert np.all(np.abs(rec.positions) <= 1.5)
+    assert np.all(np.abs(rec.commands) <= 0.5 + 1e-12)
+    assert np.all(np.diff(rec.J) <= 0)
+
+
+def test_a_lost_drone_stays_put_and_owns_no_square(paper):
+    fast = load_parameters(FAST)
+    rec, info = run_mission(fast, duration=6.0, losses=[(2, 3.0)])
+    k = round(3.0 / fast.dt)
+    assert np.all(rec.positions[k:, 1] == rec.positions[k, 1])
+    assert np.all(rec.commands[k:, 1] == 0.0)
+    assert np.any(rec.positions[k:, 0] != rec.positions[k, 0])      # the others fly on
+    assert info["losses"] == [{"drone": 2, "t": 3.0}]
+    # its squares went to the others: they own all the importance between them
+    imp, _ = ImportanceGrid.from_parameters(fast)
+    covering = np.array([True, False, True])
+    m = imp.cell_moments(rec.positions[-1], covering)
+    assert m[1, 0] == 0.0 and m[0, 0] + m[2, 0] == pytest.approx(imp.psi.sum(), rel=1e-12)
+
+
+def test_a_lost_drone_stays_put_under_every_controller(paper):
+    for controller in ("angle_unaware", "lawnmower"):
+        rec, _ = run_mission(paper, duration=4.0, controller=controller, losses=[(1, 1.0)])
+        assert np.all(rec.positions[10:, 0] == rec.positions[10, 0]), controller
+
+
+def test_cli_lose_drone_records_the_loss_and_refuses_bad_ones(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert sim_main(["--config", str(FAST), "--duration", "2", "--lose-drone", "3@1.0",
+                     "--out", str(out), "--quiet"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["losses"] == [{"drone": 3, "t": 1.0}] and s["nominal"] == "rich"
+    capsys.readouterr()
+    for bad, says in (("4@1", "drone 4 does not exist"), ("2", "must be I@T"),
+                      ("1@50", "must lie within the mission")):
+        assert sim_main(["--config", str(FAST), "--duration", "2", "--lose-drone", bad,
+                         "--out", str(tmp_path / "bad"), "--quiet"]) == 2
+        err = capsys.readouterr().err
+        assert says in err and err.count("\n") == 1
+    assert not (tmp_path / "bad").exists()
