@@ -1,0 +1,234 @@
+"""Angle coverage C(t) and the exact objective J_phi(t) along a flown trajectory, estimated
+from a seeded uniform sample of virtual-field cells with a 95 % interval, and the exposure
+bound on how soon any team can reach a given C or J (DESIGN.md section 7).
+
+angle_coverage.exact_along integrates phi over all m cells (about 6 s for the paper's 40 s);
+over an ensemble of hundreds of runs that dominates. Each cell's phi depends on the
+trajectory only, never on other cells, so a uniform sample of N cells gives unbiased sums:
+
+    phi_j(t_k) = phi_j(t0) exp(-delta dt sum_{l<k} max_i h(p_i(t_l), q_j)),
+
+the drones held at positions[l] over step l as exact_along integrates, and terms with h <
+H_EXACT (1e-6) dropped as exact_along drops them, so both estimate the same quantity.
+
+Sampling: N multi-indices drawn uniformly with replacement over the 5-D grid (independent
+draws, so the usual i.i.d. formulas hold exactly); sample_size=None takes every cell once
+(a census: the estimates are then exact, the half-widths 0).
+
+Estimators, x_s = phi_s(t0), y_s = x_s [s photographed: phi_s <= PHOTOGRAPHED phi_s(t0)]:
+    J_phi = A (m / N) sum_s phi_s(t)                 (Horvitz-Thompson; 95 %: 1.96 A m sd / sqrt N)
+    C     = sum_s y_s / sum_s x_s                    (ratio estimator)
+    95 % half-width of C by the delta method: 1.96 sqrt(sum_s (y_s - C x_s)^2) / sum_s x_s,
+which for uniform importance is the binomial 1.96 sqrt(C (1 - C) / N). The delta method was
+chosen over sampling x-y points in proportion to w because one uniform sample then serves
+every weight map and the uniform case keeps its textbook interval.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from .angle_coverage import PHOTOGRAPHED
+from .exact import H_EXACT, exact_cutoff_radius
+from .field import SquareGrid, VirtualField
+from .parameters import MissionParameters
+
+Z95 = 1.959963984540054     # two-sided 95 % normal quantile
+
+
+@dataclass(frozen=True)
+class SampledCoverage:
+    """Estimates at t = k dt for every row k of the positions, with 95 % half-widths."""
+
+    t: np.ndarray
+    J_phi: np.ndarray
+    J_phi_half_width: np.ndarray
+    C: np.ndarray
+    C_half_width: np.ndarray
+    sample_size: int          # cells in the sample (m for a census)
+    seed: int | None          # None for a census
+    census: bool              # every cell once: the estimates are exact
+
+    @property
+    def C_lower(self) -> np.ndarray:
+        return np.clip(self.C - self.C_half_width, 0.0, 1.0)
+
+    @property
+    def C_upper(self) -> np.ndarray:
+        return np.clip(self.C + self.C_half_width, 0.0, 1.0)
+
+
+@njit(cache=True, nogil=True)
+def sampled_exposure_sums(zeta, phi0, positions, sigma, radius, rate, log_threshold):
+    """For cells with monitoring positions zeta (N, 2) and initial importance phi0 (N,),
+    along positions (K, n, 2) held over steps of exposure rate = delta dt, the per-row sums
+    (sum phi, sum phi^2, sum phi0 [photographed], sum phi0^2 [photographed]), each (K,).
+    A cell is photographed once delta dt sum max_i h >= log_threshold = ln(1 / PHOTOGRAPHED).
+    Drones with non-finite positions take no part, as in exact_pass."""
+    K, n = positions.shape[0], positions.shape[1]
+    inv = 1.0 / (2.0 * sigma * sigma)
+    r2 = radius * radius
+    out = np.zeros((4, K))
+    for j in range(zeta.shape[0]):
+        zx, zy, x0 = zeta[j, 0], zeta[j, 1], phi0[j]
+        e = 0.0                      # delta times the exposure so far
+        for k in range(K):
+            if k:
+                best = r2 + 1.0      # squared distance to the nearest finite drone
+                for i in range(n):
+                    dx = positions[k - 1, i, 0] - zx
+                    dy = positions[k - 1, i, 1] - zy
+                    d2 = dx * dx + dy * dy
+                    if d2 < best:    # NaN compares false: unknown drones skipped
+                        best = d2
+                if best <= r2:       # h >= H_EXACT
+                    e += rate * math.exp(-inv * best)
+            phi = x0 * math.exp(-e)
+            out[0, k] += phi
+            out[1, k] += phi * phi
+            if e >= log_threshold:
+                out[2, k] += x0
+                out[3, k] += x0 * x0
+    return out
+
+
+def sample_cells(field: VirtualField, sample_size: int | None, seed: int = 0) -> np.ndarray:
+    """Multi-indices (N, 5) into field.shape: N uniform draws with replacement from
+    default_rng(seed), or every cell once for sample_size=None."""
+    if sample_size is None:
+        flat = np.arange(field.m)
+    else:
+        if sample_size < 1:
+            raise ValueError(f"sample_size = {sample_size!r}: must be >= 1 (or None for every cell)")
+        flat = np.random.default_rng(seed).integers(0, field.m, size=int(sample_size))
+    return np.stack(np.unravel_index(flat, field.shape), axis=-1)
+
+
+def sampled_exact_along(params: MissionParameters, positions: np.ndarray,
+                        sample_size: int | None = 20000, seed: int = 0,
+                        weights: np.ndarray | None = None) -> SampledCoverage:
+    """C(t) and J_phi(t) at every row of positions (steps + 1, n, 2) from a sample of cells
+    (see the module's docstring). weights: an (nx, ny) importance map w >= 0 over the
+    target's x-y points, phi_j(t0) = initial_importance w(x_j, y_j); None is uniform."""
+    field = VirtualField.from_parameters(params)
+    positions = np.ascontiguousarray(positions, dtype=float)
+    if positions.ndim != 3 or positions.shape[2] != 2:
+        raise ValueError(f"positions has shape {positions.shape}: must be (steps + 1, n, 2)")
+    idx = sample_cells(field, sample_size, seed)
+    offsets = field.view_offsets()                                        # (nz, nh, nv, 2)
+    xy = np.stack((field.xs[idx[:, 0]], field.ys[idx[:, 1]]), axis=-1)
+    zeta = np.ascontiguousarray(xy - offsets[idx[:, 2], idx[:, 3], idx[:, 4]])
+    phi0 = np.full(len(idx), float(params.initial_importance))
+    if weights is not None:
+        w = np.asarray(weights, dtype=float)
+        if w.shape != (len(field.xs), len(field.ys)) or not np.all(np.isfinite(w)) or np.any(w < 0):
+            raise ValueError(f"weights: must be a finite (nx, ny) = ({len(field.xs)}, "
+                             f"{len(field.ys)}) array >= 0, got shape {w.shape}")
+        phi0 = phi0 * w[idx[:, 0], idx[:, 1]]
+    sums = sampled_exposure_sums(zeta, np.ascontiguousarray(phi0), positions, params.sigma,
+                                 exact_cutoff_radius(params.sigma), params.delta * params.dt,
+                                 math.log(1.0 / PHOTOGRAPHED))
+    s_phi, s_phi2, s_y, s_y2 = sums
+    N, m, A = len(idx), field.m, field.cell_volume
+    census = sample_size is None
+    J = A * m / N * s_phi
+    x_sum, x2_sum = float(phi0.sum()), float((phi0 * phi0).sum())
+    C = s_y / x_sum if x_sum > 0 else np.zeros_like(s_y)
+    if census:
+        hw_J, hw_C = np.zeros_like(J), np.zeros_like(C)
+    else:
+        var_phi = np.maximum(s_phi2 / N - (s_phi / N) ** 2, 0.0)
+        hw_J = Z95 * A * m * np.sqrt(var_phi / N)
+        # sum (y - C x)^2 with y = x [photographed]: sum y^2 (1 - 2C) + C^2 sum x^2
+        resid = np.maximum(s_y2 * (1.0 - 2.0 * C) + C * C * x2_sum, 0.0)
+        hw_C = Z95 * np.sqrt(resid) / x_sum if x_sum > 0 else np.zeros_like(C)
+    t = np.arange(len(positions)) * params.dt
+    return SampledCoverage(t, J, hw_J, C, hw_C, N, None if census else seed, census)
+
+
+# -- the exposure bound ------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class ExposureBound:
+    """Lower bounds on the time any team of n drones needs (DESIGN.md section 7).
+
+    H_max: the most exposure one drone delivers per second, in cells of mean initial
+    importance; at: where (the drone position p maximising it)."""
+
+    H_max: float
+    at: tuple[float, float]
+    m: int
+    n: int
+    delta: float
+
+    def t_C(self, c: float) -> float:
+        """t(C >= c) >= c m ln(1 / PHOTOGRAPHED) / (delta n H_max)."""
+        return c * self.m * math.log(1.0 / PHOTOGRAPHED) / (self.delta * self.n * self.H_max)
+
+    def t_J(self, r: float) -> float:
+        """t(J <= r J0) >= m ln(1 / r) / (delta n H_max)."""
+        return self.m * math.log(1.0 / r) / (self.delta * self.n * self.H_max)
+
+
+def exposure_bound(params: MissionParameters, psi0: np.ndarray | None = None,
+                   total: float | None = None, refine: int = 5) -> ExposureBound:
+    """The exposure bound of the compressed model, H_max = max_p sum_k hbar(p, chi_k) psi_k(t0)
+    / phi0_mean.
+
+    Derivation (any phi_j(t0) >= 0, mass Phi0 = sum_j phi_j(t0), phi0_mean = Phi0 / m). Let
+    e_j(t) = integral of max_i h(p_i, q_j), so phi_j(t) = phi_j(t0) exp(-delta e_j). Since
+    max_i h <= sum_i h, the weighted exposure obeys
+        d/dt sum_j phi_j(t0) e_j <= sum_i sum_j h(p_i, q_j) phi_j(t0) <= n H_w,
+        H_w = max_p sum_j h(p, q_j) phi_j(t0),
+    so sum_j phi_j(t0) e_j(t) <= n H_w t. A cell is photographed when delta e_j >= ln 10, so
+    the photographed mass C Phi0 <= sum_j phi_j(t0) delta e_j / ln 10 <= delta n H_w t / ln 10:
+    C >= c needs t >= c Phi0 ln 10 / (delta n H_w). By Jensen (exp convex, weights
+    phi_j(t0) / Phi0), J / J0 = sum_j (phi_j(t0) / Phi0) exp(-delta e_j) >=
+    exp(-delta n H_w t / Phi0), so J <= r J0 needs t >= Phi0 ln(1/r) / (delta n H_w).
+    Writing H_max = H_w / phi0_mean (exposure in cells of mean importance) gives the uniform
+    formulas of ExposureBound, t_C = c m ln 10 / (delta n H_max), t_J = m ln(1/r) /
+    (delta n H_max), for weighted sites too. The compressed model puts each cell at its
+    square's centre (h -> hbar, phi -> psi).
+
+    psi0: psi_k(t0) on the squares of P (default: the uniform case's compression); total:
+    Phi0, the importance of every cell (default: psi0.sum(), the cells whose zeta falls in P;
+    pass it when cells fall outside). The maximum is searched over every square centre
+    (separable Gaussian products, exact sums over the whole grid) and then refined by a local
+    search from the best `refine` centres.
+    """
+    from scipy.optimize import minimize
+
+    from .importance import ImportanceGrid
+
+    field, grid = VirtualField.from_parameters(params), SquareGrid.from_parameters(params)
+    if psi0 is None:
+        psi0 = ImportanceGrid.from_parameters(params)[0].psi
+        phi0_mean = params.initial_importance
+    else:
+        psi0 = np.asarray(psi0, dtype=float)
+        phi0_mean = (float(psi0.sum()) if total is None else float(total)) / field.m
+    if psi0.shape != grid.shape:
+        raise ValueError(f"psi0 has shape {psi0.shape}, the grid {grid.shape}")
+    if not phi0_mean > 0:
+        raise ValueError("the initial importance is zero everywhere: no bound")
+    inv = 1.0 / (2.0 * params.sigma ** 2)
+    cx, cy = grid.cx, grid.cy
+    gx = np.exp(-inv * (cx[:, None] - cx[None, :]) ** 2)          # hbar along x between centres
+    gy = np.exp(-inv * (cy[:, None] - cy[None, :]) ** 2)
+    rate = gx @ psi0 @ gy.T                                        # at every square centre
+
+    def neg_rate(p):
+        return -float(np.exp(-inv * (cx - p[0]) ** 2) @ psi0 @ np.exp(-inv * (cy - p[1]) ** 2))
+
+    best_val, best_at = float(rate.max()), tuple(grid.centres()[np.unravel_index(rate.argmax(), rate.shape)])
+    for flat in np.argsort(rate, axis=None)[::-1][:max(0, refine)]:
+        a, b = np.unravel_index(flat, rate.shape)
+        res = minimize(neg_rate, np.array([cx[a], cy[b]]), method="Nelder-Mead",
+                       options={"xatol": 1e-6, "fatol": 1e-9 * best_val})
+        if -res.fun > best_val and grid.contains(res.x):
+            best_val, best_at = -float(res.fun), (float(res.x[0]), float(res.x[1]))
+    return ExposureBound(best_val / phi0_mean, (float(best_at[0]), float(best_at[1])),
+                         field.m, params.n, params.delta)

@@ -1,0 +1,131 @@
+import math
+
+import numpy as np
+import pytest
+
+from angle_coverage_ros.core.angle_coverage import exact_along
+from angle_coverage_ros.core.field import VirtualField, monitoring_position, performance
+from angle_coverage_ros.core.importance import ImportanceGrid
+from angle_coverage_ros.core.parameters import MissionParameters
+from angle_coverage_ros.core.sampled_coverage import exposure_bound, sampled_exact_along
+from angle_coverage_ros.sim.mission import run_mission
+
+
+@pytest.fixture(scope="module")
+def paper_flight(paper):
+    """10 s of the paper's mission and the exact (J_phi, C) over all 1.5e7 cells along it."""
+    rec, _ = run_mission(paper, duration=10.0)
+    return rec, exact_along(paper, rec.positions)
+
+
+def test_sampled_C_and_J_contain_the_exact_values(paper, paper_flight):
+    rec, (J, C) = paper_flight
+    s = sampled_exact_along(paper, rec.positions, sample_size=50000, seed=3)
+    assert s.t == pytest.approx(rec.t)
+    for k in (len(rec.t) // 2, len(rec.t) - 1):
+        assert 0.1 < C[k] < 0.9                       # neither trivially 0 nor 1
+        assert abs(s.C[k] - C[k]) <= s.C_half_width[k]
+        assert abs(s.J_phi[k] - J[k]) <= s.J_phi_half_width[k]
+    assert s.J_phi[0] == pytest.approx(6.57974, rel=1e-5)     # J0 = m A of the paper's case
+
+
+def test_uniform_interval_is_the_binomial_one(paper, paper_flight):
+    rec, _ = paper_flight
+    N = 20000
+    s = sampled_exact_along(paper, rec.positions, sample_size=N, seed=1)
+    k = len(rec.t) - 1
+    assert s.sample_size == N
+    assert s.C_half_width[k] == pytest.approx(1.96 * math.sqrt(s.C[k] * (1 - s.C[k]) / N), rel=1e-3)
+
+
+def test_same_seed_same_estimate(paper, paper_flight):
+    rec, _ = paper_flight
+    a = sampled_exact_along(paper, rec.positions, sample_size=5000, seed=11)
+    b = sampled_exact_along(paper, rec.positions, sample_size=5000, seed=11)
+    c = sampled_exact_along(paper, rec.positions, sample_size=5000, seed=12)
+    assert np.array_equal(a.C, b.C) and np.array_equal(a.J_phi, b.J_phi)
+    assert not np.array_equal(a.J_phi, c.J_phi)
+
+
+def small_case() -> MissionParameters:
+    """m = 4 * 4 * 2 * 6 * 2 = 384 cells: brute force over all of them is cheap."""
+    return MissionParameters(
+        initial_positions=(0.0, 0.0, 0.4, 0.3), field_x_range=(-0.6, 0.6),
+        field_y_range=(-0.6, 0.6), field_cell=0.05, target_x_range=(-0.1, 0.1),
+        target_y_range=(-0.1, 0.1), target_cell_xy=0.05, target_z_range=(0.0, 0.5),
+        target_cell_z=0.25, cell_theta_h_deg=60.0, theta_v_range_deg=(60.0, 90.0),
+        cell_theta_v_deg=15.0, collision_distance=0.3, initial_importance=2.0)
+
+
+def brute_force(p, positions, weights=None):
+    """Every cell's phi by the definition: zeta, h, max over drones, h < 1e-6 dropped."""
+    f = VirtualField.from_parameters(p)
+    idx = np.stack(np.unravel_index(np.arange(f.m), f.shape), axis=-1)
+    zeta = monitoring_position(f.cells(idx), p.altitude)
+    phi0 = np.full(f.m, p.initial_importance)
+    if weights is not None:
+        phi0 = phi0 * weights[idx[:, 0], idx[:, 1]]
+    phi, J, C = phi0.copy(), [], []
+    for k in range(len(positions)):
+        if k:
+            h = performance(positions[k - 1][:, None, :], zeta[None], p.sigma).max(axis=0)
+            phi = phi * np.exp(-p.delta * p.dt * np.where(h < 1e-6, 0.0, h))
+        J.append(phi.sum() * f.cell_volume)
+        C.append(phi0[phi <= 0.1 * phi0].sum() / phi0.sum())
+    return np.array(J), np.array(C)
+
+
+def small_trajectory(p, steps=60):
+    t = np.arange(steps + 1) * p.dt
+    a = np.stack((0.15 * np.cos(t), 0.15 * np.sin(1.3 * t)), axis=-1)
+    b = np.stack((0.3 - 0.1 * t / t[-1], 0.2 * np.cos(0.7 * t)), axis=-1)
+    return np.stack((a, b), axis=1)
+
+
+def test_every_cell_gives_the_brute_force_values():
+    p = small_case()
+    pos = small_trajectory(p)
+    J, C = brute_force(p, pos)
+    s = sampled_exact_along(p, pos, sample_size=None)
+    assert s.census and s.sample_size == 384
+    assert 0.2 < C[-1] < 1.0
+    assert s.C == pytest.approx(C, abs=1e-12)
+    assert s.J_phi == pytest.approx(J, rel=1e-12)
+    assert np.all(s.C_half_width == 0) and np.all(s.J_phi_half_width == 0)
+    # the full 5-D pass agrees as well (its C counts phi <= 0.1 absolutely: phi(t0) = 1 here)
+    unit = p.replace(initial_importance=1.0)
+    s = sampled_exact_along(unit, pos, sample_size=None)
+    J_exact, C_exact = exact_along(unit, pos)
+    assert s.C == pytest.approx(C_exact, abs=1e-12)
+    assert s.J_phi == pytest.approx(J_exact, rel=1e-9)
+
+
+def test_weighted_census_gives_the_brute_force_values():
+    p = small_case()
+    pos = small_trajectory(p)
+    w = np.array([[0.0, 1.0, 2.0, 0.5], [3.0, 0.0, 1.0, 1.0], [1.0, 1.0, 0.0, 4.0], [0.2, 2.0, 1.0, 1.0]])
+    J, C = brute_force(p, pos, w)
+    s = sampled_exact_along(p, pos, sample_size=None, weights=w)
+    assert C[-1] != pytest.approx(brute_force(p, pos)[1][-1])   # the weights matter
+    assert s.C == pytest.approx(C, abs=1e-12)
+    assert s.J_phi == pytest.approx(J, rel=1e-12)
+
+
+def test_paper_exposure_bound(paper):
+    b = exposure_bound(paper)
+    assert b.H_max == pytest.approx(2.36e5, rel=5e-3)
+    assert abs(b.t_J(0.05) - 12.7) <= 0.1
+    assert abs(b.t_C(0.95) - 9.3) <= 0.1
+    assert math.hypot(*b.at) < 0.1                   # at the centre
+
+
+def test_exposure_bound_is_the_gaussian_integral_over_the_cell_density(paper):
+    # Near the centre every view offset's zeta grid covers the drone's Gaussian, so
+    # H_max -> m / area(B_xy) * 2 pi sigma^2 = 1.5e7 / 4 * 2 pi 0.01.
+    b = exposure_bound(paper)
+    assert b.H_max == pytest.approx(1.5e7 / 4.0 * 2 * math.pi * 0.01, rel=1e-4)
+
+
+def test_exposure_bound_counts_cells_of_mean_importance(paper):
+    psi0 = ImportanceGrid.from_parameters(paper)[0].psi
+    assert exposure_bound(paper, 3.0 * psi0).H_max == pytest.approx(exposure_bound(paper).H_max, rel=1e-9)
