@@ -93,12 +93,17 @@ class ScriptedController:
 
 
 class LawnmowerController(ScriptedController):
-    """The survey pattern mapping software plans: each drone sweeps its strip at top speed."""
+    """The survey pattern mapping software plans: each drone sweeps its strip at top speed,
+    or at most `speed` m/s (None: the fastest the input box allows)."""
 
-    def __init__(self, p: MissionParameters, spacing: float | None = None):
+    def __init__(self, p: MissionParameters, spacing: float | None = None,
+                 speed: float | None = None):
         super().__init__(p)
+        if speed is not None and not speed > 0:
+            raise ValueError(f"lawnmower speed = {speed!r}: must be > 0 m/s")
         self.routes = lawnmower_tracks(p, spacing)
         self.next = [0] * p.n
+        self.speed = speed
 
     def velocities(self, positions: np.ndarray) -> list[np.ndarray]:
         out = []
@@ -107,6 +112,8 @@ class LawnmowerController(ScriptedController):
             while self.next[i] < len(self.routes[i]):
                 d = self.routes[i][self.next[i]] - pos
                 fast = _top_speed_towards(d, self.lo, self.hi)
+                if self.speed is not None and np.linalg.norm(fast) > self.speed:
+                    fast = fast * (self.speed / np.linalg.norm(fast))
                 if np.all(np.abs(d) <= np.abs(fast) * self.dt + 1e-12):
                     self.next[i] += 1          # reached within this step
                     if np.linalg.norm(d) > 1e-12:

@@ -64,12 +64,14 @@ def wall_distances(positions: np.ndarray, params: MissionParameters) -> np.ndarr
 def run_mission(params: MissionParameters, duration: float | None = None, dt: float | None = None,
                 solver: str | None = None,
                 progress: Callable[[float, float, float], None] | None = None,
-                controller: str = "proposed", seed: int = 0) -> tuple[MissionRecord, dict]:
+                controller: str = "proposed", seed: int = 0,
+                lawnmower: tuple[float | None, float | None] | None = None) -> tuple[MissionRecord, dict]:
     """Fly the mission and record it; returns the record and facts about the field.
 
     controller: "proposed" (the paper's angle-aware controller), "angle_unaware" (the
     paper's [16]: the same QP on ground-plane importance, core/baselines.py), "lawnmower" or
-    "random" (seeded by `seed`). Whatever flies, the angle-aware psi is integrated along and
+    "random" (seeded by `seed`); lawnmower = (spacing [m], speed [m/s]) sets the survey's
+    track spacing and speed cap (None for either: 2 sigma, the box's top speed). Whatever flies, the angle-aware psi is integrated along and
     J, J_near are its, so every controller is measured by the same objective."""
     duration = params.duration if duration is None else duration
     dt = params.dt if dt is None else dt
@@ -82,7 +84,10 @@ def run_mission(params: MissionParameters, duration: float | None = None, dt: fl
         controls_on, controller = angle_unaware_controller(params)
         info = {**info, "controller": "angle_unaware"}
     elif controller == "lawnmower":
-        controller, info = LawnmowerController(params), {**info, "controller": "lawnmower"}
+        spacing, speed = lawnmower or (None, None)
+        controller = LawnmowerController(params, spacing, speed)
+        info = {**info, "controller": "lawnmower",
+                **({"lawnmower": [spacing, speed]} if lawnmower else {})}
     elif controller == "random":
         controller = RandomWalkController(params, seed)
         info = {**info, "controller": "random", "seed": seed}
