@@ -7,7 +7,7 @@ PY     := $(VENV)/bin/python
 OUT    ?= results/paper
 STAMP  := $(VENV)/.installed
 
-.PHONY: mission sim test bench bench-ros bench-exact compare venv clean
+.PHONY: mission sim test bench bench-ros bench-exact compare effectiveness venv clean
 
 venv: $(STAMP)
 
@@ -40,6 +40,11 @@ bench-exact: $(STAMP)
 
 compare: $(STAMP)
 	$(PY) benchmarks/compare_controllers.py
+
+# Every controller over an ensemble of starts per case, against the exposure bound:
+# results/effectiveness/ (effectiveness.md, summary.json, fig_J_<case>.png). A few minutes.
+effectiveness: $(STAMP)
+	$(PY) benchmarks/effectiveness.py
 
 clean:
 	rm -rf $(VENV) results build *.egg-info

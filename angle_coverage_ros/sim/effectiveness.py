@@ -1,0 +1,460 @@
+"""Does a controller beat the best-tuned survey? An ensemble of starts per case, every
+controller flown from each, medians and worst cases, each time also as a multiple of the
+exposure bound (core/sampled_coverage.py), which no controller can beat.
+
+The closed loop is chaotic in its start (DESIGN.md section 7), so one run per controller is
+no comparison: each case is flown from its configured start and from seeded random starts.
+The lawnmower is tuned by a sweep of track spacing and speed, its best setting picked per
+metric by the median over the ensemble. C and J_phi come from the sampled estimator, the
+same cell sample (seed 0) for every run, so differences between controllers are not
+sampling noise of different samples.
+"""
+from __future__ import annotations
+
+import argparse
+import inspect
+import json
+import math
+import multiprocessing as mp
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..core.parameters import SPECS, MissionParameters, load_parameters
+from ..core.sampled_coverage import exposure_bound, sampled_exact_along
+from .mission import first_time, pair_distances, run_mission, wall_distances
+
+SPACINGS = tuple(float(s) for s in np.round(np.linspace(0.10, 0.22, 5), 6))
+SPEEDS = (None, 0.4, 0.3)           # m/s; None: the input box's top speed (0.5 for the paper)
+QUICK_LAWNMOWER = ((0.2, None),)     # tracks 2 sigma apart at top speed
+LOSS = (1, 10.0)                     # drone 1 lost at 10 s
+START_CLEARANCE = 0.1                # random starts at least d_ca + this apart [m]
+
+# metric key -> (heading, better: "min" or "max", exposure-bound level or None)
+METRICS = {
+    "t_J_0.05": ("t(J<=0.05 J0) [s]", "min", ("J", 0.05)),
+    "t_J_0.02": ("t(J<=0.02 J0) [s]", "min", ("J", 0.02)),
+    "t_C_0.95": ("t(C>=0.95) [s]", "min", ("C", 0.95)),
+    "J_end": ("J/J0 end", "min", None),
+    "C_end": ("C end", "max", None),
+    "min_pair": ("d_min [m]", "max", None),
+    "min_wall": ("wall_min [m]", "max", None),
+    "fallbacks": ("QP fallbacks", "min", None),
+    "step_ms": ("step [ms]", "min", None),
+}
+TIMES = ("t_J_0.05", "t_J_0.02", "t_C_0.95")
+TUNED = ("t_J_0.05", "t_J_0.02", "t_C_0.95", "J_end", "C_end")   # lawnmower picked per metric
+
+
+@dataclass(frozen=True)
+class Case:
+    name: str
+    params: MissionParameters
+    fast: MissionParameters | None      # the case with the fast controller's coverage values
+
+
+@dataclass(frozen=True)
+class ControllerEntry:
+    label: str
+    make_params: Callable[[Case], MissionParameters | None]    # None: skip this entry
+    controller: str                                          # run_mission's controller name
+
+
+CONTROLLER_TABLE = (
+    ControllerEntry("paper", lambda c: c.params, "proposed"),
+    ControllerEntry("fast", lambda c: c.fast, "proposed"),
+    ControllerEntry("angle_unaware", lambda c: c.params, "angle_unaware"),
+    ControllerEntry("lawnmower", lambda c: c.params, "lawnmower"),   # swept over settings
+)
+
+
+def random_starts(params: MissionParameters, count: int, seed: int = 0,
+                  clearance: float = START_CLEARANCE, tries: int = 10000) -> np.ndarray:
+    """(count, n, 2) starts, uniform inside the geofence (P shrunk by its margin), drones
+    pairwise >= d_ca + clearance apart: rejection sampling, drone by drone, from
+    default_rng(seed)."""
+    rng = np.random.default_rng(seed)
+    x0, x1, y0, y1 = params.geofence()
+    need = params.collision_distance + clearance
+    out = np.zeros((count, params.n, 2))
+    for c in range(count):
+        for _ in range(tries):
+            pts: list[np.ndarray] = []
+            for _ in range(tries):
+                p = rng.uniform((x0, y0), (x1, y1))
+                if all(np.hypot(*(p - q)) >= need for q in pts):
+                    pts.append(p)
+                    if len(pts) == params.n:
+                        break
+            if len(pts) == params.n:
+                out[c] = pts
+                break
+        else:
+            raise ValueError(f"no {params.n} starts {need:g} m apart fit in the geofence")
+    return out
+
+
+def coverage_diff(base: MissionParameters, other: MissionParameters) -> dict:
+    """{attribute: other's value} for the coverage.* parameters where other differs."""
+    return {s.attr: getattr(other, s.attr) for s in SPECS
+            if s.key.startswith("coverage.") and getattr(other, s.attr) != getattr(base, s.attr)}
+
+
+def fly(task: dict) -> dict:
+    """One run and its metrics (a worker process's unit of work)."""
+    p: MissionParameters = task["params"]
+    kwargs = dict(task.get("kwargs", {}))
+    rec, info = run_mission(p, duration=task["duration"], controller=task["controller"], **kwargs)
+    J0 = info["J0"]
+    s = sampled_exact_along(p.replace(duration=task["duration"]), rec.positions,
+                            sample_size=task["sample_size"], seed=0)
+    d = pair_distances(rec.positions).min()
+    steps = rec.step_seconds[:-1] if len(rec.step_seconds) > 1 else rec.step_seconds
+    return {
+        "key": task["key"],
+        "t_J_0.05": first_time(rec.t, rec.J <= 0.05 * J0),
+        "t_J_0.02": first_time(rec.t, rec.J <= 0.02 * J0),
+        "t_C_0.95": first_time(rec.t, s.C >= 0.95),
+        "J_end": float(rec.J[-1] / J0),
+        "C_end": float(s.C[-1]), "C_end_half_width": float(s.C_half_width[-1]),
+        "J_phi_end": float(s.J_phi[-1] / J0), "J_phi_end_half_width": float(s.J_phi_half_width[-1] / J0),
+        "min_pair": float(d) if math.isfinite(d) else None,
+        "min_wall": float(wall_distances(rec.positions, p).min()),
+        "fallbacks": int(rec.fallbacks),
+        "step_ms": float(steps.mean() * 1e3),
+        "J_over_J0": (rec.J / J0).tolist(),
+    }
+
+
+def _value(v, better):
+    """A metric as a number for ordering: an unreached time (None) is +inf."""
+    return math.inf if v is None else float(v)
+
+
+def stats(values: list, better: str) -> dict:
+    """Median and worst over the ensemble; None (unreached) counts as +inf."""
+    x = np.array([_value(v, better) for v in values])
+    worst = x.max() if better == "min" else x.min()
+    med = float(np.median(x))
+    return {"median": med, "worst": float(worst), "values": [None if v is None else v for v in values]}
+
+
+def _json_num(v):
+    return None if v is None or (isinstance(v, float) and not math.isfinite(v)) else v
+
+
+def _fmt(v, key, bound=None) -> str:
+    if v is None or (isinstance(v, float) and math.isinf(v)):
+        return "-"
+    if key in TIMES:
+        return f"{v:.1f}" + (f" ({v / bound:.1f}x)" if bound else "")
+    if key == "fallbacks":
+        return f"{v:g}"
+    if key == "step_ms":
+        return f"{v:.2f}"
+    return f"{v:.4f}" if key in ("J_end", "C_end") else f"{v:.3f}"
+
+
+def setting_label(setting) -> str:
+    spacing, speed = setting
+    return f"spacing {spacing:.2f} m, speed {'box max' if speed is None else f'{speed:g} m/s'}"
+
+
+def main(argv: list[str] | None = None) -> dict:
+    from ..paths import share_dir
+    root = share_dir()
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--configs", nargs="*", default=None,
+                    help="case parameter files (default: config/paper.yaml and config/sites/*.yaml)")
+    ap.add_argument("--fast-config", default=str(root / "config" / "fast.yaml"),
+                    help="the fast controller's companion of config/paper.yaml")
+    ap.add_argument("--starts", type=int, default=None, help="seeded random starts besides the configured one (10)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the random starts")
+    ap.add_argument("--duration", type=float, default=None, help="mission length (default: each case's)")
+    ap.add_argument("--sample-size", type=int, default=20000, help="cells sampled for C and J_phi")
+    ap.add_argument("--out", default="results/effectiveness")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--quick", action="store_true",
+                    help="smoke run: 2 starts, one lawnmower setting, 10 s")
+    args = ap.parse_args(argv)
+    starts = args.starts if args.starts is not None else (2 if args.quick else 10)
+    duration = args.duration if args.duration is not None else (10.0 if args.quick else None)
+    settings = QUICK_LAWNMOWER if args.quick else tuple((a, b) for a in SPACINGS for b in SPEEDS)
+    paper_path = root / "config" / "paper.yaml"
+    configs = [Path(c) for c in args.configs] if args.configs else (
+        [paper_path] + sorted((root / "config" / "sites").glob("*.yaml")))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    notes: list[str] = []
+
+    def note(msg):
+        notes.append(msg)
+        print("note:", msg, flush=True)
+
+    diff = None
+    if Path(args.fast_config).exists():
+        diff = coverage_diff(load_parameters(paper_path), load_parameters(args.fast_config))
+        print(f"fast: config/paper.yaml with {diff} (from {args.fast_config})")
+    else:
+        note(f"{args.fast_config} does not exist: the 'fast' controller is skipped")
+
+    cases = []
+    for path in configs:
+        p = load_parameters(path)
+        name = "paper" if Path(path).resolve() == paper_path.resolve() else Path(path).stem
+        cases.append(Case(name, p, p.replace(**diff) if diff is not None else None))
+
+    tasks, meta = [], {}
+    for case in cases:
+        d = case.params.duration if duration is None else duration
+        rs = random_starts(case.params, starts, args.seed)
+        start_sets = [case.params.initial_positions_array()] + list(rs)
+        meta[case.name] = {"duration": d, "starts": [s.tolist() for s in start_sets],
+                           "bound": exposure_bound(case.params)}
+        for k, s in enumerate(start_sets):
+            for entry in CONTROLLER_TABLE:
+                p = entry.make_params(case)
+                if p is None:
+                    continue
+                p = p.replace(initial_positions=tuple(s.reshape(-1)))
+                runs = ([(entry.label, {})] if entry.controller != "lawnmower" else
+                        [(f"lawnmower {i}", {"lawnmower": st}) for i, st in enumerate(settings)])
+                for label, kw in runs:
+                    tasks.append({"key": (case.name, label, k), "params": p, "duration": d,
+                                  "controller": entry.controller, "kwargs": kw,
+                                  "sample_size": args.sample_size})
+    losses_supported = "losses" in inspect.signature(run_mission).parameters
+    if not losses_supported:
+        note("run_mission has no 'losses' keyword: the drone-loss case is skipped")
+
+    t_start = time.perf_counter()
+    results = _run_all(tasks, args.workers, t_start, starts + 1)
+    by_key = {r["key"]: r for r in results}
+
+    summary = {"settings": {"starts": starts + 1, "seed": args.seed, "sample_size": args.sample_size,
+                            "lawnmower_settings": [list(s) for s in settings],
+                            "fast_coverage_diff": diff, "unreached": "null in values, +inf in median/worst"},
+               "notes": notes, "cases": {}}
+    md = ["# Effectiveness: every controller over an ensemble of starts", "",
+          f"Each case flown from its configured start and {starts} seeded random starts "
+          f"(seed {args.seed}). Cells: median / worst over the starts; times also as a multiple "
+          f"of the exposure bound (the physical limit). '-': not reached within the horizon "
+          f"(counted as +inf for medians and worst cases). C and J_phi from N = "
+          f"{args.sample_size} sampled cells (one sample for every run).", ""]
+    md += [f"Note: {n}" for n in notes] + ([""] if notes else [])
+    for case in cases:
+        cs = _case_summary(case, meta[case.name], by_key, settings)
+        summary["cases"][case.name] = cs
+        md += _case_markdown(case, cs, meta[case.name], settings)
+        _figure(out / f"fig_J_{case.name}.png", case, cs, meta[case.name], by_key, settings)
+
+    if losses_supported:
+        loss = _loss_case(cases, meta, summary, settings, args, t_start)
+        summary["drone_loss"] = loss
+        md += _loss_markdown(loss)
+    summary["elapsed_seconds"] = time.perf_counter() - t_start
+    md += ["", f"Wall time {summary['elapsed_seconds']:.0f} s with {args.workers} worker processes."]
+    text = "\n".join(md) + "\n"
+    (out / "effectiveness.md").write_text(text)
+    (out / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
+    print(text)
+    return summary
+
+
+def _run_all(tasks: list[dict], workers: int, t_start: float, per_case: int) -> list[dict]:
+    total = len(tasks)
+    out = []
+    if workers <= 1:
+        it = map(fly, tasks)
+        pool = None
+    else:
+        pool = mp.get_context("spawn").Pool(workers)
+        it = pool.imap_unordered(fly, tasks)
+    try:
+        for i, r in enumerate(it, 1):
+            out.append(r)
+            case, label, k = r["key"]
+            print(f"[{time.perf_counter() - t_start:6.1f} s] {i}/{total}  {case}  start "
+                  f"{k + 1}/{per_case}  {label}", flush=True)
+    finally:
+        if pool is not None:
+            pool.close()
+            pool.join()
+    return out
+
+
+def _labels(case_name: str, by_key: dict) -> list[str]:
+    seen = []
+    for (c, label, _) in by_key:
+        if c == case_name and label not in seen:
+            seen.append(label)
+    return seen
+
+
+def _case_summary(case: Case, meta: dict, by_key: dict, settings) -> dict:
+    b = meta["bound"]
+    n_starts = len(meta["starts"])
+    bound = {"H_max": b.H_max, "at": list(b.at), "t_J_0.05": b.t_J(0.05), "t_J_0.02": b.t_J(0.02),
+             "t_C_0.95": b.t_C(0.95)}
+    ctl = {}
+    for label in _labels(case.name, by_key):
+        runs = [by_key[(case.name, label, k)] for k in range(n_starts)]
+        ctl[label] = {key: stats([r[key] for r in runs], METRICS[key][1]) for key in METRICS}
+        ctl[label]["C_end_half_width"] = float(np.median([r["C_end_half_width"] for r in runs]))
+    best = {}
+    lawn = [lab for lab in ctl if lab.startswith("lawnmower ")]
+    for key in TUNED:
+        if not lawn:
+            break
+        sign = 1 if METRICS[key][1] == "min" else -1
+        pick = min(lawn, key=lambda lab: sign * ctl[lab][key]["median"])
+        best[key] = {"label": pick, "setting": list(settings[int(pick.split()[1])]),
+                     **ctl[pick][key]}
+    ratio = {}
+    if "fast" in ctl and best:
+        for key in TIMES:
+            f, lm = ctl["fast"][key]["median"], best[key]["median"]
+            ratio[key] = f / lm if math.isfinite(f) and math.isfinite(lm) else None
+    return {"duration": meta["duration"], "starts": meta["starts"], "exposure_bound": bound,
+            "controllers": ctl, "best_lawnmower": best, "fast_over_best_lawnmower": ratio}
+
+
+def _case_markdown(case: Case, cs: dict, meta: dict, settings) -> list[str]:
+    bound = cs["exposure_bound"]
+    keys = list(METRICS)
+    head = "| controller | " + " | ".join(METRICS[k][0] for k in keys) + " |"
+    lines = [f"## {case.name} ({len(cs['starts'])} starts, {cs['duration']:g} s)", "",
+             f"Exposure bound: H_max = {bound['H_max']:.4g} cells at ({bound['at'][0]:.3f}, "
+             f"{bound['at'][1]:.3f}); t(J<=0.05 J0) >= {bound['t_J_0.05']:.1f} s, "
+             f"t(J<=0.02 J0) >= {bound['t_J_0.02']:.1f} s, t(C>=0.95) >= {bound['t_C_0.95']:.1f} s.",
+             "", head, "|---" * (len(keys) + 1) + "|"]
+
+    def row(name, per_key):
+        cells = []
+        for k in keys:
+            s = per_key.get(k)
+            if s is None:
+                cells.append("")
+                continue
+            bd = bound.get(k)
+            cells.append(f"{_fmt(s['median'], k, bd)} / {_fmt(s['worst'], k, bd)}")
+        return f"| {name} | " + " | ".join(cells) + " |"
+
+    ctl = cs["controllers"]
+    for label in ("paper", "fast", "angle_unaware"):
+        if label in ctl:
+            lines.append(row(label, ctl[label]))
+    best = cs["best_lawnmower"]
+    if best:
+        # safety and cost columns: the setting tuned for t(J <= 0.05 J0)
+        first = ctl[best["t_J_0.05"]["label"]]
+        lines.append(row("lawnmower (best per metric)",
+                         {k: best.get(k, first[k]) for k in keys}))
+        lines += ["", "Best lawnmower settings (by median): " + "; ".join(
+            f"{METRICS[k][0]}: {setting_label(v['setting'])}" for k, v in best.items())
+            + f". Other columns: the setting best for {METRICS['t_J_0.05'][0]}."]
+    half = {lab: ctl[lab]["C_end_half_width"] for lab in ctl}
+    lines += ["", "C's 95 % half-width at the horizon (median over starts): " + ", ".join(
+        f"{lab} {v:.4f}" for lab, v in half.items() if not lab.startswith("lawnmower ")
+    ) + (f", lawnmower settings {min(v for k, v in half.items() if k.startswith('lawnmower ')):.4f}"
+         f"-{max(v for k, v in half.items() if k.startswith('lawnmower ')):.4f}"
+         if any(k.startswith("lawnmower ") for k in half) else "") + "."]
+    if cs["fast_over_best_lawnmower"]:
+        lines += ["", "fast median / best lawnmower median: " + ", ".join(
+            f"{METRICS[k][0]} {'-' if v is None else f'{v:.2f}'}"
+            for k, v in cs["fast_over_best_lawnmower"].items()) + "."]
+    lines += ["", f"![J/J0 over time, {case.name}](fig_J_{case.name}.png)", ""]
+    return lines
+
+
+def _figure(path: Path, case: Case, cs: dict, meta: dict, by_key: dict, settings) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    n_starts = len(meta["starts"])
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    show = [lab for lab in ("paper", "fast", "angle_unaware") if lab in cs["controllers"]]
+    names = {lab: lab for lab in show}
+    if cs["best_lawnmower"]:
+        best = cs["best_lawnmower"]["t_J_0.05"]
+        show.append(best["label"])
+        names[best["label"]] = "lawnmower (" + setting_label(best["setting"]) + ")"
+    for label in show:
+        J = np.array([by_key[(case.name, label, k)]["J_over_J0"] for k in range(n_starts)])
+        t = np.arange(J.shape[1]) * case.params.dt
+        line, = ax.plot(t, np.median(J, axis=0), label=names[label])
+        ax.fill_between(t, J.min(axis=0), J.max(axis=0), color=line.get_color(), alpha=0.2)
+    tb = cs["exposure_bound"]["t_J_0.05"]
+    ax.axvline(tb, color="k", ls="--", lw=1, label=f"exposure bound t(J<=0.05 J0) = {tb:.1f} s")
+    ax.axhline(0.05, color="grey", ls=":", lw=1)
+    ax.set_yscale("log")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("J / J0")
+    ax.set_title(f"{case.name}: median and min-max over {n_starts} starts")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _loss_case(cases, meta, summary, settings, args, t_start) -> dict:
+    """The paper's case with drone LOSS[0] lost at LOSS[1] s: C at the horizon of paper, fast
+    and the lawnmower setting best for C at the horizon, over the same starts."""
+    case = next((c for c in cases if c.name == "paper"), None)
+    if case is None:
+        return {"skipped": "no paper case"}
+    cs = summary["cases"]["paper"]
+    m = meta["paper"]
+    entries = [("paper", case.params, "proposed", {})]
+    if case.fast is not None:
+        entries.append(("fast", case.fast, "proposed", {}))
+    if cs["best_lawnmower"]:
+        st = tuple(cs["best_lawnmower"]["C_end"]["setting"])
+        entries.append(("lawnmower", case.params, "lawnmower", {"lawnmower": st}))
+    tasks = []
+    for k, s in enumerate(m["starts"]):
+        for label, p, ctl, kw in entries:
+            tasks.append({"key": ("paper, drone lost", label, k),
+                          "params": p.replace(initial_positions=tuple(np.ravel(s))),
+                          "duration": m["duration"], "controller": ctl,
+                          "kwargs": {**kw, "losses": [LOSS]}, "sample_size": args.sample_size})
+    res = {r["key"]: r for r in _run_all(tasks, args.workers, t_start, len(m["starts"]))}
+    out = {"loss": list(LOSS), "duration": m["duration"], "controllers": {}}
+    for label, *_ in entries:
+        vals = [res[("paper, drone lost", label, k)]["C_end"] for k in range(len(m["starts"]))]
+        out["controllers"][label] = stats(vals, "max")
+    if cs["best_lawnmower"]:
+        out["lawnmower_setting"] = cs["best_lawnmower"]["C_end"]["setting"]
+    return out
+
+
+def _loss_markdown(loss: dict) -> list[str]:
+    if "skipped" in loss:
+        return ["", f"Drone loss: skipped ({loss['skipped']})."]
+    lines = ["", f"## paper, drone {loss['loss'][0]} lost at {loss['loss'][1]:g} s", "",
+             f"| controller | C({loss['duration']:g}) median / worst |", "|---|---|"]
+    for label, s in loss["controllers"].items():
+        name = label if label != "lawnmower" else (
+            "lawnmower (" + setting_label(loss["lawnmower_setting"]) + ")")
+        lines.append(f"| {name} | {s['median']:.4f} / {s['worst']:.4f} |")
+    return lines
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (np.floating, float)):
+        return _json_num(float(x))
+    if isinstance(x, np.integer):
+        return int(x)
+    return x
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
