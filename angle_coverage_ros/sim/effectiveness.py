@@ -130,17 +130,17 @@ def fly(task: dict) -> dict:
     }
 
 
-def _value(v, better):
+def _value(v):
     """A metric as a number for ordering: an unreached time (None) is +inf."""
     return math.inf if v is None else float(v)
 
 
 def stats(values: list, better: str) -> dict:
     """Median and worst over the ensemble; None (unreached) counts as +inf."""
-    x = np.array([_value(v, better) for v in values])
+    x = np.array([_value(v) for v in values])
     worst = x.max() if better == "min" else x.min()
     med = float(np.median(x))
-    return {"median": med, "worst": float(worst), "values": [None if v is None else v for v in values]}
+    return {"median": med, "worst": float(worst), "values": list(values)}
 
 
 def _json_num(v):
@@ -355,7 +355,9 @@ def _case_markdown(case: Case, cs: dict, meta: dict, settings) -> list[str]:
         lines.append(row("lawnmower (best per metric)",
                          {k: best.get(k, first[k]) for k in keys}))
         lines += ["", "Best lawnmower settings (by median): " + "; ".join(
-            f"{METRICS[k][0]}: {setting_label(v['setting'])}" for k, v in best.items())
+            f"{METRICS[k][0]}: " + (setting_label(v["setting"]) if math.isfinite(v["median"])
+                                    else "none reached it")
+            for k, v in best.items())
             + f". Other columns: the setting best for {METRICS['t_J_0.05'][0]}."]
     half = {lab: ctl[lab]["C_end_half_width"] for lab in ctl}
     lines += ["", "C's 95 % half-width at the horizon (median over starts): " + ", ".join(

@@ -1,0 +1,68 @@
+import itertools
+import json
+import math
+
+import numpy as np
+import yaml
+
+from angle_coverage_ros.paths import default_config
+from angle_coverage_ros.sim.effectiveness import main, random_starts
+from angle_coverage_ros.sim.mission import run_mission
+
+
+def test_random_starts_are_inside_P_and_apart(paper):
+    p = paper.replace(geofence_margin=0.2)
+    starts = random_starts(p, 25, seed=4)
+    assert starts.shape == (25, p.n, 2)
+    assert np.all(starts[..., 0] >= -1.3) and np.all(starts[..., 0] <= 1.3)
+    assert np.all(starts[..., 1] >= -1.3) and np.all(starts[..., 1] <= 1.3)
+    for s in starts:
+        for a, b in itertools.combinations(s, 2):
+            assert math.dist(a, b) >= 0.5 + 0.1
+    assert np.array_equal(starts, random_starts(p, 25, seed=4))
+    assert len({tuple(s.ravel()) for s in starts}) == 25
+    for s in starts:        # each is a valid configuration
+        p.replace(initial_positions=tuple(s.ravel()))
+
+
+def test_lawnmower_speed_caps_the_command(paper):
+    rec, info = run_mission(paper, duration=3.0, controller="lawnmower", lawnmower=(0.15, 0.3))
+    speed = np.linalg.norm(rec.commands, axis=-1)
+    assert speed.max() <= 0.3 + 1e-12
+    assert speed.max() >= 0.3 - 1e-9                 # it does fly at the cap
+    assert info["lawnmower"] == [0.15, 0.3]
+    fast, _ = run_mission(paper, duration=3.0, controller="lawnmower")
+    assert np.linalg.norm(fast.commands, axis=-1).max() > 0.3 + 0.1
+
+
+def test_quick_ensemble_writes_every_controller(tmp_path, paper):
+    # a companion config that differs from the paper's in one coverage value, as fast.yaml will
+    doc = yaml.safe_load(default_config().read_text())
+    doc["/**"]["ros__parameters"]["coverage"]["a"] = 3.0
+    fast = tmp_path / "fast.yaml"
+    fast.write_text(yaml.safe_dump(doc))
+    out = tmp_path / "out"
+    main(["--quick", "--starts", "2", "--duration", "4", "--sample-size", "4000",
+          "--fast-config", str(fast), "--configs", str(default_config()), "--out", str(out)])
+    md = (out / "effectiveness.md").read_text()
+    summary = json.loads((out / "summary.json").read_text())
+    assert (out / "fig_J_paper.png").stat().st_size > 1000
+    assert summary["settings"]["fast_coverage_diff"] == {"a": 3.0}
+    case = summary["cases"]["paper"]
+    assert set(case["controllers"]) == {"paper", "fast", "angle_unaware", "lawnmower 0"}
+    for label in ("paper", "fast", "angle_unaware", "lawnmower"):
+        assert f"| {label}" in md
+    assert case["exposure_bound"]["t_J_0.05"] == summary["cases"]["paper"]["exposure_bound"]["t_J_0.05"]
+    assert abs(case["exposure_bound"]["t_J_0.05"] - 12.7) < 0.1
+    for label, c in case["controllers"].items():
+        assert len(c["J_end"]["values"]) == 3
+        # 4 s of flight: J falls, but nowhere near 5 % of J0, and C is between 0 and 1
+        assert 0.3 < c["J_end"]["median"] < 1.0
+        assert 0.0 < c["C_end"]["median"] < 0.5
+        assert c["t_J_0.05"]["median"] is None            # unreached: +inf, null in JSON
+        assert c["min_wall"]["worst"] >= 0.0
+        if label != "lawnmower 0":
+            assert c["min_pair"]["worst"] >= paper.collision_distance - 1e-3
+            assert c["fallbacks"]["worst"] == 0
+    # a lower gain a makes a different controller: not the same runs
+    assert case["controllers"]["fast"]["J_end"]["values"] != case["controllers"]["paper"]["J_end"]["values"]
