@@ -129,3 +129,16 @@ def test_exposure_bound_is_the_gaussian_integral_over_the_cell_density(paper):
 def test_exposure_bound_counts_cells_of_mean_importance(paper):
     psi0 = ImportanceGrid.from_parameters(paper)[0].psi
     assert exposure_bound(paper, 3.0 * psi0).H_max == pytest.approx(exposure_bound(paper).H_max, rel=1e-9)
+
+
+def test_weighted_intervals_hold_the_census_value_95_times_in_100():
+    p = small_case()
+    pos = small_trajectory(p)
+    w = np.outer([0.0, 1.0, 3.0, 1.0], [2.0, 1.0, 0.5, 1.0])
+    k = len(pos) - 1
+    full = sampled_exact_along(p, pos, sample_size=None, weights=w)
+    runs = [sampled_exact_along(p, pos, sample_size=3000, seed=seed, weights=w) for seed in range(400)]
+    in_C = np.mean([abs(s.C[k] - full.C[k]) <= s.C_half_width[k] for s in runs])
+    in_J = np.mean([abs(s.J_phi[k] - full.J_phi[k]) <= s.J_phi_half_width[k] for s in runs])
+    # 400 draws of a 95 % event: 0.95 +- 2.3 standard errors (0.011)
+    assert 0.925 <= in_C <= 0.975 and 0.925 <= in_J <= 0.975
