@@ -193,7 +193,8 @@ def exposure_bound(params: MissionParameters, psi0: np.ndarray | None = None,
     (delta n H_max), for weighted sites too. The compressed model puts each cell at its
     square's centre (h -> hbar, phi -> psi).
 
-    psi0: psi_k(t0) on the squares of P (default: the uniform case's compression); total:
+    psi0: psi_k(t0) on the squares of P (default: the parameters' own compression, with its
+    J0 = A Phi0 giving phi0_mean); total:
     Phi0, the importance of every cell (default: psi0.sum(), the cells whose zeta falls in P;
     pass it when cells fall outside). The maximum is searched over every square centre
     (separable Gaussian products, exact sums over the whole grid) and then refined by a local
@@ -205,8 +206,9 @@ def exposure_bound(params: MissionParameters, psi0: np.ndarray | None = None,
 
     field, grid = VirtualField.from_parameters(params), SquareGrid.from_parameters(params)
     if psi0 is None:
-        psi0 = ImportanceGrid.from_parameters(params)[0].psi
-        phi0_mean = params.initial_importance
+        model, info = ImportanceGrid.from_parameters(params)
+        psi0 = model.psi
+        phi0_mean = info["J0"] / (info["A"] * info["m"])    # J0 = A Phi0, for any phi(t0)
     else:
         psi0 = np.asarray(psi0, dtype=float)
         phi0_mean = (float(psi0.sum()) if total is None else float(total)) / field.m

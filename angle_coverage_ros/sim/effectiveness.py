@@ -104,6 +104,15 @@ def coverage_diff(base: MissionParameters, other: MissionParameters) -> dict:
             if s.key.startswith("coverage.") and getattr(other, s.attr) != getattr(base, s.attr)}
 
 
+def site_weights(params: MissionParameters) -> np.ndarray | None:
+    """The case's importance map w (nx, ny), or None for a uniform site (or a package
+    without importance maps)."""
+    if not getattr(params, "importance_map", ""):
+        return None
+    from ..core.sites import load_importance_map
+    return load_importance_map(params)
+
+
 def fly(task: dict) -> dict:
     """One run and its metrics (a worker process's unit of work)."""
     p: MissionParameters = task["params"]
@@ -111,7 +120,7 @@ def fly(task: dict) -> dict:
     rec, info = run_mission(p, duration=task["duration"], controller=task["controller"], **kwargs)
     J0 = info["J0"]
     s = sampled_exact_along(p.replace(duration=task["duration"]), rec.positions,
-                            sample_size=task["sample_size"], seed=0)
+                            sample_size=task["sample_size"], seed=0, weights=site_weights(p))
     d = pair_distances(rec.positions).min()
     steps = rec.step_seconds[:-1] if len(rec.step_seconds) > 1 else rec.step_seconds
     return {
