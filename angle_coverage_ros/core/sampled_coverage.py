@@ -75,6 +75,7 @@ def sampled_exposure_sums(zeta, phi0, positions, sigma, radius, rate, log_thresh
     for j in range(zeta.shape[0]):
         zx, zy, x0 = zeta[j, 0], zeta[j, 1], phi0[j]
         e = 0.0                      # delta times the exposure so far
+        phi = x0                     # x0 exp(-e), updated only when e grows (exp is the cost)
         for k in range(K):
             if k:
                 best = r2 + 1.0      # squared distance to the nearest finite drone
@@ -85,8 +86,9 @@ def sampled_exposure_sums(zeta, phi0, positions, sigma, radius, rate, log_thresh
                     if d2 < best:    # NaN compares false: unknown drones skipped
                         best = d2
                 if best <= r2:       # h >= H_EXACT
-                    e += rate * math.exp(-inv * best)
-            phi = x0 * math.exp(-e)
+                    de = rate * math.exp(-inv * best)
+                    e += de
+                    phi *= math.exp(-de)
             out[0, k] += phi
             out[1, k] += phi * phi
             if e >= log_threshold:
