@@ -213,7 +213,7 @@ def main(argv: list[str] | None = None) -> dict:
 
     cases = []
     for path in configs:
-        p = load_parameters(path)
+        p = load_parameters(path).replace(nominal="none")   # the paper's controller there
         name = "paper" if Path(path).resolve() == paper_path.resolve() else Path(path).stem
         cases.append(Case(name, p, p.replace(**diff) if diff is not None else None))
 
