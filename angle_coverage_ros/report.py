@@ -186,7 +186,28 @@ def _fidelity_lines(rec, summary: dict) -> list[str]:
             f"{summary['max_abs_J_error']:.3g} = {summary['max_abs_J_error'] / J0:.2e} J0.", ""]
 
 
-def report_text(rec, summary: dict, maps: dict | None = None, baselines: str | None = None) -> str:
+def _bound_lines(rec, summary: dict, bound) -> list[str]:
+    """The exposure bound (docs/design.md): this run's times against the physical limit."""
+    if bound is None:
+        return []
+    J0 = summary["J0"]
+    out = ["Exposure bound (the physical limit: every drone always where the most importance "
+           f"is in view, H_max = {bound.H_max:.4g} cells): t(J <= 0.05 J0) >= "
+           f"{bound.t_J(0.05):.1f} s, t(J <= 0.02 J0) >= {bound.t_J(0.02):.1f} s, "
+           f"t(C >= 0.95) >= {bound.t_C(0.95):.1f} s."]
+    for r in (0.05, 0.02):
+        k = np.flatnonzero(np.asarray(rec.J) <= r * J0)
+        if len(k):
+            t = float(rec.t[k[0]])
+            out[-1] += f" This run: J <= {r:g} J0 at {t:.1f} s ({t / bound.t_J(r):.2f} x the bound)."
+    t95 = summary.get("t_C_0.95")
+    if t95 is not None:
+        out[-1] += f" C >= 0.95 at {t95:.1f} s ({t95 / bound.t_C(0.95):.2f} x)."
+    return out + [""]
+
+
+def report_text(rec, summary: dict, maps: dict | None = None, baselines: str | None = None,
+                bound=None) -> str:
     J0 = summary["J0"]
     rows = []
     for t in (10.0, 20.0, 30.0, 40.0):
@@ -219,6 +240,7 @@ def report_text(rec, summary: dict, maps: dict | None = None, baselines: str | N
         "![speed and J_near](fig3b_speed_vs_jnear.png)",
         "",
         *_fidelity_lines(rec, summary),
+        *_bound_lines(rec, summary, bound),
         "| quantity | value |",
         "|---|---|",
         f"| Pearson correlation of \\|u1\\| and J_near | {'n/a' if corr is None else f'{corr:.4f}'} |",
@@ -238,8 +260,9 @@ def report_text(rec, summary: dict, maps: dict | None = None, baselines: str | N
     if baselines:
         lines += ["## Against the baselines (offline, same case)", "",
                   "C: fraction of the m cells with exact phi <= 0.1; t_: first time J <= 0.1 J0, "
-                  "0.05 J0, C >= 0.9, 0.95; phi: mean over each Fig. 4 point's angle cells; "
-                  "'proposed' is this run.", "", baselines, ""]
+                  "0.05 J0, C >= 0.9, 0.95; phi: mean over each Fig. 4 point's angle cells. "
+                  "One start only: the closed loop is chaotic, so compare controllers over "
+                  "an ensemble of starts with `make effectiveness`.", "", baselines, ""]
     return "\n".join(lines)
 
 
@@ -266,4 +289,5 @@ def write_report(out: Path, rec, summary: dict, params: MissionParameters, grid:
     if baselines:
         from .sim.compare import compare, markdown_table
         table = markdown_table(compare(params, proposed=rec))
-    (out / "report.md").write_text(report_text(rec, summary, maps, table))
+    from .core.sampled_coverage import exposure_bound
+    (out / "report.md").write_text(report_text(rec, summary, maps, table, exposure_bound(params)))

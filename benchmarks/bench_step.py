@@ -1,4 +1,5 @@
-"""One control step of the paper's case: the product against a straightforward implementation.
+"""One control step of the paper's case: the product against a straightforward implementation,
+and the fast controller's step (config/fast.yaml, the nominal input) beside the paper's.
 
     python benchmarks/bench_step.py          (or: make bench)
 
@@ -69,7 +70,18 @@ def main() -> None:
     def reference():
         reference_step(ref_psi, centres, pos, p, A)
 
-    t_prod = per_call(product_step, 2000) - per_call(restore, 2000)
+    from angle_coverage_ros.sim.compare import fast_variant
+    fast_params = fast_variant(p)
+    fast_controller = DroneController.from_parameters(fast_params)
+
+    def fast_step():
+        restore()
+        fast_controller.team_commands(work, pos)
+        work.decay(pos, p.dt)
+
+    t_restore = per_call(restore, 2000)
+    t_prod = per_call(product_step, 2000) - t_restore
+    t_fast = per_call(fast_step, 2000) - t_restore
     t_ref = per_call(reference, 40)
     full, _ = run_mission(p)
     print(f"paper's case, n = {p.n}, l = {state.grid.l}, state at t = {args.at:g} s")
@@ -79,6 +91,11 @@ def main() -> None:
     print(f"  paper (i7-8650U)    {57.9:9.4f} ms   ({57.9e-3 / t_prod:.0f} x the product's step)")
     print(f"  mean over the {p.duration:g} s mission: {full.step_seconds[:-1].mean() * 1e3:.4f} ms per "
           f"step, {full.step_seconds.sum():.3f} s in all")
+    fast_run, _ = run_mission(fast_params)
+    print(f"  fast controller step {t_fast * 1e3:8.4f} ms   (nominal {fast_params.nominal}, same state; "
+          f"{t_fast / t_prod:.2f} x the paper controller's; goal <= 0.3 ms)")
+    print(f"  fast mission mean   {fast_run.step_seconds[:-1].mean() * 1e3:9.4f} ms per step over "
+          f"{fast_params.duration:g} s")
 
     print("QP back ends on this step's problems (solver always called, no closed-form shortcut):")
     terms = [coverage_terms(state, pos, i, p.gamma, p.a) for i in range(p.n)]

@@ -104,6 +104,8 @@ def assert_report(out, summary):
     assert f"{summary['min_pair_distance']:.6f} m" in text
     assert f"{summary['mean_step_ms']:.3f} ms" in text
     assert f"{summary['J_final'] / summary['J0']:.4f} |" in text
+    # the paper's case's exposure bound (docs/design.md): 12.7 s and 9.3 s
+    assert "t(J <= 0.05 J0) >= 12.7 s" in text and "t(C >= 0.95) >= 9.3 s" in text
 
 
 def test_cli_writes_figures_and_report(tmp_path, paper):
@@ -223,9 +225,13 @@ def test_comparison_table_has_every_controller(paper):
     from angle_coverage_ros.sim.compare import COLUMNS, compare, markdown_table
     short = paper.replace(duration=5.0)
     rows = compare(short, seeds=2)
-    assert list(rows) == ["proposed", "angle_unaware", "lawnmower", "random (mean of 2 seeds)"]
+    assert list(rows) == ["paper's (7)/(8): this run", "fast (nominal rich)", "angle_unaware",
+                          "lawnmower", "random (mean of 2 seeds)"]
     proposed, _ = run_mission(short)
-    assert rows["proposed"]["J/J0"] == pytest.approx(proposed.J[-1] / proposed.J[0], rel=1e-12)
+    assert rows["paper's (7)/(8): this run"]["J/J0"] == pytest.approx(proposed.J[-1] / proposed.J[0], rel=1e-12)
+    from angle_coverage_ros.core.parameters import load_parameters
+    fast, _ = run_mission(load_parameters(default_config().parent / "fast.yaml"), duration=5.0)
+    assert rows["fast (nominal rich)"]["J/J0"] == pytest.approx(fast.J[-1] / fast.J[0], rel=1e-12)
     table = markdown_table(rows)
     assert table.count("\n") == 1 + len(rows) and all(c in table for c in COLUMNS)
 

@@ -80,6 +80,30 @@ def test_exact_model_through_the_launcher_equals_the_offline_exact_model(tmp_pat
     assert "exact phi over all m = 15000000 cells" in (out / "logs" / "importance_node.log").read_text()
 
 
+@pytest.mark.parametrize("model,duration", [("compressed", 6.0), ("exact", 2.0)])
+def test_fast_controller_through_the_launcher_equals_offline(tmp_path, model, duration):
+    """config/fast.yaml (the nominal input) in lock-step: the controllers compute their
+    nominal targets from psi (compressed) or get them with their sums from the importance
+    node (exact), and J, every position and every command equal the offline run bit for bit."""
+    from angle_coverage_ros.core.parameters import load_parameters
+    fast = default_config().parent / "fast.yaml"
+    out = tmp_path / model
+    proc = launch(out, "--config", str(fast), "--duration", str(duration), "--model", model,
+                  "--no-record")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    ros = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
+    params = load_parameters(fast).replace(model=model)
+    offline, _ = run_mission(params, duration=duration)
+    assert params.nominal == "rich" and len(ros) == len(offline.t)
+    np.testing.assert_array_equal(ros["J"], offline.J)
+    for i in range(params.n):
+        for axis, c in enumerate("xy"):
+            np.testing.assert_array_equal(ros[f"{c}{i + 1}"], offline.positions[:, i, axis])
+            np.testing.assert_array_equal(ros[f"u{c}{i + 1}"], offline.commands[:, i, axis])
+    assert np.abs(offline.commands).max() > 0.4          # the nominal input moves them fast
+    assert json.loads((out / "summary.json").read_text())["qp_fallbacks"] == 0
+
+
 def test_recording_holds_every_topic_with_the_expected_counts(ros_run, paper):
     from mcap.reader import make_reader
     from mcap_ros2.reader import read_ros2_messages

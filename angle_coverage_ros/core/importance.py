@@ -51,6 +51,7 @@ class ImportanceGrid:
         self.cell_volume, self.sigma, self.delta = cell_volume, sigma, delta
         self._radius = cutoff_radius(sigma)
         self._hmax = np.zeros(grid.shape)   # scratch for decay(), zero between calls
+        self._blocks: Blocks | None = None
 
     @classmethod
     def from_parameters(cls, p: MissionParameters) -> tuple["ImportanceGrid", dict]:
@@ -116,8 +117,9 @@ class ImportanceGrid:
 
     def block_mass(self) -> tuple[Blocks, np.ndarray]:
         """psi summed over Blocks.of(grid, sigma)."""
-        blocks = Blocks.of(self.grid, self.sigma)
-        return blocks, block_sums(self.psi, blocks.size)
+        if self._blocks is None:
+            self._blocks = Blocks.of(self.grid, self.sigma)
+        return self._blocks, block_sums(self.psi, self._blocks.size)
 
     def team_sums(self, positions: np.ndarray, dt: float = 0.0) -> np.ndarray:
         """partition_sums of every drone, (n, 4); then, with dt > 0, decay over dt."""

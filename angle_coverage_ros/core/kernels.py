@@ -237,10 +237,15 @@ def block_sums(psi, size):
     """psi summed over blocks of size x size squares (the last row and column of blocks
     may be smaller): shape (ceil(nx / size), ceil(ny / size))."""
     nx, ny = psi.shape
-    out = np.zeros(((nx + size - 1) // size, (ny + size - 1) // size))
-    for a in range(nx):
-        for b in range(ny):
-            out[a // size, b // size] += psi[a, b]
+    nbx, nby = (nx + size - 1) // size, (ny + size - 1) // size
+    out = np.zeros((nbx, nby))
+    for ba in range(nbx):
+        for a in range(ba * size, min(nx, (ba + 1) * size)):
+            for bb in range(nby):
+                s = 0.0
+                for b in range(bb * size, min(ny, (bb + 1) * size)):
+                    s += psi[a, b]
+                out[ba, bb] += s
     return out
 
 
@@ -259,22 +264,19 @@ def rich_targets(mass, cxs, cys, bcell, sigma, positions, covering, reach, out):
     g = np.empty(2 * t + 1)
     for k in range(-t, t + 1):
         g[k + t] = math.exp(-inv * k * k)
+    # separable blur, output-centric so that the inner loops run along contiguous rows
     tmp = np.zeros((nbx, nby))
     for a in range(nbx):
-        for b in range(nby):
-            v = mass[a, b]
-            if v == 0.0:
-                continue
-            for k in range(max(0, a - t), min(nbx, a + t + 1)):
-                tmp[k, b] += g[k - a + t] * v
+        for k in range(max(0, a - t), min(nbx, a + t + 1)):
+            w = g[k - a + t]
+            for b in range(nby):
+                tmp[a, b] += w * mass[k, b]
     rate = np.zeros((nbx, nby))
     for a in range(nbx):
-        for b in range(nby):
-            v = tmp[a, b]
-            if v == 0.0:
-                continue
-            for k in range(max(0, b - t), min(nby, b + t + 1)):
-                rate[a, k] += g[k - b + t] * v
+        for d in range(-t, t + 1):
+            w = g[d + t]
+            for b in range(max(0, -d), min(nby, nby - d)):
+                rate[a, b] += w * tmp[a, b + d]
     best = np.full(n, -1.0)
     for i in range(n):
         out[i, 0] = 0.0
@@ -288,7 +290,7 @@ def rich_targets(mass, cxs, cys, bcell, sigma, positions, covering, reach, out):
                 continue
             cy = cys[b]
             i = _owner(cx, cy, positions, covering)
-            if i < 0:
+            if i < 0 or r <= best[i]:      # exp(-d / reach) <= 1: cannot win
                 continue
             dx = cx - positions[i, 0]
             dy = cy - positions[i, 1]

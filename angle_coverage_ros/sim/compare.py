@@ -43,9 +43,28 @@ def _mean(rows: list[dict]) -> dict:
     return out
 
 
+def fast_variant(params: MissionParameters) -> MissionParameters:
+    """params flown by the fast controller: the coverage.nominal* values of the shipped
+    config/fast.yaml (the same case otherwise)."""
+    from ..core.parameters import SPECS, load_parameters
+    from ..paths import share_dir
+    fast = load_parameters(share_dir() / "config" / "fast.yaml")
+    return params.replace(**{s.attr: getattr(fast, s.attr) for s in SPECS
+                             if s.key.startswith("coverage.nominal")})
+
+
+def proposed_label(params: MissionParameters) -> str:
+    return "paper's (7)/(8)" if params.nominal == "none" else f"fast (nominal {params.nominal})"
+
+
 def compare(params: MissionParameters, seeds: int = 5, proposed=None) -> dict[str, dict]:
-    """{controller: row}; `proposed` may be the record of a run already flown (the ROS run)."""
-    rows = {"proposed": controller_row(params, "proposed", rec=proposed)}
+    """{controller: row}; `proposed` may be the record of a run already flown (the ROS run).
+    Beside this run's angle-aware controller flies the other one: the fast controller
+    beside the paper's, or the paper's beside a nominal input."""
+    this = proposed_label(params)
+    rows = {f"{this}: this run": controller_row(params, "proposed", rec=proposed)}
+    other = fast_variant(params) if params.nominal == "none" else params.replace(nominal="none")
+    rows[proposed_label(other)] = controller_row(other, "proposed")
     for name in ("angle_unaware", "lawnmower"):
         rows[name] = controller_row(params, name)
     rows[f"random (mean of {seeds} seeds)"] = _mean([controller_row(params, "random", s)

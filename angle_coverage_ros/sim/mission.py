@@ -104,7 +104,7 @@ def run_mission(params: MissionParameters, duration: float | None = None, dt: fl
         raise ValueError(f"controller {controller!r}: must be one of {', '.join(CONTROLLERS)}")
     if info.get("controller") != "angle_unaware":
         controls_on = importance          # the importance the controller reads
-    info["losses"] = [{"drone": i + 1, "t": float(loss_times[i])}
+    info["losses"] = [{"drone": int(i) + 1, "t": float(loss_times[i])}
                       for i in np.flatnonzero(np.isfinite(loss_times))]
     steps = int(round(duration / dt))
     n = params.n
