@@ -42,7 +42,7 @@ def test_commands_stay_in_the_box(paper_run):
 
 def test_paper_nearest_only_rows_let_drones_closer(paper, paper_run):
     """The paper's (8) constrains only the nearest drone: on its own case two drones then come
-    closer than d_ca (DESIGN.md); one row per neighbour (the default) keeps them apart."""
+    closer than d_ca (docs/design.md section 4); one row per neighbour (the default) keeps them apart."""
     rec, _ = run_mission(paper.replace(collision_mode="nearest"))
     assert pair_distances(rec.positions).min() < paper.collision_distance - 0.01
     assert pair_distances(paper_run[0].positions).min() >= paper.collision_distance - 1e-3

@@ -1,7 +1,6 @@
 """The nominal input (coverage.nominal) and lost drones: the QP with eps |u - u_nom|^2 + w^2
 against a general solver and its optimality conditions, the cell moments and the richest-
 soonest target against brute force over every square, and drones lost offline."""
-import dataclasses
 import json
 
 import numpy as np
@@ -11,17 +10,13 @@ from angle_coverage_ros.core.controller import DroneController, NominalInput
 from angle_coverage_ros.core.exact import ExactImportance
 from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.parameters import SOLVERS, MissionParameters, ParameterError, load_parameters
-from angle_coverage_ros.core.qp import CoverageQP, closed_form_nominal
+from angle_coverage_ros.core.qp import closed_form_nominal
 from angle_coverage_ros.paths import share_dir
 from angle_coverage_ros.sim.cli import main as sim_main
 from angle_coverage_ros.sim.mission import run_mission
+from test_qp import qp_for
 
 FAST = share_dir() / "config" / "fast.yaml"
-
-
-def qp_for(solver, **kw):
-    p = MissionParameters(**kw)
-    return dataclasses.replace(CoverageQP.from_parameters(p, solver), closed_form_first=False)
 
 
 def objective(u, w, u_nom, eps):

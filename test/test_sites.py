@@ -246,11 +246,12 @@ def test_each_shipped_site_flies(config):
     assert np.all(np.isfinite(rec.positions)) and np.all(np.diff(J) <= 0) and J[-1] < J[0]
 
 
-def test_shipped_sites_are_the_paper_case_but_for_the_map_and_the_start():
+def test_shipped_sites_are_the_fast_case_but_for_the_map_and_the_start():
+    fast = load_parameters(default_config().parent / "fast.yaml")
     for config in SITES:
         p = load_parameters(config)
         assert p.replace(importance_map="", initial_positions=MissionParameters().initial_positions) \
-            == load_parameters(default_config())
+            == fast
         xy = p.initial_positions_array()
         d = np.linalg.norm(xy[:, None] - xy[None], axis=-1)[np.triu_indices(p.n, 1)]
         assert p.n == 3 and d.min() >= 0.6

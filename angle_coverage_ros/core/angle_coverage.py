@@ -5,7 +5,7 @@ is measured.
 
 With an importance map (core/sites.py) a cell is photographed when phi_j <= PHOTOGRAPHED
 phi_j(t0), and C weighs each cell by phi_j(t0): C = sum of phi_j(t0) over photographed cells
-/ sum of phi_j(t0), so cells of weight 0 do not count (DESIGN.md section 7).
+/ sum of phi_j(t0), so cells of weight 0 do not count (docs/design.md section 7).
 
 The drones are held at p(t_k) over each step, as the simulators integrate. Terms with h <
 1e-6 are skipped (exact.H_EXACT): over a 40 s mission at dt = 0.1 that leaves each phi_j

@@ -37,7 +37,7 @@ def coverage_terms(importance, positions: np.ndarray, i: int, gamma: float,
         xi2 = -a gamma + sum_{k in Vbar_i} (-delta^2 hbar^2 + a delta hbar) psi_k A
 
     Vbar_i = {k : |p_i - chi_k| <= |p_j - chi_k| for all drones j}; the paper's definition
-    has a typo (DESIGN.md). Ties go to the lower drone index so that it is a partition.
+    has a typo (docs/design.md). Ties go to the lower drone index so that it is a partition.
     `positions` must be finite; `importance.partition_sums` documents what it skips.
     """
     positions = np.ascontiguousarray(positions, dtype=float).reshape(-1, 2)

@@ -126,7 +126,7 @@ SPEC_BY_ATTR = {s.attr: s for s in SPECS}
 
 @dataclass(frozen=True)
 class MissionParameters:
-    """Every quantity of a mission; defaults are the paper's case (DESIGN.md section 3)."""
+    """Every quantity of a mission; defaults are the paper's case (docs/design.md section 3)."""
 
     initial_positions: tuple[float, ...] = (1.0, 0.2, -1.0, -0.2, 0.0, 0.5)
     altitude: float = 1.0

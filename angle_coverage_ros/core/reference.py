@@ -33,7 +33,7 @@ def reference_decay(psi, centres, positions, p: MissionParameters, dt: float):
 
 
 def reference_qp(xi1, xi2, positions, i, p: MissionParameters, solver: str = "cvxopt"):
-    """(8) through qpsolvers, rows as DESIGN.md section 2 states them."""
+    """(8) through qpsolvers, rows as docs/design.md section 4 states them."""
     import qpsolvers
     P = np.diag([2 * p.epsilon, 2 * p.epsilon, 2.0])
     G = [[-xi1[0], -xi1[1], 1.0]]

@@ -1,6 +1,6 @@
 """Angle coverage C(t) and the exact objective J_phi(t) along a flown trajectory, estimated
 from a seeded uniform sample of virtual-field cells with a 95 % interval, and the exposure
-bound on how soon any team can reach a given C or J (DESIGN.md section 7).
+bound on how soon any team can reach a given C or J (docs/design.md section 7).
 
 angle_coverage.exact_along integrates phi over all m cells (about 6 s for the paper's 40 s);
 over an ensemble of hundreds of runs that dominates. Each cell's phi depends on the
@@ -155,7 +155,7 @@ def sampled_exact_along(params: MissionParameters, positions: np.ndarray,
 
 @dataclass(frozen=True)
 class ExposureBound:
-    """Lower bounds on the time any team of n drones needs (DESIGN.md section 7).
+    """Lower bounds on the time any team of n drones needs (docs/design.md section 7).
 
     H_max: the most exposure one drone delivers per second, in cells of mean initial
     importance; at: where (the drone position p maximising it)."""

@@ -1,7 +1,7 @@
 """Sites that are not a uniform box: an importance map w(x, y) >= 0 over the target's x-y cells.
 
 phi_j(t0) = initial_importance w(x_j, y_j) for every (z, th_h, th_v) at that x-y point
-(DESIGN.md section 7, "Weighted sites"). The map is either
+(docs/design.md section 7, "Weighted sites"). The map is either
 
 - a `.npy` array of shape (nx, ny) = (len(VirtualField.xs), len(VirtualField.ys)), indexed
   [ix, iy] like every array over the target; or

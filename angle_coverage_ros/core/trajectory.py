@@ -1,4 +1,4 @@
-"""The exact importance phi of chosen 5-D cells along a recorded trajectory (DESIGN.md s. 3)."""
+"""The exact importance phi of chosen 5-D cells along a recorded trajectory (Fig. 4)."""
 from __future__ import annotations
 
 import numpy as np

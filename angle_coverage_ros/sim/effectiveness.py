@@ -2,7 +2,7 @@
 controller flown from each, medians and worst cases, each time also as a multiple of the
 exposure bound (core/sampled_coverage.py), which no controller can beat.
 
-The closed loop is chaotic in its start (DESIGN.md section 7), so one run per controller is
+The closed loop is chaotic in its start (docs/design.md section 7), so one run per controller is
 no comparison: each case is flown from its configured start and from seeded random starts.
 The lawnmower is tuned by a sweep of track spacing and speed, its best setting picked per
 metric by the median over the ensemble. C and J_phi come from the sampled estimator, the
