@@ -24,7 +24,7 @@ setup(
     ],
     python_requires=">=3.10",
     install_requires=["setuptools", "numpy>=1.24", "numba>=0.60", "pyyaml>=6",
-                      "mcap-ros2-support>=0.5", "matplotlib>=3.7", "scipy>=1.10",
+                      "mcap-ros2-support>=0.5", "matplotlib>=3.7", "pillow>=9", "scipy>=1.10",
                       "quadprog>=0.1.12",
                       "daqp>=0.6", "cvxopt>=1.3", "qpsolvers>=4.0", "osqp>=1.0"],
     extras_require={"ros": ros,
