@@ -429,11 +429,10 @@ def longest_still_stretch(ts, drone: int) -> tuple[int, int]:
 
 @pytest.fixture
 def fast_timeout(tmp_path):
-    """The paper's file with a lock-step timeout of 3 s: a silent drone is held soon, and a
-    live one is not (right after a SIGKILL, DDS took half a second to deliver a round on a
-    quiet machine, and more than 1 s on a busy one: live drones were then held a round)."""
-    cfg = tmp_path / "short_timeout.yaml"
-    cfg.write_text(re.sub(r"lockstep_timeout: [0-9.]+", "lockstep_timeout: 3.0",
+    """The paper's file with a lock-step timeout of 1 s: a silent drone is held soon, and a
+    live one is not (right after a SIGKILL, DDS can take half a second to deliver a round)."""
+    cfg = tmp_path / "fast.yaml"
+    cfg.write_text(re.sub(r"lockstep_timeout: [0-9.]+", "lockstep_timeout: 1.0",
                           default_config().read_text()))
     return cfg
 
