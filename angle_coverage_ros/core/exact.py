@@ -55,6 +55,7 @@ class ExactImportance:
         self.cutoff_radius = exact_cutoff_radius(params.sigma)
         self._origin = (float(field.xs[0]), float(field.ys[0]), params.target_cell_xy)
         self._total = float(self.phi.sum())     # kept up to date by decay()
+        self._blocks: tuple[SquareGrid, Blocks] | None = None   # block_mass()'s, made once
 
     @classmethod
     def from_parameters(cls, p: MissionParameters) -> tuple["ExactImportance", dict]:
@@ -125,8 +126,10 @@ class ExactImportance:
 
     def block_mass(self) -> tuple[Blocks, np.ndarray]:
         """phi compressed onto the squares of P (6) and summed over Blocks.of(P, sigma)."""
-        grid = SquareGrid.from_parameters(self.params)
-        blocks = Blocks.of(grid, self.sigma)
+        if self._blocks is None:
+            grid = SquareGrid.from_parameters(self.params)
+            self._blocks = (grid, Blocks.of(grid, self.sigma))
+        grid, blocks = self._blocks
         x0, y0, cell = self._origin
         return blocks, exact_block_mass(self.phi, x0, y0, cell, self.offsets, grid.x0, grid.y0,
                                         grid.cell, grid.nx, grid.ny, blocks.size)

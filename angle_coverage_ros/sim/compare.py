@@ -43,14 +43,21 @@ def _mean(rows: list[dict]) -> dict:
     return out
 
 
+def coverage_diff(base: MissionParameters, other: MissionParameters) -> dict:
+    """{attribute: other's value} for the coverage.* parameters where other differs."""
+    from ..core.parameters import SPECS
+    return {s.attr: getattr(other, s.attr) for s in SPECS
+            if s.key.startswith("coverage.") and getattr(other, s.attr) != getattr(base, s.attr)}
+
+
 def fast_variant(params: MissionParameters) -> MissionParameters:
-    """params flown by the fast controller: the coverage.nominal* values of the shipped
-    config/fast.yaml (the same case otherwise)."""
-    from ..core.parameters import SPECS, load_parameters
-    from ..paths import share_dir
-    fast = load_parameters(share_dir() / "config" / "fast.yaml")
-    return params.replace(**{s.attr: getattr(fast, s.attr) for s in SPECS
-                             if s.key.startswith("coverage.nominal")})
+    """params flown by the fast controller: the coverage.* values in which the shipped
+    config/fast.yaml differs from config/paper.yaml (the same case otherwise)."""
+    from ..core.parameters import load_parameters
+    from ..paths import default_config
+    paper = default_config()
+    return params.replace(**coverage_diff(load_parameters(paper),
+                                          load_parameters(paper.parent / "fast.yaml")))
 
 
 def proposed_label(params: MissionParameters) -> str:

@@ -12,7 +12,6 @@ sampling noise of different samples.
 from __future__ import annotations
 
 import argparse
-import inspect
 import json
 import math
 import multiprocessing as mp
@@ -24,8 +23,10 @@ from typing import Callable
 
 import numpy as np
 
-from ..core.parameters import SPECS, MissionParameters, load_parameters
+from ..core.parameters import MissionParameters, load_parameters
 from ..core.sampled_coverage import exposure_bound, sampled_exact_along
+from ..core.sites import load_importance_map
+from .compare import coverage_diff
 from .mission import first_time, pair_distances, run_mission, wall_distances
 
 SPACINGS = tuple(float(s) for s in np.round(np.linspace(0.10, 0.22, 5), 6))
@@ -98,21 +99,6 @@ def random_starts(params: MissionParameters, count: int, seed: int = 0,
     return out
 
 
-def coverage_diff(base: MissionParameters, other: MissionParameters) -> dict:
-    """{attribute: other's value} for the coverage.* parameters where other differs."""
-    return {s.attr: getattr(other, s.attr) for s in SPECS
-            if s.key.startswith("coverage.") and getattr(other, s.attr) != getattr(base, s.attr)}
-
-
-def site_weights(params: MissionParameters) -> np.ndarray | None:
-    """The case's importance map w (nx, ny), or None for a uniform site (or a package
-    without importance maps)."""
-    if not getattr(params, "importance_map", ""):
-        return None
-    from ..core.sites import load_importance_map
-    return load_importance_map(params)
-
-
 def fly(task: dict) -> dict:
     """One run and its metrics (a worker process's unit of work)."""
     p: MissionParameters = task["params"]
@@ -120,7 +106,7 @@ def fly(task: dict) -> dict:
     rec, info = run_mission(p, duration=task["duration"], controller=task["controller"], **kwargs)
     J0 = info["J0"]
     s = sampled_exact_along(p.replace(duration=task["duration"]), rec.positions,
-                            sample_size=task["sample_size"], seed=0, weights=site_weights(p))
+                            sample_size=task["sample_size"], seed=0, weights=load_importance_map(p))
     d = pair_distances(rec.positions).min()
     steps = rec.step_seconds[:-1] if len(rec.step_seconds) > 1 else rec.step_seconds
     return {
@@ -236,10 +222,6 @@ def main(argv: list[str] | None = None) -> dict:
                     tasks.append({"key": (case.name, label, k), "params": p, "duration": d,
                                   "controller": entry.controller, "kwargs": kw,
                                   "sample_size": args.sample_size})
-    losses_supported = "losses" in inspect.signature(run_mission).parameters
-    if not losses_supported:
-        note("run_mission has no 'losses' keyword: the drone-loss case is skipped")
-
     t_start = time.perf_counter()
     results = _run_all(tasks, args.workers, t_start, starts + 1)
     by_key = {r["key"]: r for r in results}
@@ -261,10 +243,9 @@ def main(argv: list[str] | None = None) -> dict:
         md += _case_markdown(case, cs, meta[case.name], settings)
         _figure(out / f"fig_J_{case.name}.png", case, cs, meta[case.name], by_key, settings)
 
-    if losses_supported:
-        loss = _loss_case(cases, meta, summary, settings, args, t_start)
-        summary["drone_loss"] = loss
-        md += _loss_markdown(loss)
+    loss = _loss_case(cases, meta, summary, settings, args, t_start)
+    summary["drone_loss"] = loss
+    md += _loss_markdown(loss)
     summary["elapsed_seconds"] = time.perf_counter() - t_start
     md += ["", f"Wall time {summary['elapsed_seconds']:.0f} s with {args.workers} worker processes."]
     text = "\n".join(md) + "\n"
