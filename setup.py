@@ -37,7 +37,7 @@ setup(
     entry_points={
         "console_scripts": [
             "angle-coverage-sim = angle_coverage_ros.sim.cli:main",
-            "angle-coverage-launch = angle_coverage_ros.launcher:main",
+            "angle-coverage-launch = angle_coverage_ros.launcher.cli:main",
         ],
     },
 )

@@ -9,14 +9,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .core.field import SquareGrid
-from .core.parameters import MissionParameters
+from angle_coverage_ros.core.field import SquareGrid
+from angle_coverage_ros.analysis.angle_maps import FIG4_POINTS
+from angle_coverage_ros.core.parameters import MissionParameters
 
 PAPER_STEP_MS = 57.9   # the paper's compressed algorithm per time step (i7-8650U)
 FIGURES = ("fig2_psi.png", "fig3a_objective.png", "fig3b_speed_vs_jnear.png")
 FIG4 = "fig4_angles.png"
 FIG_EXACT = "fig_compression_error.png"
-FIG4_POINTS = ((-0.5, -0.2, 0.0), (0.0, 0.0, 0.0), (0.7, 0.7, 0.0))   # the paper's Fig. 4
 
 
 def _pyplot():
@@ -116,33 +116,10 @@ def fig3b_speed_vs_jnear(path: Path, rec, corr) -> None:
     plt.close(fig)
 
 
-def angle_maps(records: dict, params: MissionParameters) -> dict:
-    """phi at the end of each record over every (th_h, th_v) cell of each Fig. 4 point:
-    {label: [(nh, nv) array per point]}."""
-    from .core.field import VirtualField
-    from .core.sites import load_importance_map
-    from .core.trajectory import angle_cells, phi_along_trajectory
-    field = VirtualField.from_parameters(params)
-    w = load_importance_map(params)
-    out = {}
-    for label, rec in records.items():
-        out[label] = []
-        for point in FIG4_POINTS:
-            q = angle_cells(point, field.ths_h, field.ths_v)
-            phi0 = params.initial_importance
-            if w is not None:     # the weight of the target cell nearest the point
-                phi0 = phi0 * w[np.argmin(np.abs(field.xs - point[0])),
-                                np.argmin(np.abs(field.ys - point[1]))]
-            phi = phi_along_trajectory(q.reshape(-1, 5), rec.positions, params.dt, params.sigma,
-                                       params.delta, params.altitude, phi0)
-            out[label].append(phi.reshape(q.shape[:2]))
-    return out
-
-
 def fig4_angles(path: Path, maps: dict, params: MissionParameters, t_end: float) -> None:
     """phi over (th_h, th_v) at the three points, one row per controller."""
     plt = _pyplot()
-    from .core.field import VirtualField
+    from angle_coverage_ros.core.field import VirtualField
     field = VirtualField.from_parameters(params)
     deg = 180.0 / np.pi
     dh, dv = params.cell_theta_h_deg, params.cell_theta_v_deg
@@ -164,6 +141,30 @@ def fig4_angles(path: Path, maps: dict, params: MissionParameters, t_end: float)
     fig.colorbar(im, ax=axes.ravel().tolist(), shrink=0.9, label="phi")
     fig.suptitle(f"Importance phi of every viewing angle of three target points at t = {t_end:g} s")
     fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def fig_ensemble_J(path: Path, case: str, dt: float, curves: dict, t_bound: float) -> None:
+    """J/J0 over time of an ensemble of starts: per controller (curves: {legend: (starts,
+    steps + 1)}) the median and the min-max band, the exposure bound marked."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    starts = 0
+    for name, J in curves.items():
+        starts = len(J)
+        t = np.arange(J.shape[1]) * dt
+        line, = ax.plot(t, np.median(J, axis=0), label=name)
+        ax.fill_between(t, J.min(axis=0), J.max(axis=0), color=line.get_color(), alpha=0.2)
+    ax.axvline(t_bound, color="k", ls="--", lw=1,
+               label=f"exposure bound t(J<=0.05 J0) = {t_bound:.1f} s")
+    ax.axhline(0.05, color="grey", ls=":", lw=1)
+    ax.set_yscale("log")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("J / J0")
+    ax.set_title(f"{case}: median and min-max over {starts} starts")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
     plt.close(fig)
 
 
@@ -267,11 +268,11 @@ def report_text(rec, summary: dict, maps: dict | None = None, baselines: str | N
 
 
 def write_report(out: Path, rec, summary: dict, params: MissionParameters, grid: SquareGrid,
-                 compare_angle_unaware: bool = True, baselines: bool = False) -> None:
-    """DIR/fig2_psi.png, fig3a_objective.png, fig3b_speed_vs_jnear.png, fig4_angles.png,
-    fig_compression_error.png (when rec.J_phi is known) and report.md. Fig. 4 sets this run beside the angle-unaware baseline flown offline on the
-    same case (it takes well under a second). baselines: also fly every baseline offline and
-    add the comparison table (about a minute on two cores)."""
+                 maps: dict | None = None, baselines: str | None = None, bound=None) -> None:
+    """DIR/fig2_psi.png, fig3a_objective.png, fig3b_speed_vs_jnear.png, fig4_angles.png (given
+    maps: phi over each Fig. 4 point's angles per controller), fig_compression_error.png (when
+    rec.J_phi is known) and report.md, with the baseline table and the exposure bound when
+    given. Renders only: what it shows is computed by the caller."""
     out = Path(out)
     if rec.psi_snapshots:
         fig2_psi(out / FIGURES[0], rec, params, grid)
@@ -279,15 +280,6 @@ def write_report(out: Path, rec, summary: dict, params: MissionParameters, grid:
     fig3b_speed_vs_jnear(out / FIGURES[2], rec, summary["corr_u1_Jnear"])
     if getattr(rec, "J_phi", None) is not None:
         fig_compression_error(out / FIG_EXACT, rec, summary["J0"], summary.get("model", "compressed"))
-    maps = None
-    if compare_angle_unaware:
-        from .sim.mission import run_mission
-        baseline, _ = run_mission(params, controller="angle_unaware")
-        maps = angle_maps({"proposed": rec, "angle-unaware": baseline}, params)
+    if maps:
         fig4_angles(out / FIG4, maps, params, float(rec.t[-1]))
-    table = None
-    if baselines:
-        from .sim.compare import compare, markdown_table
-        table = markdown_table(compare(params, proposed=rec))
-    from .core.sampled_coverage import exposure_bound
-    (out / "report.md").write_text(report_text(rec, summary, maps, table, exposure_bound(params)))
+    (out / "report.md").write_text(report_text(rec, summary, maps, baselines, bound))

@@ -21,8 +21,8 @@ import time
 
 import numpy as np
 
-from angle_coverage_ros.core.angle_coverage import exact_along
-from angle_coverage_ros.core.controller import DroneController
+from angle_coverage_ros.analysis.photographed import exact_along
+from angle_coverage_ros.control.angle_aware import DroneController
 from angle_coverage_ros.core.exact import ExactImportance
 from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.parameters import load_parameters
@@ -31,10 +31,10 @@ from angle_coverage_ros.sim.mission import run_mission
 
 RSS_PROBE = """
 import json, resource, sys, time
-from angle_coverage_ros.core.controller import DroneController
+from angle_coverage_ros.control.angle_aware import DroneController
 from angle_coverage_ros.core.kernels import warm_up
 from angle_coverage_ros.core.parameters import load_parameters
-from angle_coverage_ros.core.importance import importance_model
+from angle_coverage_ros.core.model import importance_model
 p = load_parameters(sys.argv[1]).replace(model=sys.argv[2])
 warm_up()
 base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss

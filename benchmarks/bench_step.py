@@ -18,12 +18,12 @@ import time
 
 import numpy as np
 
-from angle_coverage_ros.core.controller import DroneController
+from angle_coverage_ros.control.angle_aware import DroneController
 from angle_coverage_ros.core.coverage import coverage_terms
 from angle_coverage_ros.core.field import SquareGrid, VirtualField, compress_importance
 from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.parameters import SOLVERS, load_parameters
-from angle_coverage_ros.core.reference import reference_step
+from angle_coverage_ros.analysis.reference import reference_step
 from angle_coverage_ros.paths import default_config
 from angle_coverage_ros.sim.mission import run_mission
 
@@ -70,7 +70,7 @@ def main() -> None:
     def reference():
         reference_step(ref_psi, centres, pos, p, A)
 
-    from angle_coverage_ros.sim.compare import fast_variant
+    from angle_coverage_ros.experiments.compare import fast_variant
     fast_params = fast_variant(p)
     fast_controller = DroneController.from_parameters(fast_params)
 

@@ -16,7 +16,7 @@ import argparse
 
 from angle_coverage_ros.core.parameters import load_parameters
 from angle_coverage_ros.paths import default_config
-from angle_coverage_ros.sim.compare import compare, markdown_table
+from angle_coverage_ros.experiments.compare import compare, markdown_table
 
 
 def main() -> None:

@@ -17,7 +17,7 @@ times also as multiples of the exposure bound. Then the paper's case with drone 
 10 s, when run_mission supports losses. Writes OUT/effectiveness.md, OUT/summary.json and
 OUT/fig_J_<case>.png; two worker processes.
 """
-from angle_coverage_ros.sim.effectiveness import main
+from angle_coverage_ros.experiments.effectiveness import main
 
 if __name__ == "__main__":
     main()

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from angle_coverage_ros.core.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from angle_coverage_ros.ros.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 
 
 def test_round_trip_and_atomic_replace(tmp_path, paper, paper_importance):
@@ -35,7 +35,7 @@ def test_corrupted_and_mismatched_checkpoints_are_refused(tmp_path, paper, paper
 
 
 def test_background_checkpoints_write_a_copy_and_refuse_while_busy(tmp_path, paper):
-    from angle_coverage_ros.core.checkpoint import BackgroundCheckpoints
+    from angle_coverage_ros.ros.checkpoint import BackgroundCheckpoints
     path = tmp_path / "phi.npz"
     writer = BackgroundCheckpoints(path, paper)
     phi = np.random.default_rng(4).uniform(0, 1, (300, 100, 100))       # 24 MB
@@ -56,7 +56,7 @@ def test_background_checkpoints_write_a_copy_and_refuse_while_busy(tmp_path, pap
 
 
 def test_a_failed_background_write_is_reported_to_the_caller(tmp_path, paper):
-    from angle_coverage_ros.core.checkpoint import BackgroundCheckpoints
+    from angle_coverage_ros.ros.checkpoint import BackgroundCheckpoints
     writer = BackgroundCheckpoints(tmp_path / "missing" / "phi.npz", paper)   # no such folder
     assert writer.submit(np.ones((4, 4)), 0)
     with pytest.raises(OSError):

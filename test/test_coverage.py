@@ -5,7 +5,7 @@ from angle_coverage_ros.core.coverage import coverage_terms
 from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.kernels import accumulate_hmax
 from angle_coverage_ros.core.parameters import H_CUTOFF
-from angle_coverage_ros.core.reference import reference_decay, reference_terms
+from angle_coverage_ros.analysis.reference import reference_decay, reference_terms
 
 POSITIONS = [
     np.array([[0.31, -0.12]]),
@@ -124,7 +124,7 @@ def test_objective_near(paper):
 def test_a_held_drone_leaves_its_squares_to_the_covering_drones(paper, paper_importance):
     """With drone 2 held (not covering), drone 1's terms are those of the team without drone 2
     (the full-grid reference), and drone 1 gains the squares drone 2 owned next to it."""
-    from angle_coverage_ros.core.controller import DroneController
+    from angle_coverage_ros.control.angle_aware import DroneController
     pos = np.array([[0.11, 0.07], [0.28, 0.07], [-0.6, 0.5]])
     ctl = DroneController.from_parameters(paper)
     covering = np.array([True, False, True])

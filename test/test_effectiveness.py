@@ -6,7 +6,7 @@ import numpy as np
 import yaml
 
 from angle_coverage_ros.paths import default_config
-from angle_coverage_ros.sim.effectiveness import main, random_starts
+from angle_coverage_ros.experiments.effectiveness import main, random_starts
 from angle_coverage_ros.sim.mission import run_mission
 
 

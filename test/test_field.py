@@ -101,7 +101,7 @@ def test_paper_compression_is_fast_and_lean(paper):
 
 def test_angle_coverage_and_J_phi_against_brute_force():
     """C(t) and J_phi(t) along a trajectory against numpy over all cells and drones."""
-    from angle_coverage_ros.core.angle_coverage import PHOTOGRAPHED, exact_along
+    from angle_coverage_ros.analysis.photographed import PHOTOGRAPHED, exact_along
     from angle_coverage_ros.core.exact import H_EXACT
     p = small_case(initial_positions=(0.0, 0.0, 0.35, 0.1), collision_distance=0.2)
     field = VirtualField.from_parameters(p)

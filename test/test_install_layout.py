@@ -17,7 +17,7 @@ import rclpy
 from geometry_msgs.msg import Twist
 from rclpy.executors import SingleThreadedExecutor
 
-from angle_coverage_ros.nodes.common import STATE_QOS
+from angle_coverage_ros.ros.common import STATE_QOS
 
 REPO = Path(__file__).resolve().parents[1]
 PACKAGE = "angle_coverage_ros"

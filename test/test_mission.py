@@ -8,13 +8,15 @@ import pytest
 
 from angle_coverage_ros.core.parameters import MissionParameters
 from angle_coverage_ros.paths import default_config
-from angle_coverage_ros.sim.mission import pair_distances, run_mission, summarise, wall_distances
+from angle_coverage_ros.analysis.metrics import pair_distances, wall_distances
+from angle_coverage_ros.analysis.summary import build_summary
+from angle_coverage_ros.sim.mission import run_mission
 
 
 @pytest.fixture(scope="module")
 def paper_run(paper):
     rec, info = run_mission(paper, duration=40.0)
-    return rec, info, summarise(rec, info, paper, 40.0, paper.dt, paper.solver)
+    return rec, info, build_summary(rec, info, paper, exact_pass=False)
 
 
 def test_objective_never_rises_and_falls_far(paper_run):
@@ -120,7 +122,7 @@ def test_fig4_claim_proposed_sees_more_angles_than_angle_unaware(paper_run, pape
     """At t = 40 s the proposed controller leaves less importance over the viewing-angle cells
     of the paper's three points (all 900 of them) than the angle-unaware controller of [16],
     and in particular at (0.7, 0.7, 0), the point the paper names."""
-    from angle_coverage_ros.report import angle_maps
+    from angle_coverage_ros.analysis.angle_maps import angle_maps
     baseline, _ = run_mission(paper, controller="angle_unaware")
     maps = angle_maps({"proposed": paper_run[0], "unaware": baseline}, paper)
     assert all(m.shape == (60, 5) for m in maps["proposed"])
@@ -138,7 +140,7 @@ def test_angle_unaware_baseline_keeps_the_safety_rows(paper):
 
 def test_phi_along_a_trajectory_is_the_exact_decay():
     from angle_coverage_ros.core.field import monitoring_position
-    from angle_coverage_ros.core.trajectory import angle_cells, phi_along_trajectory
+    from angle_coverage_ros.analysis.angle_maps import angle_cells, phi_along_trajectory
     q = angle_cells((0.1, -0.2, 0.0), np.array([-1.0, 0.5]), np.array([1.2, 1.5])).reshape(-1, 5)
     hold = np.array([[0.15, -0.1], [1.4, 1.4]])             # drone 2 far away
     steps = np.repeat(hold[None], 11, axis=0)               # held for 10 steps of 0.1 s
@@ -148,7 +150,7 @@ def test_phi_along_a_trajectory_is_the_exact_decay():
 
 
 def test_lawnmower_spacing_rule_leaves_no_strip_unvisited(paper):
-    from angle_coverage_ros.core.baselines import lawnmower_tracks, monitoring_box
+    from angle_coverage_ros.control.scripted import lawnmower_tracks, monitoring_box
     x0, x1, y0, y1 = monitoring_box(paper)
     routes = lawnmower_tracks(paper)
     tracks = np.unique(np.concatenate([r[:, 0] for r in routes]))
@@ -192,7 +194,7 @@ def test_summary_times_and_distances(paper_run):
 def test_angle_coverage_and_compression_error_of_the_paper_mission(paper_run, paper):
     """Along the paper's trajectory: C rises to most cells, and the compressed J_psi stays
     within 1 % of J0 of the exact J_phi at every step (the fidelity goal)."""
-    from angle_coverage_ros.core.angle_coverage import trajectory_summary
+    from angle_coverage_ros.analysis.photographed import trajectory_summary
     rec, info, _ = paper_run
     s = trajectory_summary(paper, rec, info["J0"])
     J_phi = rec.J_phi
@@ -207,7 +209,7 @@ def test_angle_coverage_and_compression_error_of_the_paper_mission(paper_run, pa
 def test_the_exact_model_flies_the_mission(paper):
     """coverage.model: exact, offline, for 3 s: J falls, the independent exact pass along the
     trajectory agrees with it to rounding, nothing collides."""
-    from angle_coverage_ros.core.angle_coverage import trajectory_summary
+    from angle_coverage_ros.analysis.photographed import trajectory_summary
     p = paper.replace(model="exact", duration=3.0)
     rec, info = run_mission(p)
     assert info["m"] == 15_000_000 and rec.J[0] == pytest.approx(6.57974, rel=1e-5)
@@ -218,11 +220,11 @@ def test_the_exact_model_flies_the_mission(paper):
     # the two controllers start alike (same gradients to the compression's accuracy)
     np.testing.assert_allclose(rec.positions[:5], compressed.positions[:5], atol=2e-3)
     assert pair_distances(rec.positions).min() >= p.collision_distance - 1e-3
-    assert summarise(rec, info, p, 3.0, p.dt, p.solver)["model"] == "exact"
+    assert build_summary(rec, info, p, exact_pass=False)["model"] == "exact"
 
 
 def test_comparison_table_has_every_controller(paper):
-    from angle_coverage_ros.sim.compare import COLUMNS, compare, markdown_table
+    from angle_coverage_ros.experiments.compare import COLUMNS, compare, markdown_table
     short = paper.replace(duration=5.0)
     rows = compare(short, seeds=2)
     assert list(rows) == ["paper's (7)/(8): this run", "fast (nominal rich)", "angle_unaware",

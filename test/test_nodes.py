@@ -8,10 +8,10 @@ from geometry_msgs.msg import PoseStamped, Twist
 from std_msgs.msg import Float64, Float64MultiArray
 
 from angle_coverage_ros.core.parameters import ParameterError
-from angle_coverage_ros.nodes.common import (META, importance_message, ns_to_time, read_importance)
-from angle_coverage_ros.nodes.controller_node import ControllerNode
-from angle_coverage_ros.nodes.importance_node import ImportanceNode
-from angle_coverage_ros.nodes.simulator_node import SimulatorNode
+from angle_coverage_ros.ros.common import (META, importance_message, ns_to_time, read_importance)
+from angle_coverage_ros.ros.controller_node import ControllerNode
+from angle_coverage_ros.ros.importance_node import ImportanceNode
+from angle_coverage_ros.ros.simulator_node import SimulatorNode
 from angle_coverage_ros.paths import default_config
 from angle_coverage_ros.sim.mission import run_mission
 
@@ -118,7 +118,7 @@ def test_bad_inputs_are_dropped_and_state_kept(ctx, paper, paper_importance):
 
 
 def test_bad_coverage_sums_are_dropped_and_state_kept(ctx, paper):
-    from angle_coverage_ros.nodes.common import coverage_sums_message, read_coverage_sums
+    from angle_coverage_ros.ros.common import coverage_sums_message, read_coverage_sums
     c = make(ControllerNode, ctx, "drone_id:=2", "expected_readers:=0", "coverage.model:=exact")
     try:
         sums = np.array([[3.0, 0.1, -0.2, 1.0], [2.0, 0.3, 0.1, 0.5], [1.0, 0.0, 0.0, 0.2]])
@@ -244,7 +244,7 @@ def test_lock_step_holds_a_silent_drone_then_lets_it_rejoin(ctx, paper):
 
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
-    from angle_coverage_ros.nodes.common import command_class, command_message, read_team_status
+    from angle_coverage_ros.ros.common import command_class, command_message, read_team_status
 
     def go(k):                                            # a command answering round k
         return command_message(np.array([0.5, 0.0]), command_class(paper), k * 100_000_000)
@@ -306,8 +306,8 @@ def test_the_first_round_waits_for_discovery_even_with_a_short_timeout(ctx, pape
 def test_controller_takes_over_the_squares_of_a_held_drone(ctx, paper, paper_importance):
     from diagnostic_msgs.msg import DiagnosticArray
 
-    from angle_coverage_ros.core.controller import DroneController
-    from angle_coverage_ros.nodes.common import pose_message, team_status_message
+    from angle_coverage_ros.control.angle_aware import DroneController
+    from angle_coverage_ros.ros.common import pose_message, team_status_message
     c = make(ControllerNode, ctx, "drone_id:=1", "expected_readers:=0")
     try:
         held = np.array([False, True, False])
@@ -340,7 +340,7 @@ def test_exact_importance_node_leaves_a_held_drone_out_of_the_partition(ctx, pap
     """coverage.model exact: after /team_status marks drone 2 held, the sums sent for drones
     1 and 3 are over the partition between them; drone 2 still gets its own row."""
     from angle_coverage_ros.core.exact import ExactImportance
-    from angle_coverage_ros.nodes.common import (pose_message, read_coverage_sums,
+    from angle_coverage_ros.ros.common import (pose_message, read_coverage_sums,
                                                  team_status_message)
     imp = make(ImportanceNode, ctx, "expected_readers:=0", "coverage.model:=exact")
     try:
@@ -363,7 +363,7 @@ def test_exact_importance_node_leaves_a_held_drone_out_of_the_partition(ctx, pap
 
 def test_exact_free_running_importance_node_gives_a_stale_drone_no_part(ctx, paper, tmp_path):
     from angle_coverage_ros.core.exact import ExactImportance
-    from angle_coverage_ros.nodes.common import pose_message, read_coverage_sums
+    from angle_coverage_ros.ros.common import pose_message, read_coverage_sums
     imp = make(ImportanceNode, ctx, "coverage.model:=exact", "ros.timing:=free_running")
     try:
         now = imp.get_clock().now().nanoseconds

@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from angle_coverage_ros.core.controller import DroneController, NominalInput
+from angle_coverage_ros.control.angle_aware import DroneController, NominalInput
 from angle_coverage_ros.core.exact import ExactImportance
 from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.parameters import SOLVERS, MissionParameters, ParameterError, load_parameters

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from angle_coverage_ros.nodes.common import view_count
+from angle_coverage_ros.ros.common import view_count
 from angle_coverage_ros.paths import default_config
 from angle_coverage_ros.sim.mission import run_mission
 from test_mission import assert_report
@@ -139,7 +139,7 @@ def test_recording_holds_every_topic_with_the_expected_counts(ros_run, paper):
 def test_a_node_with_a_bad_parameter_exits_nonzero_naming_it(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text(default_config().read_text().replace("sigma: 0.1", "sigma: -0.1"))
-    proc = subprocess.run([sys.executable, "-m", "angle_coverage_ros.nodes.importance_node",
+    proc = subprocess.run([sys.executable, "-m", "angle_coverage_ros.ros.importance_node",
                            "--ros-args", "--params-file", str(bad)], capture_output=True, text=True,
                           timeout=60, env={**os.environ, "ROS_DOMAIN_ID": "199"})
     assert proc.returncode == 2
@@ -167,7 +167,7 @@ def node_processes(domain: int) -> list[int]:
             env = (proc / "environ").read_bytes().split(b"\0")
         except OSError:
             continue
-        if b"angle_coverage_ros.nodes." in cmd and f"ROS_DOMAIN_ID={domain}".encode() in env:
+        if b"angle_coverage_ros.ros." in cmd and f"ROS_DOMAIN_ID={domain}".encode() in env:
             pids.append(int(proc.name))
     return pids
 
@@ -205,7 +205,7 @@ def test_ctrl_c_stops_every_node(tmp_path):
 def test_each_class_of_bad_parameter_file_stops_a_real_node(tmp_path, edit, key, says):
     cfg = tmp_path / "bad.yaml"
     cfg.write_text(edit(default_config().read_text()))
-    proc = subprocess.run([sys.executable, "-m", "angle_coverage_ros.nodes.controller_node",
+    proc = subprocess.run([sys.executable, "-m", "angle_coverage_ros.ros.controller_node",
                            "--ros-args", "--params-file", str(cfg), "-p", "drone_id:=1"],
                           capture_output=True, text=True, timeout=60,
                           env={**os.environ, "ROS_DOMAIN_ID": "198"})
@@ -223,7 +223,7 @@ class PoseProbe:
         from rclpy.executors import SingleThreadedExecutor
         from std_msgs.msg import Float64
 
-        from angle_coverage_ros.nodes.common import STATE_QOS
+        from angle_coverage_ros.ros.common import STATE_QOS
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx, domain_id=domain)
         self.node = rclpy.create_node(name, context=self.ctx)
@@ -248,7 +248,7 @@ class PoseProbe:
     def send(self, i, xy, t_ns) -> None:
         from geometry_msgs.msg import PoseStamped
 
-        from angle_coverage_ros.nodes.common import ns_to_time
+        from angle_coverage_ros.ros.common import ns_to_time
         msg = PoseStamped()
         msg.header.stamp = ns_to_time(t_ns)
         msg.pose.position.x, msg.pose.position.y = float(xy[0]), float(xy[1])
@@ -261,7 +261,7 @@ class PoseProbe:
 
 
 def importance_node_argv(*params):
-    argv = [sys.executable, "-m", "angle_coverage_ros.nodes.importance_node", "--ros-args",
+    argv = [sys.executable, "-m", "angle_coverage_ros.ros.importance_node", "--ros-args",
             "--params-file", str(default_config()), "-p", "expected_readers:=0"]
     for p in params:
         argv += ["-p", p]
@@ -515,11 +515,11 @@ def test_a_running_controller_drops_bad_messages_and_keeps_its_state(paper, pape
     from geometry_msgs.msg import TwistStamped
     from std_msgs.msg import Float64MultiArray
 
-    from angle_coverage_ros.core.controller import DroneController
-    from angle_coverage_ros.nodes.common import IMPORTANCE_QOS, STATE_QOS, importance_message, team_status_message
+    from angle_coverage_ros.control.angle_aware import DroneController
+    from angle_coverage_ros.ros.common import IMPORTANCE_QOS, STATE_QOS, importance_message, team_status_message
 
     domain = 184
-    argv = [sys.executable, "-m", "angle_coverage_ros.nodes.controller_node", "--ros-args",
+    argv = [sys.executable, "-m", "angle_coverage_ros.ros.controller_node", "--ros-args",
             "--params-file", str(default_config()), "-p", "drone_id:=1", "-p", "expected_readers:=0",
             "-r", "__ns:=/drone1"]
     proc = subprocess.Popen(argv, env=domain_env(domain), stdout=subprocess.PIPE,
@@ -591,10 +591,10 @@ def test_a_running_simulator_drops_non_finite_commands(paper):
     from geometry_msgs.msg import PoseStamped, TwistStamped
     from rclpy.executors import SingleThreadedExecutor
 
-    from angle_coverage_ros.nodes.common import STATE_QOS, read_pose
+    from angle_coverage_ros.ros.common import STATE_QOS, read_pose
 
     domain = 183
-    proc = subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.nodes.simulator_node",
+    proc = subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.ros.simulator_node",
                              "--ros-args", "--params-file", str(default_config()),
                              "-p", "expected_readers:=0"], env=domain_env(domain),
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)

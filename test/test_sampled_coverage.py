@@ -3,11 +3,11 @@ import math
 import numpy as np
 import pytest
 
-from angle_coverage_ros.core.angle_coverage import exact_along
+from angle_coverage_ros.analysis.photographed import exact_along
 from angle_coverage_ros.core.field import VirtualField, monitoring_position, performance
 from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.parameters import MissionParameters
-from angle_coverage_ros.core.sampled_coverage import exposure_bound, sampled_exact_along
+from angle_coverage_ros.analysis.sampled import exposure_bound, sampled_exact_along
 from angle_coverage_ros.sim.mission import run_mission
 
 

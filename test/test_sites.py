@@ -5,13 +5,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from angle_coverage_ros.core.angle_coverage import exact_along
-from angle_coverage_ros.core.baselines import ground_plane_importance, monitoring_box
+from angle_coverage_ros.analysis.photographed import exact_along
+from angle_coverage_ros.control.angle_unaware import ground_plane_importance
+from angle_coverage_ros.control.scripted import monitoring_box
 from angle_coverage_ros.core.exact import ExactImportance
 from angle_coverage_ros.core.field import SquareGrid, VirtualField, monitoring_position
 from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.parameters import MissionParameters, ParameterError, load_parameters
-from angle_coverage_ros.core.sites import load_importance_map
+from angle_coverage_ros.core.parameters import load_importance_map
 from angle_coverage_ros.paths import default_config
 
 REPO = Path(__file__).resolve().parents[1]
@@ -156,7 +157,7 @@ def bad_map_config(tmp_path):
 
 
 def test_cli_and_launcher_exit_2_with_one_line(tmp_path, capsys):
-    from angle_coverage_ros.launcher import main as launch
+    from angle_coverage_ros.launcher.cli import main as launch
     from angle_coverage_ros.sim.cli import main as sim
     bad = bad_map_config(tmp_path)
     for main, extra in ((sim, ["--out", str(tmp_path / "o")]), (launch, ["--out", str(tmp_path / "r")])):
@@ -213,7 +214,7 @@ def test_uniform_site_is_unchanged(tmp_path, paper):
 
 
 def test_lawnmower_box_bounds_the_weighted_cells_views(tmp_path):
-    from angle_coverage_ros.core.baselines import lawnmower_tracks
+    from angle_coverage_ros.control.scripted import lawnmower_tracks
     p = small_case(field_x_range=(-1.0, 1.0), field_y_range=(-1.0, 1.0), cell_theta_v_deg=5.0,
                    theta_v_range_deg=(60.0, 90.0))
     w = np.zeros((8, 6))
@@ -260,7 +261,7 @@ def test_shipped_sites_are_the_fast_case_but_for_the_map_and_the_start():
 
 
 def test_a_node_reads_a_relative_map_against_its_params_file():
-    from angle_coverage_ros.nodes.common import params_file_folder
+    from angle_coverage_ros.ros.common import params_file_folder
     argv = ["importance_node", "--ros-args", "--params-file", "config/paper.yaml",
             "--params-file", "config/sites/long_facade.yaml", "-p", "use_sim_time:=true"]
     assert params_file_folder(argv) == str(Path("config/sites").absolute())
@@ -268,7 +269,7 @@ def test_a_node_reads_a_relative_map_against_its_params_file():
 
 
 def test_checkpoint_fingerprint_follows_the_map_contents(tmp_path):
-    from angle_coverage_ros.core.checkpoint import fingerprint
+    from angle_coverage_ros.ros.checkpoint import fingerprint
     p = small_case()
     a = p.replace(importance_map=save_map(tmp_path, np.ones((8, 6)), "a.npy"))
     same = p.replace(importance_map=save_map(tmp_path, np.ones((8, 6)), "b.npy"))

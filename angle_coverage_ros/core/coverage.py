@@ -24,7 +24,7 @@ class CoverageScale:
 
     @classmethod
     def from_parameters(cls, p) -> "CoverageScale":
-        from .field import VirtualField
+        from angle_coverage_ros.core.field import VirtualField
         return cls(p.delta, p.sigma, VirtualField.from_parameters(p).cell_volume)
 
 

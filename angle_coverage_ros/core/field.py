@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .parameters import MissionParameters, cell_count
+from angle_coverage_ros.core.parameters import MissionParameters, cell_count
 
 
 def monitoring_position(q: np.ndarray, altitude: float) -> np.ndarray:
@@ -206,7 +206,7 @@ def compress_target_map(field: VirtualField, grid: SquareGrid, phi0: np.ndarray)
     sum_o Hx_o^T phi0 Hy_o with Hx_o, Hy_o the 0/1 bin matrices; this adds phi0[a, b] into
     square (ix_o[a], iy_o[b]) directly, m additions and no m-sized array.
     cells_outside counts only cells with phi0 > 0 (the others carry nothing to drop)."""
-    from .kernels import bin_target_map
+    from angle_coverage_ros.core.kernels import bin_target_map
     phi0 = np.ascontiguousarray(phi0, dtype=float)
     if phi0.shape != (len(field.xs), len(field.ys)):
         raise ValueError(f"phi0 has shape {phi0.shape}, the target's x-y cells "

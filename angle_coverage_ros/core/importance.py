@@ -2,39 +2,13 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
-from .field import SquareGrid, VirtualField, compress_importance, compress_target_map
-from .kernels import accumulate_hmax, block_sums, cell_moments, partition_window_sums
-from .parameters import H_CUTOFF, MissionParameters
-
-
-def cutoff_radius(sigma: float, h_min: float = H_CUTOFF) -> float:
-    """Distance beyond which h (or hbar) < h_min."""
-    return sigma * math.sqrt(2.0 * math.log(1.0 / h_min))
-
-
-@dataclass(frozen=True)
-class Blocks:
-    """The squares of P grouped size x size (about sigma wide): where coverage.nominal
-    "rich" looks for importance. cx, cy: the blocks' centres; the last row and column of
-    blocks may hold fewer squares."""
-
-    cx: np.ndarray
-    cy: np.ndarray
-    cell: float
-    size: int
-
-    @classmethod
-    def of(cls, grid: SquareGrid, sigma: float) -> "Blocks":
-        size = max(1, int(sigma / grid.cell + 1e-9))
-
-        def centres(origin, n):
-            starts = np.arange(0, n, size)
-            return origin + grid.cell * (starts + 0.5 * np.minimum(size, n - starts))
-        return cls(centres(grid.x0, grid.nx), centres(grid.y0, grid.ny), size * grid.cell, size)
+from angle_coverage_ros.core.field import SquareGrid, VirtualField, compress_importance, compress_target_map
+from angle_coverage_ros.core.kernels import accumulate_hmax, block_sums, cell_moments, partition_window_sums
+from angle_coverage_ros.core.blocks import Blocks, cutoff_radius
+from angle_coverage_ros.core.parameters import H_CUTOFF, MissionParameters
 
 
 class ImportanceGrid:
@@ -58,7 +32,7 @@ class ImportanceGrid:
         """Compress phi(t0) onto the grid; also return facts about the compression.
         With target.importance_map, phi_j(t0) = initial_importance w(x_j, y_j) and
         cells_outside counts the cells of positive weight seen only from outside P."""
-        from .sites import load_importance_map
+        from angle_coverage_ros.core.parameters import load_importance_map
         field, grid = VirtualField.from_parameters(p), SquareGrid.from_parameters(p)
         w = load_importance_map(p)
         if w is None:
@@ -151,22 +125,6 @@ class ImportanceGrid:
             hm = self._hmax[a0:a1, b0:b1]
             self.psi[a0:a1, b0:b1] *= np.exp(c * hm)
             hm.fill(0.0)
-
-
-def importance_model(params: MissionParameters):
-    """The importance a mission integrates, chosen by coverage.model: psi on the squares of
-    P (compressed) or phi on every cell (exact, core/exact.py); and facts about the field."""
-    if params.model == "exact":
-        from .exact import ExactImportance
-        return ExactImportance.from_parameters(params)
-    return ImportanceGrid.from_parameters(params)
-
-
-def covering_mask(covering, n: int) -> np.ndarray:
-    """Which drones take part in the partition, as a bool array (None: all)."""
-    if covering is None:
-        return np.ones(n, dtype=np.bool_)
-    return np.ascontiguousarray(covering, dtype=np.bool_).reshape(n)
 
 
 def _merge_boxes(boxes: list[list[int]]) -> list[list[int]]:

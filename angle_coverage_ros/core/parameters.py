@@ -13,7 +13,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
+import numpy as np
 import yaml
+
+from angle_coverage_ros.core.sites import MapError, read_importance_map
 
 SOLVERS = ("daqp", "quadprog", "cvxopt", "osqp")
 COLLISION_MODES = ("all_within_radius", "nearest")
@@ -218,6 +221,24 @@ def cell_count(lo: float, hi: float, cell: float) -> int | None:
     return r if r >= 1 and abs(k - r) <= 1e-9 * max(1.0, k) else None
 
 
+def map_shape(p: MissionParameters) -> tuple[int, int]:
+    """(nx, ny): the target's x-y cells, the shape an importance map must have."""
+    return (cell_count(*p.target_x_range, p.target_cell_xy),
+            cell_count(*p.target_y_range, p.target_cell_xy))
+
+
+def load_importance_map(p: MissionParameters) -> np.ndarray | None:
+    """The weights w of target.importance_map (core/sites.py), float (nx, ny), read-only;
+    None for a uniform site (no map). A map that cannot be used is a ParameterError naming
+    the key."""
+    if not p.importance_map:
+        return None
+    try:
+        return read_importance_map(p.importance_map, map_shape(p))
+    except MapError as e:
+        raise ParameterError("target.importance_map", e.path, e.why) from None
+
+
 def _coerce(spec: Spec, value: Any) -> Any:
     """Type check and convert a raw value; refuses bools, NaN and infinities."""
     def number(v):
@@ -352,8 +373,7 @@ def validate(p: MissionParameters) -> None:
                 _fail("initial_positions", list(pos), f"drones {i + 1} and {j + 1} start {d:.6g} m "
                       f"apart, closer than safety.collision_distance = {p.collision_distance:g}")
     if p.importance_map:
-        from .sites import check_importance_map   # sites imports this module
-        check_importance_map(p)
+        load_importance_map(p)
 
 
 def _flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .parameters import SOLVERS, MissionParameters
+from angle_coverage_ros.core.parameters import SOLVERS, MissionParameters
 
 FEASIBILITY_TOL = 1e-7  # rows may be violated by this much before a solution is refused
 

@@ -18,36 +18,28 @@ import os
 
 import numpy as np
 
-from .parameters import MissionParameters, ParameterError, cell_count
-
-KEY = "target.importance_map"
 _cache: dict[tuple, np.ndarray] = {}
 
 
-def map_shape(p: MissionParameters) -> tuple[int, int]:
-    """(nx, ny): the target's x-y cells, the shape an importance map must have."""
-    return (cell_count(*p.target_x_range, p.target_cell_xy),
-            cell_count(*p.target_y_range, p.target_cell_xy))
+class MapError(ValueError):
+    """A map that cannot be used: `path` and why (core/parameters.py names the key)."""
+
+    def __init__(self, path: str, why: str):
+        super().__init__(f"{path}: {why}")
+        self.path, self.why = path, why
 
 
-def load_importance_map(p: MissionParameters) -> np.ndarray | None:
-    """The weights w, float (nx, ny), read-only; None for a uniform site (no map).
+def read_importance_map(path: str, shape: tuple[int, int]) -> np.ndarray:
+    """The weights w of the map file at `path`, float (nx, ny) = shape, read-only; MapError
+    when it is missing, unreadable, of the wrong shape, negative, not finite or all zero.
 
     Cached by (path, modification time, size, shape): the parameters are validated, and the
     map loaded, by every consumer of them."""
-    if not p.importance_map:
-        return None
-    return _load(p.importance_map, map_shape(p))
-
-
-def check_importance_map(p: MissionParameters) -> None:
-    """Refuse a map that is missing, unreadable, of the wrong shape, negative, not finite or
-    all zero, with a ParameterError naming target.importance_map."""
-    load_importance_map(p)
+    return _load(path, shape)
 
 
 def _fail(path: str, why: str):
-    raise ParameterError(KEY, path, why)
+    raise MapError(path, why)
 
 
 def _load(path: str, shape: tuple[int, int]) -> np.ndarray:

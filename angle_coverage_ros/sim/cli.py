@@ -6,12 +6,13 @@ import math
 import sys
 from pathlib import Path
 
-from ..core.parameters import MODELS, SOLVERS, ParameterError, load_parameters
-from ..core.angle_coverage import trajectory_summary
-from ..core.field import SquareGrid
-from ..paths import default_config
-from ..report import write_report
-from .mission import CONTROLLERS, ProgressLine, run_mission, summarise, write_outputs
+from angle_coverage_ros.analysis.record import write_outputs
+from angle_coverage_ros.analysis.summary import build_summary
+from angle_coverage_ros.core.field import SquareGrid
+from angle_coverage_ros.core.parameters import MODELS, SOLVERS, ParameterError, load_parameters
+from angle_coverage_ros.experiments.compare import mission_report
+from angle_coverage_ros.paths import default_config
+from angle_coverage_ros.sim.mission import CONTROLLERS, ProgressLine, run_mission
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -50,12 +51,11 @@ def main(argv: list[str] | None = None) -> int:
     progress = None if args.quiet else ProgressLine("sim")
     rec, info = run_mission(params, progress=progress, controller=args.controller, seed=args.seed,
                             losses=losses)
-    summary = summarise(rec, info, params, params.duration, params.dt, params.solver)
-    summary.update(trajectory_summary(params, rec, info["J0"]))
+    summary = build_summary(rec, info, params)
     write_outputs(args.out, rec, summary)
-    write_report(args.out, rec, summary, params, SquareGrid.from_parameters(params),
-                 compare_angle_unaware=args.controller == "proposed",
-                 baselines=args.compare and args.controller == "proposed")
+    mission_report(args.out, rec, summary, params, SquareGrid.from_parameters(params),
+                   angle_unaware=args.controller == "proposed",
+                   baselines=args.compare and args.controller == "proposed")
     print(f"m = {summary['m']} cells ({summary['cells_outside']} seen only from outside P, "
           f"dropped), l = {summary['l']} squares, A = {summary['A']:.6g}")
     print(f"J(0) = {summary['J0']:.6g}, J({params.duration:g}) = {summary['J_final']:.6g} "

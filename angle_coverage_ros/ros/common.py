@@ -17,8 +17,8 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from ..core.field import SquareGrid
-from ..core.parameters import SPECS, MissionParameters, ParameterError, parameters_from_mapping
+from angle_coverage_ros.core.field import SquareGrid
+from angle_coverage_ros.core.parameters import SPECS, MissionParameters, ParameterError, parameters_from_mapping
 
 # psi: a late subscriber must get the latest grid at once (transient local); more are kept so
 # that a slow reader such as a recorder misses none of a lock-step run, not even the burst of

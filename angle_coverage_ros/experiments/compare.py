@@ -4,29 +4,31 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.angle_coverage import trajectory_summary
-from ..core.parameters import MissionParameters
-from .mission import pair_distances, run_mission, summarise
+from angle_coverage_ros.analysis.angle_maps import angle_maps
+from angle_coverage_ros.analysis.metrics import distance_flown, pair_distances, time_to_fraction
+from angle_coverage_ros.analysis.photographed import trajectory_summary
+from angle_coverage_ros.analysis.sampled import exposure_bound
+from angle_coverage_ros.core.parameters import SPECS, MissionParameters, load_parameters
+from angle_coverage_ros.paths import default_config
+from angle_coverage_ros.report import write_report
+from angle_coverage_ros.sim.mission import run_mission
 
 COLUMNS = ("J/J0", "t_J0.1", "t_J.05", "C_end", "t_C.9", "t_C.95", "phi(-0.5,-0.2,0)",
            "phi(0,0,0)", "phi(0.7,0.7,0)", "flown [m]", "d_min [m]")
 
 
 def controller_row(params: MissionParameters, controller: str, seed: int = 0, rec=None) -> dict:
-    from ..report import angle_maps
     if rec is None:
         rec, info = run_mission(params, controller=controller, seed=seed)
     else:
         info = {"J0": rec.J[0]}
     s = {"J_final_over_J0": rec.J[-1] / info["J0"]}
     s.update(trajectory_summary(params, rec, info["J0"]))
-    t01 = np.flatnonzero(rec.J <= 0.1 * info["J0"])
-    t005 = np.flatnonzero(rec.J <= 0.05 * info["J0"])
     phi = [float(m.mean()) for m in angle_maps({"x": rec}, params)["x"]]
-    flown = np.linalg.norm(np.diff(rec.positions, axis=0), axis=-1).sum(0)
+    flown = distance_flown(rec.positions)
     return {"J/J0": s["J_final_over_J0"],
-            "t_J0.1": float(rec.t[t01[0]]) if len(t01) else None,
-            "t_J.05": float(rec.t[t005[0]]) if len(t005) else None,
+            "t_J0.1": time_to_fraction(rec.t, rec.J, info["J0"], 0.1),
+            "t_J.05": time_to_fraction(rec.t, rec.J, info["J0"], 0.05),
             "C_end": s["C_final"], "t_C.9": s["t_C_0.9"], "t_C.95": s["t_C_0.95"],
             "phi(-0.5,-0.2,0)": phi[0], "phi(0,0,0)": phi[1], "phi(0.7,0.7,0)": phi[2],
             "flown [m]": float(flown.mean()), "d_min [m]": float(pair_distances(rec.positions).min())}
@@ -45,7 +47,6 @@ def _mean(rows: list[dict]) -> dict:
 
 def coverage_diff(base: MissionParameters, other: MissionParameters) -> dict:
     """{attribute: other's value} for the coverage.* parameters where other differs."""
-    from ..core.parameters import SPECS
     return {s.attr: getattr(other, s.attr) for s in SPECS
             if s.key.startswith("coverage.") and getattr(other, s.attr) != getattr(base, s.attr)}
 
@@ -53,8 +54,6 @@ def coverage_diff(base: MissionParameters, other: MissionParameters) -> dict:
 def fast_variant(params: MissionParameters) -> MissionParameters:
     """params flown by the fast controller: the coverage.* values in which the shipped
     config/fast.yaml differs from config/paper.yaml (the same case otherwise)."""
-    from ..core.parameters import load_parameters
-    from ..paths import default_config
     paper = default_config()
     return params.replace(**coverage_diff(load_parameters(paper),
                                           load_parameters(paper.parent / "fast.yaml")))
@@ -91,3 +90,17 @@ def markdown_table(rows: dict[str, dict]) -> str:
     body = ["| " + name + " | " + " | ".join(_cell(r[k], k) for k in COLUMNS) + " |"
             for name, r in rows.items()]
     return "\n".join([head, sep, *body])
+
+
+def mission_report(out, rec, summary: dict, params: MissionParameters, grid,
+                   angle_unaware: bool = True, baselines: bool = False) -> None:
+    """report.md and the figures of a flown mission (report.write_report), with what they set
+    it beside: Fig. 4 against the angle-unaware controller flown offline on the same case
+    (well under a second), the exposure bound, and with `baselines` every other controller
+    flown offline (about a minute on two cores)."""
+    maps = None
+    if angle_unaware:
+        other, _ = run_mission(params, controller="angle_unaware")
+        maps = angle_maps({"proposed": rec, "angle-unaware": other}, params)
+    table = markdown_table(compare(params, proposed=rec)) if baselines else None
+    write_report(out, rec, summary, params, grid, maps, table, exposure_bound(params))

@@ -1,6 +1,6 @@
 """Does a controller beat the best-tuned survey? An ensemble of starts per case, every
 controller flown from each, medians and worst cases, each time also as a multiple of the
-exposure bound (core/sampled_coverage.py), which no controller can beat.
+exposure bound (analysis/sampled.py), which no controller can beat.
 
 The closed loop is chaotic in its start (docs/design.md section 7), so one run per controller is
 no comparison: each case is flown from its configured start and from seeded random starts.
@@ -23,11 +23,13 @@ from typing import Callable
 
 import numpy as np
 
-from ..core.parameters import MissionParameters, load_parameters
-from ..core.sampled_coverage import exposure_bound, sampled_exact_along
-from ..core.sites import load_importance_map
-from .compare import coverage_diff
-from .mission import first_time, pair_distances, run_mission, wall_distances
+from angle_coverage_ros.core.parameters import MissionParameters, load_parameters
+from angle_coverage_ros.analysis.sampled import exposure_bound, sampled_exact_along
+from angle_coverage_ros.core.parameters import load_importance_map
+from angle_coverage_ros.experiments.compare import coverage_diff
+from angle_coverage_ros.report import fig_ensemble_J
+from angle_coverage_ros.analysis.metrics import first_time, pair_distances, time_to_fraction, wall_distances
+from angle_coverage_ros.sim.mission import run_mission
 
 SPACINGS = tuple(float(s) for s in np.round(np.linspace(0.10, 0.22, 5), 6))
 SPEEDS = (None, 0.4, 0.3)           # m/s; None: the input box's top speed (0.5 for the paper)
@@ -111,8 +113,8 @@ def fly(task: dict) -> dict:
     steps = rec.step_seconds[:-1] if len(rec.step_seconds) > 1 else rec.step_seconds
     return {
         "key": task["key"],
-        "t_J_0.05": first_time(rec.t, rec.J <= 0.05 * J0),
-        "t_J_0.02": first_time(rec.t, rec.J <= 0.02 * J0),
+        "t_J_0.05": time_to_fraction(rec.t, rec.J, J0, 0.05),
+        "t_J_0.02": time_to_fraction(rec.t, rec.J, J0, 0.02),
         "t_C_0.95": first_time(rec.t, s.C >= 0.95),
         "J_end": float(rec.J[-1] / J0),
         "C_end": float(s.C[-1]), "C_end_half_width": float(s.C_half_width[-1]),
@@ -160,7 +162,7 @@ def setting_label(setting) -> str:
 
 
 def main(argv: list[str] | None = None) -> dict:
-    from ..paths import share_dir
+    from angle_coverage_ros.paths import share_dir
     root = share_dir()
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--configs", nargs="*", default=None,
@@ -241,7 +243,8 @@ def main(argv: list[str] | None = None) -> dict:
         cs = _case_summary(case, meta[case.name], by_key, settings)
         summary["cases"][case.name] = cs
         md += _case_markdown(case, cs, meta[case.name], settings)
-        _figure(out / f"fig_J_{case.name}.png", case, cs, meta[case.name], by_key, settings)
+        fig_ensemble_J(out / f"fig_J_{case.name}.png", case.name, case.params.dt,
+                       _curves(case, cs, meta[case.name], by_key), cs["exposure_bound"]["t_J_0.05"])
 
     loss = _loss_case(cases, meta, summary, settings, args, t_start)
     summary["drone_loss"] = loss
@@ -363,34 +366,16 @@ def _case_markdown(case: Case, cs: dict, meta: dict, settings) -> list[str]:
     return lines
 
 
-def _figure(path: Path, case: Case, cs: dict, meta: dict, by_key: dict, settings) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def _curves(case: Case, cs: dict, meta: dict, by_key: dict) -> dict:
+    """{legend: J/J0 of every start, (starts, steps + 1)} for the figure: the angle-aware
+    controllers, the angle-unaware one and the lawnmower setting best for t(J <= 0.05 J0)."""
     n_starts = len(meta["starts"])
-    fig, ax = plt.subplots(figsize=(7, 4.2))
-    show = [lab for lab in ("paper", "fast", "angle_unaware") if lab in cs["controllers"]]
-    names = {lab: lab for lab in show}
+    show = {lab: lab for lab in ("paper", "fast", "angle_unaware") if lab in cs["controllers"]}
     if cs["best_lawnmower"]:
         best = cs["best_lawnmower"]["t_J_0.05"]
-        show.append(best["label"])
-        names[best["label"]] = "lawnmower (" + setting_label(best["setting"]) + ")"
-    for label in show:
-        J = np.array([by_key[(case.name, label, k)]["J_over_J0"] for k in range(n_starts)])
-        t = np.arange(J.shape[1]) * case.params.dt
-        line, = ax.plot(t, np.median(J, axis=0), label=names[label])
-        ax.fill_between(t, J.min(axis=0), J.max(axis=0), color=line.get_color(), alpha=0.2)
-    tb = cs["exposure_bound"]["t_J_0.05"]
-    ax.axvline(tb, color="k", ls="--", lw=1, label=f"exposure bound t(J<=0.05 J0) = {tb:.1f} s")
-    ax.axhline(0.05, color="grey", ls=":", lw=1)
-    ax.set_yscale("log")
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("J / J0")
-    ax.set_title(f"{case.name}: median and min-max over {n_starts} starts")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+        show[best["label"]] = "lawnmower (" + setting_label(best["setting"]) + ")"
+    return {name: np.array([by_key[(case.name, label, k)]["J_over_J0"] for k in range(n_starts)])
+            for label, name in show.items()}
 
 
 def _loss_case(cases, meta, summary, settings, args, t_start) -> dict:

@@ -10,7 +10,7 @@ pose is older than ros.input_timeout it commands zero velocity.
 from __future__ import annotations
 
 if __name__ == "__main__":  # before the slow imports
-    from angle_coverage_ros.nodes import exit_cleanly_on_sigint_while_starting
+    from angle_coverage_ros.ros import exit_cleanly_on_sigint_while_starting
     exit_cleanly_on_sigint_while_starting()
 
 import numpy as np
@@ -19,17 +19,17 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
-from ..core.controller import DroneController
-from ..core.coverage import CoverageScale
-from ..core.importance import ImportanceGrid
-from ..core.kernels import warm_up
-from ..core.parameters import ParameterError
-from .common import (COVERAGE_SUMS_TOPIC, DIAGNOSTICS_TOPIC, IMPORTANCE_QOS, IMPORTANCE_TOPIC,
+from angle_coverage_ros.control.angle_aware import DroneController
+from angle_coverage_ros.core.coverage import CoverageScale
+from angle_coverage_ros.core.importance import ImportanceGrid
+from angle_coverage_ros.core.kernels import warm_up
+from angle_coverage_ros.core.parameters import ParameterError
+from angle_coverage_ros.ros.common import (COVERAGE_SUMS_TOPIC, DIAGNOSTICS_TOPIC, IMPORTANCE_QOS, IMPORTANCE_TOPIC,
                      STATE_QOS, STEADY_CLOCK, TEAM_STATUS_TOPIC, command_class, command_message,
                      controller_health_message, declare_mission_parameters, expected_readers,
                      node_parameter, pose_topic, read_coverage_sums, read_importance, read_pose,
                      read_team_status, readers_matched, sums_width)
-from .warnings import RateLimitedWarnings
+from angle_coverage_ros.ros.warnings import RateLimitedWarnings
 
 
 class ControllerNode(Node):
@@ -183,7 +183,7 @@ class ControllerNode(Node):
 
 
 def main(args=None) -> int:
-    from .common import run_node
+    from angle_coverage_ros.ros.common import run_node
     return run_node(lambda: ControllerNode(), "controller_node", args)
 
 

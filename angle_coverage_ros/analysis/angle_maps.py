@@ -3,7 +3,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .field import monitoring_position
+from angle_coverage_ros.core.field import VirtualField, monitoring_position
+from angle_coverage_ros.core.parameters import MissionParameters
+from angle_coverage_ros.core.parameters import load_importance_map
+
+FIG4_POINTS = ((-0.5, -0.2, 0.0), (0.0, 0.0, 0.0), (0.7, 0.7, 0.0))   # the paper's Fig. 4
 
 
 def phi_along_trajectory(q: np.ndarray, positions: np.ndarray, dt: float, sigma: float,
@@ -25,3 +29,23 @@ def angle_cells(point, ths_h: np.ndarray, ths_v: np.ndarray) -> np.ndarray:
     h, v = np.meshgrid(ths_h, ths_v, indexing="ij")
     x, y, z = (np.full(h.shape, c, dtype=float) for c in point)
     return np.stack((x, y, z, h, v), axis=-1)
+
+
+def angle_maps(records: dict, params: MissionParameters) -> dict:
+    """phi at the end of each record over every (th_h, th_v) cell of each Fig. 4 point:
+    {label: [(nh, nv) array per point]}."""
+    field = VirtualField.from_parameters(params)
+    w = load_importance_map(params)
+    out = {}
+    for label, rec in records.items():
+        out[label] = []
+        for point in FIG4_POINTS:
+            q = angle_cells(point, field.ths_h, field.ths_v)
+            phi0 = params.initial_importance
+            if w is not None:     # the weight of the target cell nearest the point
+                phi0 = phi0 * w[np.argmin(np.abs(field.xs - point[0])),
+                                np.argmin(np.abs(field.ys - point[1]))]
+            phi = phi_along_trajectory(q.reshape(-1, 5), rec.positions, params.dt, params.sigma,
+                                       params.delta, params.altitude, phi0)
+            out[label].append(phi.reshape(q.shape[:2]))
+    return out

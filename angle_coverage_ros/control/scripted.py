@@ -1,40 +1,12 @@
-"""Controllers to compare against: the angle-unaware coverage controller of the paper's [16].
-
-It is the same QP controller, but its importance lives on the ground plane only: one cell per
-(x, y) square of the target box, initially uniform, seen best from straight above
-(zeta = (x, y)). Each ground cell weighs nz nh nv = m / l_ground cells of volume A, so the
-ground plane carries the 5-D field's whole mass J0 and gamma needs no rescaling (gamma scales
-with the total mass, whose ratio is 1). With unit weight instead (mass J0 / 1500) gamma would
-have to be divided by 1500, and the QP's terms would be 1500 times smaller against the same
-epsilon: the drones then barely move (0.007 m in the paper's 40 s).
-"""
+"""Controllers that ignore importance: the survey pattern a practitioner flies (lawnmower) and
+a random walk, as baselines."""
 from __future__ import annotations
 
 import numpy as np
 
-from .controller import DroneController
-from .field import SquareGrid, VirtualField
-from .importance import ImportanceGrid
-from .parameters import MissionParameters, cell_count
-
-
-def ground_plane_importance(p: MissionParameters) -> tuple[ImportanceGrid, float]:
-    """The angle-unaware importance and its gamma."""
-    field = VirtualField.from_parameters(p)
-    (x0, x1), (y0, y1) = p.target_x_range, p.target_y_range
-    grid = SquareGrid(x0, y0, p.target_cell_xy, cell_count(x0, x1, p.target_cell_xy),
-                      cell_count(y0, y1, p.target_cell_xy))
-    from .sites import load_importance_map
-    w = load_importance_map(p)
-    psi = np.full(grid.shape, p.initial_importance) if w is None else p.initial_importance * w
-    weight = field.m / grid.l
-    return ImportanceGrid(grid, psi, field.cell_volume * weight, p.sigma, p.delta), p.gamma
-
-
-def angle_unaware_controller(p: MissionParameters) -> tuple[ImportanceGrid, DroneController]:
-    importance, gamma = ground_plane_importance(p)
-    ctl = DroneController.from_parameters(p)
-    return importance, DroneController(ctl.qp, gamma, ctl.a)
+from angle_coverage_ros.core.field import SquareGrid, VirtualField
+from angle_coverage_ros.core.parameters import MissionParameters
+from angle_coverage_ros.core.qp import QPResult
 
 
 def _top_speed_towards(d: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -53,7 +25,7 @@ def monitoring_box(p: MissionParameters) -> tuple[float, float, float, float]:
     importance map, of the cells whose weight is positive (what a survey planner would
     cover). zeta = (x, y) - offset, so per axis the box is the points' range minus the
     offsets' range."""
-    from .sites import load_importance_map
+    from angle_coverage_ros.core.parameters import load_importance_map
     field = VirtualField.from_parameters(p)
     off = field.view_offsets().reshape(-1, 2)
     xs, ys = field.xs, field.ys
@@ -98,8 +70,15 @@ class ScriptedController:
         self.dt = p.dt
 
     def team_commands(self, importance, positions) -> list:
-        from .qp import QPResult
         return [QPResult(u, 0.0) for u in self.velocities(np.asarray(positions, float))]
+
+    def step(self, importance, positions: np.ndarray, dt: float, covering=None) -> list:
+        """TeamController: the rule's velocities (a lost drone's track is simply lost); the
+        mission's importance is decayed over dt."""
+        out = self.team_commands(importance, positions)
+        if dt:
+            importance.decay(positions, dt)
+        return out
 
 
 class LawnmowerController(ScriptedController):

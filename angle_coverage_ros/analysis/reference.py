@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .parameters import MissionParameters
+from angle_coverage_ros.core.parameters import MissionParameters
 
 
 def reference_terms(psi, centres, positions, i, p: MissionParameters, A: float):

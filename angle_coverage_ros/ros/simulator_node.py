@@ -13,7 +13,7 @@ while held) says so before the poses, so that the other controllers take over it
 from __future__ import annotations
 
 if __name__ == "__main__":  # before the slow imports
-    from angle_coverage_ros.nodes import exit_cleanly_on_sigint_while_starting
+    from angle_coverage_ros.ros import exit_cleanly_on_sigint_while_starting
     exit_cleanly_on_sigint_while_starting()
 
 import time
@@ -24,11 +24,11 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from ..core.parameters import ParameterError
-from .common import (STATE_QOS, TEAM_STATUS_TOPIC, cmd_topic, command_class,
+from angle_coverage_ros.core.parameters import ParameterError
+from angle_coverage_ros.ros.common import (STATE_QOS, TEAM_STATUS_TOPIC, cmd_topic, command_class,
                      declare_mission_parameters, expected_readers, ns_to_time, pose_message,
                      pose_topic, read_command, readers_matched, team_status_message)
-from .warnings import RateLimitedWarnings
+from angle_coverage_ros.ros.warnings import RateLimitedWarnings
 
 FIRST_ROUND_TIMEOUT = 10.0   # wall seconds, at least, before the first round holds a drone
 
@@ -196,7 +196,7 @@ class SimulatorNode(Node):
 
 
 def main(args=None) -> int:
-    from .common import run_node
+    from angle_coverage_ros.ros.common import run_node
     return run_node(lambda: SimulatorNode(), "simulator_node", args)
 
 

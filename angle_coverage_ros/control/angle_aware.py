@@ -6,11 +6,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .coverage import CoverageTerms, coverage_terms, terms_from_sums
-from .importance import covering_mask
-from .kernels import rich_targets
-from .parameters import MissionParameters
-from .qp import CoverageQP, QPResult
+from angle_coverage_ros.core.coverage import CoverageTerms, coverage_terms, terms_from_sums
+from angle_coverage_ros.core.blocks import covering_mask
+from angle_coverage_ros.core.kernels import rich_targets
+from angle_coverage_ros.core.parameters import MissionParameters
+from angle_coverage_ros.core.qp import CoverageQP, QPResult
 
 
 @dataclass(frozen=True)
@@ -139,3 +139,9 @@ class DroneController:
         sums = importance.team_sums(positions, dt)
         return [self._solve(t, positions, i, moments[i])
                 for i, t in enumerate(terms_from_sums(s, importance, self.gamma, self.a) for s in sums)]
+
+    def step(self, importance, positions: np.ndarray, dt: float,
+             covering: np.ndarray | None = None) -> list[QPResult]:
+        """TeamController: team_commands on the mission's own importance, decayed in the same
+        pass."""
+        return self.team_commands(importance, positions, dt, covering)

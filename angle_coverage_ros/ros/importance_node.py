@@ -12,7 +12,7 @@ belongs to t + dt. The partition leaves out drones the simulator holds (/team_st
 from __future__ import annotations
 
 if __name__ == "__main__":  # before the slow imports
-    from angle_coverage_ros.nodes import exit_cleanly_on_sigint_while_starting
+    from angle_coverage_ros.ros import exit_cleanly_on_sigint_while_starting
     exit_cleanly_on_sigint_while_starting()
 
 import array
@@ -28,17 +28,17 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from diagnostic_msgs.msg import DiagnosticArray
 
-from ..core.checkpoint import BackgroundCheckpoints, CheckpointError, load_checkpoint, save_checkpoint
-from ..core.controller import NominalInput
-from ..core.importance import importance_model
-from ..core.kernels import warm_up
-from ..core.parameters import ParameterError
-from .common import (IMPORTANCE_QOS, MAP_TOPIC, MARKERS_TOPIC, OBJECTIVE_TOPIC, STATE_QOS,
+from angle_coverage_ros.ros.checkpoint import BackgroundCheckpoints, CheckpointError, load_checkpoint, save_checkpoint
+from angle_coverage_ros.control.angle_aware import NominalInput
+from angle_coverage_ros.core.model import importance_model
+from angle_coverage_ros.core.kernels import warm_up
+from angle_coverage_ros.core.parameters import ParameterError
+from angle_coverage_ros.ros.common import (IMPORTANCE_QOS, MAP_TOPIC, MARKERS_TOPIC, OBJECTIVE_TOPIC, STATE_QOS,
                      STEADY_CLOCK, TEAM_STATUS_TOPIC, coverage_sums_message,
                      declare_mission_parameters, expected_readers, importance_message,
                      importance_topic, ns_to_time, pose_topic, read_pose, read_team_status,
                      readers_matched)
-from .warnings import RateLimitedWarnings
+from angle_coverage_ros.ros.warnings import RateLimitedWarnings
 
 
 class ImportanceNode(Node):
@@ -309,7 +309,7 @@ class ImportanceNode(Node):
 
 
 def main(args=None) -> int:
-    from .common import run_node
+    from angle_coverage_ros.ros.common import run_node
     return run_node(lambda: ImportanceNode(), "importance_node", args)
 
 

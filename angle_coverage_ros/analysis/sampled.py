@@ -31,10 +31,10 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from .angle_coverage import PHOTOGRAPHED
-from .exact import H_EXACT, exact_cutoff_radius
-from .field import SquareGrid, VirtualField
-from .parameters import MissionParameters
+from angle_coverage_ros.analysis.photographed import PHOTOGRAPHED
+from angle_coverage_ros.core.exact import H_EXACT, exact_cutoff_radius
+from angle_coverage_ros.core.field import SquareGrid, VirtualField
+from angle_coverage_ros.core.parameters import MissionParameters
 
 Z95 = 1.959963984540054     # two-sided 95 % normal quantile
 
@@ -204,7 +204,7 @@ def exposure_bound(params: MissionParameters, psi0: np.ndarray | None = None,
     """
     from scipy.optimize import minimize
 
-    from .importance import ImportanceGrid
+    from angle_coverage_ros.core.importance import ImportanceGrid
 
     field, grid = VirtualField.from_parameters(params), SquareGrid.from_parameters(params)
     if psi0 is None:

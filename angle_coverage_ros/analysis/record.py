@@ -1,0 +1,57 @@
+"""A flown mission as data, whichever driver flew it (offline simulator or ROS graph), and
+its files: DIR/summary.json and DIR/timeseries.csv."""
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+
+@dataclass
+class MissionRecord:
+    """One row per control step k (t = k dt), the command being the one applied over [t, t+dt)."""
+
+    t: np.ndarray
+    J: np.ndarray
+    J_near: np.ndarray
+    positions: np.ndarray      # (steps, n, 2)
+    commands: np.ndarray       # (steps, n, 2)
+    step_seconds: np.ndarray   # wall time of controller + importance update per step
+    fallbacks: int = 0
+    fallback_reasons: list[str] = field(default_factory=list)
+    psi_snapshots: dict[float, np.ndarray] = field(default_factory=dict)   # t -> psi(t)
+    J_phi: np.ndarray | None = None   # the exact objective along the same positions
+
+
+def snapshot_steps(duration: float, dt: float, count: int = 5) -> set[int]:
+    """The steps of Fig. 2's snapshots: t = 0, duration / 4, ..., duration."""
+    steps = int(round(duration / dt))
+    return {int(round(k * steps / (count - 1))) for k in range(count)}
+
+
+def write_outputs(out: Path, rec: MissionRecord, summary: dict) -> None:
+    """DIR/summary.json and DIR/timeseries.csv (t, J, J_near, u1_norm, [J_phi,] x1, y1, ux1,
+    uy1, ...), each written to a temporary file first so that a fault leaves no half file."""
+    out.mkdir(parents=True, exist_ok=True)
+    n = rec.positions.shape[1]
+    header = ["t", "J", "J_near", "u1_norm"] + ([] if rec.J_phi is None else ["J_phi"])
+    for i in range(1, n + 1):
+        header += [f"x{i}", f"y{i}", f"ux{i}", f"uy{i}"]
+    cols = [rec.t, rec.J, rec.J_near, np.linalg.norm(rec.commands[:, 0], axis=1)]
+    cols += [] if rec.J_phi is None else [rec.J_phi]
+    for i in range(n):
+        cols += [rec.positions[:, i, 0], rec.positions[:, i, 1], rec.commands[:, i, 0],
+                 rec.commands[:, i, 1]]
+    table = np.column_stack(cols)
+    tmp = out / "timeseries.csv.tmp"
+    with tmp.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(header)
+        w.writerows([repr(float(v)) for v in row] for row in table)
+    tmp.replace(out / "timeseries.csv")
+    tmp = out / "summary.json.tmp"
+    tmp.write_text(json.dumps(summary, indent=2) + "\n")
+    tmp.replace(out / "summary.json")

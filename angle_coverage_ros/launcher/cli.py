@@ -1,0 +1,81 @@
+"""angle-coverage-launch: the mission as a ROS 2 graph of separate processes.
+
+Spawns the importance node, one controller per drone and the simulator, records every topic
+they publish into DIR/mission.mcap, shows progress in mission time, stops every process at
+the end (or on Ctrl-C) and writes DIR/summary.json and DIR/timeseries.csv like
+angle-coverage-sim. The run is isolated: its own ROS_DOMAIN_ID (unless given) and
+localhost-only discovery. A node that dies is named; by default that stops the run with a
+non-zero exit; with --on-node-death restart it is started again (the importance node from its
+checkpoint, which the launcher always keeps in DIR unless ros.checkpoint_path names one); with
+--on-node-death continue a dead controller's drone is held still and the others fly on.
+"""
+from __future__ import annotations
+
+import argparse
+import random
+import sys
+from pathlib import Path
+
+from angle_coverage_ros.core.parameters import MODELS, TIMING_MODES, ParameterError, load_parameters
+from angle_coverage_ros.launcher.mission import MissionLauncher
+from angle_coverage_ros.launcher.supervisor import NODE_DEATH_POLICIES
+from angle_coverage_ros.paths import default_config
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="angle-coverage-launch", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--config", type=Path, default=default_config(),
+                    help="ROS 2 parameter file (default: the paper's case, %(default)s)")
+    ap.add_argument("--duration", type=float, help="mission length [s] (default: control.duration)")
+    ap.add_argument("--out", type=Path, default=Path("results/ros"), help="output folder")
+    ap.add_argument("--timing", choices=TIMING_MODES, help="default: ros.timing")
+    ap.add_argument("--model", choices=MODELS, help="default: coverage.model")
+    ap.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: a random one in 100-199)")
+    ap.add_argument("--no-record", action="store_true", help="no MCAP recording")
+    ap.add_argument("--timeout", type=float, default=600.0,
+                    help="wall seconds before the run is given up (default %(default)s)")
+    ap.add_argument("--compare", action="store_true",
+                    help="also fly every baseline offline and add the comparison to report.md")
+    ap.add_argument("--on-node-death", choices=NODE_DEATH_POLICIES, default="stop",
+                    help="a node that dies: stop the run with exit 1 (default); restart it (not "
+                         "the simulator; the importance node resumes from its checkpoint); or "
+                         "continue without it (controllers only: its drone is held still)")
+    ap.add_argument("--max-restarts", type=int, default=3,
+                    help="with --on-node-death restart: restarts per node before the run stops "
+                         "(default %(default)s)")
+    ap.add_argument("--quiet", action="store_true")
+    args = ap.parse_args(argv)
+    overrides = []
+    try:
+        params = load_parameters(args.config)
+        if args.duration is not None:
+            params = params.replace(duration=args.duration)
+            overrides.append(f"control.duration:={args.duration!r}")
+        if args.timing is not None:
+            params = params.replace(timing=args.timing)
+            overrides.append(f"ros.timing:={args.timing}")
+        if args.model is not None:
+            params = params.replace(model=args.model)
+            overrides.append(f"coverage.model:={args.model}")
+        if params.importance_map:       # absolute: the nodes need not know the file's folder
+            overrides.append(f"target.importance_map:={params.importance_map}")
+    except ParameterError as e:
+        print(f"angle-coverage-launch: {args.config}: {e}", file=sys.stderr)
+        return 2
+    domain = args.domain_id if args.domain_id is not None else random.randint(100, 199)
+    if not 0 <= domain <= 232:
+        print(f"angle-coverage-launch: --domain-id {domain}: must be in 0..232", file=sys.stderr)
+        return 2
+    if args.max_restarts < 0:
+        print(f"angle-coverage-launch: --max-restarts {args.max_restarts}: must be >= 0",
+              file=sys.stderr)
+        return 2
+    launcher = MissionLauncher(params, args.config.resolve(), args.out, overrides, domain,
+                               record=not args.no_record, timeout=args.timeout, quiet=args.quiet,
+                               compare=args.compare, on_node_death=args.on_node_death,
+                               max_restarts=args.max_restarts)
+    return launcher.run()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,144 @@
+"""A ROS run back into the offline simulator's MissionRecord: every recorded message decoded,
+by stamp, after the run (so that the recorder never falls behind a lock-step mission)."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from angle_coverage_ros.analysis.metrics import near_radius
+from angle_coverage_ros.analysis.record import MissionRecord, snapshot_steps
+from angle_coverage_ros.core.importance import ImportanceGrid
+from angle_coverage_ros.core.parameters import MissionParameters
+
+
+@dataclass
+class Collected:
+    """What the recorder decoded for the summary and the time series."""
+
+    J: list[float] = field(default_factory=list)
+    poses: dict[int, dict[int, np.ndarray]] = field(default_factory=dict)      # drone -> t_ns -> p
+    commands: dict[int, list[np.ndarray]] = field(default_factory=dict)        # drone -> in order
+    j_near: dict[int, float] = field(default_factory=dict)                     # t_ns -> J_near
+    psi_waiting: dict[int, np.ndarray] = field(default_factory=dict)
+    round_wall: dict[int, float] = field(default_factory=dict)                 # t_ns -> wall time
+    snapshots: dict[int, np.ndarray] = field(default_factory=dict)             # t_ns -> psi
+    J_at: dict[int, float] = field(default_factory=dict)                       # t_ns -> J(psi)
+    clock_ns: int = 0
+
+
+class RunDecoder:
+    """Decodes raw messages {topic: [(bytes, wall time)]} of one lock-step run."""
+
+    def __init__(self, params: MissionParameters, grid_view: ImportanceGrid, say):
+        self.params, self.grid_view, self.say = params, grid_view, say
+        self._drone_index = {params.namespace(i + 1): i for i in range(params.n)}
+        dt_ns = round(params.dt * 1e9)
+        self._snapshot_ns = {k * dt_ns for k in snapshot_steps(params.duration, params.dt)}
+        self.data = Collected()
+        self.rounds_without_psi = 0
+
+    def decode(self, raw: dict, classes: dict) -> Collected:
+        """Every message received, in order, into a Collected."""
+        self.raw, self._classes = raw, classes
+        from rclpy.serialization import deserialize_message
+
+        from angle_coverage_ros.ros.common import (COVERAGE_SUMS_TOPIC, IMPORTANCE_TOPIC, OBJECTIVE_TOPIC,
+                                   read_command, read_coverage_sums, read_importance, read_pose,
+                                   sums_width, time_to_ns)
+        d = self.data = Collected()
+        for topic, cls in self._classes.items():
+            for data, wall in self.raw.get(topic, []):
+                msg = deserialize_message(data, cls)
+                if topic == OBJECTIVE_TOPIC:
+                    d.J.append(msg.data)
+                elif topic == "/clock":
+                    d.clock_ns = time_to_ns(msg.clock)
+                    d.round_wall.setdefault(d.clock_ns, wall)
+                elif topic == IMPORTANCE_TOPIC:
+                    psi, t = read_importance(msg, self.grid_view.grid)
+                    t_ns = round(t * 1e9)
+                    d.psi_waiting[t_ns] = psi.copy()
+                    # by stamp: a restarted importance node publishes some times again
+                    self.grid_view.psi = d.psi_waiting[t_ns]
+                    d.J_at[t_ns] = self.grid_view.objective()
+                    if t_ns in self._snapshot_ns:
+                        d.snapshots[t_ns] = d.psi_waiting[t_ns]
+                elif topic == COVERAGE_SUMS_TOPIC:     # exact model: J and J_near come along
+                    _, t, J, near = read_coverage_sums(msg, self.params.n, sums_width(self.params))
+                    t_ns = round(t * 1e9)
+                    d.J_at[t_ns], d.j_near[t_ns] = J, near
+                elif topic.endswith("/pose"):
+                    pos, t_ns = read_pose(msg)
+                    d.poses.setdefault(self._drone_of(topic), {})[t_ns] = pos
+                elif topic.endswith("/cmd_vel"):
+                    i = self._drone_of(topic)
+                    # one command per drone and round, in order (stamped or not)
+                    d.commands.setdefault(i, []).append(read_command(msg)[0])
+        for t_ns in list(d.psi_waiting):
+            self._near(t_ns)
+
+        return d
+
+    def _drone_of(self, topic: str) -> int:
+        return self._drone_index[topic.rsplit("/", 1)[0]]
+
+    def _near(self, t_ns: int) -> None:
+        d = self.data
+        p1 = d.poses.get(0, {}).get(t_ns)
+        psi = d.psi_waiting.get(t_ns)
+        if p1 is None or psi is None:
+            return
+        self.grid_view.psi = psi
+        d.j_near[t_ns] = self.grid_view.objective_near(p1, near_radius(self.params.sigma))
+        del d.psi_waiting[t_ns]
+
+    def mission_record(self) -> MissionRecord:
+        """The run as the offline simulator's MissionRecord (lock-step rows t = k dt).
+
+        Rows are keyed by stamp. When a drone was held or a controller restarted, its
+        recorded commands no longer fall one per round; the velocities actually flown,
+        (p(t + dt) - p(t)) / dt, stand in for them."""
+        p, d = self.params, self.data
+        steps = int(round(p.duration / p.dt))
+        dt_ns = round(p.dt * 1e9)
+        stamps = [k * dt_ns for k in range(steps + 1)]
+        positions = np.array([[d.poses[i][s] for i in range(p.n)] for s in stamps])
+        if all(len(d.commands.get(i, [])) == steps + 1 for i in range(p.n)):
+            commands = np.array([[d.commands[i][k] for i in range(p.n)] for k in range(steps + 1)])
+        else:
+            flown = np.diff(positions, axis=0) / p.dt
+            commands = np.concatenate([flown, np.zeros((1, p.n, 2))])
+        walls = [d.round_wall.get(s) for s in stamps]
+        step_s = np.array([(b - a) if a is not None and b is not None else np.nan
+                           for a, b in zip(walls[:-1], walls[1:])] + [np.nan])
+        missing = [s for s in stamps if s not in d.J_at]
+        if missing:   # not received (e.g. lost while a node restarted): NaN rows, and said so
+            self.say(f"[launch] psi of {len(missing)} rounds never arrived (first t = "
+                     f"{missing[0] * 1e-9:.1f} s): J is NaN there", err=True)
+        self.rounds_without_psi = len(missing)
+        return MissionRecord(np.array(stamps) * 1e-9,
+                             np.array([d.J_at.get(s, np.nan) for s in stamps]),
+                             np.array([d.j_near.get(s, np.nan) for s in stamps]), positions,
+                             commands, step_s,
+                             psi_snapshots={s * 1e-9: psi for s, psi in sorted(d.snapshots.items())})
+
+    def qp_fallbacks(self) -> int:
+        """Sum over every controller of its /diagnostics count; a restarted controller counts
+        from 0 again, so each run of it adds its own last count."""
+        from rclpy.serialization import deserialize_message
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        from angle_coverage_ros.ros.common import DIAGNOSTICS_TOPIC, status_values
+        done: dict[str, int] = {}
+        last: dict[str, int] = {}
+        for data, _ in self.raw.get(DIAGNOSTICS_TOPIC, []):
+            for name, values in status_values(deserialize_message(data, DiagnosticArray)).items():
+                if "qp_fallbacks" not in values:
+                    continue
+                v = int(values["qp_fallbacks"])
+                if v < last.get(name, 0):
+                    done[name] = done.get(name, 0) + last[name]
+                last[name] = v
+        return sum(done.values()) + sum(last.values())
+

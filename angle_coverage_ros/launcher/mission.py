@@ -1,0 +1,267 @@
+"""The mission as a ROS 2 graph of separate processes (angle-coverage-launch, launcher/cli.py)."""
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from angle_coverage_ros.analysis.record import write_outputs
+from angle_coverage_ros.analysis.summary import build_summary
+from angle_coverage_ros.core.importance import ImportanceGrid
+from angle_coverage_ros.core.parameters import MissionParameters
+from angle_coverage_ros.experiments.compare import mission_report
+from angle_coverage_ros.launcher.decode import RunDecoder
+from angle_coverage_ros.launcher.supervisor import Supervisor, run_environment
+
+class MissionLauncher:
+    """One mission as a ROS 2 graph: the nodes (Supervisor), a recorder node that hears every
+    topic, completion, and the results (RunDecoder, build_summary, the report)."""
+
+    def __init__(self, params: MissionParameters, config: Path, out: Path, overrides: list[str],
+                 domain_id: int, record: bool = True, timeout: float = 600.0, quiet: bool = False,
+                 compare: bool = False, on_node_death: str = "stop", max_restarts: int = 3):
+        self.params, self.config, self.out = params, config, out
+        overrides, self.domain_id = list(overrides), domain_id
+        checkpoint = Path(params.checkpoint_path or out / "importance_checkpoint.npz")
+        if not params.checkpoint_path:
+            overrides.append(f"ros.checkpoint_path:={checkpoint.resolve()}")
+        self.supervisor = Supervisor(params, config, overrides, out, checkpoint, on_node_death,
+                                     max_restarts, self.say, self.clock_ns)
+        self.children = self.supervisor.children
+        self.recording_enabled, self.timeout, self.quiet = record, timeout, quiet
+        self.compare = compare
+        self.recorder = None
+        self.raw: dict[str, list[tuple[bytes, float]]] = {}
+        self._classes: dict[str, type] = {}
+        self.stop_requested = False
+        self.grid_view = None
+        self.decoder: RunDecoder | None = None
+
+    # -- recording ------------------------------------------------------------------------
+    def topics(self):
+        from geometry_msgs.msg import PoseStamped
+        from nav_msgs.msg import OccupancyGrid
+        from rosgraph_msgs.msg import Clock
+        from std_msgs.msg import Float64, Float64MultiArray
+        from visualization_msgs.msg import MarkerArray
+
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        from angle_coverage_ros.ros.common import (DIAGNOSTICS_TOPIC, MAP_TOPIC, MARKERS_TOPIC, OBJECTIVE_TOPIC,
+                                   TEAM_STATUS_TOPIC, cmd_topic, command_class, importance_topic,
+                                   pose_topic)
+        p = self.params
+        first = [("/clock", Clock), (importance_topic(p), Float64MultiArray),
+                 (OBJECTIVE_TOPIC, Float64), (MAP_TOPIC, OccupancyGrid),
+                 (MARKERS_TOPIC, MarkerArray), (TEAM_STATUS_TOPIC, DiagnosticArray),
+                 (DIAGNOSTICS_TOPIC, DiagnosticArray)]
+        first += [(cmd_topic(p, i + 1), command_class(p)) for i in range(p.n)]
+        poses = [(pose_topic(p, i + 1), PoseStamped) for i in range(p.n)]
+        return first, poses
+
+    def on_message(self, topic: str, data: bytes, info: dict) -> None:
+        """Record and keep the raw bytes; decoding waits for the end of the run, so that the
+        recorder never falls behind a lock-step mission."""
+        now = time.time_ns()
+        if self.recorder is not None:
+            self.recorder.write(topic, data, info.get("received_timestamp", now) or now,
+                                info.get("source_timestamp", 0))
+        self.raw.setdefault(topic, []).append((bytes(data), time.perf_counter()))
+
+    def count(self, topic: str) -> int:
+        return len(self.raw.get(topic, []))
+
+    def latest(self, topic: str):
+        from rclpy.serialization import deserialize_message
+        if not self.raw.get(topic):
+            return None
+        return deserialize_message(self.raw[topic][-1][0], self._classes[topic])
+
+    def clock_ns(self) -> int:
+        from angle_coverage_ros.ros.common import time_to_ns
+        msg = self.latest("/clock")
+        return 0 if msg is None else time_to_ns(msg.clock)
+
+    def team_status(self) -> dict[str, dict[str, str]]:
+        """The simulator's latest /team_status: drone -> {held_steps, mission_complete}."""
+        from angle_coverage_ros.ros.common import TEAM_STATUS_TOPIC, status_values
+        msg = self.latest(TEAM_STATUS_TOPIC)
+        return {} if msg is None else status_values(msg)
+
+    def held_steps(self) -> list[int]:
+        status = self.team_status()
+        return [int(status.get(self.params.namespace(i + 1).strip("/"), {}).get("held_steps", 0))
+                for i in range(self.params.n)]
+
+    def finished(self) -> bool:
+        """Lock-step: every message of every round is in, J and the RViz views included (unless
+        the importance node was restarted), and the simulator's final status. A drone held for
+        some rounds sends that many commands fewer; that status says how many."""
+        from angle_coverage_ros.ros.common import (MAP_TOPIC, MARKERS_TOPIC, OBJECTIVE_TOPIC, cmd_topic,
+                                   importance_topic, pose_topic, view_count)
+        p = self.params
+        steps = int(round(p.duration / p.dt))
+        if p.timing == "free_running":
+            return self.clock_ns() >= round(p.duration * 1e9)
+        topics = ["/clock", importance_topic(p)] + [pose_topic(p, i + 1) for i in range(p.n)]
+        if not any(c.restarts for c in self.children if c.name == "importance_node"):
+            # J and the RViz views carry no round a restarted node would publish again, and
+            # what a killed one had queued of them is lost: counted only without a restart
+            views = view_count(p)
+            if not (self.count(OBJECTIVE_TOPIC) >= steps + 1 and self.count(MAP_TOPIC) >= views
+                    and self.count(MARKERS_TOPIC) >= views):
+                return False
+        if not all(self.count(t) >= steps + 1 for t in topics):
+            return False
+        last_psi = self.latest(importance_topic(p))   # a restarted node publishes some times twice
+        if last_psi is None or round(last_psi.data[0] * 1e9) < round(p.duration * 1e9):
+            return False
+        status = self.team_status()
+        if not status or next(iter(status.values())).get("mission_complete") != "true":
+            return False
+        commands = [self.count(cmd_topic(p, i + 1)) for i in range(p.n)]
+        return all(c >= steps + 1 - h for c, h in zip(commands, self.held_steps()))
+
+    # -- the run --------------------------------------------------------------------------
+    def run(self) -> int:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+
+        self.out.mkdir(parents=True, exist_ok=True)
+        env = run_environment(self.domain_id)
+        os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE",
+                                                "FASTRTPS_DEFAULT_PROFILES_FILE")})
+        os.environ.pop("ROS_LOCALHOST_ONLY", None)
+        self.grid_view, self.info = ImportanceGrid.from_parameters(self.params)
+        self.decoder = RunDecoder(self.params, self.grid_view, self.say)
+        previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        ctx = rclpy.Context()
+        rclpy.init(context=ctx, domain_id=self.domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        node = rclpy.create_node("mission_recorder", context=ctx)
+        executor = SingleThreadedExecutor(context=ctx)
+        executor.add_node(node)
+        if self.recording_enabled:
+            from angle_coverage_ros.launcher.recorder import McapRecorder
+            self.recorder = McapRecorder(self.out / "mission.mcap")
+        code = 1
+        started = time.perf_counter()
+        try:
+            first, poses = self.topics()
+            subs = [self._subscribe(node, t, c) for t, c in first]
+            self.supervisor.start_children(env)
+            self.say(f"[launch] domain {self.domain_id}: {len(self.children)} nodes, logs in "
+                     f"{self.out / 'logs'}")
+            # Pose topics last: the simulator starts once they have every subscriber, and by
+            # then the recorder hears every other topic, so it misses nothing.
+            code = self._wait(executor, lambda: all(s.get_publisher_count() >= 1 for s in subs),
+                              "waiting for every node to publish")
+            if code == 0:
+                for t, c in poses:
+                    self._subscribe(node, t, c)
+                code = self._wait(executor, self.finished, "mission", progress=True)
+            mission_wall = time.perf_counter() - self._mission_start if code == 0 else None
+        finally:
+            bad = self.supervisor.stop_children()
+            executor.shutdown()
+            node.destroy_node()
+            rclpy.shutdown(context=ctx)
+            if self.recorder is not None:
+                self.recorder.close()
+            for s, h in previous.items():
+                signal.signal(s, h)
+        if code != 0:
+            return code
+        if bad:
+            for name, c in bad:
+                self.say(f"[launch] {name} did not exit cleanly (exit code {c})", err=True)
+            return 1
+        self.write_results(time.perf_counter() - started, mission_wall)
+        return 0
+
+    def _subscribe(self, node, topic, cls):
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+        # keep-all: a reader's own keep-last history would overwrite what it has not taken yet
+        qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        if self.recorder is not None:
+            self.recorder.add_topic(topic, cls)
+        self._classes[topic] = cls
+        return node.create_subscription(cls, topic, lambda data, info, t=topic:
+                                        self.on_message(t, data, info), qos, raw=True)
+
+    def _wait(self, executor, done, what: str, progress: bool = False) -> int:
+        env = run_environment(self.domain_id)
+        deadline = time.monotonic() + self.timeout
+        last = 0.0
+        self._mission_start = time.perf_counter()
+        while not done():
+            if self.stop_requested:
+                self.say("[launch] interrupted: stopping every node", err=True)
+                return 130
+            dead = self.supervisor.dead_child()
+            if dead is not None and not self.supervisor.handle_death(dead, env, what):
+                return 1
+            if time.monotonic() > deadline:
+                got = ", ".join(f"{t} {len(v)}" for t, v in sorted(self.raw.items()))
+                self.say(f"[launch] timed out after {self.timeout:g} s while {what} (received: "
+                         f"{got or 'nothing'})", err=True)
+                return 1
+            executor.spin_once(timeout_sec=0.05)
+            if progress and time.monotonic() - last >= 1.0:
+                last = time.monotonic()
+                self._progress()
+        if progress:
+            self._progress()
+        return 0
+
+    def _progress(self) -> None:
+        from angle_coverage_ros.ros.common import OBJECTIVE_TOPIC
+        last = self.latest(OBJECTIVE_TOPIC)
+        j = f"  J/J0 = {last.data / self.info['J0']:.4f}" if last is not None else ""
+        self.say(f"[launch] t = {self.clock_ns() * 1e-9:6.1f} / {self.params.duration:g} s{j}  "
+                 f"wall {time.perf_counter() - self._mission_start:5.1f} s")
+
+    def _on_signal(self, signum, frame) -> None:
+        self.stop_requested = True
+
+    def say(self, text: str, err: bool = False) -> None:
+        if not self.quiet or err:
+            print(text, file=sys.stderr if err else sys.stdout, flush=True)
+
+    # -- results --------------------------------------------------------------------------
+    def write_results(self, total_wall: float, mission_wall: float | None) -> None:
+        p = self.params
+        if p.timing != "lock_step":
+            self.say("[launch] free-running run: no time series is written (rows would not "
+                     "fall on t = k dt)")
+            return
+        self.decoder.decode(self.raw, self._classes)
+        rec = self.decoder.mission_record()
+        rec.fallbacks = self.decoder.qp_fallbacks()     # from each controller's /diagnostics
+        self.say(f"[launch] the exact phi of all {self.info['m']} cells along the flown trajectory "
+                 "(C(t), J_phi(t))")
+        driver = {"restarts": sum(c.restarts for c in self.children),
+                  "restarts_by_node": {c.name: c.restarts for c in self.children if c.restarts},
+                  "held_steps": self.held_steps(), "nodes_lost": self.supervisor.lost,
+                  "rounds_without_psi": self.decoder.rounds_without_psi,
+                  "driver": "ros2", "timing": p.timing, "domain_id": self.domain_id,
+                  "wall_seconds": total_wall, "mission_wall_seconds": mission_wall,
+                  "realtime_factor": p.duration / mission_wall if mission_wall else None}
+        if self.recorder is not None:
+            driver["recording"] = "mission.mcap"
+            driver["recorded_messages"] = dict(self.recorder.counts)
+        summary = build_summary(rec, self.info, p, driver=driver)
+        write_outputs(self.out, rec, summary)
+        if self.compare:
+            self.say("[launch] flying every baseline offline for report.md (about a minute)")
+        mission_report(self.out, rec, summary, p, self.grid_view.grid, baselines=self.compare)
+        self.say(f"[launch] J({p.duration:g}) / J0 = {summary['J_final_over_J0']:.4f}, min pair "
+                 f"distance {summary['min_pair_distance']:.4f} m, {mission_wall:.2f} s of wall time "
+                 f"for {p.duration:g} s ({summary['realtime_factor']:.1f} x real time); wrote "
+                 f"{self.out}/")

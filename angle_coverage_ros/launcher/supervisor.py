@@ -1,0 +1,159 @@
+"""The launcher's processes: one per node, started as `ros2 run` would, and what happens when
+one dies (--on-node-death stop | restart | continue)."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+from angle_coverage_ros.core.parameters import MissionParameters
+from angle_coverage_ros.paths import udp_only_profile
+
+NODE_DEATH_POLICIES = ("stop", "restart", "continue")
+NODE_MODULES = {"importance_node": "angle_coverage_ros.ros.importance_node",
+                "controller_node": "angle_coverage_ros.ros.controller_node",
+                "simulator_node": "angle_coverage_ros.ros.simulator_node"}
+
+
+@dataclass
+class Child:
+    name: str
+    argv: list[str]
+    log: Path
+    proc: subprocess.Popen | None = None
+    restarts: int = 0
+    restartable: bool = True
+    abandoned: bool = False     # died and left dead (--on-node-death continue)
+
+    def start(self, env: dict) -> None:
+        self._log = open(self.log, "ab" if self.proc is not None else "wb")
+        self.proc = subprocess.Popen(self.argv, env=env, stdout=self._log, stderr=subprocess.STDOUT,
+                                     stdin=subprocess.DEVNULL, start_new_session=True)
+
+    def tail(self, lines: int = 6) -> str:
+        try:
+            text = self.log.read_text(errors="replace").strip().splitlines()
+        except OSError:
+            return ""
+        return "\n".join("    " + t for t in text[-lines:])
+
+
+def node_commands(params: MissionParameters, config: Path, overrides: list[str],
+                  recorders: int = 1) -> list[tuple[str, list[str]]]:
+    """(name, argv) of every node process, as `ros2 run` would start them."""
+    def argv(node, *extra):
+        cmd = [sys.executable, "-m", NODE_MODULES[node], "--ros-args", "--params-file", str(config)]
+        for o in overrides:
+            cmd += ["-p", o]
+        return cmd + list(extra)
+
+    out = [("importance_node", argv("importance_node", "-p", "use_sim_time:=true",
+                                    "-p", f"expected_readers:={params.n + recorders}"))]
+    for i in range(1, params.n + 1):
+        ns = params.namespace(i)
+        out.append((f"{ns.strip('/')}/controller_node",
+                    argv("controller_node", "-r", f"__ns:={ns}", "-p", f"drone_id:={i}",
+                         "-p", "use_sim_time:=true", "-p", f"expected_readers:={1 + recorders}")))
+    out.append(("simulator_node", argv("simulator_node", "-p",
+                                       f"expected_readers:={params.n + 1 + recorders}")))
+    return out
+
+
+def run_environment(domain_id: int) -> dict:
+    """The nodes' environment: an isolated run on its own domain, localhost-only discovery."""
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.pop("ROS_LOCALHOST_ONLY", None)       # deprecated in Jazzy, warns
+    env["PYTHONUNBUFFERED"] = "1"
+    # UDP only: a node killed while it holds a Fast DDS shared-memory port can stall the
+    # other readers of its topics for good (eProsima/Fast-DDS#5469)
+    env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(udp_only_profile()))
+    return env
+
+
+class Supervisor:
+    """Starts every node, notices one that exited and applies the policy to it, stops them all."""
+
+    def __init__(self, params: MissionParameters, config: Path, overrides: list[str], out: Path,
+                 checkpoint: Path, on_node_death: str, max_restarts: int,
+                 say: Callable[..., None], clock_ns: Callable[[], int]):
+        self.params, self.config, self.overrides, self.out = params, config, overrides, out
+        self.checkpoint = checkpoint
+        self.on_node_death, self.max_restarts = on_node_death, max_restarts
+        self.say, self.clock_ns = say, clock_ns
+        self.children: list[Child] = []
+        self.lost: list[str] = []
+
+    def start_children(self, env: dict) -> None:
+        logs = self.out / "logs"
+        logs.mkdir(parents=True, exist_ok=True)
+        if self.checkpoint.exists():      # from an earlier run: this one starts afresh
+            self.say(f"[launch] removing the earlier run's checkpoint {self.checkpoint}")
+            self.checkpoint.unlink()
+        for name, argv in node_commands(self.params, self.config, self.overrides):
+            child = Child(name, argv, logs / (name.replace("/", "_") + ".log"))
+            # the simulator is the drones themselves: restarting it would teleport them
+            child.restartable = name != "simulator_node"
+            child.start(env)
+            self.children.append(child)
+
+    def dead_child(self) -> Child | None:
+        for c in self.children:
+            if c.proc is not None and not c.abandoned and c.proc.poll() is not None:
+                return c
+        return None
+
+    def handle_death(self, child: Child, env: dict, what: str) -> bool:
+        """Apply --on-node-death to a node that exited; False: the run must stop."""
+        code = child.proc.returncode
+        t = self.clock_ns() * 1e-9
+        said = f"[launch] {child.name} exited with code {code} at t = {t:.1f} s while {what}"
+        policy = self.on_node_death
+        why = ""
+        if policy != "stop":
+            why = (" (the simulator is the drones: it is never restarted)" if not child.restartable
+                   else " (a bad parameter: starting it again cannot help)" if code == 2
+                   else " (the mission cannot go on without psi)"
+                   if policy == "continue" and child.name == "importance_node"
+                   else f" (restarted {child.restarts} times already, --max-restarts)"
+                   if policy == "restart" and child.restarts >= self.max_restarts else "")
+        if policy == "stop" or why:
+            self.say(f"{said}{why}; its log ({child.log}):\n{child.tail()}", err=True)
+            return False
+        if policy == "continue":
+            self.say(f"{said}; going on without it (its drone is held still)", err=True)
+            child.abandoned = True
+            self.lost.append(child.name)
+            return True
+        child.restarts += 1
+        self.say(f"{said}; restarting it ({child.restarts} of at most {self.max_restarts})",
+                 err=True)
+        child.start(env)
+        return True
+
+    def stop_children(self, grace: float = 10.0) -> list[tuple[str, int]]:
+        """SIGINT every node, then SIGKILL what is left after `grace` s: (name, code) of those
+        that did not exit with 0 on SIGINT."""
+        for c in self.children:
+            if c.proc is not None and c.proc.poll() is None:
+                c.proc.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + grace
+        bad = []
+        for c in self.children:
+            if c.proc is None:
+                continue
+            try:
+                code = c.proc.wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                os.killpg(c.proc.pid, signal.SIGKILL)
+                code = c.proc.wait()
+            if code != 0 and not c.abandoned:
+                bad.append((c.name, code))
+        return bad
+
