@@ -1,7 +1,7 @@
 # The paper's case (Section VI) flown by the fast controller: the paper's QP (7)/(8) with every
 # row, box and geofence kept, and a nominal input in its objective, eps |u - u_nom|^2 + w^2,
 # toward the place of the drone's own cell where its decay rate would be highest soonest
-# (README, "The fast controller"). Only the coverage.nominal* keys differ from paper.yaml;
+# (docs/design.md section 7). Only the coverage.nominal* keys differ from paper.yaml;
 # a copy with other team.initial_positions or a target.importance_map flies it there.
 # ROS 2 parameter-file format: "/**" applies the parameters to every node of the mission.
 # Angles are in degrees (YAML has no pi); lengths in metres, speeds in m/s, time in seconds.
@@ -14,19 +14,19 @@
       velocity_min: [-0.5, -0.5]     # input box U, lower corner
       velocity_max: [0.5, 0.5]       # input box U, upper corner
     drone_field:                     # P and its compression squares A_k
-      x_range: [-1.5, 1.5]
-      y_range: [-1.5, 1.5]
-      cell: 0.03
+      x_range: [-1.5, 1.5]           # x extent of the drone field P
+      y_range: [-1.5, 1.5]           # y extent of P
+      cell: 0.03                     # side of the compression squares A_k (l = 1e4 squares)
     target:                          # virtual field B x Theta_h x Theta_v
-      x_range: [-1.0, 1.0]
-      y_range: [-1.0, 1.0]
-      z_range: [0.0, 0.5]
-      cell_xy: 0.02
-      cell_z: 0.1
-      theta_h_range_deg: [-180.0, 180.0]
-      theta_v_range_deg: [60.0, 90.0]
-      cell_theta_h_deg: 6.0
-      cell_theta_v_deg: 6.0
+      x_range: [-1.0, 1.0]           # x extent of the target box B
+      y_range: [-1.0, 1.0]           # y extent of B
+      z_range: [0.0, 0.5]            # z extent of B
+      cell_xy: 0.02                  # x and y size of a cell
+      cell_z: 0.1                    # z size of a cell
+      theta_h_range_deg: [-180.0, 180.0]  # horizontal viewing angles Theta_h
+      theta_v_range_deg: [60.0, 90.0]  # vertical viewing angles Theta_v
+      cell_theta_h_deg: 6.0          # theta_h size of a cell (pi/30)
+      cell_theta_v_deg: 6.0          # theta_v size of a cell; m = 1.5e7 cells
       initial_importance: 1.0        # phi_j(t0) for every cell
       importance_map: ""             # weights w(x, y) of the target's x-y cells, .npy or grayscale PNG ("" for uniform)
     coverage:
@@ -53,7 +53,7 @@
     ros:                             # the ROS 2 graph (ignored by the offline simulator)
       timing: lock_step              # or free_running (real drones: timers on the latest inputs)
       command_type: twist            # free_running cmd_vel: geometry_msgs/Twist, or twist_stamped (lock_step: always stamped)
-      drone_namespace: drone{id}     # /drone1/pose, /drone1/cmd_vel, ...
+      drone_namespace: drone{id}     # namespace of drone i: /drone1/pose, /drone1/cmd_vel, ...
       input_timeout: 0.5             # free_running: stale controller inputs -> zero command [s]
       command_timeout: 0.5           # free_running: simulator holds a drone without commands [s]
       lockstep_timeout: 10.0         # lock_step: wall seconds to wait for a missing command

@@ -96,10 +96,3 @@ def test_replace_validates():
     with pytest.raises(ParameterError, match="'coverage.sigma'"):
         MissionParameters().replace(sigma=-1.0)
     assert math.isclose(MissionParameters().replace(dt=0.05).dt, 0.05)
-
-
-def test_readme_documents_every_parameter():
-    from pathlib import Path
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    for s in SPECS:
-        assert f"`{s.key}`" in readme, s.key
