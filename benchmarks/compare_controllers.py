@@ -1,4 +1,4 @@
-"""Every controller on the same case, offline: the comparison table of the README.
+"""Every controller on the same case, offline: the comparison table of docs/benchmarks.md.
 
     python benchmarks/compare_controllers.py [--config config/paper.yaml] [--seeds 5]
     (or: make compare)

@@ -1,5 +1,5 @@
-"""Every controller on the same case, offline: the comparison behind the README's table and
-report.md's baseline table."""
+"""Every controller on the same case, offline: the comparison behind the table of
+docs/benchmarks.md and report.md's baseline table."""
 from __future__ import annotations
 
 import numpy as np
