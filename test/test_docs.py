@@ -66,9 +66,31 @@ def relative_links(text: str) -> list[str]:
     return [t for t in LINK.findall(text) if not re.match(r"[a-z][a-z0-9+.-]*:|#", t)]
 
 
+def anchors(doc: Path) -> set[str]:
+    """The anchors GitHub gives a markdown file's headings."""
+    text = re.sub(r"```.*?```", "", doc.read_text(), flags=re.S)
+    out = set()
+    for heading in re.findall(r"^#{1,6}\s+(.*?)\s*$", text, flags=re.M):
+        slug = re.sub(r"[^\w\- ]", "", heading.lower()).replace(" ", "-")
+        out.add(slug)
+    return out
+
+
 def test_relative_links_point_to_existing_files():
     assert (REPO / "README.md").is_file() and len(DOCS) > 1
     missing = [(str(doc.relative_to(REPO)), t) for doc in DOCS
                for t in relative_links(doc.read_text())
                if not (doc.parent / t.split("#", 1)[0]).exists()]
     assert not missing, missing
+
+
+def test_links_into_markdown_name_existing_headings():
+    wrong = []
+    for doc in DOCS:
+        for t in relative_links(doc.read_text()):
+            path, _, anchor = t.partition("#")
+            target = doc.parent / path
+            if anchor and target.suffix == ".md" and target.is_file() \
+                    and anchor not in anchors(target):
+                wrong.append((str(doc.relative_to(REPO)), t))
+    assert not wrong, wrong
