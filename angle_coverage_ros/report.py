@@ -1,7 +1,8 @@
 """Figures of a mission in the paper's layout (Figs. 2, 3a, 3b) and a report.md embedding them.
 
-Both drivers call write_report() after writing summary.json, so the figures and the report's
-numbers come from the same record.
+Renders only: both drivers compute what is shown (experiments/compare.py:mission_report) and
+call write_report() after writing summary.json, so the figures and the report's numbers come
+from the same record. Also the figure of an ensemble of starts (experiments/effectiveness.py).
 """
 from __future__ import annotations
 
@@ -9,8 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from angle_coverage_ros.core.field import SquareGrid
 from angle_coverage_ros.analysis.angle_maps import FIG4_POINTS
+from angle_coverage_ros.analysis.metrics import near_radius
+from angle_coverage_ros.core.field import SquareGrid, VirtualField
 from angle_coverage_ros.core.parameters import MissionParameters
 
 PAPER_STEP_MS = 57.9   # the paper's compressed algorithm per time step (i7-8650U)
@@ -42,7 +44,7 @@ def fig2_psi(path: Path, rec, params: MissionParameters, grid: SquareGrid) -> No
             trail = rec.positions[:k + 1, i]
             ax.plot(trail[:, 0], trail[:, 1], color="white", lw=0.8, alpha=0.9)
             ax.plot(*rec.positions[k, i], "o", color="white", mec="black", ms=5)
-            ax.add_patch(plt.Circle(rec.positions[k, i], 2 * params.sigma, fill=False,
+            ax.add_patch(plt.Circle(rec.positions[k, i], near_radius(params.sigma), fill=False,
                                     color="red", lw=1.4))
         ax.set_title(f"t = {t:g} s")
         ax.set_xlabel("x [m]")
@@ -119,7 +121,6 @@ def fig3b_speed_vs_jnear(path: Path, rec, corr) -> None:
 def fig4_angles(path: Path, maps: dict, params: MissionParameters, t_end: float) -> None:
     """phi over (th_h, th_v) at the three points, one row per controller."""
     plt = _pyplot()
-    from angle_coverage_ros.core.field import VirtualField
     field = VirtualField.from_parameters(params)
     deg = 180.0 / np.pi
     dh, dv = params.cell_theta_h_deg, params.cell_theta_v_deg
