@@ -154,3 +154,59 @@ def test_a_drone_inside_the_fence_is_inside_after_the_step(points, xi1, xi2, sol
     nxt = pos[0] + p.dt * r.u
     assert np.all(np.isfinite(r.u)) and np.all(np.abs(r.u) <= 0.5)
     assert -1.5 - 1e-12 <= nxt[0] <= 1.5 + 1e-12 and -1.5 - 1e-12 <= nxt[1] <= 1.5 + 1e-12
+
+
+def crowded_problem(rng):
+    """Drone 0 among 1..5 others, most of them 0.5-0.6 m from some drone (collision rows
+    near binding), anywhere in P (box faces tightened by the geofence), |xi1| from 1e-3 to
+    1e2 (u flat in the directions across xi1 when |xi1| is small)."""
+    n = int(rng.integers(2, 7))
+    pts = []
+    while len(pts) < n:
+        if pts and rng.random() < 0.7:
+            a, r = rng.uniform(0, 2 * np.pi), rng.uniform(0.5, 0.6)
+            q = pts[rng.integers(len(pts))] + r * np.array([np.cos(a), np.sin(a)])
+        else:
+            q = rng.uniform(-1.5, 1.5, 2)
+        if np.all(np.abs(q) <= 1.5) and all(np.linalg.norm(q - x) >= 0.5 for x in pts):
+            pts.append(q)
+    xi1 = rng.normal(0, 1, 2) * 10 ** rng.uniform(-3, 2)
+    return xi1, float(rng.uniform(-2, 0.5)), np.array(pts)
+
+
+@pytest.mark.parametrize("mode", ["all_within_radius", "nearest"])
+def test_cvxopt_finds_the_optimum_of_problems_with_binding_rows(mode):
+    """On 300 seeded crowded problems CVXOPT's command is quadprog's and DAQP's to 1e-9
+    m/s, and each meets the optimality conditions: no feasible point nearby does better.
+    (Before polishing, CVXOPT stopped up to 0.49 m/s off along a flat direction.)"""
+    rng = np.random.default_rng(7)
+    qps = {s: qp_for(s, collision_mode=mode, initial_positions=(0.0, 0.0))
+           for s in ("cvxopt", "quadprog", "daqp")}
+    binding = solved = 0
+    for _ in range(300):
+        xi1, xi2, pos = crowded_problem(rng)
+        r = {s: qp.solve(xi1, xi2, pos, 0) for s, qp in qps.items()}
+        if r["quadprog"].fallback:          # rows infeasible: every solver brakes
+            assert r["cvxopt"].fallback and r["daqp"].fallback
+            continue
+        solved += 1
+        assert not r["cvxopt"].fallback, r["cvxopt"].reason
+        np.testing.assert_allclose(r["cvxopt"].u, r["quadprog"].u, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(r["cvxopt"].u, r["daqp"].u, rtol=0, atol=1e-9)
+        rows = qps["cvxopt"].safety_rows(pos, 0)
+        lo, hi = qps["cvxopt"].input_bounds(*pos[0])
+        u = r["cvxopt"].u
+        slack = np.concatenate([rows.h - rows.G @ u, u - lo, np.asarray(hi) - u])
+        assert slack.min() >= -1e-9
+        binding += slack.min() <= 1e-9
+        # no feasible point around u does better on eps |u|^2 + min(0, xi1 . u + xi2)^2
+        best = objective(u, xi1, xi2)
+        for v in u + rng.normal(0, 1, (40, 2)) * 10.0 ** rng.uniform(-4, -1, (40, 1)):
+            if (np.all(rows.G @ v <= rows.h) and np.all(v >= lo) and np.all(v <= hi)):
+                assert objective(v, xi1, xi2) >= best - 1e-15
+    assert solved >= 250 and binding >= 100
+
+
+def objective(u, xi1, xi2, eps=1e-4):
+    """(8)'s objective with the best slack w for u (the paper's epsilon)."""
+    return eps * float(u @ u) + min(0.0, float(xi1 @ u) + xi2) ** 2

@@ -22,6 +22,7 @@ its guarantee is unchanged.
 """
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -261,23 +262,65 @@ def _daqp(eps, xi, G, h, lo, hi, u_nom=(0.0, 0.0)):
 def _cvxopt(eps, xi, G, h, lo, hi, u_nom=(0.0, 0.0)):
     from cvxopt import matrix, solvers
     C, b = _stacked_rows(xi, G, h, lo, hi)
-    # The optimum is flat in u (eps is small), so the duality-gap test stops early unless
-    # the objective is scaled up by 1/eps (the minimiser is unchanged). That scaling now and
-    # then ends in a "domain error"; then the unscaled problem is tried.
-    for scale, tol in ((1.0 / eps, 1e-10), (1.0, 1e-12), (1.0, 1e-8)):
-        opts = {"show_progress": False, "abstol": tol, "reltol": tol, "feastol": tol,
-                "maxiters": 200}
+    H, q = _hessian(eps), _linear(eps, u_nom)
+    # The objective is flat along u (eps is small): an interior point method stops where
+    # the gap is small, which can be far from the minimiser along a flat direction. So
+    # CVXOPT solves for y = D^-1 x with D = H^-1/2 (its Hessian the identity) and unit rows,
+    # and its answer is then polished to the exact optimum (_polish). Should that scaling
+    # end in a "domain error", the problem as stated is tried.
+    d = 1.0 / np.sqrt(np.diag(H))
+    scaled = C * d
+    norm = np.linalg.norm(scaled, axis=1)
+    norm[norm == 0.0] = 1.0
+    opts = {"show_progress": False, "abstol": 1e-12, "reltol": 1e-12, "feastol": 1e-12,
+            "maxiters": 100}
+    for P, c, A, rhs, back in ((np.eye(3), q * d, scaled / norm[:, None], b / norm, d),
+                               (H, q, C, b, np.ones(3))):
         try:
-            sol = solvers.qp(matrix(_hessian(eps) * scale), matrix(_linear(eps, u_nom) * scale),
-                             matrix(C),
-                             matrix(b), options=opts)
+            sol = solvers.qp(matrix(P), matrix(c), matrix(A), matrix(rhs), options=opts)
         except (ValueError, ArithmeticError):
             continue
-        if sol["status"] not in ("optimal", "unknown"):
+        if sol["x"] is None:
             continue
-        x = np.array(sol["x"]).ravel()
-        if np.all(C @ x <= b + FEASIBILITY_TOL):
+        x = np.array(sol["x"]).ravel() * back
+        polished = _polish(H, q, C, b, x)
+        if polished is not None:
+            return polished
+        if sol["status"] == "optimal" and np.all(C @ x <= b + FEASIBILITY_TOL):
             return x
+    return None
+
+
+def _polish(H, q, C, b, x):
+    """The minimiser of 1/2 x'Hx + q'x s.t. C x <= b from an approximate one x, or None.
+
+    H is positive definite, so a KKT point is the optimum; at the optimum some at most 3
+    linearly independent active rows carry nonnegative multipliers (Caratheodory), so the
+    optimum solves the equality-constrained problem of one set of at most 3 rows. The sets
+    of the coverage row and the rows nearly active at x are tried first, then all of them;
+    the first whose KKT point meets every row and has multipliers >= 0 is returned."""
+    scale = np.maximum(1.0, np.abs(b))
+    slack = (b - C @ x) / scale
+    near = sorted({0} | {k for k in np.argsort(slack).tolist()[:6] if slack[k] <= 1e-2})
+    tried = set()
+    for act in itertools.chain(*(itertools.combinations(near, r) for r in range(4)),
+                               *(itertools.combinations(range(len(b)), r) for r in range(4))):
+        if act in tried:
+            continue
+        tried.add(act)
+        k = len(act)
+        K = np.zeros((3 + k, 3 + k))
+        K[:3, :3] = H
+        K[:3, 3:] = C[list(act)].T
+        K[3:, :3] = C[list(act)]
+        try:
+            sol = np.linalg.solve(K, np.concatenate([-q, b[list(act)]]))
+        except np.linalg.LinAlgError:       # dependent rows: a smaller set carries them
+            continue
+        xp, lam = sol[:3], sol[3:]
+        if (np.all(C @ xp <= b + 1e-12 * scale)
+                and np.all(lam >= -1e-12 * max(1.0, np.abs(lam).max(initial=0.0)))):
+            return xp
     return None
 
 
