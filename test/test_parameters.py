@@ -1,4 +1,5 @@
 import math
+from pathlib import Path
 
 import pytest
 import yaml
@@ -8,9 +9,61 @@ from angle_coverage_ros.core.parameters import (SPECS, MissionParameters, Parame
 from angle_coverage_ros.paths import default_config
 
 
-def test_paper_file_is_the_paper_case(paper):
-    assert paper == MissionParameters()
-    assert paper.n == 3
+# The paper's case, Section VI, written once. Angles in radians as the paper gives them.
+PAPER = dict(
+    initial_positions=[(1.0, 0.2), (-1.0, -0.2), (0.0, 0.5)],   # p1, p2, p3 [m]
+    U=((-0.5, 0.5), (-0.5, 0.5)),                               # [m/s] x [m/s]
+    z_c=1.0,                                                    # altitude [m]
+    theta_h=(-math.pi, math.pi), theta_v=(math.pi / 3, math.pi / 2),
+    B=((-1.0, 1.0), (-1.0, 1.0), (0.0, 0.5)),                   # target field [m]
+    P_side=3.0,                                                 # P is 3.0 m x 3.0 m
+    m=1.5e7, cell=(0.02, 0.02, 0.1, math.pi / 30, math.pi / 30),
+    A=4 * math.pi ** 2 / 9 * 1e-7,                              # [m^3 rad^2]
+    l=1.0e4, square=0.03,                                       # polygons of P [m]
+    phi0=1.0, sigma=0.1, epsilon=0.0001, d_ca=0.5, gamma=0.1, delta=5.0, a=5.0,
+    duration=40.0,                                              # Fig. 4 is "at t = 40 s"
+)
+
+
+def test_paper_file_is_the_paper_case():
+    """config/paper.yaml, through the loader, holds the paper's Section VI numbers."""
+    path = Path(__file__).resolve().parents[1] / "config" / "paper.yaml"
+    assert default_config().resolve() == path
+    p = load_parameters(path)
+    P = PAPER
+    assert p.n == 3
+    assert p.initial_positions_array().tolist() == [list(x) for x in P["initial_positions"]]
+    assert (p.velocity_min, p.velocity_max) == tuple(zip(*P["U"]))
+    assert p.altitude == P["z_c"]
+    assert (p.sigma, p.delta, p.gamma, p.a, p.epsilon) == (
+        P["sigma"], P["delta"], P["gamma"], P["a"], P["epsilon"])
+    assert p.collision_distance == P["d_ca"]
+    assert p.initial_importance == P["phi0"] and p.importance_map == ""
+    # target field B x Theta_h x Theta_v and its cells
+    assert (p.target_x_range, p.target_y_range, p.target_z_range) == P["B"]
+    rad = math.radians
+    assert rad(p.theta_h_range_deg[0]) == pytest.approx(P["theta_h"][0], rel=1e-15)
+    assert rad(p.theta_h_range_deg[1]) == pytest.approx(P["theta_h"][1], rel=1e-15)
+    assert rad(p.theta_v_range_deg[0]) == pytest.approx(P["theta_v"][0], rel=1e-15)
+    assert rad(p.theta_v_range_deg[1]) == pytest.approx(P["theta_v"][1], rel=1e-15)
+    cells = (p.target_cell_xy, p.target_cell_xy, p.target_cell_z, rad(p.cell_theta_h_deg),
+             rad(p.cell_theta_v_deg))
+    assert cells == pytest.approx(P["cell"], rel=1e-15)
+    # the counts and the volume the paper derives from them
+    spans = [hi - lo for lo, hi in P["B"]] + [P["theta_h"][1] - P["theta_h"][0],
+                                               P["theta_v"][1] - P["theta_v"][0]]
+    assert math.prod(round(s / c) for s, c in zip(spans, cells)) == P["m"]
+    assert math.prod(cells) == pytest.approx(P["A"], rel=1e-12)
+    # the drone field P: 3.0 m x 3.0 m in squares of 0.03 m, l of them. The paper gives
+    # only its size; docs/design.md section 3 centres it on B: [-1.5, 1.5]^2.
+    for lo, hi in (p.field_x_range, p.field_y_range):
+        assert hi - lo == pytest.approx(P["P_side"], rel=1e-15) and lo == -hi
+    assert p.field_cell == P["square"]
+    assert round((P["P_side"] / p.field_cell) ** 2) == P["l"]
+    assert p.duration == P["duration"]
+    # The paper gives no control period: 0.1 s is the project's own choice, pinned here so
+    # that changing it is deliberate.
+    assert p.dt == 0.1
 
 
 def write(tmp_path, values, section="/**"):
