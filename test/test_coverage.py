@@ -1,3 +1,5 @@
+import math
+
 import numpy as np
 import pytest
 
@@ -6,6 +8,7 @@ from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.kernels import accumulate_hmax
 from angle_coverage_ros.core.parameters import H_CUTOFF
 from angle_coverage_ros.core.reference import reference_decay, reference_terms
+from test_parameters import PAPER
 
 POSITIONS = [
     np.array([[0.31, -0.12]]),
@@ -138,3 +141,90 @@ def test_a_held_drone_leaves_its_squares_to_the_covering_drones(paper, paper_imp
     # the held drone's own controller, if it answers, still covers from where it is
     _, own = ctl.command(paper_importance, pos, 1, covering)
     assert own.rate == pytest.approx(rate(paper_importance, pos, 1, paper), rel=1e-12)
+
+
+def one_square(paper, c, ix=53, iy=47):
+    """psi = c on square (ix, iy) of the paper's P, 0 elsewhere; its centre from P's literal
+    geometry ([-1.5, 1.5]^2 in squares of 0.03 m)."""
+    imp, _ = ImportanceGrid.from_parameters(paper)
+    imp.psi[:] = 0.0
+    imp.psi[ix, iy] = c
+    chi = np.array([-1.5 + 0.03 * (ix + 0.5), -1.5 + 0.03 * (iy + 0.5)])
+    np.testing.assert_allclose(imp.grid.centres()[ix, iy], chi, rtol=0, atol=1e-15)
+    return imp, chi
+
+
+def one_square_index(chi, c):
+    """I_1 along p(s) = p + s u while psi decays by (2), for one drone over one square, from
+    the paper's (1), (2) and I_i = sum delta h psi A with its numbers (b = I_1 - gamma)."""
+    sigma, delta, A = PAPER["sigma"], PAPER["delta"], PAPER["A"]
+
+    def h(p):
+        return math.exp(-float(((p - chi) ** 2).sum()) / (2 * sigma ** 2))
+
+    def index(p, u, s):
+        psi = c * math.exp(-delta * h(p) * s)          # held at p: exact to first order in s
+        return delta * h(p + s * u) * psi * A
+    return index
+
+
+def barrier_row(index, p, u, step=1e-6):
+    """b' + a b at p moving with u, b = I_1 - gamma: b' by central differences."""
+    b_dot = (index(p, u, step) - index(p, u, -step)) / (2 * step)
+    return b_dot + PAPER["a"] * (index(p, u, 0.0) - PAPER["gamma"])
+
+
+def test_one_square_terms_are_the_papers_barrier(paper):
+    """One drone, psi on one square: I_1 = delta hbar psi A, xi1 = grad I_1 and
+    xi1 . u + xi2 = b' + a b for b = I_1 - gamma (the ZCBF condition (4b) the row encodes),
+    with the paper's sigma, delta, gamma, a and A written in test_parameters.PAPER."""
+    c = 3.0e4                                  # I_1 about 0.05: b' and a b both count
+    imp, chi = one_square(paper, c)
+    index = one_square_index(chi, c)
+    p, still = chi + np.array([0.07, -0.04]), np.zeros(2)
+    t = coverage_terms(imp, p[None], 0, paper.gamma, paper.a)
+    assert t.rate == pytest.approx(index(p, still, 0.0), rel=1e-12)
+    assert 0.03 < t.rate < 0.1
+    step = 1e-6
+    grad = [(index(p + e, still, 0.0) - index(p - e, still, 0.0)) / (2 * step)
+            for e in np.eye(2) * step]
+    np.testing.assert_allclose(t.xi1, grad, rtol=1e-7)
+    for u in ([0.3, -0.2], [-0.5, 0.5], [0.0, 0.0]):
+        u = np.array(u)
+        assert t.xi1 @ u + t.xi2 == pytest.approx(barrier_row(index, p, u), rel=1e-8)
+
+
+def test_command_is_the_minimiser_of_the_papers_objective(paper):
+    """Late in a mission (one square left, psi = 1) the row wants a drone 0.08 m away to
+    move toward the square, and the QP's answer is the brute-force minimiser over U of
+    epsilon |u|^2 + min(0, b' + a b)^2 with the paper's epsilon: here |xi1|^2 << epsilon,
+    so u scales as 1 / epsilon."""
+    from angle_coverage_ros.core.controller import DroneController
+    imp, chi = one_square(paper, 1.0)
+    index = one_square_index(chi, 1.0)
+    p = chi + np.array([0.07, -0.04])
+    r, _ = DroneController.from_parameters(paper).command(imp, p[None], 0)
+    assert not r.fallback
+    # the row b' + a b is affine in u: xi2 its value at 0, xi1 its slope
+    xi2 = barrier_row(index, p, np.zeros(2))
+    xi1 = np.array([barrier_row(index, p, e) - xi2 for e in np.eye(2)])
+
+    def gain(u, u0):
+        """f(u) - f(u0) for f(u) = epsilon |u|^2 + min(0, xi1 . u + xi2)^2, in a form that
+        keeps the digits (f itself is about 0.25 and varies by 1e-4 |du|^2)."""
+        r, r0 = u @ xi1 + xi2, u0 @ xi1 + xi2
+        w, w0 = np.minimum(0.0, r), np.minimum(0.0, r0)
+        dw = np.where((r < 0) & (r0 < 0), (u - u0) @ xi1, w - w0)
+        return PAPER["epsilon"] * ((u - u0) * (u + u0)).sum(-1) + dw * (w + w0)
+
+    (ulo, uhi), (vlo, vhi) = PAPER["U"]
+    best, half = np.array([(ulo + uhi) / 2, (vlo + vhi) / 2]), (uhi - ulo) / 2
+    for _ in range(10):                         # f is convex: zoom in on the best grid point
+        g = np.linspace(-half, half, 41)
+        cand = np.stack(np.meshgrid(best[0] + g, best[1] + g), -1).reshape(-1, 2)
+        cand = cand[(cand[:, 0] >= ulo) & (cand[:, 0] <= uhi) & (cand[:, 1] >= vlo)
+                    & (cand[:, 1] <= vhi)]
+        best = cand[np.argmin(gain(cand, best))]
+        half /= 5
+    np.testing.assert_allclose(r.u, best, rtol=0, atol=1e-8)
+    assert 0.02 < np.linalg.norm(r.u) < 0.5 and r.u @ (chi - p) > 0      # toward the square
