@@ -52,8 +52,9 @@ def test_quick_ensemble_writes_every_controller(tmp_path, paper):
     assert set(case["controllers"]) == {"paper", "fast", "angle_unaware", "lawnmower 0"}
     for label in ("paper", "fast", "angle_unaware", "lawnmower"):
         assert f"| {label}" in md
-    assert case["exposure_bound"]["t_J_0.05"] == summary["cases"]["paper"]["exposure_bound"]["t_J_0.05"]
+    # the paper's case's exposure bound (docs/design.md section 7): 12.7 s and 9.3 s
     assert abs(case["exposure_bound"]["t_J_0.05"] - 12.7) < 0.1
+    assert abs(case["exposure_bound"]["t_C_0.95"] - 9.3) < 0.1
     for label, c in case["controllers"].items():
         assert len(c["J_end"]["values"]) == 3
         # 4 s of flight: J falls, but nowhere near 5 % of J0, and C is between 0 and 1
