@@ -236,7 +236,12 @@ def test_angle_coverage_and_compression_error_of_the_paper_mission(paper_run, pa
     assert s["max_abs_J_error"] == pytest.approx(np.abs(rec.J - J_phi).max(), rel=1e-15)
     assert 0 < s["max_abs_J_error_over_J0"] < 0.01
     assert s["C_final"] > 0.8
-    assert s["t_C_0.9"] is None or s["t_C_0.9"] > 0
+    # no flight beats the exposure bound (docs/design.md section 7)
+    from angle_coverage_ros.core.sampled_coverage import exposure_bound
+    bound = exposure_bound(paper)
+    reached = np.flatnonzero(J_phi <= 0.1 * info["J0"])
+    assert len(reached) and rec.t[reached[0]] >= bound.t_J(0.1)
+    assert s["t_C_0.9"] is None or s["t_C_0.9"] >= bound.t_C(0.9)
 
 
 def test_the_exact_model_flies_the_mission(paper):
