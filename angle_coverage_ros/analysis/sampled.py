@@ -32,7 +32,7 @@ import numpy as np
 from numba import njit
 
 from angle_coverage_ros.analysis.photographed import PHOTOGRAPHED
-from angle_coverage_ros.core.exact import H_EXACT, exact_cutoff_radius
+from angle_coverage_ros.core.exact import exact_cutoff_radius
 from angle_coverage_ros.core.field import SquareGrid, VirtualField
 from angle_coverage_ros.core.parameters import MissionParameters
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from angle_coverage_ros.core.field import SquareGrid, VirtualField
+from angle_coverage_ros.core.field import VirtualField
 from angle_coverage_ros.core.parameters import MissionParameters
 from angle_coverage_ros.core.qp import QPResult
 

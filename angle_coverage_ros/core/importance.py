@@ -7,8 +7,8 @@ import numpy as np
 
 from angle_coverage_ros.core.field import SquareGrid, VirtualField, compress_importance, compress_target_map
 from angle_coverage_ros.core.kernels import accumulate_hmax, block_sums, cell_moments, partition_window_sums
-from angle_coverage_ros.core.blocks import Blocks, cutoff_radius
-from angle_coverage_ros.core.parameters import H_CUTOFF, MissionParameters
+from angle_coverage_ros.core.blocks import Blocks, covering_mask, cutoff_radius
+from angle_coverage_ros.core.parameters import MissionParameters
 
 
 class ImportanceGrid:

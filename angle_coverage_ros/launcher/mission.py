@@ -7,7 +7,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 
 from angle_coverage_ros.analysis.record import write_outputs
 from angle_coverage_ros.analysis.summary import build_summary

@@ -7,7 +7,6 @@ parameters): loading a wrong psi silently would be worse than starting afresh.
 from __future__ import annotations
 
 import hashlib
-import io
 import json
 import os
 import threading
