@@ -1,8 +1,9 @@
 # The paper's case (Section VI) flown by the fast controller: the paper's QP (7)/(8) with every
 # row, box and geofence kept, and a nominal input in its objective, eps |u - u_nom|^2 + w^2,
 # toward the place of the drone's own cell where its decay rate would be highest soonest
-# (docs/design.md section 7). Only the coverage.nominal* keys differ from paper.yaml;
-# a copy with other team.initial_positions or a target.importance_map flies it there.
+# (docs/design.md section 7). Only coverage.epsilon and the coverage.nominal* keys differ
+# from paper.yaml; a copy with other team.initial_positions or a target.importance_map flies
+# it there.
 # ROS 2 parameter-file format: "/**" applies the parameters to every node of the mission.
 # Angles are in degrees (YAML has no pi); lengths in metres, speeds in m/s, time in seconds.
 /**:
@@ -34,7 +35,7 @@
       delta: 5.0                     # importance decay rate (2)
       gamma: 0.1                     # target value of I_i
       a: 5.0                         # gain of alpha(b) = a b
-      epsilon: 0.0001                # input penalty in the QP (7)
+      epsilon: 0.03                  # input penalty in the QP (7); here the weight of u_nom against the row
       model: compressed              # or "exact": phi on all 1.5e7 cells, controller (5)
       nominal: rich                  # u_nom toward where the drone's decay rate is highest soonest
       nominal_gain: 10.0             # u_nom = gain (target - p) [1/s]

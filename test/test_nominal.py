@@ -192,10 +192,22 @@ def test_bad_nominal_parameters_are_refused_naming_them(paper):
 
 
 def test_fast_config_is_the_paper_case_with_a_nominal_input(paper):
+    """fast.yaml is the paper's case; only the nominal input and its weight eps differ."""
     fast = load_parameters(FAST)
-    assert fast.nominal == "rich"
-    same = {k: v for k, v in fast.to_dict().items() if not k.startswith("coverage.nominal")}
-    assert same == {k: v for k, v in paper.to_dict().items() if not k.startswith("coverage.nominal")}
+    assert fast.nominal == "rich" and fast.epsilon == 0.03
+
+    def case(p):
+        return {k: v for k, v in p.to_dict().items()
+                if not k.startswith("coverage.nominal") and k != "coverage.epsilon"}
+    assert case(fast) == case(paper)
+
+
+def test_the_paper_variant_of_a_fast_run_is_the_papers_controller(paper):
+    from angle_coverage_ros.experiments.compare import paper_variant
+    fast = load_parameters(FAST).replace(model="exact")
+    back = paper_variant(fast)
+    assert back.nominal == "none" and back.epsilon == 1e-4 and back.model == "exact"
+    assert back == paper.replace(model="exact")
 
 
 @pytest.mark.parametrize("model", ["compressed", "exact"])

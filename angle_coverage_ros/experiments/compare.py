@@ -59,6 +59,14 @@ def fast_variant(params: MissionParameters) -> MissionParameters:
                                           load_parameters(paper.parent / "fast.yaml")))
 
 
+def paper_variant(params: MissionParameters) -> MissionParameters:
+    """params flown by the paper's controller: config/paper.yaml's coverage.* values (nominal
+    none, the paper's epsilon, ...) on the same case, in the same model."""
+    diff = coverage_diff(params, load_parameters(default_config()))
+    diff.pop("model", None)
+    return params.replace(**diff)
+
+
 def proposed_label(params: MissionParameters) -> str:
     return "paper's (7)/(8)" if params.nominal == "none" else f"fast (nominal {params.nominal})"
 
@@ -69,10 +77,11 @@ def compare(params: MissionParameters, seeds: int = 5, proposed=None) -> dict[st
     beside the paper's, or the paper's beside a nominal input."""
     this = proposed_label(params)
     rows = {f"{this}: this run": controller_row(params, "proposed", rec=proposed)}
-    other = fast_variant(params) if params.nominal == "none" else params.replace(nominal="none")
+    other = fast_variant(params) if params.nominal == "none" else paper_variant(params)
     rows[proposed_label(other)] = controller_row(other, "proposed")
-    for name in ("angle_unaware", "lawnmower"):
-        rows[name] = controller_row(params, name)
+    # the angle-unaware controller is the paper's QP on ground-plane importance: paper's values
+    rows["angle_unaware"] = controller_row(paper_variant(params), "angle_unaware")
+    rows["lawnmower"] = controller_row(params, "lawnmower")
     rows[f"random (mean of {seeds} seeds)"] = _mean([controller_row(params, "random", s)
                                                      for s in range(seeds)])
     return rows
@@ -100,7 +109,7 @@ def mission_report(out, rec, summary: dict, params: MissionParameters, grid,
     flown offline (about a minute on two cores)."""
     maps = None
     if angle_unaware:
-        other, _ = run_mission(params, controller="angle_unaware")
+        other, _ = run_mission(paper_variant(params), controller="angle_unaware")
         maps = angle_maps({"proposed": rec, "angle-unaware": other}, params)
     table = markdown_table(compare(params, proposed=rec)) if baselines else None
     write_report(out, rec, summary, params, grid, maps, table, exposure_bound(params))

@@ -26,7 +26,7 @@ import numpy as np
 from angle_coverage_ros.core.parameters import MissionParameters, load_parameters
 from angle_coverage_ros.analysis.sampled import exposure_bound, sampled_exact_along
 from angle_coverage_ros.core.parameters import load_importance_map
-from angle_coverage_ros.experiments.compare import coverage_diff
+from angle_coverage_ros.experiments.compare import coverage_diff, paper_variant
 from angle_coverage_ros.report import fig_ensemble_J
 from angle_coverage_ros.analysis.metrics import first_time, pair_distances, time_to_fraction, wall_distances
 from angle_coverage_ros.sim.mission import run_mission
@@ -201,7 +201,7 @@ def main(argv: list[str] | None = None) -> dict:
 
     cases = []
     for path in configs:
-        p = load_parameters(path).replace(nominal="none")   # the paper's controller there
+        p = paper_variant(load_parameters(path))   # the paper's controller there
         name = "paper" if Path(path).resolve() == paper_path.resolve() else Path(path).stem
         cases.append(Case(name, p, p.replace(**diff) if diff is not None else None))
 

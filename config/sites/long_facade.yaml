@@ -34,7 +34,7 @@
       delta: 5.0                     # importance decay rate (2)
       gamma: 0.1                     # target value of I_i
       a: 5.0                         # gain of alpha(b) = a b
-      epsilon: 0.0001                # input penalty in the QP (7)
+      epsilon: 0.03                  # input penalty in the QP (7); here the weight of u_nom against the row
       model: compressed              # or "exact": phi on all 1.5e7 cells, controller (5)
       nominal: rich                  # u_nom toward where the drone's decay rate is highest soonest
       nominal_gain: 10.0             # u_nom = gain (target - p) [1/s]
