@@ -5,8 +5,8 @@ from pathlib import Path
 
 from angle_coverage_ros.core.parameters import SPECS, MissionParameters, load_parameters
 from angle_coverage_ros.parameter_table import render_table, table_in, yaml_comments
+from support import REPO
 
-REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "config" / "paper.yaml"
 DOCS = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
 TABLE_DOC = REPO / "docs" / "running.md"

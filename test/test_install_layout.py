@@ -18,8 +18,8 @@ from geometry_msgs.msg import Twist
 from rclpy.executors import SingleThreadedExecutor
 
 from angle_coverage_ros.ros.common import STATE_QOS
+from support import REPO
 
-REPO = Path(__file__).resolve().parents[1]
 PACKAGE = "angle_coverage_ros"
 NODES = ("importance_node", "controller_node", "simulator_node")
 SOURCES = ("package.xml", "setup.py", "setup.cfg", "resource", "angle_coverage_ros", "config",

@@ -1,5 +1,4 @@
 import math
-from pathlib import Path
 
 import pytest
 import yaml
@@ -7,6 +6,7 @@ import yaml
 from angle_coverage_ros.core.parameters import (SPECS, MissionParameters, ParameterError,
                                                 load_parameters)
 from angle_coverage_ros.paths import default_config
+from support import REPO
 
 
 # The paper's case, Section VI, written once. Angles in radians as the paper gives them.
@@ -27,7 +27,7 @@ PAPER = dict(
 
 def test_paper_file_is_the_paper_case():
     """config/paper.yaml, through the loader, holds the paper's Section VI numbers."""
-    path = Path(__file__).resolve().parents[1] / "config" / "paper.yaml"
+    path = REPO / "config" / "paper.yaml"
     assert default_config().resolve() == path
     p = load_parameters(path)
     P = PAPER

@@ -14,7 +14,7 @@ from angle_coverage_ros.core.qp import closed_form_nominal
 from angle_coverage_ros.paths import share_dir
 from angle_coverage_ros.sim.cli import main as sim_main
 from angle_coverage_ros.sim.mission import run_mission
-from test_qp import qp_for
+from support import qp_for
 
 FAST = share_dir() / "config" / "fast.yaml"
 

@@ -12,7 +12,7 @@ import pytest
 from angle_coverage_ros.ros.common import view_count
 from angle_coverage_ros.paths import default_config
 from angle_coverage_ros.sim.mission import run_mission
-from test_mission import assert_report
+from support import assert_report
 
 DURATION = 10.0
 

@@ -7,11 +7,7 @@ from hypothesis import strategies as st
 
 from angle_coverage_ros.core.parameters import SOLVERS, MissionParameters
 from angle_coverage_ros.core.qp import CoverageQP, closed_form_unconstrained
-
-
-def qp_for(solver="quadprog", **kw):
-    p = MissionParameters(**kw)
-    return dataclasses.replace(CoverageQP.from_parameters(p, solver), closed_form_first=False)
+from support import qp_for
 
 
 @pytest.mark.parametrize("solver", SOLVERS)

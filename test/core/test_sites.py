@@ -14,8 +14,8 @@ from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.parameters import MissionParameters, ParameterError, load_parameters
 from angle_coverage_ros.core.parameters import load_importance_map
 from angle_coverage_ros.paths import default_config
+from support import REPO
 
-REPO = Path(__file__).resolve().parents[1]
 SITES = sorted((REPO / "config" / "sites").glob("*.yaml"))
 
 

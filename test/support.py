@@ -1,0 +1,34 @@
+"""What several test files share: the repository, a QP without its closed form, and the
+check of a run's report."""
+import dataclasses
+from pathlib import Path
+
+from angle_coverage_ros.core.parameters import MissionParameters
+from angle_coverage_ros.core.qp import CoverageQP
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def qp_for(solver="quadprog", **kw):
+    p = MissionParameters(**kw)
+    return dataclasses.replace(CoverageQP.from_parameters(p, solver), closed_form_first=False)
+
+
+def assert_report(out, summary):
+    """The figures exist and are not blank; report.md's numbers are summary.json's."""
+    import matplotlib.image as mpimg
+    from angle_coverage_ros.report import FIG4, FIG_EXACT, FIGURES
+    for name in FIGURES + (FIG4, FIG_EXACT):
+        img = mpimg.imread(out / name)
+        assert img.shape[0] > 300 and img.shape[1] > 500, name
+        assert img[..., :3].std() > 0.05, name          # not a blank canvas
+    text = (out / "report.md").read_text()
+    assert f"{summary['max_abs_J_error'] / summary['J0']:.2e} J0" in text
+    for name in FIGURES + (FIG4, FIG_EXACT):
+        assert f"]({name})" in text
+    assert f"{summary['corr_u1_Jnear']:.4f}" in text
+    assert f"{summary['min_pair_distance']:.6f} m" in text
+    assert f"{summary['mean_step_ms']:.3f} ms" in text
+    assert f"{summary['J_final'] / summary['J0']:.4f} |" in text
+    # the paper's case's exposure bound (docs/design.md): 12.7 s and 9.3 s
+    assert "t(J <= 0.05 J0) >= 12.7 s" in text and "t(C >= 0.95) >= 9.3 s" in text
