@@ -29,6 +29,8 @@ from .paths import default_config, udp_only_profile
 from .sim.mission import snapshot_steps
 
 NODE_DEATH_POLICIES = ("stop", "restart", "continue")
+FINAL_DRAIN = 0.5   # wall seconds of listening once the record is complete
+LOST_GRACE = 10.0   # wall seconds to wait, after the end, for what a restarted node may have lost
 NODE_MODULES = {"importance_node": "angle_coverage_ros.nodes.importance_node",
                 "controller_node": "angle_coverage_ros.nodes.controller_node",
                 "simulator_node": "angle_coverage_ros.nodes.simulator_node"}
@@ -113,6 +115,9 @@ class MissionLauncher:
         self._classes: dict[str, type] = {}
         self.stop_requested = False
         self.grid_view = None
+        self._stamps: dict[str, list] = {}
+        self._complete_at: float | None = None
+        self._final_at: float | None = None
 
     # -- environment and processes --------------------------------------------------------
     def environment(self) -> dict:
@@ -301,34 +306,73 @@ class MissionLauncher:
         return [int(status.get(self.params.namespace(i + 1).strip("/"), {}).get("held_steps", 0))
                 for i in range(self.params.n)]
 
-    def finished(self) -> bool:
-        """Lock-step: every message of every round is in, J and the RViz views included (unless
-        the importance node was restarted), and the simulator's final status. A drone held for
-        some rounds sends that many commands fewer; that status says how many."""
-        from .nodes.common import (MAP_TOPIC, MARKERS_TOPIC, OBJECTIVE_TOPIC, cmd_topic,
-                                   importance_topic, pose_topic, view_count)
-        p = self.params
-        steps = int(round(p.duration / p.dt))
-        if p.timing == "free_running":
-            return self.clock_ns() >= round(p.duration * 1e9)
-        topics = ["/clock", importance_topic(p)] + [pose_topic(p, i + 1) for i in range(p.n)]
-        if not any(c.restarts for c in self.children if c.name == "importance_node"):
-            # J and the RViz views carry no round a restarted node would publish again, and
-            # what a killed one had queued of them is lost: counted only without a restart
-            views = view_count(p)
-            if not (self.count(OBJECTIVE_TOPIC) >= steps + 1 and self.count(MAP_TOPIC) >= views
-                    and self.count(MARKERS_TOPIC) >= views):
-                return False
-        if not all(self.count(t) >= steps + 1 for t in topics):
-            return False
-        last_psi = self.latest(importance_topic(p))   # a restarted node publishes some times twice
-        if last_psi is None or round(last_psi.data[0] * 1e9) < round(p.duration * 1e9):
-            return False
+    def final_status(self) -> dict[str, dict[str, str]] | None:
+        """The simulator's last /team_status once it says the mission is complete, else None."""
         status = self.team_status()
         if not status or next(iter(status.values())).get("mission_complete") != "true":
+            return None
+        return status
+
+    def stamps(self, topic: str) -> set[int]:
+        """The stamps [ns] of every message received on topic (decoded once each)."""
+        from rclpy.serialization import deserialize_message
+
+        from .nodes.common import time_to_ns
+        seen = self._stamps.setdefault(topic, [0, set()])
+        raw = self.raw.get(topic, [])
+        for data, _ in raw[seen[0]:]:
+            msg = deserialize_message(data, self._classes[topic])
+            if hasattr(msg, "header"):
+                seen[1].add(time_to_ns(msg.header.stamp))
+            elif hasattr(msg, "markers"):
+                seen[1].update(time_to_ns(m.header.stamp) for m in msg.markers[:1])
+            else:            # psi or the coverage sums: the stamp [s] comes first
+                seen[1].add(round(msg.data[0] * 1e9))
+        seen[0] = len(raw)
+        return seen[1]
+
+    def finished(self) -> bool:
+        """Lock-step: the simulator's final status is in, and with it all this launcher needs
+        for its record: every pose of every round and every round's psi, each drone's commands
+        as many as the simulator flew, and the importance node's view of the last round (the
+        last message it publishes). A node that was killed can take to its grave what it had
+        sent but not yet delivered to the recorder (the simulator may have flown a command that
+        the recorder never gets); what only such a node could have sent is not waited for:
+        the record then uses the flown velocities, and says which rounds have no psi."""
+        from .nodes.common import MAP_TOPIC, MARKERS_TOPIC, cmd_topic, importance_topic, pose_topic
+        p = self.params
+        if p.timing == "free_running":
+            return self.clock_ns() >= round(p.duration * 1e9)
+        status = self.final_status()
+        if status is None:
             return False
-        commands = [self.count(cmd_topic(p, i + 1)) for i in range(p.n)]
-        return all(c >= steps + 1 - h for c, h in zip(commands, self.held_steps()))
+        if self._final_at is None:
+            self._final_at = time.monotonic()
+        steps = int(round(p.duration / p.dt))
+        dt_ns = round(p.dt * 1e9)
+        rounds = {k * dt_ns for k in range(steps + 1)}
+        # the simulator never restarts: every pose it published arrives
+        if not all(rounds <= self.stamps(pose_topic(p, i + 1)) for i in range(p.n)):
+            return False
+        died = {c.name for c in self.children if c.restarts or c.abandoned}
+        for i in range(p.n):
+            name = p.namespace(i + 1)
+            if f"{name.strip('/')}/controller_node" in died:
+                continue
+            accepted = int(status.get(name.strip("/"), {}).get("commands_accepted", 0))
+            if self.count(cmd_topic(p, i + 1)) < accepted:
+                return False
+        last = {max(rounds)}
+        if not (rounds <= self.stamps(importance_topic(p))
+                and last <= self.stamps(MAP_TOPIC) and last <= self.stamps(MARKERS_TOPIC)):
+            # a restarted importance node publishes the last round too, but a round the killed
+            # one had sent may be lost
+            if "importance_node" not in died or time.monotonic() - self._final_at < LOST_GRACE:
+                return False
+        # a moment for what was sent before the last message of each node (J among them)
+        if self._complete_at is None:
+            self._complete_at = time.monotonic()
+        return time.monotonic() - self._complete_at >= FINAL_DRAIN
 
     # -- the run --------------------------------------------------------------------------
     def run(self) -> int:

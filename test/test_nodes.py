@@ -272,7 +272,7 @@ def test_lock_step_holds_a_silent_drone_then_lets_it_rejoin(ctx, paper):
         out = sim.on_command(1, go(2))                    # the round closes without drone 3
         assert sim.t_ns == 300_000_000 and of_type(out, DiagnosticArray) == []
         np.testing.assert_array_equal(sim.positions[2], start[2])
-        assert sim.held_steps.tolist() == [0, 0, 2]
+        assert sim.held_steps.tolist() == [0, 0, 2] and sim.accepted.tolist() == [3, 3, 1]
         sim.on_command(2, go(2))                          # its controller is back, a round late
         assert not sim.held[2]
         sim.on_command(2, go(4))                          # early: not for the open round

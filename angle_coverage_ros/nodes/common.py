@@ -86,12 +86,14 @@ def readers_matched(publishers, expected: int) -> bool:
 
 
 def view_count(p: MissionParameters) -> int:
-    """How many RViz views (map and markers) a lock-step run publishes: at t = 0 and then at
-    the first step at least ros.visualization_period after the previous view."""
+    """How many RViz views (map and markers) a lock-step run publishes: at t = 0, then at
+    the first step at least ros.visualization_period after the previous view, and at the
+    last step."""
     dt_ns, period = round(p.dt * 1e9), round(p.visualization_period * 1e9)
     count, next_ns = 0, 0
-    for k in range(int(round(p.duration / p.dt)) + 1):
-        if k * dt_ns >= next_ns:
+    steps = int(round(p.duration / p.dt))
+    for k in range(steps + 1):
+        if k * dt_ns >= next_ns or k == steps:
             count, next_ns = count + 1, k * dt_ns + period
     return count
 
@@ -289,10 +291,13 @@ def read_command(msg) -> tuple[np.ndarray, int | None]:
 # -- team status and controller health <-> diagnostic_msgs/DiagnosticArray ---------------
 
 def team_status_message(p: MissionParameters, held: np.ndarray, held_steps: np.ndarray,
-                        t_ns: int, complete: bool = False) -> DiagnosticArray:
+                        t_ns: int, complete: bool = False, accepted: np.ndarray | None = None,
+                        rounds: int | None = None) -> DiagnosticArray:
     """One status per drone, named after its namespace: OK while its controller answers,
     STALE while the simulator holds it still for want of commands. held_steps: rounds it was
-    held so far; complete: the last status of a finished mission."""
+    held so far; complete: the last status of a finished mission. The final status also
+    says how many rounds were flown (rounds) and, per drone, how many commands the simulator
+    flew (commands_accepted): all a recorder needs to know that the mission is over."""
     msg = DiagnosticArray()
     msg.header.stamp = ns_to_time(t_ns)
     for i in range(p.n):
@@ -301,6 +306,10 @@ def team_status_message(p: MissionParameters, held: np.ndarray, held_steps: np.n
         st.message = "held still: no command from its controller" if held[i] else "flying"
         st.values = [KeyValue(key="held_steps", value=str(int(held_steps[i]))),
                      KeyValue(key="mission_complete", value=str(complete).lower())]
+        if accepted is not None:
+            st.values.append(KeyValue(key="commands_accepted", value=str(int(accepted[i]))))
+        if rounds is not None:
+            st.values.append(KeyValue(key="rounds", value=str(int(rounds))))
         msg.status.append(st)
     return msg
 

@@ -63,6 +63,9 @@ class ImportanceNode(Node):
         self.pending: dict[int, dict[int, np.ndarray]] = {}
         self.latest: dict[int, tuple[np.ndarray, int]] = {}
         self.next_view_ns = 0
+        # lock-step: the last round always has its view, which tells a recorder that this
+        # node has published everything of the mission
+        self.last_round_ns = round(p.duration * 1e9) if p.timing == "lock_step" else None
         self.last_checkpoint_ns: int | None = None
         if p.checkpoint_path and Path(p.checkpoint_path).exists():
             self.restore(p.checkpoint_path)
@@ -246,7 +249,8 @@ class ImportanceNode(Node):
         if self.params.checkpoint_path and (self.last_checkpoint_ns is None or t_ns
                                             - self.last_checkpoint_ns >= round(self.params.checkpoint_period * 1e9)):
             self.checkpoint()
-        if t_ns >= self.next_view_ns:
+        if t_ns >= self.next_view_ns or (self.last_round_ns is not None
+                                         and t_ns >= self.last_round_ns):
             self.next_view_ns = t_ns + round(self.params.visualization_period * 1e9)
             view = [self.map_message(t_ns), self.markers_message(t_ns, positions)]
             self.pub_map.publish(view[0])

@@ -54,6 +54,8 @@ class SimulatorNode(Node):
         self.finished = False
         self.held = np.zeros(p.n, dtype=bool)          # held still, not waited for
         self.held_steps = np.zeros(p.n, dtype=int)
+        self.answered = np.zeros(p.n, dtype=bool)      # its command flown in the open round
+        self.accepted = np.zeros(p.n, dtype=int)       # rounds flown on its controller's command
         self.published_held: np.ndarray | None = None
         self.warn = RateLimitedWarnings(self.get_logger())
         self.cmd_cls = command_class(p)
@@ -100,6 +102,7 @@ class SimulatorNode(Node):
     def open_round(self) -> list:
         self.awaiting = {i for i in range(self.params.n) if not self.held[i]}
         self.commands[self.held] = 0.0
+        self.answered[:] = False
         self.round_started = time.monotonic()
         return self.publish_state()
 
@@ -145,12 +148,14 @@ class SimulatorNode(Node):
             self.get_logger().info(f"{self.cmd_topics[i]}: commands again; the drone rejoins")
             if current and self.started and not self.finished:
                 self.commands[i] = u
+                self.answered[i] = True
             if self.held.sum() == self.params.n - 1 and not self.awaiting and self.started:
                 return self.close_round()   # it was the only one left: no need to wait
             return None
         if i not in self.awaiting or not current:
             return None     # not for the open round (late, early or duplicate)
         self.commands[i] = u
+        self.answered[i] = True
         self.awaiting.discard(i)
         return self.close_round() if not self.awaiting else None
 
@@ -158,6 +163,7 @@ class SimulatorNode(Node):
         if self.finished:
             return None
         self.held_steps += self.held
+        self.accepted += self.answered
         if self.t_ns >= self.end_ns:
             return self.finish()
         self.positions = self.positions + self.params.dt * np.where(self.held[:, None], 0.0,
@@ -168,8 +174,10 @@ class SimulatorNode(Node):
     def finish(self) -> list:
         self.finished = True
         self.get_logger().info(f"mission complete at t = {self.t_ns * 1e-9:g} s; rounds held per "
-                               f"drone: {self.held_steps.tolist()}")
-        msg = team_status_message(self.params, self.held, self.held_steps, self.t_ns, complete=True)
+                               f"drone: {self.held_steps.tolist()}; commands flown per drone: "
+                               f"{self.accepted.tolist()}")
+        msg = team_status_message(self.params, self.held, self.held_steps, self.t_ns, complete=True,
+                                  accepted=self.accepted, rounds=self.k + 1)
         self.pub_status.publish(msg)
         return [msg]
 
@@ -187,6 +195,7 @@ class SimulatorNode(Node):
         u = np.where(self.held[:, None], 0.0, self.commands)
         if self.k > 0:
             self.held_steps += self.held
+            self.accepted += ~self.held
             self.positions = self.positions + self.params.dt * u
         out = self.publish_state()
         if self.t_ns >= self.end_ns:
