@@ -36,6 +36,15 @@ NODE_MODULES = {"importance_node": "angle_coverage_ros.nodes.importance_node",
                 "simulator_node": "angle_coverage_ros.nodes.simulator_node"}
 
 
+def discovery_environment(profile: str) -> dict[str, str]:
+    """Localhost-only discovery. With the UDP-only profile it is the profile's own
+    (SYSTEM_DEFAULT): ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST makes rmw_fastrtps replace the
+    profile's transports by shared memory and UDP, and shared memory is what must not be."""
+    if Path(profile).resolve() == udp_only_profile().resolve():
+        return {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SYSTEM_DEFAULT", "ROS_STATIC_PEERS": ""}
+    return {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+
+
 @dataclass
 class Child:
     name: str
@@ -123,12 +132,12 @@ class MissionLauncher:
     def environment(self) -> dict:
         env = dict(os.environ)
         env["ROS_DOMAIN_ID"] = str(self.domain_id)
-        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         env.pop("ROS_LOCALHOST_ONLY", None)       # deprecated in Jazzy, warns
         env["PYTHONUNBUFFERED"] = "1"
         # UDP only: a node killed while it holds a Fast DDS shared-memory port can stall the
         # other readers of its topics for good (eProsima/Fast-DDS#5469)
-        env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(udp_only_profile()))
+        profile = env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(udp_only_profile()))
+        env.update(discovery_environment(profile))
         return env
 
     def start_children(self, env: dict) -> None:
@@ -383,7 +392,8 @@ class MissionLauncher:
         self.out.mkdir(parents=True, exist_ok=True)
         env = self.environment()
         os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE",
-                                                "FASTRTPS_DEFAULT_PROFILES_FILE")})
+                                                "ROS_STATIC_PEERS", "FASTRTPS_DEFAULT_PROFILES_FILE")
+                           if k in env})
         os.environ.pop("ROS_LOCALHOST_ONLY", None)
         self.grid_view, self.info = ImportanceGrid.from_parameters(self.params)
         self._drone_index = {self.params.namespace(i + 1): i for i in range(self.params.n)}

@@ -270,9 +270,31 @@ def importance_node_argv(*params):
 
 def domain_env(domain: int) -> dict:
     """The launcher's isolation for nodes a test starts itself (UDP only: nodes are killed)."""
+    from angle_coverage_ros.launcher import discovery_environment
     from angle_coverage_ros.paths import udp_only_profile
-    return {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-            "FASTRTPS_DEFAULT_PROFILES_FILE": str(udp_only_profile())}
+    profile = str(udp_only_profile())
+    return {**os.environ, "ROS_DOMAIN_ID": str(domain), "FASTRTPS_DEFAULT_PROFILES_FILE": profile,
+            **discovery_environment(profile)}
+
+
+def test_the_launchers_environment_keeps_fast_dds_off_shared_memory(tmp_path):
+    """With the launcher's environment a node talks UDP on loopback only: no Fast DDS
+    shared-memory port is mapped (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST would add one to the
+    profile's transports, and a SIGKILLed node's port can stall the others' readers)."""
+    import signal
+    import time
+    proc = subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.nodes.simulator_node",
+                             "--ros-args", "--params-file", str(default_config()),
+                             "-p", "expected_readers:=0"], env=domain_env(182),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        assert "drones, dt =" in proc.stdout.readline()     # the node is up
+        time.sleep(1.0)
+        maps = Path(f"/proc/{proc.pid}/maps").read_text()
+        assert "libfastrtps" in maps and "/dev/shm/fastrtps" not in maps
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=30)
 
 
 def test_a_running_node_drops_bad_messages_and_keeps_its_state(tmp_path, paper):
