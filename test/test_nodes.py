@@ -262,6 +262,7 @@ def test_lock_step_holds_a_silent_drone_then_lets_it_rejoin(ctx, paper):
         sim.on_command(1, go(1))
         assert sim.awaiting == {2}
         time.sleep(0.06)
+        assert sim.on_lockstep_timer() is None            # queued commands are let in first
         out = sim.on_lockstep_timer()                     # drone 3 is given up for this round
         status = of_type(out, DiagnosticArray)
         assert [s.level for s in status[0].status] == [DiagnosticStatus.OK] * 2 + [DiagnosticStatus.STALE]
@@ -288,6 +289,29 @@ def test_lock_step_holds_a_silent_drone_then_lets_it_rejoin(ctx, paper):
         sim.destroy_node()
 
 
+def test_commands_queued_when_the_deadline_passes_are_taken_before_anyone_is_held(ctx, paper):
+    """The simulator stalled past a round's deadline with every command already queued:
+    rclpy runs the lock-step timer before those subscriptions, and that tick must not hold
+    the drones whose commands are waiting; only one still missing at the next tick is."""
+    import time
+
+    from angle_coverage_ros.nodes.common import command_class, command_message
+    sim = make(SimulatorNode, ctx, "expected_readers:=0", "ros.lockstep_timeout:=0.05")
+    try:
+        sim.open_round()
+        sim.started = True
+        for i in range(3):
+            sim.on_command(i, command_message(np.zeros(2), command_class(paper), 0))
+        time.sleep(0.06)                                  # round 1 overdue, drones 1 and 2
+        assert sim.on_lockstep_timer() is None            # have answered but wait in the queue
+        for i in range(2):
+            sim.on_command(i, command_message(np.zeros(2), command_class(paper), 100_000_000))
+        sim.on_lockstep_timer()
+        assert sim.held.tolist() == [False, False, True] and sim.held_steps.tolist() == [0, 0, 1]
+    finally:
+        sim.destroy_node()
+
+
 def test_the_first_round_waits_for_discovery_even_with_a_short_timeout(ctx, paper):
     import time
     sim = make(SimulatorNode, ctx, "expected_readers:=0", "ros.lockstep_timeout:=0.05")
@@ -297,6 +321,7 @@ def test_the_first_round_waits_for_discovery_even_with_a_short_timeout(ctx, pape
         time.sleep(0.06)
         assert sim.on_lockstep_timer() is None and not sim.held.any()
         sim.round_started -= 10.0                          # 10 s later: held
+        sim.on_lockstep_timer()
         sim.on_lockstep_timer()
         assert sim.held.all() and sim.t_ns == 100_000_000
     finally:

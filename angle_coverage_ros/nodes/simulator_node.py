@@ -49,6 +49,7 @@ class SimulatorNode(Node):
         self.end_ns = round(p.duration * 1e9)
         self.k = 0
         self.awaiting: set[int] = set()
+        self.overdue = False        # the open round's deadline passed at the last timer tick
         self.round_started = 0.0
         self.started = False
         self.finished = False
@@ -103,6 +104,7 @@ class SimulatorNode(Node):
         self.awaiting = {i for i in range(self.params.n) if not self.held[i]}
         self.commands[self.held] = 0.0
         self.answered[:] = False
+        self.overdue = False
         self.round_started = time.monotonic()
         return self.publish_state()
 
@@ -120,6 +122,12 @@ class SimulatorNode(Node):
         if self.finished or time.monotonic() - self.round_started <= limit:
             return None
         if not self.awaiting and not self.held.all():
+            return None
+        if not self.overdue:
+            # rclpy runs a ready timer before the ready subscriptions of the same wait: after
+            # a stall (a busy machine) commands that arrived in time may still be queued.
+            # Let them in first; the next tick holds whoever is still missing.
+            self.overdue = True
             return None
         # the open round has waited long enough: hold whoever did not answer, and go on
         for i in sorted(self.awaiting):
