@@ -17,7 +17,9 @@ from test_mission import assert_report
 DURATION = 10.0
 
 
-def launch(out: Path, *args, timeout=240):
+def launch(out: Path, *args, timeout=2 * 120 + 300):
+    """The launcher, its waits bounded by --timeout 120 each; `timeout` adds the record's time
+    (the exact pass along the trajectory takes minutes on a busy machine)."""
     return subprocess.run([sys.executable, "-m", "angle_coverage_ros.launcher", "--out", str(out),
                            "--timeout", "120", *args], capture_output=True, text=True,
                           timeout=timeout)
@@ -417,7 +419,10 @@ def launch_and_kill(out: Path, domain: int, config: Path, duration: float, polic
                              str(config), "--on-node-death", policy, "--no-record", "--timeout", "180"],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     plan, lines = list(plan), []
-    deadline = time.monotonic() + 240             # after the launcher's own timeout, which says why
+    # after the launcher's own timeouts, which say why: 180 s for the nodes to come up, 180 s
+    # for the mission, then the record (the exact pass along the trajectory: minutes on a busy
+    # machine, where 240 s in all ended runs whose mission had passed every check)
+    deadline = time.monotonic() + 2 * 180 + 300
     try:
         for line in proc.stdout:
             lines.append(line)
