@@ -401,3 +401,58 @@ def test_exact_free_running_importance_node_gives_a_stale_drone_no_part(ctx, pap
         np.testing.assert_allclose(sums[[0, 2]], ref, rtol=1e-12)
     finally:
         imp.destroy_node()
+
+
+def test_the_launcher_ends_on_the_simulators_final_status_without_a_dead_controllers_last_command(
+        tmp_path, paper, paper_importance, monkeypatch):
+    """The launcher's end of a lock-step run: the simulator's final status, every pose and
+    psi stamp, the live controllers' commands as many as the simulator flew and the last
+    round's view. Drone 3's controller was SIGKILLed right after its round-2 command reached
+    the simulator but not the recorder: that command is never waited for."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from nav_msgs.msg import OccupancyGrid
+    from rclpy.serialization import serialize_message
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    from angle_coverage_ros import launcher as L
+    from angle_coverage_ros.nodes.common import (MAP_TOPIC, MARKERS_TOPIC, TEAM_STATUS_TOPIC,
+                                                 cmd_topic, command_class, command_message,
+                                                 importance_topic, pose_message, pose_topic,
+                                                 team_status_message)
+    monkeypatch.setattr(L, "FINAL_DRAIN", 0.0)
+    p = paper.replace(duration=0.3)
+    la = L.MissionLauncher(p, default_config(), tmp_path, [], 150, record=False)
+    first, poses = la.topics()
+    la._classes = dict(first + poses)
+    la.children = [L.Child(name, argv, tmp_path / "x.log")
+                   for name, argv in L.node_commands(p, default_config(), [])]
+    assert la.children[3].name == "drone3/controller_node"
+    la.children[3].abandoned = True                     # --on-node-death continue
+
+    def put(topic, msg):
+        la.raw.setdefault(topic, []).append((serialize_message(msg), 0.0))
+
+    pos, grid = p.initial_positions_array(), paper_importance.grid
+    for k in range(4):
+        t = k * 100_000_000
+        for i in range(3):
+            put(pose_topic(p, i + 1), pose_message(pos[i], p.altitude, t))
+        put(importance_topic(p), importance_message(paper_importance.psi, grid, t))
+        for i in range(3):
+            if (i == 2 and k >= 2) or (i == 0 and k == 3):
+                continue                 # drone 3: lost and then held; drone 1's: on its way
+            put(cmd_topic(p, i + 1), command_message(np.zeros(2), command_class(p), t))
+    assert not la.finished()                            # no final status yet
+    put(TEAM_STATUS_TOPIC, team_status_message(p, np.array([False, False, True]),
+                                               np.array([0, 0, 1]), 300_000_000, complete=True,
+                                               accepted=np.array([4, 4, 3]), rounds=4))
+    view_map, view_markers = OccupancyGrid(), MarkerArray(markers=[Marker()])
+    view_map.header.stamp = view_markers.markers[0].header.stamp = ns_to_time(300_000_000)
+    assert not la.finished()                            # drone 1's last command, the last view
+    put(cmd_topic(p, 1), command_message(np.zeros(2), command_class(p), 300_000_000))
+    assert not la.finished()                            # the last view
+    put(MAP_TOPIC, view_map)
+    put(MARKERS_TOPIC, view_markers)
+    assert la.finished()
+    assert la.held_steps() == [0, 0, 1] and la.count(cmd_topic(p, 3)) == 2
+    assert isinstance(la.latest(TEAM_STATUS_TOPIC), DiagnosticArray)
