@@ -64,16 +64,25 @@ def node_commands(params: MissionParameters, config: Path, overrides: list[str],
     return out
 
 
+def discovery_environment(profile: str) -> dict[str, str]:
+    """Localhost-only discovery. With the UDP-only profile it is the profile's own
+    (SYSTEM_DEFAULT): ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST makes rmw_fastrtps replace the
+    profile's transports by shared memory and UDP, and shared memory is what must not be."""
+    if Path(profile).resolve() == udp_only_profile().resolve():
+        return {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SYSTEM_DEFAULT", "ROS_STATIC_PEERS": ""}
+    return {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+
+
 def run_environment(domain_id: int) -> dict:
     """The nodes' environment: an isolated run on its own domain, localhost-only discovery."""
     env = dict(os.environ)
     env["ROS_DOMAIN_ID"] = str(domain_id)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env.pop("ROS_LOCALHOST_ONLY", None)       # deprecated in Jazzy, warns
     env["PYTHONUNBUFFERED"] = "1"
     # UDP only: a node killed while it holds a Fast DDS shared-memory port can stall the
     # other readers of its topics for good (eProsima/Fast-DDS#5469)
-    env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(udp_only_profile()))
+    profile = env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(udp_only_profile()))
+    env.update(discovery_environment(profile))
     return env
 
 

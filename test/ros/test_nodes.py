@@ -262,6 +262,7 @@ def test_lock_step_holds_a_silent_drone_then_lets_it_rejoin(ctx, paper):
         sim.on_command(1, go(1))
         assert sim.awaiting == {2}
         time.sleep(0.06)
+        assert sim.on_lockstep_timer() is None            # queued commands are let in first
         out = sim.on_lockstep_timer()                     # drone 3 is given up for this round
         status = of_type(out, DiagnosticArray)
         assert [s.level for s in status[0].status] == [DiagnosticStatus.OK] * 2 + [DiagnosticStatus.STALE]
@@ -272,7 +273,7 @@ def test_lock_step_holds_a_silent_drone_then_lets_it_rejoin(ctx, paper):
         out = sim.on_command(1, go(2))                    # the round closes without drone 3
         assert sim.t_ns == 300_000_000 and of_type(out, DiagnosticArray) == []
         np.testing.assert_array_equal(sim.positions[2], start[2])
-        assert sim.held_steps.tolist() == [0, 0, 2]
+        assert sim.held_steps.tolist() == [0, 0, 2] and sim.accepted.tolist() == [3, 3, 1]
         sim.on_command(2, go(2))                          # its controller is back, a round late
         assert not sim.held[2]
         sim.on_command(2, go(4))                          # early: not for the open round
@@ -288,6 +289,29 @@ def test_lock_step_holds_a_silent_drone_then_lets_it_rejoin(ctx, paper):
         sim.destroy_node()
 
 
+def test_commands_queued_when_the_deadline_passes_are_taken_before_anyone_is_held(ctx, paper):
+    """The simulator stalled past a round's deadline with every command already queued:
+    rclpy runs the lock-step timer before those subscriptions, and that tick must not hold
+    the drones whose commands are waiting; only one still missing at the next tick is."""
+    import time
+
+    from angle_coverage_ros.ros.common import command_class, command_message
+    sim = make(SimulatorNode, ctx, "expected_readers:=0", "ros.lockstep_timeout:=0.05")
+    try:
+        sim.open_round()
+        sim.started = True
+        for i in range(3):
+            sim.on_command(i, command_message(np.zeros(2), command_class(paper), 0))
+        time.sleep(0.06)                                  # round 1 overdue, drones 1 and 2
+        assert sim.on_lockstep_timer() is None            # have answered but wait in the queue
+        for i in range(2):
+            sim.on_command(i, command_message(np.zeros(2), command_class(paper), 100_000_000))
+        sim.on_lockstep_timer()
+        assert sim.held.tolist() == [False, False, True] and sim.held_steps.tolist() == [0, 0, 1]
+    finally:
+        sim.destroy_node()
+
+
 def test_the_first_round_waits_for_discovery_even_with_a_short_timeout(ctx, paper):
     import time
     sim = make(SimulatorNode, ctx, "expected_readers:=0", "ros.lockstep_timeout:=0.05")
@@ -297,6 +321,7 @@ def test_the_first_round_waits_for_discovery_even_with_a_short_timeout(ctx, pape
         time.sleep(0.06)
         assert sim.on_lockstep_timer() is None and not sim.held.any()
         sim.round_started -= 10.0                          # 10 s later: held
+        sim.on_lockstep_timer()
         sim.on_lockstep_timer()
         assert sim.held.all() and sim.t_ns == 100_000_000
     finally:
@@ -376,3 +401,59 @@ def test_exact_free_running_importance_node_gives_a_stale_drone_no_part(ctx, pap
         np.testing.assert_allclose(sums[[0, 2]], ref, rtol=1e-12)
     finally:
         imp.destroy_node()
+
+
+def test_the_launcher_ends_on_the_simulators_final_status_without_a_dead_controllers_last_command(
+        tmp_path, paper, paper_importance, monkeypatch):
+    """The launcher's end of a lock-step run: the simulator's final status, every pose and
+    psi stamp, the live controllers' commands as many as the simulator flew and the last
+    round's view. Drone 3's controller was SIGKILLed right after its round-2 command reached
+    the simulator but not the recorder: that command is never waited for."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from nav_msgs.msg import OccupancyGrid
+    from rclpy.serialization import serialize_message
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    from angle_coverage_ros.launcher import mission as L
+    from angle_coverage_ros.launcher.supervisor import Child, node_commands
+    from angle_coverage_ros.ros.common import (MAP_TOPIC, MARKERS_TOPIC, TEAM_STATUS_TOPIC,
+                                                 cmd_topic, command_class, command_message,
+                                                 importance_topic, pose_message, pose_topic,
+                                                 team_status_message)
+    monkeypatch.setattr(L, "FINAL_DRAIN", 0.0)
+    p = paper.replace(duration=0.3)
+    la = L.MissionLauncher(p, default_config(), tmp_path, [], 150, record=False)
+    first, poses = la.topics()
+    la._classes = dict(first + poses)
+    la.children = [Child(name, argv, tmp_path / "x.log")
+                   for name, argv in node_commands(p, default_config(), [])]
+    assert la.children[3].name == "drone3/controller_node"
+    la.children[3].abandoned = True                     # --on-node-death continue
+
+    def put(topic, msg):
+        la.raw.setdefault(topic, []).append((serialize_message(msg), 0.0))
+
+    pos, grid = p.initial_positions_array(), paper_importance.grid
+    for k in range(4):
+        t = k * 100_000_000
+        for i in range(3):
+            put(pose_topic(p, i + 1), pose_message(pos[i], p.altitude, t))
+        put(importance_topic(p), importance_message(paper_importance.psi, grid, t))
+        for i in range(3):
+            if (i == 2 and k >= 2) or (i == 0 and k == 3):
+                continue                 # drone 3: lost and then held; drone 1's: on its way
+            put(cmd_topic(p, i + 1), command_message(np.zeros(2), command_class(p), t))
+    assert not la.finished()                            # no final status yet
+    put(TEAM_STATUS_TOPIC, team_status_message(p, np.array([False, False, True]),
+                                               np.array([0, 0, 1]), 300_000_000, complete=True,
+                                               accepted=np.array([4, 4, 3]), rounds=4))
+    view_map, view_markers = OccupancyGrid(), MarkerArray(markers=[Marker()])
+    view_map.header.stamp = view_markers.markers[0].header.stamp = ns_to_time(300_000_000)
+    assert not la.finished()                            # drone 1's last command, the last view
+    put(cmd_topic(p, 1), command_message(np.zeros(2), command_class(p), 300_000_000))
+    assert not la.finished()                            # the last view
+    put(MAP_TOPIC, view_map)
+    put(MARKERS_TOPIC, view_markers)
+    assert la.finished()
+    assert la.held_steps() == [0, 0, 1] and la.count(cmd_topic(p, 3)) == 2
+    assert isinstance(la.latest(TEAM_STATUS_TOPIC), DiagnosticArray)
