@@ -17,7 +17,7 @@ import rclpy
 from geometry_msgs.msg import Twist
 from rclpy.executors import SingleThreadedExecutor
 
-from angle_coverage_ros.ros.common import STATE_QOS
+from angle_coverage_ros.ros.interface import STATE_QOS
 from support import REPO
 
 PACKAGE = "angle_coverage_ros"

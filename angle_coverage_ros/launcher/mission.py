@@ -57,9 +57,7 @@ class MissionLauncher:
 
         from diagnostic_msgs.msg import DiagnosticArray
 
-        from angle_coverage_ros.ros.common import (DIAGNOSTICS_TOPIC, MAP_TOPIC, MARKERS_TOPIC, OBJECTIVE_TOPIC,
-                                   TEAM_STATUS_TOPIC, cmd_topic, command_class, importance_topic,
-                                   pose_topic)
+        from angle_coverage_ros.ros.interface import DIAGNOSTICS_TOPIC, MAP_TOPIC, MARKERS_TOPIC, OBJECTIVE_TOPIC, TEAM_STATUS_TOPIC, cmd_topic, command_class, importance_topic, pose_topic
         p = self.params
         first = [("/clock", Clock), (importance_topic(p), Float64MultiArray),
                  (OBJECTIVE_TOPIC, Float64), (MAP_TOPIC, OccupancyGrid),
@@ -88,13 +86,13 @@ class MissionLauncher:
         return deserialize_message(self.raw[topic][-1][0], self._classes[topic])
 
     def clock_ns(self) -> int:
-        from angle_coverage_ros.ros.common import time_to_ns
+        from angle_coverage_ros.ros.interface import time_to_ns
         msg = self.latest("/clock")
         return 0 if msg is None else time_to_ns(msg.clock)
 
     def team_status(self) -> dict[str, dict[str, str]]:
         """The simulator's latest /team_status: drone -> {held_steps, mission_complete}."""
-        from angle_coverage_ros.ros.common import TEAM_STATUS_TOPIC, status_values
+        from angle_coverage_ros.ros.interface import TEAM_STATUS_TOPIC, status_values
         msg = self.latest(TEAM_STATUS_TOPIC)
         return {} if msg is None else status_values(msg)
 
@@ -114,7 +112,7 @@ class MissionLauncher:
         """The stamps [ns] of every message received on topic (decoded once each)."""
         from rclpy.serialization import deserialize_message
 
-        from angle_coverage_ros.ros.common import time_to_ns
+        from angle_coverage_ros.ros.interface import time_to_ns
         seen = self._stamps.setdefault(topic, [0, set()])
         raw = self.raw.get(topic, [])
         for data, _ in raw[seen[0]:]:
@@ -136,8 +134,7 @@ class MissionLauncher:
         sent but not yet delivered to the recorder (the simulator may have flown a command that
         the recorder never gets); what only such a node could have sent is not waited for:
         the record then uses the flown velocities, and says which rounds have no psi."""
-        from angle_coverage_ros.ros.common import (MAP_TOPIC, MARKERS_TOPIC, cmd_topic,
-                                                   importance_topic, pose_topic)
+        from angle_coverage_ros.ros.interface import MAP_TOPIC, MARKERS_TOPIC, cmd_topic, importance_topic, pose_topic
         p = self.params
         if p.timing == "free_running":
             return self.clock_ns() >= round(p.duration * 1e9)
@@ -268,7 +265,7 @@ class MissionLauncher:
         return 0
 
     def _progress(self) -> None:
-        from angle_coverage_ros.ros.common import OBJECTIVE_TOPIC
+        from angle_coverage_ros.ros.interface import OBJECTIVE_TOPIC
         last = self.latest(OBJECTIVE_TOPIC)
         j = f"  J/J0 = {last.data / self.info['J0']:.4f}" if last is not None else ""
         self.say(f"[launch] t = {self.clock_ns() * 1e-9:6.1f} / {self.params.duration:g} s{j}  "

@@ -28,16 +28,15 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from diagnostic_msgs.msg import DiagnosticArray
 
+from angle_coverage_ros.analysis.metrics import near_radius
 from angle_coverage_ros.ros.checkpoint import BackgroundCheckpoints, CheckpointError, load_checkpoint, save_checkpoint
 from angle_coverage_ros.control.angle_aware import NominalInput
 from angle_coverage_ros.core.model import importance_model
 from angle_coverage_ros.core.kernels import warm_up
 from angle_coverage_ros.core.parameters import ParameterError
-from angle_coverage_ros.ros.common import (IMPORTANCE_QOS, MAP_TOPIC, MARKERS_TOPIC, OBJECTIVE_TOPIC, STATE_QOS,
-                     STEADY_CLOCK, TEAM_STATUS_TOPIC, coverage_sums_message,
-                     declare_mission_parameters, expected_readers, importance_message,
-                     importance_topic, ns_to_time, pose_topic, read_pose, read_team_status,
-                     readers_matched)
+from angle_coverage_ros.ros.interface import IMPORTANCE_QOS, MAP_TOPIC, MARKERS_TOPIC, OBJECTIVE_TOPIC, STATE_QOS, TEAM_STATUS_TOPIC, coverage_sums_message, importance_message, importance_topic, ns_to_time, pose_topic, read_pose, read_team_status
+from angle_coverage_ros.ros.parameters import declare_mission_parameters, expected_readers
+from angle_coverage_ros.ros.runtime import STEADY_CLOCK, readers_matched
 from angle_coverage_ros.ros.warnings import RateLimitedWarnings
 
 
@@ -228,7 +227,7 @@ class ImportanceNode(Node):
         if self.t_ns is not None and t_ns > self.t_ns and self.positions is not None:
             self.importance.decay(self.positions, (t_ns - self.t_ns) * 1e-9)
         J = self.importance.objective()
-        near = (self.importance.objective_near(positions[0], 2.0 * self.params.sigma)
+        near = (self.importance.objective_near(positions[0], near_radius(self.params.sigma))
                 if len(positions) and np.isfinite(positions[0]).all() else 0.0)
         covering = self.covering if len(positions) == self.params.n else None
         if self.nominal.active:     # from phi before this round's decay, as offline
@@ -289,7 +288,7 @@ class ImportanceNode(Node):
         """Each drone as a sphere and its 2-sigma view circle on the drone plane."""
         arr = MarkerArray()
         z = self.params.altitude
-        r = 2.0 * self.params.sigma
+        r = near_radius(self.params.sigma)
         for i, p in enumerate(positions):
             for kind in (Marker.SPHERE, Marker.LINE_STRIP):
                 m = Marker()
@@ -313,7 +312,7 @@ class ImportanceNode(Node):
 
 
 def main(args=None) -> int:
-    from angle_coverage_ros.ros.common import run_node
+    from angle_coverage_ros.ros.runtime import run_node
     return run_node(lambda: ImportanceNode(), "importance_node", args)
 
 

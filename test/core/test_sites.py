@@ -261,7 +261,7 @@ def test_shipped_sites_are_the_fast_case_but_for_the_map_and_the_start():
 
 
 def test_a_node_reads_a_relative_map_against_its_params_file():
-    from angle_coverage_ros.ros.common import params_file_folder
+    from angle_coverage_ros.ros.parameters import params_file_folder
     argv = ["importance_node", "--ros-args", "--params-file", "config/paper.yaml",
             "--params-file", "config/sites/long_facade.yaml", "-p", "use_sim_time:=true"]
     assert params_file_folder(argv) == str(Path("config/sites").absolute())

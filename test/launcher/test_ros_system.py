@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from angle_coverage_ros.ros.common import view_count
+from angle_coverage_ros.ros.interface import view_count
 from angle_coverage_ros.paths import default_config
 from angle_coverage_ros.sim.mission import run_mission
 from support import assert_report
@@ -225,7 +225,7 @@ class PoseProbe:
         from rclpy.executors import SingleThreadedExecutor
         from std_msgs.msg import Float64
 
-        from angle_coverage_ros.ros.common import STATE_QOS
+        from angle_coverage_ros.ros.interface import STATE_QOS
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx, domain_id=domain)
         self.node = rclpy.create_node(name, context=self.ctx)
@@ -250,7 +250,7 @@ class PoseProbe:
     def send(self, i, xy, t_ns) -> None:
         from geometry_msgs.msg import PoseStamped
 
-        from angle_coverage_ros.ros.common import ns_to_time
+        from angle_coverage_ros.ros.interface import ns_to_time
         msg = PoseStamped()
         msg.header.stamp = ns_to_time(t_ns)
         msg.pose.position.x, msg.pose.position.y = float(xy[0]), float(xy[1])
@@ -543,7 +543,7 @@ def test_a_running_controller_drops_bad_messages_and_keeps_its_state(paper, pape
     from std_msgs.msg import Float64MultiArray
 
     from angle_coverage_ros.control.angle_aware import DroneController
-    from angle_coverage_ros.ros.common import IMPORTANCE_QOS, STATE_QOS, importance_message, team_status_message
+    from angle_coverage_ros.ros.interface import IMPORTANCE_QOS, STATE_QOS, importance_message, team_status_message
 
     domain = 184
     argv = [sys.executable, "-m", "angle_coverage_ros.ros.controller_node", "--ros-args",
@@ -618,7 +618,7 @@ def test_a_running_simulator_drops_non_finite_commands(paper):
     from geometry_msgs.msg import PoseStamped, TwistStamped
     from rclpy.executors import SingleThreadedExecutor
 
-    from angle_coverage_ros.ros.common import STATE_QOS, read_pose
+    from angle_coverage_ros.ros.interface import STATE_QOS, read_pose
 
     domain = 183
     proc = subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.ros.simulator_node",

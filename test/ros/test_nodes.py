@@ -8,7 +8,7 @@ from geometry_msgs.msg import PoseStamped, Twist
 from std_msgs.msg import Float64, Float64MultiArray
 
 from angle_coverage_ros.core.parameters import ParameterError
-from angle_coverage_ros.ros.common import (META, importance_message, ns_to_time, read_importance)
+from angle_coverage_ros.ros.interface import META, importance_message, ns_to_time, read_importance
 from angle_coverage_ros.ros.controller_node import ControllerNode
 from angle_coverage_ros.ros.importance_node import ImportanceNode
 from angle_coverage_ros.ros.simulator_node import SimulatorNode
@@ -75,7 +75,7 @@ def test_lock_step_round_trip_reproduces_the_offline_mission(ctx, paper, model, 
             for i, msg in enumerate(cmds[:-1]):
                 assert sim.on_command(i, msg) is None  # waits for the last drone
             out = sim.on_command(paper.n - 1, cmds[-1])
-            np.testing.assert_array_equal(sim.positions, offline.positions[k + 1])
+            np.testing.assert_array_equal(sim.rounds.positions, offline.positions[k + 1])
         np.testing.assert_allclose(J, offline.J, rtol=1e-12)
     finally:
         for n in [sim, imp, *ctrls]:
@@ -118,7 +118,7 @@ def test_bad_inputs_are_dropped_and_state_kept(ctx, paper, paper_importance):
 
 
 def test_bad_coverage_sums_are_dropped_and_state_kept(ctx, paper):
-    from angle_coverage_ros.ros.common import coverage_sums_message, read_coverage_sums
+    from angle_coverage_ros.ros.interface import coverage_sums_message, read_coverage_sums
     c = make(ControllerNode, ctx, "drone_id:=2", "expected_readers:=0", "coverage.model:=exact")
     try:
         sums = np.array([[3.0, 0.1, -0.2, 1.0], [2.0, 0.3, 0.1, 0.5], [1.0, 0.0, 0.0, 0.2]])
@@ -204,11 +204,11 @@ def test_free_running_simulator_holds_a_drone_whose_commands_stop(ctx, paper):
         cmd.linear.x = 0.5
         sim.on_command(0, cmd)                                # drone 1 flies, 2 and 3 never do
         sim.on_free_timer()
-        np.testing.assert_allclose(sim.positions[0], start[0] + [0.05, 0.0])
-        np.testing.assert_array_equal(sim.positions[1:], start[1:])
+        np.testing.assert_allclose(sim.rounds.positions[0], start[0] + [0.05, 0.0])
+        np.testing.assert_array_equal(sim.rounds.positions[1:], start[1:])
         sim.command_time[0] -= paper.command_timeout + 0.01   # drone 1's command goes stale
         sim.on_free_timer()
-        np.testing.assert_allclose(sim.positions[0], start[0] + [0.05, 0.0])
+        np.testing.assert_allclose(sim.rounds.positions[0], start[0] + [0.05, 0.0])
     finally:
         for n in [sim, *ctrls]:
             n.destroy_node()
@@ -228,9 +228,9 @@ def test_twist_stamped_commands_carry_and_are_checked_by_time(ctx, paper, paper_
         late = TwistStamped()
         late.header.stamp = ns_to_time(10**8)           # answers a round that is not open
         sim.on_command(0, late)
-        assert 0 in sim.awaiting
+        assert 0 in sim.rounds.awaiting
         sim.on_command(0, cmd)
-        assert 0 not in sim.awaiting
+        assert 0 not in sim.rounds.awaiting
     finally:
         sim.destroy_node()
         c.destroy_node()
@@ -244,7 +244,7 @@ def test_lock_step_holds_a_silent_drone_then_lets_it_rejoin(ctx, paper):
 
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
-    from angle_coverage_ros.ros.common import command_class, command_message, read_team_status
+    from angle_coverage_ros.ros.interface import command_class, command_message, read_team_status
 
     def go(k):                                            # a command answering round k
         return command_message(np.array([0.5, 0.0]), command_class(paper), k * 100_000_000)
@@ -252,39 +252,39 @@ def test_lock_step_holds_a_silent_drone_then_lets_it_rejoin(ctx, paper):
     sim = make(SimulatorNode, ctx, "expected_readers:=0", "ros.lockstep_timeout:=0.05")
     try:
         out = sim.open_round()
-        sim.started = True                                # as on_lockstep_timer does
+        sim.rounds.started = True                                # as on_lockstep_timer does
         status = of_type(out, DiagnosticArray)
         assert len(status) == 1 and read_team_status(status[0], paper).all()
         for i in range(3):
             sim.on_command(i, go(0))
-        start = sim.positions.copy()                      # at t = 0.1
+        start = sim.rounds.positions.copy()                      # at t = 0.1
         sim.on_command(0, go(1))
         sim.on_command(1, go(1))
-        assert sim.awaiting == {2}
+        assert sim.rounds.awaiting == {2}
         time.sleep(0.06)
         assert sim.on_lockstep_timer() is None            # queued commands are let in first
         out = sim.on_lockstep_timer()                     # drone 3 is given up for this round
         status = of_type(out, DiagnosticArray)
         assert [s.level for s in status[0].status] == [DiagnosticStatus.OK] * 2 + [DiagnosticStatus.STALE]
-        assert sim.awaiting == {0, 1} and sim.t_ns == 200_000_000
-        np.testing.assert_allclose(sim.positions[:2], start[:2] + [0.05, 0.0])
-        np.testing.assert_array_equal(sim.positions[2], start[2])
+        assert sim.rounds.awaiting == {0, 1} and sim.rounds.t_ns == 200_000_000
+        np.testing.assert_allclose(sim.rounds.positions[:2], start[:2] + [0.05, 0.0])
+        np.testing.assert_array_equal(sim.rounds.positions[2], start[2])
         sim.on_command(0, go(2))
         out = sim.on_command(1, go(2))                    # the round closes without drone 3
-        assert sim.t_ns == 300_000_000 and of_type(out, DiagnosticArray) == []
-        np.testing.assert_array_equal(sim.positions[2], start[2])
-        assert sim.held_steps.tolist() == [0, 0, 2] and sim.accepted.tolist() == [3, 3, 1]
+        assert sim.rounds.t_ns == 300_000_000 and of_type(out, DiagnosticArray) == []
+        np.testing.assert_array_equal(sim.rounds.positions[2], start[2])
+        assert sim.rounds.held_steps.tolist() == [0, 0, 2] and sim.rounds.accepted.tolist() == [3, 3, 1]
         sim.on_command(2, go(2))                          # its controller is back, a round late
-        assert not sim.held[2]
+        assert not sim.rounds.held[2]
         sim.on_command(2, go(4))                          # early: not for the open round
         sim.on_command(0, go(3))
         out = sim.on_command(1, go(3))
         assert read_team_status(of_type(out, DiagnosticArray)[0], paper).all()
-        assert sim.awaiting == {0, 1, 2}                  # waited for again
-        np.testing.assert_array_equal(sim.positions[2], start[2])   # its late command was not flown
+        assert sim.rounds.awaiting == {0, 1, 2}                  # waited for again
+        np.testing.assert_array_equal(sim.rounds.positions[2], start[2])   # its late command was not flown
         for i in range(3):
             sim.on_command(i, go(4))
-        np.testing.assert_allclose(sim.positions[2], start[2] + [0.05, 0.0])
+        np.testing.assert_allclose(sim.rounds.positions[2], start[2] + [0.05, 0.0])
     finally:
         sim.destroy_node()
 
@@ -295,11 +295,11 @@ def test_commands_queued_when_the_deadline_passes_are_taken_before_anyone_is_hel
     the drones whose commands are waiting; only one still missing at the next tick is."""
     import time
 
-    from angle_coverage_ros.ros.common import command_class, command_message
+    from angle_coverage_ros.ros.interface import command_class, command_message
     sim = make(SimulatorNode, ctx, "expected_readers:=0", "ros.lockstep_timeout:=0.05")
     try:
         sim.open_round()
-        sim.started = True
+        sim.rounds.started = True
         for i in range(3):
             sim.on_command(i, command_message(np.zeros(2), command_class(paper), 0))
         time.sleep(0.06)                                  # round 1 overdue, drones 1 and 2
@@ -307,7 +307,7 @@ def test_commands_queued_when_the_deadline_passes_are_taken_before_anyone_is_hel
         for i in range(2):
             sim.on_command(i, command_message(np.zeros(2), command_class(paper), 100_000_000))
         sim.on_lockstep_timer()
-        assert sim.held.tolist() == [False, False, True] and sim.held_steps.tolist() == [0, 0, 1]
+        assert sim.rounds.held.tolist() == [False, False, True] and sim.rounds.held_steps.tolist() == [0, 0, 1]
     finally:
         sim.destroy_node()
 
@@ -317,13 +317,13 @@ def test_the_first_round_waits_for_discovery_even_with_a_short_timeout(ctx, pape
     sim = make(SimulatorNode, ctx, "expected_readers:=0", "ros.lockstep_timeout:=0.05")
     try:
         sim.open_round()
-        sim.started = True
+        sim.rounds.started = True
         time.sleep(0.06)
-        assert sim.on_lockstep_timer() is None and not sim.held.any()
-        sim.round_started -= 10.0                          # 10 s later: held
+        assert sim.on_lockstep_timer() is None and not sim.rounds.held.any()
+        sim.rounds.round_started -= 10.0                          # 10 s later: held
         sim.on_lockstep_timer()
         sim.on_lockstep_timer()
-        assert sim.held.all() and sim.t_ns == 100_000_000
+        assert sim.rounds.held.all() and sim.rounds.t_ns == 100_000_000
     finally:
         sim.destroy_node()
 
@@ -332,7 +332,7 @@ def test_controller_takes_over_the_squares_of_a_held_drone(ctx, paper, paper_imp
     from diagnostic_msgs.msg import DiagnosticArray
 
     from angle_coverage_ros.control.angle_aware import DroneController
-    from angle_coverage_ros.ros.common import pose_message, team_status_message
+    from angle_coverage_ros.ros.interface import pose_message, team_status_message
     c = make(ControllerNode, ctx, "drone_id:=1", "expected_readers:=0")
     try:
         held = np.array([False, True, False])
@@ -365,8 +365,7 @@ def test_exact_importance_node_leaves_a_held_drone_out_of_the_partition(ctx, pap
     """coverage.model exact: after /team_status marks drone 2 held, the sums sent for drones
     1 and 3 are over the partition between them; drone 2 still gets its own row."""
     from angle_coverage_ros.core.exact import ExactImportance
-    from angle_coverage_ros.ros.common import (pose_message, read_coverage_sums,
-                                                 team_status_message)
+    from angle_coverage_ros.ros.interface import pose_message, read_coverage_sums, team_status_message
     imp = make(ImportanceNode, ctx, "expected_readers:=0", "coverage.model:=exact")
     try:
         pos = np.array([[0.0, 0.0], [0.45, 0.1], [-0.5, 0.4]])
@@ -388,7 +387,7 @@ def test_exact_importance_node_leaves_a_held_drone_out_of_the_partition(ctx, pap
 
 def test_exact_free_running_importance_node_gives_a_stale_drone_no_part(ctx, paper, tmp_path):
     from angle_coverage_ros.core.exact import ExactImportance
-    from angle_coverage_ros.ros.common import pose_message, read_coverage_sums
+    from angle_coverage_ros.ros.interface import pose_message, read_coverage_sums
     imp = make(ImportanceNode, ctx, "coverage.model:=exact", "ros.timing:=free_running")
     try:
         now = imp.get_clock().now().nanoseconds
@@ -416,10 +415,7 @@ def test_the_launcher_ends_on_the_simulators_final_status_without_a_dead_control
 
     from angle_coverage_ros.launcher import mission as L
     from angle_coverage_ros.launcher.supervisor import Child, node_commands
-    from angle_coverage_ros.ros.common import (MAP_TOPIC, MARKERS_TOPIC, TEAM_STATUS_TOPIC,
-                                                 cmd_topic, command_class, command_message,
-                                                 importance_topic, pose_message, pose_topic,
-                                                 team_status_message)
+    from angle_coverage_ros.ros.interface import MAP_TOPIC, MARKERS_TOPIC, TEAM_STATUS_TOPIC, cmd_topic, command_class, command_message, importance_topic, pose_message, pose_topic, team_status_message
     monkeypatch.setattr(L, "FINAL_DRAIN", 0.0)
     p = paper.replace(duration=0.3)
     la = L.MissionLauncher(p, default_config(), tmp_path, [], 150, record=False)

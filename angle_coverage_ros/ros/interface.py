@@ -1,24 +1,20 @@
-"""What the three nodes share: parameters, QoS, topic names and message conversions."""
+"""The graph's contract in one place: topic names, QoS, message layouts and the conversions
+between messages and arrays that every node and the launcher use."""
 from __future__ import annotations
 
 import array
 import math
-import os
-import sys
-from typing import Callable
 
 import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
-from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from angle_coverage_ros.core.field import SquareGrid
-from angle_coverage_ros.core.parameters import SPECS, MissionParameters, ParameterError, parameters_from_mapping
+from angle_coverage_ros.core.parameters import MissionParameters
+
 
 # psi: a late subscriber must get the latest grid at once (transient local); more are kept so
 # that a slow reader such as a recorder misses none of a lock-step run, not even the burst of
@@ -30,59 +26,50 @@ from angle_coverage_ros.core.parameters import SPECS, MissionParameters, Paramet
 IMPORTANCE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                             reliability=ReliabilityPolicy.RELIABLE,
                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
 # poses, commands and J: every message of a lock-step round must arrive, also at a reader
 # whose match the writer completes a moment after the reader's (discovery is not symmetric).
 STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
-# For timers that must run while sim time stands still (lock-step start-up, watchdogs).
-STEADY_CLOCK = Clock(clock_type=ClockType.STEADY_TIME)
 
 IMPORTANCE_TOPIC = "/importance"
+
+
 OBJECTIVE_TOPIC = "/objective"
+
+
 MAP_TOPIC = "/importance_map"
+
+
 MARKERS_TOPIC = "/drone_markers"
+
+
 # which drones are flown by a live controller (simulator) and each controller's QP health
 TEAM_STATUS_TOPIC = "/team_status"
+
+
 DIAGNOSTICS_TOPIC = "/diagnostics"
+
+
 # coverage.model exact: phi (1.5e7 cells) stays in the importance node, which publishes
 # each drone's sums of (5) instead
 COVERAGE_SUMS_TOPIC = "/coverage_sums"
 
+
 # Layout of the importance message: data[:META] is a header (the multi-array's padding,
 # data_offset = META): stamp [s], x0, y0, cell [m]; then psi row-major over (x, y).
 META = 4
+
+
 # Layout of the coverage sums: header stamp [s], J, J_near (of drone 1); then per drone
 # (sum h phi, sum dx h phi, sum dy h phi, sum h^2 phi) over its cell V_i.
 SUMS_META = 3
+
+
 SUM_LABELS = ("h_phi", "dx_h_phi", "dy_h_phi", "h2_phi")
-
-NODE_PARAMETERS = {
-    "drone_id": "controller_node: which drone this controller flies, 1..n",
-    "expected_readers": "lock_step: a node publishes its first message only once each of its "
-                        "topics has this many matched readers (default: the nodes of the "
-                        "graph itself; a recorder adds one; 0: do not wait)",
-}
-
-
-def expected_readers(node: Node, default: int) -> int:
-    """The expected_readers parameter (declared here), refusing anything but an int >= 0."""
-    node.declare_parameter("expected_readers", None, ParameterDescriptor(
-        name="expected_readers", description=NODE_PARAMETERS["expected_readers"],
-        dynamic_typing=True))
-    v = node.get_parameter("expected_readers").value
-    if v is None:
-        return default
-    if not isinstance(v, int) or isinstance(v, bool) or v < 0:
-        raise ParameterError("expected_readers", v, "must be an integer >= 0")
-    return v
-
-
-def readers_matched(publishers, expected: int) -> bool:
-    """Every publisher sees `expected` readers. Checked on the writer's side: a reader can
-    match a writer before the writer matches it, and what is published in between is lost."""
-    return all(p.get_subscription_count() >= expected for p in publishers)
 
 
 def view_count(p: MissionParameters) -> int:
@@ -104,47 +91,6 @@ def ns_to_time(t_ns: int) -> Time:
 
 def time_to_ns(t: Time) -> int:
     return int(t.sec) * 1_000_000_000 + int(t.nanosec)
-
-
-def declare_mission_parameters(node: Node, extra: dict[str, str] | None = None) -> MissionParameters:
-    """Declare every mission parameter (with its description) and build the validated
-    parameters; a bad, missing or unknown one raises ParameterError naming it."""
-    values = {}
-    for s in SPECS:
-        desc = ParameterDescriptor(name=s.key, description=s.description, dynamic_typing=True)
-        v = node.declare_parameter(s.key, None, desc).value
-        if v is not None:
-            values[s.key] = list(v) if not isinstance(v, (str, int, float, bool)) else v
-    for key, text in (extra or {}).items():
-        node.declare_parameter(key, None, ParameterDescriptor(name=key, description=text,
-                                                              dynamic_typing=True))
-    known = {s.key for s in SPECS} | set(extra or {}) | set(NODE_PARAMETERS)
-    for key, param in getattr(node, "_parameter_overrides", {}).items():
-        if key not in known and key not in ("use_sim_time", "start_type_description_service") \
-                and not key.startswith("qos_overrides."):
-            raise ParameterError(key, param.value, "unknown parameter; known: "
-                                 + ", ".join(s.key for s in SPECS))
-    v = values.get("target.importance_map")
-    if isinstance(v, str) and v and not os.path.isabs(v):
-        folder = params_file_folder(sys.argv)
-        if folder is not None:
-            values["target.importance_map"] = os.path.normpath(os.path.join(folder, v))
-    return parameters_from_mapping(values, extra_keys=frozenset(NODE_PARAMETERS))
-
-
-def params_file_folder(argv: list[str]) -> str | None:
-    """The folder of the last --params-file of argv's ROS arguments (None if none): a
-    relative target.importance_map means that file's folder, as for the offline simulator."""
-    folder = None
-    for k, a in enumerate(argv[:-1]):
-        if a == "--params-file":
-            folder = os.path.dirname(os.path.abspath(argv[k + 1]))
-    return folder
-
-
-def node_parameter(node: Node, key: str, default):
-    v = node.get_parameter(key).value
-    return default if v is None else v
 
 
 def importance_topic(p: MissionParameters) -> str:
@@ -339,65 +285,3 @@ def controller_health_message(name: str, fallbacks: int, reason: str, t_ns: int)
     st.values = [KeyValue(key="qp_fallbacks", value=str(int(fallbacks)))]
     msg.status.append(st)
     return msg
-
-
-def run_node(factory: Callable[[], Node], name: str, args=None) -> int:
-    """rclpy.init, build the node, spin until shutdown; a bad parameter exits with 2.
-
-    SIGINT at any moment (even while the node starts) ends it with 0; once it has arrived,
-    further ones are ignored so that the teardown (the importance node's shutdown
-    checkpoint) runs to the end."""
-    import signal
-
-    import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    interrupted = []
-
-    def on_sigint(signum, frame):
-        interrupted.append(signum)
-        raise KeyboardInterrupt
-
-    signal.signal(signal.SIGINT, on_sigint)     # from here on: KeyboardInterrupt, remembered
-    node = None
-    try:
-        rclpy.init(args=args)
-        try:
-            node = factory()
-        except ParameterError as e:
-            print(f"{name}: {e}", file=sys.stderr, flush=True)
-            return 2
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        profile_dir = os.environ.get("ANGLE_COVERAGE_PROFILE_DIR")
-        profiler = None
-        if profile_dir:  # where a node's time goes, for the launcher benchmark
-            import cProfile
-            profiler = cProfile.Profile()
-            profiler.enable()
-        try:
-            # a bounded wait: SIGINT may be delivered to any thread (DDS's, numba's), and
-            # Python runs its handler only when the main thread comes back from rcl_wait
-            while rclpy.ok() and not interrupted:
-                executor.spin_once(timeout_sec=0.2)
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
-        except RuntimeError:
-            # SIGINT raised inside rclpy's message conversion reaches here as pybind11's
-            # "Unable to convert call argument", or rclpy fails to take a message while the
-            # context shuts down: the end of the run, not an error of the node
-            if rclpy.ok() and not interrupted:
-                raise
-        finally:
-            if profiler is not None:
-                profiler.disable()
-                qualified = (node.get_namespace().strip("/") + "_" + node.get_name()).strip("_")
-                profiler.dump_stats(os.path.join(profile_dir, qualified + ".prof"))
-        return getattr(node, "exit_code", 0)
-    except KeyboardInterrupt:
-        return 0
-    finally:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()

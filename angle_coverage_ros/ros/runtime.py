@@ -1,0 +1,83 @@
+"""How a node process runs: start-up, waiting for its readers, spinning, SIGINT and exit codes."""
+from __future__ import annotations
+
+import os
+import sys
+from typing import Callable
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+
+from angle_coverage_ros.core.parameters import ParameterError
+
+
+# For timers that must run while sim time stands still (lock-step start-up, watchdogs).
+STEADY_CLOCK = Clock(clock_type=ClockType.STEADY_TIME)
+
+
+def readers_matched(publishers, expected: int) -> bool:
+    """Every publisher sees `expected` readers. Checked on the writer's side: a reader can
+    match a writer before the writer matches it, and what is published in between is lost."""
+    return all(p.get_subscription_count() >= expected for p in publishers)
+
+
+def run_node(factory: Callable[[], Node], name: str, args=None) -> int:
+    """rclpy.init, build the node, spin until shutdown; a bad parameter exits with 2.
+
+    SIGINT at any moment (even while the node starts) ends it with 0; once it has arrived,
+    further ones are ignored so that the teardown (the importance node's shutdown
+    checkpoint) runs to the end."""
+    import signal
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    interrupted = []
+
+    def on_sigint(signum, frame):
+        interrupted.append(signum)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, on_sigint)     # from here on: KeyboardInterrupt, remembered
+    node = None
+    try:
+        rclpy.init(args=args)
+        try:
+            node = factory()
+        except ParameterError as e:
+            print(f"{name}: {e}", file=sys.stderr, flush=True)
+            return 2
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        profile_dir = os.environ.get("ANGLE_COVERAGE_PROFILE_DIR")
+        profiler = None
+        if profile_dir:  # where a node's time goes, for the launcher benchmark
+            import cProfile
+            profiler = cProfile.Profile()
+            profiler.enable()
+        try:
+            # a bounded wait: SIGINT may be delivered to any thread (DDS's, numba's), and
+            # Python runs its handler only when the main thread comes back from rcl_wait
+            while rclpy.ok() and not interrupted:
+                executor.spin_once(timeout_sec=0.2)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        except RuntimeError:
+            # SIGINT raised inside rclpy's message conversion reaches here as pybind11's
+            # "Unable to convert call argument", or rclpy fails to take a message while the
+            # context shuts down: the end of the run, not an error of the node
+            if rclpy.ok() and not interrupted:
+                raise
+        finally:
+            if profiler is not None:
+                profiler.disable()
+                qualified = (node.get_namespace().strip("/") + "_" + node.get_name()).strip("_")
+                profiler.dump_stats(os.path.join(profile_dir, qualified + ".prof"))
+        return getattr(node, "exit_code", 0)
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
