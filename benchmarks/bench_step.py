@@ -5,7 +5,7 @@ and the fast controller's step (config/fast.yaml, the nominal input) beside the 
 
 A step is the partition + xi + QP for every drone plus the importance update. The
 straightforward step is numpy over the whole grid with CVXOPT through qpsolvers, as the
-paper describes its implementation (core/reference.py). Both are measured in this run on
+paper describes its implementation (analysis/reference.py). Both are measured in this run on
 the same psi and positions, taken from the paper's mission at t = 10 s. Also timed: each QP
 back end on the same problems, and the compression (6) of the paper's 1.5e7 cells.
 """

@@ -157,7 +157,7 @@ def read_importance(msg: Float64MultiArray, grid: SquareGrid) -> tuple[np.ndarra
 
 def sums_width(p: MissionParameters) -> int:
     """Values per drone on /coverage_sums: the four sums of (5), and with a nominal input
-    the drone's three nominal moments (mass, mass x, mass y; core/controller.py)."""
+    the drone's three nominal moments (mass, mass x, mass y; control/angle_aware.py)."""
     return 4 if p.nominal == "none" else 7
 
 
