@@ -98,7 +98,7 @@ def test_no_import_circles():
 
 def test_the_model_and_the_layers_above_it_never_import_rclpy():
     for name, f in modules().items():
-        if rank(name or "core") <= 3 or name.startswith("experiments"):
+        if not name.startswith(("ros", "launcher")):
             assert not any(i.split(".")[0] == "rclpy" for i in imports(f)), f
 
 

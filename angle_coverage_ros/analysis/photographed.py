@@ -17,14 +17,13 @@ import numpy as np
 
 from angle_coverage_ros.core.exact import ExactImportance
 from angle_coverage_ros.core.kernels import count_at_most, count_at_most_per_point
-from angle_coverage_ros.core.parameters import MissionParameters
+from angle_coverage_ros.core.parameters import MissionParameters, load_importance_map
 
 PHOTOGRAPHED = 0.1     # phi_j <= 0.1: photographed well enough from that angle
 
 
 def exact_along(params: MissionParameters, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(J_phi, C) at every row of positions (steps, n, 2): row 0 at t = 0, row k after k steps."""
-    from angle_coverage_ros.core.parameters import load_importance_map
     exact = ExactImportance(params)
     w = load_importance_map(params)
     if w is not None:

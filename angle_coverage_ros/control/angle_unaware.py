@@ -15,7 +15,7 @@ import numpy as np
 from angle_coverage_ros.control.angle_aware import DroneController
 from angle_coverage_ros.core.field import SquareGrid, VirtualField
 from angle_coverage_ros.core.importance import ImportanceGrid
-from angle_coverage_ros.core.parameters import MissionParameters, cell_count
+from angle_coverage_ros.core.parameters import MissionParameters, cell_count, load_importance_map
 
 
 def ground_plane_importance(p: MissionParameters) -> tuple[ImportanceGrid, float]:
@@ -24,7 +24,6 @@ def ground_plane_importance(p: MissionParameters) -> tuple[ImportanceGrid, float
     (x0, x1), (y0, y1) = p.target_x_range, p.target_y_range
     grid = SquareGrid(x0, y0, p.target_cell_xy, cell_count(x0, x1, p.target_cell_xy),
                       cell_count(y0, y1, p.target_cell_xy))
-    from angle_coverage_ros.core.parameters import load_importance_map
     w = load_importance_map(p)
     psi = np.full(grid.shape, p.initial_importance) if w is None else p.initial_importance * w
     weight = field.m / grid.l

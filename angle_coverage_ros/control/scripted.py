@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from angle_coverage_ros.core.field import VirtualField
-from angle_coverage_ros.core.parameters import MissionParameters
+from angle_coverage_ros.core.parameters import MissionParameters, load_importance_map
 from angle_coverage_ros.core.qp import QPResult
 
 
@@ -25,7 +25,6 @@ def monitoring_box(p: MissionParameters) -> tuple[float, float, float, float]:
     importance map, of the cells whose weight is positive (what a survey planner would
     cover). zeta = (x, y) - offset, so per axis the box is the points' range minus the
     offsets' range."""
-    from angle_coverage_ros.core.parameters import load_importance_map
     field = VirtualField.from_parameters(p)
     off = field.view_offsets().reshape(-1, 2)
     xs, ys = field.xs, field.ys

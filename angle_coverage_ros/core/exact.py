@@ -16,8 +16,9 @@ import numpy as np
 
 from angle_coverage_ros.core.field import SquareGrid, VirtualField, compress_importance
 from angle_coverage_ros.core.blocks import Blocks, covering_mask, cutoff_radius
-from angle_coverage_ros.core.kernels import exact_block_mass, exact_cell_moments, exact_pass, exact_sum_within
-from angle_coverage_ros.core.parameters import MissionParameters
+from angle_coverage_ros.core.kernels import (exact_block_mass, exact_cell_moments, exact_pass,
+                                             exact_sum_within)
+from angle_coverage_ros.core.parameters import MissionParameters, load_importance_map
 
 H_EXACT = 1e-6
 
@@ -39,7 +40,6 @@ class ExactImportance:
         self.offsets = np.ascontiguousarray(field.view_offsets().reshape(-1, 2))
         self.shape = (len(self.offsets), len(field.xs), len(field.ys))
         if phi is None:
-            from angle_coverage_ros.core.parameters import load_importance_map
             w = load_importance_map(params)
             if w is None:
                 self.phi = np.full(self.shape, float(params.initial_importance))

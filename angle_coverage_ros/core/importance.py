@@ -5,10 +5,12 @@ import math
 
 import numpy as np
 
-from angle_coverage_ros.core.field import SquareGrid, VirtualField, compress_importance, compress_target_map
-from angle_coverage_ros.core.kernels import accumulate_hmax, block_sums, cell_moments, partition_window_sums
+from angle_coverage_ros.core.field import (SquareGrid, VirtualField, compress_importance,
+                                           compress_target_map)
+from angle_coverage_ros.core.kernels import (accumulate_hmax, block_sums, cell_moments,
+                                             partition_window_sums)
 from angle_coverage_ros.core.blocks import Blocks, covering_mask, cutoff_radius
-from angle_coverage_ros.core.parameters import MissionParameters
+from angle_coverage_ros.core.parameters import MissionParameters, load_importance_map
 
 
 class ImportanceGrid:
@@ -32,7 +34,6 @@ class ImportanceGrid:
         """Compress phi(t0) onto the grid; also return facts about the compression.
         With target.importance_map, phi_j(t0) = initial_importance w(x_j, y_j) and
         cells_outside counts the cells of positive weight seen only from outside P."""
-        from angle_coverage_ros.core.parameters import load_importance_map
         field, grid = VirtualField.from_parameters(p), SquareGrid.from_parameters(p)
         w = load_importance_map(p)
         if w is None:

@@ -28,7 +28,8 @@ from angle_coverage_ros.analysis.sampled import exposure_bound, sampled_exact_al
 from angle_coverage_ros.core.parameters import load_importance_map
 from angle_coverage_ros.experiments.compare import coverage_diff, paper_variant
 from angle_coverage_ros.report import fig_ensemble_J
-from angle_coverage_ros.analysis.metrics import first_time, pair_distances, time_to_fraction, wall_distances
+from angle_coverage_ros.analysis.metrics import (first_time, pair_distances, time_to_fraction,
+                                                 wall_distances)
 from angle_coverage_ros.sim.mission import run_mission
 
 SPACINGS = tuple(float(s) for s in np.round(np.linspace(0.10, 0.22, 5), 6))

@@ -16,7 +16,8 @@ import random
 import sys
 from pathlib import Path
 
-from angle_coverage_ros.core.parameters import MODELS, TIMING_MODES, ParameterError, load_parameters
+from angle_coverage_ros.core.parameters import (MODELS, TIMING_MODES, ParameterError,
+                                                load_parameters)
 from angle_coverage_ros.launcher.mission import MissionLauncher
 from angle_coverage_ros.launcher.supervisor import NODE_DEATH_POLICIES
 from angle_coverage_ros.paths import default_config

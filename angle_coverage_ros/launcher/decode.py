@@ -43,7 +43,10 @@ class RunDecoder:
         self.raw, self._classes = raw, classes
         from rclpy.serialization import deserialize_message
 
-        from angle_coverage_ros.ros.interface import COVERAGE_SUMS_TOPIC, IMPORTANCE_TOPIC, OBJECTIVE_TOPIC, read_command, read_coverage_sums, read_importance, read_pose, sums_width, time_to_ns
+        from angle_coverage_ros.ros.interface import (COVERAGE_SUMS_TOPIC, IMPORTANCE_TOPIC,
+                                                      OBJECTIVE_TOPIC, read_command,
+                                                      read_coverage_sums, read_importance,
+                                                      read_pose, sums_width, time_to_ns)
         d = self.data = Collected()
         for topic, cls in self._classes.items():
             for data, wall in self.raw.get(topic, []):

@@ -57,7 +57,10 @@ class MissionLauncher:
 
         from diagnostic_msgs.msg import DiagnosticArray
 
-        from angle_coverage_ros.ros.interface import DIAGNOSTICS_TOPIC, MAP_TOPIC, MARKERS_TOPIC, OBJECTIVE_TOPIC, TEAM_STATUS_TOPIC, cmd_topic, command_class, importance_topic, pose_topic
+        from angle_coverage_ros.ros.interface import (DIAGNOSTICS_TOPIC, MAP_TOPIC, MARKERS_TOPIC,
+                                                      OBJECTIVE_TOPIC, TEAM_STATUS_TOPIC,
+                                                      cmd_topic, command_class, importance_topic,
+                                                      pose_topic)
         p = self.params
         first = [("/clock", Clock), (importance_topic(p), Float64MultiArray),
                  (OBJECTIVE_TOPIC, Float64), (MAP_TOPIC, OccupancyGrid),
@@ -134,7 +137,8 @@ class MissionLauncher:
         sent but not yet delivered to the recorder (the simulator may have flown a command that
         the recorder never gets); what only such a node could have sent is not waited for:
         the record then uses the flown velocities, and says which rounds have no psi."""
-        from angle_coverage_ros.ros.interface import MAP_TOPIC, MARKERS_TOPIC, cmd_topic, importance_topic, pose_topic
+        from angle_coverage_ros.ros.interface import (MAP_TOPIC, MARKERS_TOPIC, cmd_topic,
+                                                      importance_topic, pose_topic)
         p = self.params
         if p.timing == "free_running":
             return self.clock_ns() >= round(p.duration * 1e9)

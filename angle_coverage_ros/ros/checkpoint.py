@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from angle_coverage_ros.core.parameters import MissionParameters
+from angle_coverage_ros.core.parameters import MissionParameters, load_importance_map
 
 FORMAT = "angle_coverage_ros.checkpoint.v1"
 # what psi depends on: a checkpoint from a run that differs in any of these is another mission's
@@ -34,7 +34,6 @@ def fingerprint(p: MissionParameters) -> str:
     values = p.to_dict()
     keyed = {k: values[k] for k in FIELD_KEYS}
     if p.importance_map:    # the map's contents, not its path; a uniform site keeps its print
-        from angle_coverage_ros.core.parameters import load_importance_map
         keyed["target.importance_map"] = _checksum(load_importance_map(p))
     return hashlib.sha256(json.dumps(keyed, sort_keys=True).encode()).hexdigest()
 

@@ -24,8 +24,14 @@ from angle_coverage_ros.core.coverage import CoverageScale
 from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.kernels import warm_up
 from angle_coverage_ros.core.parameters import ParameterError
-from angle_coverage_ros.ros.interface import COVERAGE_SUMS_TOPIC, DIAGNOSTICS_TOPIC, IMPORTANCE_QOS, IMPORTANCE_TOPIC, STATE_QOS, TEAM_STATUS_TOPIC, command_class, command_message, controller_health_message, pose_topic, read_coverage_sums, read_importance, read_pose, read_team_status, sums_width
-from angle_coverage_ros.ros.parameters import declare_mission_parameters, expected_readers, node_parameter
+from angle_coverage_ros.ros.interface import (COVERAGE_SUMS_TOPIC, DIAGNOSTICS_TOPIC,
+                                              IMPORTANCE_QOS, IMPORTANCE_TOPIC, STATE_QOS,
+                                              TEAM_STATUS_TOPIC, command_class, command_message,
+                                              controller_health_message, pose_topic,
+                                              read_coverage_sums, read_importance, read_pose,
+                                              read_team_status, sums_width)
+from angle_coverage_ros.ros.parameters import (declare_mission_parameters, expected_readers,
+                                               node_parameter)
 from angle_coverage_ros.ros.runtime import STEADY_CLOCK, readers_matched
 from angle_coverage_ros.ros.warnings import RateLimitedWarnings
 

@@ -29,12 +29,17 @@ from visualization_msgs.msg import Marker, MarkerArray
 from diagnostic_msgs.msg import DiagnosticArray
 
 from angle_coverage_ros.analysis.metrics import near_radius
-from angle_coverage_ros.ros.checkpoint import BackgroundCheckpoints, CheckpointError, load_checkpoint, save_checkpoint
+from angle_coverage_ros.ros.checkpoint import (BackgroundCheckpoints, CheckpointError,
+                                               load_checkpoint, save_checkpoint)
 from angle_coverage_ros.control.angle_aware import NominalInput
 from angle_coverage_ros.core.model import importance_model
 from angle_coverage_ros.core.kernels import warm_up
 from angle_coverage_ros.core.parameters import ParameterError
-from angle_coverage_ros.ros.interface import IMPORTANCE_QOS, MAP_TOPIC, MARKERS_TOPIC, OBJECTIVE_TOPIC, STATE_QOS, TEAM_STATUS_TOPIC, coverage_sums_message, importance_message, importance_topic, ns_to_time, pose_topic, read_pose, read_team_status
+from angle_coverage_ros.ros.interface import (IMPORTANCE_QOS, MAP_TOPIC, MARKERS_TOPIC,
+                                              OBJECTIVE_TOPIC, STATE_QOS, TEAM_STATUS_TOPIC,
+                                              coverage_sums_message, importance_message,
+                                              importance_topic, ns_to_time, pose_topic, read_pose,
+                                              read_team_status)
 from angle_coverage_ros.ros.parameters import declare_mission_parameters, expected_readers
 from angle_coverage_ros.ros.runtime import STEADY_CLOCK, readers_matched
 from angle_coverage_ros.ros.warnings import RateLimitedWarnings

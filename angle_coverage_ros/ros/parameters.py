@@ -8,7 +8,8 @@ import sys
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
-from angle_coverage_ros.core.parameters import SPECS, MissionParameters, ParameterError, parameters_from_mapping
+from angle_coverage_ros.core.parameters import (SPECS, MissionParameters, ParameterError,
+                                                parameters_from_mapping)
 
 
 NODE_PARAMETERS = {

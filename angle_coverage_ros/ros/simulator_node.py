@@ -25,7 +25,9 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from angle_coverage_ros.core.parameters import ParameterError
-from angle_coverage_ros.ros.interface import STATE_QOS, TEAM_STATUS_TOPIC, cmd_topic, command_class, ns_to_time, pose_message, pose_topic, read_command, team_status_message
+from angle_coverage_ros.ros.interface import (STATE_QOS, TEAM_STATUS_TOPIC, cmd_topic,
+                                              command_class, ns_to_time, pose_message, pose_topic,
+                                              read_command, team_status_message)
 from angle_coverage_ros.ros.lockstep import LockstepRounds, Step
 from angle_coverage_ros.ros.parameters import declare_mission_parameters, expected_readers
 from angle_coverage_ros.ros.runtime import readers_matched

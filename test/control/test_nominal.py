@@ -9,7 +9,8 @@ import pytest
 from angle_coverage_ros.control.angle_aware import DroneController, NominalInput
 from angle_coverage_ros.core.exact import ExactImportance
 from angle_coverage_ros.core.importance import ImportanceGrid
-from angle_coverage_ros.core.parameters import SOLVERS, MissionParameters, ParameterError, load_parameters
+from angle_coverage_ros.core.parameters import (SOLVERS, MissionParameters, ParameterError,
+                                                load_parameters)
 from angle_coverage_ros.core.qp import closed_form_nominal
 from angle_coverage_ros.paths import share_dir
 from angle_coverage_ros.sim.cli import main as sim_main

@@ -543,7 +543,8 @@ def test_a_running_controller_drops_bad_messages_and_keeps_its_state(paper, pape
     from std_msgs.msg import Float64MultiArray
 
     from angle_coverage_ros.control.angle_aware import DroneController
-    from angle_coverage_ros.ros.interface import IMPORTANCE_QOS, STATE_QOS, importance_message, team_status_message
+    from angle_coverage_ros.ros.interface import (IMPORTANCE_QOS, STATE_QOS, importance_message,
+                                                  team_status_message)
 
     domain = 184
     argv = [sys.executable, "-m", "angle_coverage_ros.ros.controller_node", "--ros-args",

@@ -365,7 +365,8 @@ def test_exact_importance_node_leaves_a_held_drone_out_of_the_partition(ctx, pap
     """coverage.model exact: after /team_status marks drone 2 held, the sums sent for drones
     1 and 3 are over the partition between them; drone 2 still gets its own row."""
     from angle_coverage_ros.core.exact import ExactImportance
-    from angle_coverage_ros.ros.interface import pose_message, read_coverage_sums, team_status_message
+    from angle_coverage_ros.ros.interface import (pose_message, read_coverage_sums,
+                                                  team_status_message)
     imp = make(ImportanceNode, ctx, "expected_readers:=0", "coverage.model:=exact")
     try:
         pos = np.array([[0.0, 0.0], [0.45, 0.1], [-0.5, 0.4]])
@@ -415,7 +416,10 @@ def test_the_launcher_ends_on_the_simulators_final_status_without_a_dead_control
 
     from angle_coverage_ros.launcher import mission as L
     from angle_coverage_ros.launcher.supervisor import Child, node_commands
-    from angle_coverage_ros.ros.interface import MAP_TOPIC, MARKERS_TOPIC, TEAM_STATUS_TOPIC, cmd_topic, command_class, command_message, importance_topic, pose_message, pose_topic, team_status_message
+    from angle_coverage_ros.ros.interface import (MAP_TOPIC, MARKERS_TOPIC, TEAM_STATUS_TOPIC,
+                                                  cmd_topic, command_class, command_message,
+                                                  importance_topic, pose_message, pose_topic,
+                                                  team_status_message)
     monkeypatch.setattr(L, "FINAL_DRAIN", 0.0)
     p = paper.replace(duration=0.3)
     la = L.MissionLauncher(p, default_config(), tmp_path, [], 150, record=False)
