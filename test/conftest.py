@@ -18,6 +18,13 @@ def paper() -> MissionParameters:
 
 
 @pytest.fixture(scope="session")
+def paper_ros():
+    """The ros.* settings of config/paper.yaml."""
+    from angle_coverage_ros.ros.settings import load_settings
+    return load_settings(default_config())
+
+
+@pytest.fixture(scope="session")
 def paper_importance(paper):
     """psi of the paper's case after a few steps of decay, so that it is not uniform."""
     imp, _ = ImportanceGrid.from_parameters(paper)

@@ -1,6 +1,7 @@
 """The layers show in the tree and only import downward (docs/architecture.md):
 
-    core < control < analysis < report, sim.mission < ros < experiments < launcher, sim.cli
+    core < control < analysis < report, sim.mission < ros < experiments < launcher, sim.cli,
+    parameter_table
 
 No module imports one of a higher layer, no two modules import each other (directly or round a
 circle, function-level imports included), the model never sees rclpy, and only report.py draws.
@@ -12,7 +13,7 @@ import angle_coverage_ros
 
 ROOT = Path(angle_coverage_ros.__file__).parent
 PACKAGE = "angle_coverage_ros"
-RANKS = {"paths": 0, "parameter_table": 3, "core": 0, "control": 1, "analysis": 2, "report": 3, "sim.mission": 3,
+RANKS = {"paths": 0, "parameter_table": 6, "core": 0, "control": 1, "analysis": 2, "report": 3, "sim.mission": 3,
          "ros": 4, "experiments": 5, "launcher": 6, "sim.cli": 6, "sim": 3}
 
 

@@ -3,7 +3,9 @@ comments, and every relative link."""
 import re
 from pathlib import Path
 
-from angle_coverage_ros.core.parameters import SPECS, MissionParameters, load_parameters
+from angle_coverage_ros.core.parameters import MissionParameters, load_parameters
+from angle_coverage_ros.core.parameters import SPECS as MISSION_SPECS
+from angle_coverage_ros.ros.settings import ROS_SPECS
 from angle_coverage_ros.parameter_table import render_table, table_in, yaml_comments
 from support import REPO
 
@@ -21,6 +23,8 @@ def words(text: str) -> set[str]:
     for token in re.findall(r"[a-z][a-z0-9]*(?:_[a-z0-9]+)*", text.lower()):
         out |= {token, *token.split("_")}
     return {w for w in out if len(w) >= 2 and w not in STOPWORDS}
+
+SPECS = MISSION_SPECS + ROS_SPECS   # every key of a parameter file
 
 
 def test_parameter_table_is_the_generated_one():

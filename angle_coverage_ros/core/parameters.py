@@ -1,17 +1,18 @@
 """Mission parameters: one typed, validated object for the whole case.
 
 The same names (dotted, as ROS 2 flattens nested YAML) are used by the parameter file,
-the offline simulator and the ROS nodes, so one error message serves all of them.
+the offline simulator and the ROS nodes, so one error message serves all of them. Keys under
+ros. belong to the ROS graph (ros/settings.py), which reads them from the same file with the
+same machinery (SpecParameters).
 """
 from __future__ import annotations
 
 import dataclasses
 import math
 import os
-import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, ClassVar, Mapping
 
 import numpy as np
 import yaml
@@ -20,8 +21,6 @@ from angle_coverage_ros.core.sites import MapError, read_importance_map
 
 SOLVERS = ("daqp", "quadprog", "cvxopt", "osqp")
 COLLISION_MODES = ("all_within_radius", "nearest")
-TIMING_MODES = ("lock_step", "free_running")
-COMMAND_TYPES = ("twist", "twist_stamped")
 MODELS = ("compressed", "exact")
 NOMINALS = ("none", "centroid", "rich")
 
@@ -102,34 +101,72 @@ SPECS: tuple[Spec, ...] = (
     Spec("control.dt", "dt", "float", "control and integration period [s]"),
     Spec("control.duration", "duration", "float", "mission length [s]"),
     Spec("control.solver", "solver", "str", "QP solver: " + ", ".join(SOLVERS)),
-    Spec("ros.timing", "timing", "str",
-         "lock_step (simulation: every step waits for every controller) or free_running"),
-    Spec("ros.command_type", "command_type", "str",
-         "free_running cmd_vel message: twist (geometry_msgs/Twist) or twist_stamped "
-         "(lock_step commands are always stamped)"),
-    Spec("ros.drone_namespace", "drone_namespace", "str",
-         "namespace of drone i, with {id} for i = 1..n, e.g. drone{id}"),
-    Spec("ros.input_timeout", "input_timeout", "float",
-         "free_running: a controller whose inputs are older than this commands zero [s]"),
-    Spec("ros.command_timeout", "command_timeout", "float",
-         "free_running: the simulator holds a drone whose commands are older than this [s]"),
-    Spec("ros.lockstep_timeout", "lockstep_timeout", "float",
-         "lock_step: wall time the simulator waits for a missing command before holding "
-         "that drone still for the step [s]"),
-    Spec("ros.visualization_period", "visualization_period", "float",
-         "period of the RViz map and markers [s of mission time]"),
-    Spec("ros.checkpoint_path", "checkpoint_path", "str",
-         "importance_node: file psi is checkpointed to and restored from ('' for none)"),
-    Spec("ros.checkpoint_period", "checkpoint_period", "float",
-         "importance_node: checkpoint every this many seconds of mission time, and on shutdown"),
 )
 SPEC_BY_KEY = {s.key: s for s in SPECS}
 SPEC_BY_ATTR = {s.attr: s for s in SPECS}
 
+# ROS parameters every node may carry; they are nobody's mission parameters.
+ROS_STANDARD_KEYS = frozenset({"use_sim_time", "start_type_description_service"})
+
+
+class SpecParameters:
+    """A frozen dataclass whose fields are described by SPECS, one Spec per field, and whose
+    keys in a parameter file are those for which owns(key) holds."""
+
+    SPECS: ClassVar[tuple[Spec, ...]] = ()
+    DEFAULTS: ClassVar[str] = "the default"     # what the dataclass defaults are
+
+    @classmethod
+    def owns(cls, key: str) -> bool:
+        raise NotImplementedError
+
+    def replace(self, **changes):
+        """A copy with some attributes changed (validated again)."""
+        by_attr = {s.attr: s for s in self.SPECS}
+        return dataclasses.replace(self, **{k: coerce(by_attr[k], v) for k, v in changes.items()})
+
+    def to_dict(self) -> dict[str, Any]:
+        """Dotted key -> value, as in the parameter file."""
+        return {s.key: (list(v) if isinstance(v := getattr(self, s.attr), tuple) else v)
+                for s in self.SPECS}
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any], *, allow_missing: bool = False,
+                     extra_keys: frozenset[str] = frozenset()):
+        """Build from the dotted-key values this class owns; an owned key that is unknown
+        (and not in extra_keys) or (unless allowed) missing is a ParameterError."""
+        known = {s.key for s in cls.SPECS}
+        for key in values:
+            if cls.owns(key) and key not in known and key not in extra_keys \
+                    and key not in ROS_STANDARD_KEYS:
+                raise ParameterError(key, values[key], "unknown parameter; known: "
+                                     + ", ".join(s.key for s in cls.SPECS))
+        kwargs = {}
+        defaults = cls()
+        for s in cls.SPECS:
+            if s.key in values:
+                kwargs[s.attr] = coerce(s, values[s.key])
+            elif not allow_missing:
+                raise ParameterError(s.key, None, f"missing from the parameter file ({cls.DEFAULTS} "
+                                     f"is {getattr(defaults, s.attr)!r})")
+        return cls(**kwargs)
+
+    @classmethod
+    def load(cls, path: str | Path, node_name: str | None = None,
+             overrides: Mapping[str, Any] | None = None,
+             extra_keys: frozenset[str] = frozenset()):
+        """From a ROS 2 parameter file ('/**' and node_name sections), validated."""
+        values = read_parameter_file(path, node_name)
+        values.update(overrides or {})
+        return cls.from_mapping(values, extra_keys=extra_keys)
+
 
 @dataclass(frozen=True)
-class MissionParameters:
+class MissionParameters(SpecParameters):
     """Every quantity of a mission; defaults are the paper's case (docs/design.md section 3)."""
+
+    SPECS: ClassVar[tuple[Spec, ...]] = SPECS
+    DEFAULTS: ClassVar[str] = "the paper's value"
 
     initial_positions: tuple[float, ...] = (1.0, 0.2, -1.0, -0.2, 0.0, 0.5)
     altitude: float = 1.0
@@ -167,15 +204,6 @@ class MissionParameters:
     dt: float = 0.1
     duration: float = 40.0
     solver: str = "daqp"
-    timing: str = "lock_step"
-    command_type: str = "twist"
-    drone_namespace: str = "drone{id}"
-    input_timeout: float = 0.5
-    command_timeout: float = 0.5
-    lockstep_timeout: float = 10.0
-    visualization_period: float = 0.5
-    checkpoint_path: str = ""
-    checkpoint_period: float = 1.0
 
     def __post_init__(self):
         # a relative map path means the current folder (load_parameters has already made a
@@ -191,10 +219,6 @@ class MissionParameters:
     def n(self) -> int:
         return len(self.initial_positions) // 2
 
-    def namespace(self, drone: int) -> str:
-        """The absolute namespace of drone 1..n."""
-        return "/" + self.drone_namespace.format(id=drone).strip("/")
-
     def geofence(self) -> tuple[float, float, float, float]:
         """x_lo, x_hi, y_lo, y_hi: the drone field P shrunk by safety.geofence_margin."""
         m = self.geofence_margin
@@ -205,13 +229,9 @@ class MissionParameters:
         import numpy as np
         return np.asarray(self.initial_positions, dtype=float).reshape(-1, 2)
 
-    def replace(self, **changes) -> "MissionParameters":
-        """A copy with some attributes changed (validated again)."""
-        return dataclasses.replace(self, **{k: _coerce(SPEC_BY_ATTR[k], v) for k, v in changes.items()})
-
-    def to_dict(self) -> dict[str, Any]:
-        """Dotted key -> value, as in the parameter file."""
-        return {s.key: (list(v) if isinstance(v := getattr(self, s.attr), tuple) else v) for s in SPECS}
+    @classmethod
+    def owns(cls, key: str) -> bool:
+        return not key.startswith("ros.")
 
 
 def cell_count(lo: float, hi: float, cell: float) -> int | None:
@@ -239,7 +259,7 @@ def load_importance_map(p: MissionParameters) -> np.ndarray | None:
         raise ParameterError("target.importance_map", e.path, e.why) from None
 
 
-def _coerce(spec: Spec, value: Any) -> Any:
+def coerce(spec: Spec, value: Any) -> Any:
     """Type check and convert a raw value; refuses bools, NaN and infinities."""
     def number(v):
         if isinstance(v, bool) or not isinstance(v, (int, float)):
@@ -289,7 +309,7 @@ def _check_tiles(p: MissionParameters, range_attr: str, cell_attr: str):
 def validate(p: MissionParameters) -> None:
     """Refuse every value outside its allowed range, naming the parameter."""
     for s in SPECS:  # types first, so that the checks below can compare numbers
-        _coerce(s, getattr(p, s.attr))
+        coerce(s, getattr(p, s.attr))
     pos = p.initial_positions
     if len(pos) == 0:
         _fail("initial_positions", list(pos), "must hold at least one drone (n >= 1)")
@@ -317,9 +337,7 @@ def validate(p: MissionParameters) -> None:
         if not p.velocity_max[k] >= 0.0:
             _fail("velocity_max", list(p.velocity_max), "must be >= 0 (hovering must be allowed)")
     for attr in ("sigma", "delta", "gamma", "a", "epsilon", "barrier_gain", "dt", "duration",
-                 "nominal_gain", "nominal_speed", "nominal_horizon",
-                 "input_timeout", "command_timeout", "lockstep_timeout", "visualization_period",
-                 "checkpoint_period"):
+                 "nominal_gain", "nominal_speed", "nominal_horizon"):
         if not getattr(p, attr) > 0:
             _fail(attr, getattr(p, attr), "must be > 0")
     if not p.initial_importance >= 0:
@@ -339,14 +357,6 @@ def validate(p: MissionParameters) -> None:
         _fail("nominal", p.nominal, "must be one of " + ", ".join(NOMINALS))
     if p.collision_mode not in COLLISION_MODES:
         _fail("collision_mode", p.collision_mode, "must be one of " + ", ".join(COLLISION_MODES))
-    if p.timing not in TIMING_MODES:
-        _fail("timing", p.timing, "must be one of " + ", ".join(TIMING_MODES))
-    if p.command_type not in COMMAND_TYPES:
-        _fail("command_type", p.command_type, "must be one of " + ", ".join(COMMAND_TYPES))
-    ns = p.drone_namespace
-    if "{id}" not in ns or not re.fullmatch(r"/?[A-Za-z][A-Za-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)*",
-                                             ns.replace("{id}", "x")):
-        _fail("drone_namespace", ns, "must be a ROS namespace containing {id}, e.g. drone{id}")
     if round(p.dt * 1e9) < 1:
         _fail("dt", p.dt, "must be at least 1 ns")
     if p.collision_mode == "all_within_radius":
@@ -399,26 +409,11 @@ def _sections_for(doc: Mapping[str, Any], node_name: str | None) -> list[Mapping
     return [b for _, b in sorted(blocks, key=lambda t: t[0])]
 
 
-# ROS parameters every node may carry; they are not mission parameters.
-ROS_STANDARD_KEYS = frozenset({"use_sim_time", "start_type_description_service"})
-
-
 def parameters_from_mapping(values: Mapping[str, Any], *, allow_missing: bool = False,
                             extra_keys: frozenset[str] = frozenset()) -> MissionParameters:
-    """Build from dotted-key values, refusing unknown and (unless allowed) missing keys."""
-    for key in values:
-        if key not in SPEC_BY_KEY and key not in extra_keys and key not in ROS_STANDARD_KEYS:
-            raise ParameterError(key, values[key], "unknown parameter; known: "
-                                 + ", ".join(SPEC_BY_KEY))
-    kwargs = {}
-    defaults = MissionParameters()
-    for s in SPECS:
-        if s.key in values:
-            kwargs[s.attr] = _coerce(s, values[s.key])
-        elif not allow_missing:
-            raise ParameterError(s.key, None, "missing from the parameter file (the paper's "
-                                 f"value is {getattr(defaults, s.attr)!r})")
-    return MissionParameters(**kwargs)
+    """MissionParameters from dotted-key values (keys under ros. are left to the ROS layer)."""
+    return MissionParameters.from_mapping(values, allow_missing=allow_missing,
+                                          extra_keys=extra_keys)
 
 
 def _resolve_map_path(values: Mapping[str, Any], folder: Path) -> dict[str, Any]:
@@ -429,10 +424,9 @@ def _resolve_map_path(values: Mapping[str, Any], folder: Path) -> dict[str, Any]
     return {}
 
 
-def load_parameters(path: str | Path, node_name: str | None = None,
-                    overrides: Mapping[str, Any] | None = None,
-                    extra_keys: frozenset[str] = frozenset()) -> MissionParameters:
-    """Load a ROS 2 parameter file ('/**' and node_name sections) and validate it."""
+def read_parameter_file(path: str | Path, node_name: str | None = None) -> dict[str, Any]:
+    """The dotted-key values of a ROS 2 parameter file that apply to node_name ('/**' first,
+    then the node's own section), target.importance_map made absolute."""
     path = Path(path)
     try:
         doc = yaml.safe_load(path.read_text())
@@ -451,6 +445,11 @@ def load_parameters(path: str | Path, node_name: str | None = None,
             raise ParameterError("ros__parameters", block, "must be a mapping of parameters")
         values.update(_flatten(block))
     values.update(_resolve_map_path(values, path.parent))
-    values.update(overrides or {})
-    return parameters_from_mapping(values, extra_keys=extra_keys)
+    return values
 
+
+def load_parameters(path: str | Path, node_name: str | None = None,
+                    overrides: Mapping[str, Any] | None = None,
+                    extra_keys: frozenset[str] = frozenset()) -> MissionParameters:
+    """Load the mission parameters of a ROS 2 parameter file and validate them."""
+    return MissionParameters.load(path, node_name, overrides, extra_keys)

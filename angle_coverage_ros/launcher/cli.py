@@ -16,11 +16,11 @@ import random
 import sys
 from pathlib import Path
 
-from angle_coverage_ros.core.parameters import (MODELS, TIMING_MODES, ParameterError,
-                                                load_parameters)
+from angle_coverage_ros.core.parameters import MODELS, ParameterError, load_parameters
 from angle_coverage_ros.launcher.mission import MissionLauncher
 from angle_coverage_ros.launcher.supervisor import NODE_DEATH_POLICIES
 from angle_coverage_ros.paths import default_config
+from angle_coverage_ros.ros.settings import TIMING_MODES, load_settings
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -48,12 +48,12 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     overrides = []
     try:
-        params = load_parameters(args.config)
+        params, ros = load_parameters(args.config), load_settings(args.config)
         if args.duration is not None:
             params = params.replace(duration=args.duration)
             overrides.append(f"control.duration:={args.duration!r}")
         if args.timing is not None:
-            params = params.replace(timing=args.timing)
+            ros = ros.replace(timing=args.timing)
             overrides.append(f"ros.timing:={args.timing}")
         if args.model is not None:
             params = params.replace(model=args.model)
@@ -71,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"angle-coverage-launch: --max-restarts {args.max_restarts}: must be >= 0",
               file=sys.stderr)
         return 2
-    launcher = MissionLauncher(params, args.config.resolve(), args.out, overrides, domain,
+    launcher = MissionLauncher(params, ros, args.config.resolve(), args.out, overrides, domain,
                                record=not args.no_record, timeout=args.timeout, quiet=args.quiet,
                                compare=args.compare, on_node_death=args.on_node_death,
                                max_restarts=args.max_restarts)

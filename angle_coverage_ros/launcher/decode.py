@@ -10,6 +10,7 @@ from angle_coverage_ros.analysis.metrics import near_radius
 from angle_coverage_ros.analysis.record import MissionRecord, snapshot_steps
 from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.parameters import MissionParameters
+from angle_coverage_ros.ros.settings import RosSettings
 
 
 @dataclass
@@ -30,9 +31,10 @@ class Collected:
 class RunDecoder:
     """Decodes raw messages {topic: [(bytes, wall time)]} of one lock-step run."""
 
-    def __init__(self, params: MissionParameters, grid_view: ImportanceGrid, say):
+    def __init__(self, params: MissionParameters, ros: RosSettings, grid_view: ImportanceGrid,
+                 say):
         self.params, self.grid_view, self.say = params, grid_view, say
-        self._drone_index = {params.namespace(i + 1): i for i in range(params.n)}
+        self._drone_index = {ros.namespace(i + 1): i for i in range(params.n)}
         dt_ns = round(params.dt * 1e9)
         self._snapshot_ns = {k * dt_ns for k in snapshot_steps(params.duration, params.dt)}
         self.data = Collected()

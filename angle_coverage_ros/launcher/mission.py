@@ -15,6 +15,7 @@ from angle_coverage_ros.core.parameters import MissionParameters
 from angle_coverage_ros.experiments.compare import mission_report
 from angle_coverage_ros.launcher.decode import RunDecoder
 from angle_coverage_ros.launcher.supervisor import Supervisor, run_environment
+from angle_coverage_ros.ros.settings import RosSettings
 
 FINAL_DRAIN = 0.5   # wall seconds of listening once the record is complete
 LOST_GRACE = 10.0   # wall seconds to wait, after the end, for what a restarted node may have lost
@@ -24,15 +25,15 @@ class MissionLauncher:
     """One mission as a ROS 2 graph: the nodes (Supervisor), a recorder node that hears every
     topic, completion, and the results (RunDecoder, build_summary, the report)."""
 
-    def __init__(self, params: MissionParameters, config: Path, out: Path, overrides: list[str],
-                 domain_id: int, record: bool = True, timeout: float = 600.0, quiet: bool = False,
+    def __init__(self, params: MissionParameters, ros: RosSettings, config: Path, out: Path,
+                 overrides: list[str], domain_id: int, record: bool = True, timeout: float = 600.0, quiet: bool = False,
                  compare: bool = False, on_node_death: str = "stop", max_restarts: int = 3):
-        self.params, self.config, self.out = params, config, out
+        self.params, self.ros, self.config, self.out = params, ros, config, out
         overrides, self.domain_id = list(overrides), domain_id
-        checkpoint = Path(params.checkpoint_path or out / "importance_checkpoint.npz")
-        if not params.checkpoint_path:
+        checkpoint = Path(ros.checkpoint_path or out / "importance_checkpoint.npz")
+        if not ros.checkpoint_path:
             overrides.append(f"ros.checkpoint_path:={checkpoint.resolve()}")
-        self.supervisor = Supervisor(params, config, overrides, out, checkpoint, on_node_death,
+        self.supervisor = Supervisor(params, ros, config, overrides, out, checkpoint, on_node_death,
                                      max_restarts, self.say, self.clock_ns)
         self.children = self.supervisor.children
         self.recording_enabled, self.timeout, self.quiet = record, timeout, quiet
@@ -61,13 +62,13 @@ class MissionLauncher:
                                                       OBJECTIVE_TOPIC, TEAM_STATUS_TOPIC,
                                                       cmd_topic, command_class, importance_topic,
                                                       pose_topic)
-        p = self.params
+        p, ros = self.params, self.ros
         first = [("/clock", Clock), (importance_topic(p), Float64MultiArray),
                  (OBJECTIVE_TOPIC, Float64), (MAP_TOPIC, OccupancyGrid),
                  (MARKERS_TOPIC, MarkerArray), (TEAM_STATUS_TOPIC, DiagnosticArray),
                  (DIAGNOSTICS_TOPIC, DiagnosticArray)]
-        first += [(cmd_topic(p, i + 1), command_class(p)) for i in range(p.n)]
-        poses = [(pose_topic(p, i + 1), PoseStamped) for i in range(p.n)]
+        first += [(cmd_topic(ros, i + 1), command_class(ros)) for i in range(p.n)]
+        poses = [(pose_topic(ros, i + 1), PoseStamped) for i in range(p.n)]
         return first, poses
 
     def on_message(self, topic: str, data: bytes, info: dict) -> None:
@@ -101,8 +102,9 @@ class MissionLauncher:
 
     def held_steps(self) -> list[int]:
         status = self.team_status()
-        return [int(status.get(self.params.namespace(i + 1).strip("/"), {}).get("held_steps", 0))
-                for i in range(self.params.n)]
+        from angle_coverage_ros.ros.interface import drone_names
+        return [int(status.get(name, {}).get("held_steps", 0))
+                for name in drone_names(self.ros, self.params.n)]
 
     def final_status(self) -> dict[str, dict[str, str]] | None:
         """The simulator's last /team_status once it says the mission is complete, else None."""
@@ -139,8 +141,8 @@ class MissionLauncher:
         the record then uses the flown velocities, and says which rounds have no psi."""
         from angle_coverage_ros.ros.interface import (MAP_TOPIC, MARKERS_TOPIC, cmd_topic,
                                                       importance_topic, pose_topic)
-        p = self.params
-        if p.timing == "free_running":
+        p, ros = self.params, self.ros
+        if ros.timing == "free_running":
             return self.clock_ns() >= round(p.duration * 1e9)
         status = self.final_status()
         if status is None:
@@ -151,15 +153,15 @@ class MissionLauncher:
         dt_ns = round(p.dt * 1e9)
         rounds = {k * dt_ns for k in range(steps + 1)}
         # the simulator never restarts: every pose it published arrives
-        if not all(rounds <= self.stamps(pose_topic(p, i + 1)) for i in range(p.n)):
+        if not all(rounds <= self.stamps(pose_topic(ros, i + 1)) for i in range(p.n)):
             return False
         died = {c.name for c in self.children if c.restarts or c.abandoned}
         for i in range(p.n):
-            name = p.namespace(i + 1)
-            if f"{name.strip('/')}/controller_node" in died:
+            name = ros.namespace(i + 1).strip("/")
+            if f"{name}/controller_node" in died:
                 continue
-            accepted = int(status.get(name.strip("/"), {}).get("commands_accepted", 0))
-            if self.count(cmd_topic(p, i + 1)) < accepted:
+            accepted = int(status.get(name, {}).get("commands_accepted", 0))
+            if self.count(cmd_topic(ros, i + 1)) < accepted:
                 return False
         last = {max(rounds)}
         if not (rounds <= self.stamps(importance_topic(p))
@@ -186,7 +188,7 @@ class MissionLauncher:
                            if k in env})
         os.environ.pop("ROS_LOCALHOST_ONLY", None)
         self.grid_view, self.info = ImportanceGrid.from_parameters(self.params)
-        self.decoder = RunDecoder(self.params, self.grid_view, self.say)
+        self.decoder = RunDecoder(self.params, self.ros, self.grid_view, self.say)
         previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         ctx = rclpy.Context()
         rclpy.init(context=ctx, domain_id=self.domain_id,
@@ -285,7 +287,7 @@ class MissionLauncher:
     # -- results --------------------------------------------------------------------------
     def write_results(self, total_wall: float, mission_wall: float | None) -> None:
         p = self.params
-        if p.timing != "lock_step":
+        if self.ros.timing != "lock_step":
             self.say("[launch] free-running run: no time series is written (rows would not "
                      "fall on t = k dt)")
             return
@@ -298,7 +300,7 @@ class MissionLauncher:
                   "restarts_by_node": {c.name: c.restarts for c in self.children if c.restarts},
                   "held_steps": self.held_steps(), "nodes_lost": self.supervisor.lost,
                   "rounds_without_psi": self.decoder.rounds_without_psi,
-                  "driver": "ros2", "timing": p.timing, "domain_id": self.domain_id,
+                  "driver": "ros2", "timing": self.ros.timing, "domain_id": self.domain_id,
                   "wall_seconds": total_wall, "mission_wall_seconds": mission_wall,
                   "realtime_factor": p.duration / mission_wall if mission_wall else None}
         if self.recorder is not None:

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Callable
 
 from angle_coverage_ros.core.parameters import MissionParameters
+from angle_coverage_ros.ros.settings import RosSettings
 from angle_coverage_ros.paths import udp_only_profile
 
 NODE_DEATH_POLICIES = ("stop", "restart", "continue")
@@ -43,8 +44,8 @@ class Child:
         return "\n".join("    " + t for t in text[-lines:])
 
 
-def node_commands(params: MissionParameters, config: Path, overrides: list[str],
-                  recorders: int = 1) -> list[tuple[str, list[str]]]:
+def node_commands(params: MissionParameters, ros: RosSettings, config: Path,
+                  overrides: list[str], recorders: int = 1) -> list[tuple[str, list[str]]]:
     """(name, argv) of every node process, as `ros2 run` would start them."""
     def argv(node, *extra):
         cmd = [sys.executable, "-m", NODE_MODULES[node], "--ros-args", "--params-file", str(config)]
@@ -55,7 +56,7 @@ def node_commands(params: MissionParameters, config: Path, overrides: list[str],
     out = [("importance_node", argv("importance_node", "-p", "use_sim_time:=true",
                                     "-p", f"expected_readers:={params.n + recorders}"))]
     for i in range(1, params.n + 1):
-        ns = params.namespace(i)
+        ns = ros.namespace(i)
         out.append((f"{ns.strip('/')}/controller_node",
                     argv("controller_node", "-r", f"__ns:={ns}", "-p", f"drone_id:={i}",
                          "-p", "use_sim_time:=true", "-p", f"expected_readers:={1 + recorders}")))
@@ -89,10 +90,12 @@ def run_environment(domain_id: int) -> dict:
 class Supervisor:
     """Starts every node, notices one that exited and applies the policy to it, stops them all."""
 
-    def __init__(self, params: MissionParameters, config: Path, overrides: list[str], out: Path,
+    def __init__(self, params: MissionParameters, ros: RosSettings, config: Path,
+                 overrides: list[str], out: Path,
                  checkpoint: Path, on_node_death: str, max_restarts: int,
                  say: Callable[..., None], clock_ns: Callable[[], int]):
-        self.params, self.config, self.overrides, self.out = params, config, overrides, out
+        self.params, self.ros, self.config = params, ros, config
+        self.overrides, self.out = overrides, out
         self.checkpoint = checkpoint
         self.on_node_death, self.max_restarts = on_node_death, max_restarts
         self.say, self.clock_ns = say, clock_ns
@@ -105,7 +108,7 @@ class Supervisor:
         if self.checkpoint.exists():      # from an earlier run: this one starts afresh
             self.say(f"[launch] removing the earlier run's checkpoint {self.checkpoint}")
             self.checkpoint.unlink()
-        for name, argv in node_commands(self.params, self.config, self.overrides):
+        for name, argv in node_commands(self.params, self.ros, self.config, self.overrides):
             child = Child(name, argv, logs / (name.replace("/", "_") + ".log"))
             # the simulator is the drones themselves: restarting it would teleport them
             child.restartable = name != "simulator_node"

@@ -29,8 +29,8 @@ from angle_coverage_ros.ros.interface import (COVERAGE_SUMS_TOPIC, DIAGNOSTICS_T
                                               TEAM_STATUS_TOPIC, command_class, command_message,
                                               controller_health_message, pose_topic,
                                               read_coverage_sums, read_importance, read_pose,
-                                              read_team_status, sums_width)
-from angle_coverage_ros.ros.parameters import (declare_mission_parameters, expected_readers,
+                                              drone_names, read_team_status, sums_width)
+from angle_coverage_ros.ros.parameters import (declare_parameters, expected_readers,
                                                node_parameter)
 from angle_coverage_ros.ros.runtime import STEADY_CLOCK, readers_matched
 from angle_coverage_ros.ros.warnings import RateLimitedWarnings
@@ -39,7 +39,8 @@ from angle_coverage_ros.ros.warnings import RateLimitedWarnings
 class ControllerNode(Node):
     def __init__(self, **kwargs):
         super().__init__("controller_node", **kwargs)
-        self.params = p = declare_mission_parameters(self, {"drone_id": "which drone, 1..n"})
+        self.params, self.ros = p, ros = declare_parameters(self, {"drone_id": "which drone, 1..n"})
+        self.names = drone_names(ros, p.n)
         self.expected_readers = expected_readers(self, 1)     # the simulator
         drone_id = node_parameter(self, "drone_id", None)
         if not isinstance(drone_id, int) or isinstance(drone_id, bool) or not 1 <= drone_id <= p.n:
@@ -58,9 +59,9 @@ class ControllerNode(Node):
         self.answered_ns = -1
         self.fallbacks = 0
         self.covering = np.ones(p.n, dtype=bool)
-        self.health_name = p.namespace(drone_id).strip("/") + "/controller_node"
+        self.health_name = self.names[self.i] + "/controller_node"
         self.warn = RateLimitedWarnings(self.get_logger())
-        self.cmd_cls = command_class(p)
+        self.cmd_cls = command_class(ros)
         self.pub = self.create_publisher(self.cmd_cls, "cmd_vel", STATE_QOS)
         self.pub_health = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, STATE_QOS)
         self.pub_health.publish(controller_health_message(self.health_name, 0, "", 0))
@@ -71,16 +72,16 @@ class ControllerNode(Node):
         else:
             self.create_subscription(Float64MultiArray, IMPORTANCE_TOPIC, self.on_importance,
                                      IMPORTANCE_QOS)
-        self.pose_topics = {k: ("pose" if k == self.i else pose_topic(p, k + 1)) for k in range(p.n)}
+        self.pose_topics = {k: ("pose" if k == self.i else pose_topic(ros, k + 1)) for k in range(p.n)}
         for k, topic in self.pose_topics.items():
             self.create_subscription(PoseStamped, topic, lambda msg, k=k: self.on_pose(k, msg),
                                      STATE_QOS)
-        if p.timing == "free_running":
+        if ros.timing == "free_running":
             self.timer = self.create_timer(p.dt, self.on_timer)
         else:
             # steady clock: sim time stands still until the first round completes
             self.gate_timer = self.create_timer(0.005, self.on_gate_timer, clock=STEADY_CLOCK)
-        self.get_logger().info(f"drone {drone_id} of {p.n}, {p.timing}, solver {p.solver}, "
+        self.get_logger().info(f"drone {drone_id} of {p.n}, {ros.timing}, solver {p.solver}, "
                                f"{p.model} model")
 
     def on_importance(self, msg: Float64MultiArray):
@@ -116,7 +117,7 @@ class ControllerNode(Node):
 
     def on_team_status(self, msg: DiagnosticArray):
         try:
-            self.covering = read_team_status(msg, self.params)
+            self.covering = read_team_status(msg, self.names)
         except ValueError as e:
             self.warn(TEAM_STATUS_TOPIC, str(e))
 
@@ -135,7 +136,7 @@ class ControllerNode(Node):
 
     def try_answer(self):
         """Lock-step: the command for time t once psi(t) and all poses(t) are in; else None."""
-        if self.params.timing != "lock_step" or self.psi_ns is None:
+        if self.ros.timing != "lock_step" or self.psi_ns is None:
             return None
         t = self.psi_ns
         if t <= self.answered_ns or len(self.poses) < self.params.n:
@@ -155,7 +156,7 @@ class ControllerNode(Node):
 
     def on_timer(self):
         now = self.get_clock().now().nanoseconds
-        limit = round(self.params.input_timeout * 1e9)
+        limit = round(self.ros.input_timeout * 1e9)
         own = self.poses.get(self.i)
         if self.psi_ns is None or own is None or now - self.psi_ns > limit or now - own[1] > limit:
             return self.publish_zero(now, "inputs are stale")

@@ -39,8 +39,8 @@ from angle_coverage_ros.ros.interface import (IMPORTANCE_QOS, MAP_TOPIC, MARKERS
                                               OBJECTIVE_TOPIC, STATE_QOS, TEAM_STATUS_TOPIC,
                                               coverage_sums_message, importance_message,
                                               importance_topic, ns_to_time, pose_topic, read_pose,
-                                              read_team_status)
-from angle_coverage_ros.ros.parameters import declare_mission_parameters, expected_readers
+                                              read_team_status, drone_names)
+from angle_coverage_ros.ros.parameters import declare_parameters, expected_readers
 from angle_coverage_ros.ros.runtime import STEADY_CLOCK, readers_matched
 from angle_coverage_ros.ros.warnings import RateLimitedWarnings
 
@@ -48,11 +48,12 @@ from angle_coverage_ros.ros.warnings import RateLimitedWarnings
 class ImportanceNode(Node):
     def __init__(self, **kwargs):
         super().__init__("importance_node", **kwargs)
-        self.params = p = declare_mission_parameters(self)
+        self.params, self.ros = p, ros = declare_parameters(self)
+        self.names = drone_names(ros, p.n)
         self.expected_readers = expected_readers(self, p.n)   # of psi: the controllers
         # complete pose sets held back until every reader of psi is matched (lock-step)
         self.deferred: list[tuple[int, np.ndarray]] = []
-        self.gate_passed = p.timing != "lock_step"
+        self.gate_passed = ros.timing != "lock_step"
         self.exact = p.model == "exact"
         self.importance, self.info = importance_model(p)
         warm_up(exact=self.exact)
@@ -61,31 +62,31 @@ class ImportanceNode(Node):
         self.served_ns = -1                   # exact: the last round whose sums went out
         self.covering = np.ones(p.n, dtype=bool)
         self.nominal = NominalInput.from_parameters(p)   # exact: each drone's moments go out too
-        self.writer = (BackgroundCheckpoints(p.checkpoint_path, p)
-                       if self.exact and p.checkpoint_path else None)
+        self.writer = (BackgroundCheckpoints(ros.checkpoint_path, p)
+                       if self.exact and ros.checkpoint_path else None)
         self.positions: np.ndarray | None = None   # poses at t_ns, held until the next set
         self.pending: dict[int, dict[int, np.ndarray]] = {}
         self.latest: dict[int, tuple[np.ndarray, int]] = {}
         self.next_view_ns = 0
         # lock-step: the last round always has its view, which tells a recorder that this
         # node has published everything of the mission
-        self.last_round_ns = round(p.duration * 1e9) if p.timing == "lock_step" else None
+        self.last_round_ns = round(p.duration * 1e9) if ros.timing == "lock_step" else None
         self.last_checkpoint_ns: int | None = None
-        if p.checkpoint_path and Path(p.checkpoint_path).exists():
-            self.restore(p.checkpoint_path)
+        if ros.checkpoint_path and Path(ros.checkpoint_path).exists():
+            self.restore(ros.checkpoint_path)
         self.warn = RateLimitedWarnings(self.get_logger())
         # what the controllers read: psi, or in the exact model their sums
         self.pub_psi = self.create_publisher(Float64MultiArray, importance_topic(p), IMPORTANCE_QOS)
         self.pub_j = self.create_publisher(Float64, OBJECTIVE_TOPIC, STATE_QOS)
         self.pub_map = self.create_publisher(OccupancyGrid, MAP_TOPIC, IMPORTANCE_QOS)
         self.pub_markers = self.create_publisher(MarkerArray, MARKERS_TOPIC, IMPORTANCE_QOS)
-        self.subs = [self.create_subscription(PoseStamped, pose_topic(p, i + 1),
+        self.subs = [self.create_subscription(PoseStamped, pose_topic(ros, i + 1),
                                               lambda msg, i=i: self.on_pose(i, msg), STATE_QOS)
                      for i in range(p.n)]
         if self.exact:
             self.create_subscription(DiagnosticArray, TEAM_STATUS_TOPIC, self.on_team_status,
                                      STATE_QOS)
-        if p.timing == "free_running":
+        if ros.timing == "free_running":
             self.timer = self.create_timer(p.dt, self.on_timer)
         else:
             # steady clock: sim time stands still until the first round completes
@@ -93,7 +94,7 @@ class ImportanceNode(Node):
         what = (f"exact phi over all m = {self.info['m']} cells" if self.exact else
                 f"psi over {self.importance.grid.nx} x {self.importance.grid.ny} squares from "
                 f"m = {self.info['m']} cells ({self.info['cells_outside']} outside P)")
-        self.get_logger().info(f"{what}, J0 = {self.info['J0']:.6g}; {p.timing}, {p.n} drones")
+        self.get_logger().info(f"{what}, J0 = {self.info['J0']:.6g}; {ros.timing}, {p.n} drones")
 
     # -- checkpoints ----------------------------------------------------------------------
     def restore(self, path: str) -> None:
@@ -116,13 +117,13 @@ class ImportanceNode(Node):
                                f"(J = {self.importance.objective():.6g})")
 
     def checkpoint(self, final: bool = False) -> None:
-        if not self.params.checkpoint_path or self.t_ns is None:
+        if not self.ros.checkpoint_path or self.t_ns is None:
             return
         if self.writer is None:
-            save_checkpoint(self.params.checkpoint_path, self.importance.psi, self.t_ns, self.params)
+            save_checkpoint(self.ros.checkpoint_path, self.importance.psi, self.t_ns, self.params)
         elif final:
             self.writer.wait()
-            save_checkpoint(self.params.checkpoint_path, self.importance.phi, self.t_ns, self.params)
+            save_checkpoint(self.ros.checkpoint_path, self.importance.phi, self.t_ns, self.params)
         elif not self.writer.submit(self.importance.phi, self.t_ns):
             return                     # the last write is still running: next round
         self.last_checkpoint_ns = self.t_ns
@@ -136,7 +137,7 @@ class ImportanceNode(Node):
     # -- inputs -------------------------------------------------------------------------
     def on_pose(self, i: int, msg: PoseStamped) -> list:
         """Returns the messages this pose caused to be published."""
-        topic = pose_topic(self.params, i + 1)
+        topic = pose_topic(self.ros, i + 1)
         try:
             pos, stamp = read_pose(msg)
         except ValueError as e:
@@ -147,7 +148,7 @@ class ImportanceNode(Node):
             self.warn(topic, f"stamp {stamp * 1e-9:.9f} s is older than the last one")
             return []
         self.latest[i] = (pos, stamp)
-        if self.params.timing != "lock_step":
+        if self.ros.timing != "lock_step":
             return []
         served = self.served_ns if self.exact else (-1 if self.t_ns is None else self.t_ns)
         if stamp <= served:
@@ -167,7 +168,7 @@ class ImportanceNode(Node):
 
     def on_team_status(self, msg: DiagnosticArray) -> None:
         try:
-            self.covering = read_team_status(msg, self.params)
+            self.covering = read_team_status(msg, self.names)
         except ValueError as e:
             self.warn(TEAM_STATUS_TOPIC, str(e))
 
@@ -190,7 +191,7 @@ class ImportanceNode(Node):
 
     def on_timer(self) -> list:
         now = self.get_clock().now().nanoseconds
-        limit = round(self.params.input_timeout * 1e9)
+        limit = round(self.ros.input_timeout * 1e9)
         if self.exact:     # a row per drone; a stale drone takes no part (NaN)
             positions = np.full((self.params.n, 2), np.nan)
             for i, (p, s) in self.latest.items():
@@ -227,7 +228,7 @@ class ImportanceNode(Node):
         is decayed with the poses held before it when they are known, else not at all."""
         if t_ns <= self.served_ns:
             return []
-        if self.params.timing == "lock_step" and self.t_ns is not None and t_ns < self.t_ns:
+        if self.ros.timing == "lock_step" and self.t_ns is not None and t_ns < self.t_ns:
             return []
         if self.t_ns is not None and t_ns > self.t_ns and self.positions is not None:
             self.importance.decay(self.positions, (t_ns - self.t_ns) * 1e-9)
@@ -250,12 +251,12 @@ class ImportanceNode(Node):
     def publish_round(self, t_ns: int, positions: np.ndarray, out: list) -> list:
         self.pub_psi.publish(out[0])
         self.pub_j.publish(out[1])
-        if self.params.checkpoint_path and (self.last_checkpoint_ns is None or t_ns
-                                            - self.last_checkpoint_ns >= round(self.params.checkpoint_period * 1e9)):
+        if self.ros.checkpoint_path and (self.last_checkpoint_ns is None or t_ns
+                                            - self.last_checkpoint_ns >= round(self.ros.checkpoint_period * 1e9)):
             self.checkpoint()
         if t_ns >= self.next_view_ns or (self.last_round_ns is not None
                                          and t_ns >= self.last_round_ns):
-            self.next_view_ns = t_ns + round(self.params.visualization_period * 1e9)
+            self.next_view_ns = t_ns + round(self.ros.visualization_period * 1e9)
             view = [self.map_message(t_ns), self.markers_message(t_ns, positions)]
             self.pub_map.publish(view[0])
             self.pub_markers.publish(view[1])

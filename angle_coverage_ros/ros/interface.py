@@ -14,6 +14,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from angle_coverage_ros.core.field import SquareGrid
 from angle_coverage_ros.core.parameters import MissionParameters
+from angle_coverage_ros.ros.settings import RosSettings
 
 
 # psi: a late subscriber must get the latest grid at once (transient local); more are kept so
@@ -72,11 +73,11 @@ SUMS_META = 3
 SUM_LABELS = ("h_phi", "dx_h_phi", "dy_h_phi", "h2_phi")
 
 
-def view_count(p: MissionParameters) -> int:
+def view_count(p: MissionParameters, r: RosSettings) -> int:
     """How many RViz views (map and markers) a lock-step run publishes: at t = 0, then at
     the first step at least ros.visualization_period after the previous view, and at the
     last step."""
-    dt_ns, period = round(p.dt * 1e9), round(p.visualization_period * 1e9)
+    dt_ns, period = round(p.dt * 1e9), round(r.visualization_period * 1e9)
     count, next_ns = 0, 0
     steps = int(round(p.duration / p.dt))
     for k in range(steps + 1):
@@ -98,19 +99,24 @@ def importance_topic(p: MissionParameters) -> str:
     return COVERAGE_SUMS_TOPIC if p.model == "exact" else IMPORTANCE_TOPIC
 
 
-def pose_topic(p: MissionParameters, drone: int) -> str:
-    return p.namespace(drone) + "/pose"
+def pose_topic(r: RosSettings, drone: int) -> str:
+    return r.namespace(drone) + "/pose"
 
 
-def cmd_topic(p: MissionParameters, drone: int) -> str:
-    return p.namespace(drone) + "/cmd_vel"
+def cmd_topic(r: RosSettings, drone: int) -> str:
+    return r.namespace(drone) + "/cmd_vel"
 
 
-def command_class(p: MissionParameters):
+def drone_names(r: RosSettings, n: int) -> list[str]:
+    """Drone 1..n's name in /team_status: its namespace without the leading slash."""
+    return [r.namespace(i + 1).strip("/") for i in range(n)]
+
+
+def command_class(r: RosSettings):
     """Lock-step commands are always stamped: after a fault (a held drone, a restarted
     controller) only the stamp tells the simulator which round a command answers, and a
     command applied one round late breaks the collision barrier's discrete-time proof."""
-    if p.command_type == "twist_stamped" or p.timing == "lock_step":
+    if r.command_type == "twist_stamped" or r.timing == "lock_step":
         return TwistStamped
     return Twist
 
@@ -236,7 +242,7 @@ def read_command(msg) -> tuple[np.ndarray, int | None]:
 
 # -- team status and controller health <-> diagnostic_msgs/DiagnosticArray ---------------
 
-def team_status_message(p: MissionParameters, held: np.ndarray, held_steps: np.ndarray,
+def team_status_message(names: list[str], held: np.ndarray, held_steps: np.ndarray,
                         t_ns: int, complete: bool = False, accepted: np.ndarray | None = None,
                         rounds: int | None = None) -> DiagnosticArray:
     """One status per drone, named after its namespace: OK while its controller answers,
@@ -246,8 +252,8 @@ def team_status_message(p: MissionParameters, held: np.ndarray, held_steps: np.n
     flew (commands_accepted): all a recorder needs to know that the mission is over."""
     msg = DiagnosticArray()
     msg.header.stamp = ns_to_time(t_ns)
-    for i in range(p.n):
-        st = DiagnosticStatus(name=p.namespace(i + 1).strip("/"), hardware_id="simulator_node")
+    for i, name in enumerate(names):
+        st = DiagnosticStatus(name=name, hardware_id="simulator_node")
         st.level = DiagnosticStatus.STALE if held[i] else DiagnosticStatus.OK
         st.message = "held still: no command from its controller" if held[i] else "flying"
         st.values = [KeyValue(key="held_steps", value=str(int(held_steps[i]))),
@@ -265,10 +271,11 @@ def status_values(msg: DiagnosticArray) -> dict[str, dict[str, str]]:
     return {st.name: {kv.key: kv.value for kv in st.values} for st in msg.status}
 
 
-def read_team_status(msg: DiagnosticArray, p: MissionParameters) -> np.ndarray:
-    """Which drones are covering (not held); ValueError naming an unknown drone."""
-    index = {p.namespace(i + 1).strip("/"): i for i in range(p.n)}
-    covering = np.ones(p.n, dtype=bool)
+def read_team_status(msg: DiagnosticArray, names: list[str]) -> np.ndarray:
+    """Which drones (of drone_names) are covering (not held); ValueError naming an unknown
+    drone."""
+    index = {name: i for i, name in enumerate(names)}
+    covering = np.ones(len(names), dtype=bool)
     for st in msg.status:
         if st.name not in index:
             raise ValueError(f"unknown drone {st.name!r} (this team: {', '.join(index)})")

@@ -1,5 +1,6 @@
-"""The mission parameters of a node: declared with their descriptions, read from the
-parameter file and validated by the core (core/parameters.py), plus the nodes' own."""
+"""A node's parameters: the mission's (core/parameters.py) and the graph's (ros/settings.py),
+declared with their descriptions, read from the parameter file and validated, plus the
+nodes' own."""
 from __future__ import annotations
 
 import os
@@ -8,8 +9,9 @@ import sys
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
-from angle_coverage_ros.core.parameters import (SPECS, MissionParameters, ParameterError,
-                                                parameters_from_mapping)
+from angle_coverage_ros.core.parameters import (ROS_STANDARD_KEYS, SPECS, MissionParameters,
+                                                ParameterError)
+from angle_coverage_ros.ros.settings import ROS_SPECS, RosSettings
 
 
 NODE_PARAMETERS = {
@@ -33,11 +35,12 @@ def expected_readers(node: Node, default: int) -> int:
     return v
 
 
-def declare_mission_parameters(node: Node, extra: dict[str, str] | None = None) -> MissionParameters:
-    """Declare every mission parameter (with its description) and build the validated
-    parameters; a bad, missing or unknown one raises ParameterError naming it."""
+def declare_parameters(node: Node, extra: dict[str, str] | None = None
+                       ) -> tuple[MissionParameters, RosSettings]:
+    """Declare every mission and ros.* parameter (with its description) and build both,
+    validated; a bad, missing or unknown one raises ParameterError naming it."""
     values = {}
-    for s in SPECS:
+    for s in SPECS + ROS_SPECS:
         desc = ParameterDescriptor(name=s.key, description=s.description, dynamic_typing=True)
         v = node.declare_parameter(s.key, None, desc).value
         if v is not None:
@@ -45,18 +48,19 @@ def declare_mission_parameters(node: Node, extra: dict[str, str] | None = None) 
     for key, text in (extra or {}).items():
         node.declare_parameter(key, None, ParameterDescriptor(name=key, description=text,
                                                               dynamic_typing=True))
-    known = {s.key for s in SPECS} | set(extra or {}) | set(NODE_PARAMETERS)
+    known = {s.key for s in SPECS + ROS_SPECS} | set(extra or {}) | set(NODE_PARAMETERS)
     for key, param in getattr(node, "_parameter_overrides", {}).items():
-        if key not in known and key not in ("use_sim_time", "start_type_description_service") \
-                and not key.startswith("qos_overrides."):
+        if key not in known and key not in ROS_STANDARD_KEYS and not key.startswith("qos_overrides."):
             raise ParameterError(key, param.value, "unknown parameter; known: "
-                                 + ", ".join(s.key for s in SPECS))
+                                 + ", ".join(s.key for s in SPECS + ROS_SPECS))
     v = values.get("target.importance_map")
     if isinstance(v, str) and v and not os.path.isabs(v):
         folder = params_file_folder(sys.argv)
         if folder is not None:
             values["target.importance_map"] = os.path.normpath(os.path.join(folder, v))
-    return parameters_from_mapping(values, extra_keys=frozenset(NODE_PARAMETERS))
+    node_keys = frozenset(NODE_PARAMETERS)
+    return (MissionParameters.from_mapping(values, extra_keys=node_keys),
+            RosSettings.from_mapping(values, extra_keys=node_keys))
 
 
 def params_file_folder(argv: list[str]) -> str | None:

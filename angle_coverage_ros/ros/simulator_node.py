@@ -27,16 +27,17 @@ from rosgraph_msgs.msg import Clock
 from angle_coverage_ros.core.parameters import ParameterError
 from angle_coverage_ros.ros.interface import (STATE_QOS, TEAM_STATUS_TOPIC, cmd_topic,
                                               command_class, ns_to_time, pose_message, pose_topic,
-                                              read_command, team_status_message)
+                                              drone_names, read_command, team_status_message)
 from angle_coverage_ros.ros.lockstep import LockstepRounds, Step
-from angle_coverage_ros.ros.parameters import declare_mission_parameters, expected_readers
+from angle_coverage_ros.ros.parameters import declare_parameters, expected_readers
 from angle_coverage_ros.ros.runtime import readers_matched
 from angle_coverage_ros.ros.warnings import RateLimitedWarnings
 
 class SimulatorNode(Node):
     def __init__(self, **kwargs):
         super().__init__("simulator_node", **kwargs)
-        self.params = p = declare_mission_parameters(self)
+        self.params, self.ros = p, ros = declare_parameters(self)
+        self.names = drone_names(ros, p.n)
         if self.get_parameter("use_sim_time").value:
             raise ParameterError("use_sim_time", True, "must be false for the simulator: it is "
                                  "the node that publishes /clock")
@@ -44,25 +45,25 @@ class SimulatorNode(Node):
         self.expected_readers = expected_readers(self, p.n + 1)
         # the drones' state; in lock-step also the rounds (ros/lockstep.py)
         self.rounds = LockstepRounds(p.initial_positions_array(), p.dt, p.duration,
-                                     p.lockstep_timeout)
+                                     ros.lockstep_timeout)
         self.command_time = np.full(p.n, -np.inf)    # free-running: wall time of each latest command
         self.published_held: np.ndarray | None = None
         self.warn = RateLimitedWarnings(self.get_logger())
-        self.cmd_cls = command_class(p)
+        self.cmd_cls = command_class(ros)
         # reliable and transient local: matches rclpy's time sources and a late recorder alike
         self.pub_clock = self.create_publisher(Clock, "/clock", STATE_QOS)
         self.pub_status = self.create_publisher(DiagnosticArray, TEAM_STATUS_TOPIC, STATE_QOS)
-        self.pub_pose = [self.create_publisher(PoseStamped, pose_topic(p, i + 1), STATE_QOS)
+        self.pub_pose = [self.create_publisher(PoseStamped, pose_topic(ros, i + 1), STATE_QOS)
                          for i in range(p.n)]
-        self.cmd_topics = [cmd_topic(p, i + 1) for i in range(p.n)]
+        self.cmd_topics = [cmd_topic(ros, i + 1) for i in range(p.n)]
         for i, topic in enumerate(self.cmd_topics):
             self.create_subscription(self.cmd_cls, topic, lambda msg, i=i: self.on_command(i, msg),
                                      STATE_QOS)
-        if p.timing == "lock_step":
+        if ros.timing == "lock_step":
             self.timer = self.create_timer(0.02, self.on_lockstep_timer)
         else:
             self.timer = self.create_timer(p.dt, self.on_free_timer)
-        self.get_logger().info(f"{p.n} drones, dt = {p.dt:g} s, {p.duration:g} s, {p.timing}")
+        self.get_logger().info(f"{p.n} drones, dt = {p.dt:g} s, {p.duration:g} s, {ros.timing}")
 
     def ready(self) -> bool:
         """Every pose topic read by the expected nodes and every controller publishing."""
@@ -74,7 +75,7 @@ class SimulatorNode(Node):
         t = r.t_ns
         out = []
         if self.published_held is None or not np.array_equal(r.held, self.published_held):
-            out.append(team_status_message(self.params, r.held, r.held_steps, t))
+            out.append(team_status_message(self.names, r.held, r.held_steps, t))
             self.pub_status.publish(out[0])
             self.published_held = r.held.copy()
         out.append(Clock(clock=ns_to_time(t)))
@@ -94,7 +95,7 @@ class SimulatorNode(Node):
         """Say what a lock-step call changed: warnings, the new round's state, the end."""
         for i in step.held:
             self.warn(self.cmd_topics[i], f"no command for t = {step.held_at * 1e-9:.3f} s "
-                      f"within {self.params.lockstep_timeout:g} s: holding the drone still "
+                      f"within {self.ros.lockstep_timeout:g} s: holding the drone still "
                       "until its controller answers again", dropped=False)
         if step.rejoined is not None:
             self.get_logger().info(f"{self.cmd_topics[step.rejoined]}: commands again; the drone "
@@ -119,7 +120,7 @@ class SimulatorNode(Node):
         except ValueError as e:
             self.warn(self.cmd_topics[i], str(e))
             return None
-        if self.params.timing != "lock_step":
+        if self.ros.timing != "lock_step":
             self.rounds.commands[i] = u
             self.command_time[i] = time.monotonic()
             return None
@@ -131,7 +132,7 @@ class SimulatorNode(Node):
         self.get_logger().info(f"mission complete at t = {r.t_ns * 1e-9:g} s; rounds held per "
                                f"drone: {r.held_steps.tolist()}; commands flown per drone: "
                                f"{r.accepted.tolist()}")
-        msg = team_status_message(self.params, r.held, r.held_steps, r.t_ns, complete=True,
+        msg = team_status_message(self.names, r.held, r.held_steps, r.t_ns, complete=True,
                                   accepted=r.accepted, rounds=r.k + 1)
         self.pub_status.publish(msg)
         return [msg]
@@ -147,7 +148,7 @@ class SimulatorNode(Node):
             r.started = True
             self.command_time[:] = time.monotonic()   # the timeout counts from the start
             self.get_logger().info("every node is up: starting")
-        r.held = time.monotonic() - self.command_time > self.params.command_timeout
+        r.held = time.monotonic() - self.command_time > self.ros.command_timeout
         u = np.where(r.held[:, None], 0.0, r.commands)
         if r.k > 0:
             r.held_steps += r.held

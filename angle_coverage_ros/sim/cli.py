@@ -10,6 +10,7 @@ from angle_coverage_ros.analysis.record import write_outputs
 from angle_coverage_ros.analysis.summary import build_summary
 from angle_coverage_ros.core.field import SquareGrid
 from angle_coverage_ros.core.parameters import MODELS, SOLVERS, ParameterError, load_parameters
+from angle_coverage_ros.ros.settings import load_settings
 from angle_coverage_ros.experiments.compare import mission_report
 from angle_coverage_ros.paths import default_config
 from angle_coverage_ros.sim.mission import CONTROLLERS, ProgressLine, run_mission
@@ -37,6 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     try:
         params = load_parameters(args.config)
+        load_settings(args.config)      # the file's ros.* keys too: one file, one verdict
         overrides = {k: v for k, v in (("duration", args.duration), ("dt", args.dt),
                                        ("solver", args.solver), ("model", args.model)) if v is not None}
         params = params.replace(**overrides)

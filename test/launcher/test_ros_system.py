@@ -106,14 +106,14 @@ def test_fast_controller_through_the_launcher_equals_offline(tmp_path, model, du
     assert json.loads((out / "summary.json").read_text())["qp_fallbacks"] == 0
 
 
-def test_recording_holds_every_topic_with_the_expected_counts(ros_run, paper):
+def test_recording_holds_every_topic_with_the_expected_counts(ros_run, paper, paper_ros):
     from mcap.reader import make_reader
     from mcap_ros2.reader import read_ros2_messages
     out, proc = ros_run
     assert proc.returncode == 0, proc.stderr
     steps = int(DURATION / paper.dt) + 1
-    views = int(DURATION / paper.visualization_period) + 1
-    assert views == view_count(paper.replace(duration=DURATION))
+    views = int(DURATION / paper_ros.visualization_period) + 1
+    assert views == view_count(paper.replace(duration=DURATION), paper_ros)
     with open(out / "mission.mcap", "rb") as f:
         summary = make_reader(f).get_summary()
     topics = {c.id: c.topic for c in summary.channels.values()}
@@ -464,7 +464,8 @@ def fast_timeout(tmp_path):
     return cfg
 
 
-def test_killed_controller_and_importance_node_are_restarted_and_rejoin(tmp_path, fast_timeout, paper):
+def test_killed_controller_and_importance_node_are_restarted_and_rejoin(tmp_path, fast_timeout, paper,
+                                                                         paper_ros):
     """--on-node-death restart: drone 2's controller is SIGKILLed early, the importance node
     later. Drone 2 is held while its controller is down, the others fly on and J keeps
     falling; the restarted controller rejoins; the importance node resumes from its checkpoint,
@@ -496,7 +497,7 @@ def test_killed_controller_and_importance_node_are_restarted_and_rejoin(tmp_path
     # after its restart, which may fall into this stretch)
     falling = np.diff(J[start:start + length])
     assert np.all(falling <= 0) and np.count_nonzero(falling == 0) <= 1
-    lag = int(round(paper.checkpoint_period / paper.dt)) + 1
+    lag = int(round(paper_ros.checkpoint_period / paper.dt)) + 1
     assert np.all(J[lag:] <= J[:-lag])               # no rise beyond one checkpoint period
     assert J[-1] < 0.01 * J[0]
     assert "restored psi of t =" in (out / "logs" / "importance_node.log").read_text()
@@ -580,7 +581,7 @@ def test_a_running_controller_drops_bad_messages_and_keeps_its_state(paper, pape
         not_finite = importance_message(later * np.nan, grid, t1)
         for bad in (wrong_size, wrong_layout, not_finite):
             psi_pub.publish(bad)
-        stranger = paper.replace(initial_positions=(0.0, 0.0, 0.0, 0.6, 0.0, 1.2, 0.6, 0.0))
+        stranger = ["drone1", "drone2", "drone3", "drone4"]     # a drone this team lacks
         status_pub.publish(team_status_message(stranger, np.array([False, True, True, True]),
                                                np.zeros(4), t1))
         moved = pos + [[0.05, 0.0], [0.0, 0.05], [-0.05, 0.0]]

@@ -11,9 +11,12 @@ from angle_coverage_ros.core.parameters import ParameterError
 from angle_coverage_ros.ros.interface import META, importance_message, ns_to_time, read_importance
 from angle_coverage_ros.ros.controller_node import ControllerNode
 from angle_coverage_ros.ros.importance_node import ImportanceNode
+from angle_coverage_ros.ros.settings import RosSettings
 from angle_coverage_ros.ros.simulator_node import SimulatorNode
 from angle_coverage_ros.paths import default_config
 from angle_coverage_ros.sim.mission import run_mission
+
+NAMES = ["drone1", "drone2", "drone3"]      # the paper's team in /team_status
 
 
 @pytest.fixture(scope="module")
@@ -206,7 +209,7 @@ def test_free_running_simulator_holds_a_drone_whose_commands_stop(ctx, paper):
         sim.on_free_timer()
         np.testing.assert_allclose(sim.rounds.positions[0], start[0] + [0.05, 0.0])
         np.testing.assert_array_equal(sim.rounds.positions[1:], start[1:])
-        sim.command_time[0] -= paper.command_timeout + 0.01   # drone 1's command goes stale
+        sim.command_time[0] -= RosSettings().command_timeout + 0.01   # drone 1's command goes stale
         sim.on_free_timer()
         np.testing.assert_allclose(sim.rounds.positions[0], start[0] + [0.05, 0.0])
     finally:
@@ -247,14 +250,14 @@ def test_lock_step_holds_a_silent_drone_then_lets_it_rejoin(ctx, paper):
     from angle_coverage_ros.ros.interface import command_class, command_message, read_team_status
 
     def go(k):                                            # a command answering round k
-        return command_message(np.array([0.5, 0.0]), command_class(paper), k * 100_000_000)
+        return command_message(np.array([0.5, 0.0]), command_class(RosSettings()), k * 100_000_000)
 
     sim = make(SimulatorNode, ctx, "expected_readers:=0", "ros.lockstep_timeout:=0.05")
     try:
         out = sim.open_round()
         sim.rounds.started = True                                # as on_lockstep_timer does
         status = of_type(out, DiagnosticArray)
-        assert len(status) == 1 and read_team_status(status[0], paper).all()
+        assert len(status) == 1 and read_team_status(status[0], NAMES).all()
         for i in range(3):
             sim.on_command(i, go(0))
         start = sim.rounds.positions.copy()                      # at t = 0.1
@@ -279,7 +282,7 @@ def test_lock_step_holds_a_silent_drone_then_lets_it_rejoin(ctx, paper):
         sim.on_command(2, go(4))                          # early: not for the open round
         sim.on_command(0, go(3))
         out = sim.on_command(1, go(3))
-        assert read_team_status(of_type(out, DiagnosticArray)[0], paper).all()
+        assert read_team_status(of_type(out, DiagnosticArray)[0], NAMES).all()
         assert sim.rounds.awaiting == {0, 1, 2}                  # waited for again
         np.testing.assert_array_equal(sim.rounds.positions[2], start[2])   # its late command was not flown
         for i in range(3):
@@ -301,11 +304,11 @@ def test_commands_queued_when_the_deadline_passes_are_taken_before_anyone_is_hel
         sim.open_round()
         sim.rounds.started = True
         for i in range(3):
-            sim.on_command(i, command_message(np.zeros(2), command_class(paper), 0))
+            sim.on_command(i, command_message(np.zeros(2), command_class(RosSettings()), 0))
         time.sleep(0.06)                                  # round 1 overdue, drones 1 and 2
         assert sim.on_lockstep_timer() is None            # have answered but wait in the queue
         for i in range(2):
-            sim.on_command(i, command_message(np.zeros(2), command_class(paper), 100_000_000))
+            sim.on_command(i, command_message(np.zeros(2), command_class(RosSettings()), 100_000_000))
         sim.on_lockstep_timer()
         assert sim.rounds.held.tolist() == [False, False, True] and sim.rounds.held_steps.tolist() == [0, 0, 1]
     finally:
@@ -329,18 +332,14 @@ def test_the_first_round_waits_for_discovery_even_with_a_short_timeout(ctx, pape
 
 
 def test_controller_takes_over_the_squares_of_a_held_drone(ctx, paper, paper_importance):
-    from diagnostic_msgs.msg import DiagnosticArray
-
     from angle_coverage_ros.control.angle_aware import DroneController
     from angle_coverage_ros.ros.interface import pose_message, team_status_message
     c = make(ControllerNode, ctx, "drone_id:=1", "expected_readers:=0")
     try:
         held = np.array([False, True, False])
-        c.on_team_status(team_status_message(paper, held, np.array([0, 3, 0]), 0))
+        c.on_team_status(team_status_message(NAMES, held, np.array([0, 3, 0]), 0))
         np.testing.assert_array_equal(c.covering, ~held)
-        stranger = team_status_message(paper.replace(initial_positions=(0.0, 0.0, 0.0, 0.6, 0.0, 1.2,
-                                                                         0.6, 0.0)),
-                                       np.ones(4, bool), np.zeros(4), 0)
+        stranger = team_status_message(NAMES + ["drone4"], np.ones(4, bool), np.zeros(4), 0)
         c.on_team_status(stranger)                        # names a drone4 this team lacks
         np.testing.assert_array_equal(c.covering, ~held)  # dropped, state kept
         assert c.warn.dropped == 1
@@ -371,7 +370,7 @@ def test_exact_importance_node_leaves_a_held_drone_out_of_the_partition(ctx, pap
     try:
         pos = np.array([[0.0, 0.0], [0.45, 0.1], [-0.5, 0.4]])
         held = np.array([False, True, False])
-        imp.on_team_status(team_status_message(paper, held, np.array([0, 1, 0]), 0))
+        imp.on_team_status(team_status_message(NAMES, held, np.array([0, 1, 0]), 0))
         out = []
         for k in range(paper.n):
             out += imp.on_pose(k, pose_message(pos[k], paper.altitude, 0))
@@ -422,11 +421,12 @@ def test_the_launcher_ends_on_the_simulators_final_status_without_a_dead_control
                                                   team_status_message)
     monkeypatch.setattr(L, "FINAL_DRAIN", 0.0)
     p = paper.replace(duration=0.3)
-    la = L.MissionLauncher(p, default_config(), tmp_path, [], 150, record=False)
+    r = RosSettings()
+    la = L.MissionLauncher(p, r, default_config(), tmp_path, [], 150, record=False)
     first, poses = la.topics()
     la._classes = dict(first + poses)
     la.children = [Child(name, argv, tmp_path / "x.log")
-                   for name, argv in node_commands(p, default_config(), [])]
+                   for name, argv in node_commands(p, r, default_config(), [])]
     assert la.children[3].name == "drone3/controller_node"
     la.children[3].abandoned = True                     # --on-node-death continue
 
@@ -437,23 +437,23 @@ def test_the_launcher_ends_on_the_simulators_final_status_without_a_dead_control
     for k in range(4):
         t = k * 100_000_000
         for i in range(3):
-            put(pose_topic(p, i + 1), pose_message(pos[i], p.altitude, t))
+            put(pose_topic(r, i + 1), pose_message(pos[i], p.altitude, t))
         put(importance_topic(p), importance_message(paper_importance.psi, grid, t))
         for i in range(3):
             if (i == 2 and k >= 2) or (i == 0 and k == 3):
                 continue                 # drone 3: lost and then held; drone 1's: on its way
-            put(cmd_topic(p, i + 1), command_message(np.zeros(2), command_class(p), t))
+            put(cmd_topic(r, i + 1), command_message(np.zeros(2), command_class(r), t))
     assert not la.finished()                            # no final status yet
-    put(TEAM_STATUS_TOPIC, team_status_message(p, np.array([False, False, True]),
+    put(TEAM_STATUS_TOPIC, team_status_message(NAMES, np.array([False, False, True]),
                                                np.array([0, 0, 1]), 300_000_000, complete=True,
                                                accepted=np.array([4, 4, 3]), rounds=4))
     view_map, view_markers = OccupancyGrid(), MarkerArray(markers=[Marker()])
     view_map.header.stamp = view_markers.markers[0].header.stamp = ns_to_time(300_000_000)
     assert not la.finished()                            # drone 1's last command, the last view
-    put(cmd_topic(p, 1), command_message(np.zeros(2), command_class(p), 300_000_000))
+    put(cmd_topic(r, 1), command_message(np.zeros(2), command_class(r), 300_000_000))
     assert not la.finished()                            # the last view
     put(MAP_TOPIC, view_map)
     put(MARKERS_TOPIC, view_markers)
     assert la.finished()
-    assert la.held_steps() == [0, 0, 1] and la.count(cmd_topic(p, 3)) == 2
+    assert la.held_steps() == [0, 0, 1] and la.count(cmd_topic(r, 3)) == 2
     assert isinstance(la.latest(TEAM_STATUS_TOPIC), DiagnosticArray)

@@ -1,0 +1,89 @@
+"""The ROS graph's own parameters (the ros.* keys of the parameter file): timing, message
+types, namespaces, timeouts, the RViz view and checkpoints. Read with the same machinery as
+the mission's (core/parameters.py), so one file and one kind of error serve both; no rclpy
+here, so the offline simulator checks these keys of a file too."""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, ClassVar, Mapping
+
+from angle_coverage_ros.core.parameters import ParameterError, Spec, SpecParameters, coerce
+
+TIMING_MODES = ("lock_step", "free_running")
+COMMAND_TYPES = ("twist", "twist_stamped")
+
+ROS_SPECS: tuple[Spec, ...] = (
+    Spec("ros.timing", "timing", "str",
+         "lock_step (simulation: every step waits for every controller) or free_running"),
+    Spec("ros.command_type", "command_type", "str",
+         "free_running cmd_vel message: twist (geometry_msgs/Twist) or twist_stamped "
+         "(lock_step commands are always stamped)"),
+    Spec("ros.drone_namespace", "drone_namespace", "str",
+         "namespace of drone i, with {id} for i = 1..n, e.g. drone{id}"),
+    Spec("ros.input_timeout", "input_timeout", "float",
+         "free_running: a controller whose inputs are older than this commands zero [s]"),
+    Spec("ros.command_timeout", "command_timeout", "float",
+         "free_running: the simulator holds a drone whose commands are older than this [s]"),
+    Spec("ros.lockstep_timeout", "lockstep_timeout", "float",
+         "lock_step: wall time the simulator waits for a missing command before holding "
+         "that drone still for the step [s]"),
+    Spec("ros.visualization_period", "visualization_period", "float",
+         "period of the RViz map and markers [s of mission time]"),
+    Spec("ros.checkpoint_path", "checkpoint_path", "str",
+         "importance_node: file psi is checkpointed to and restored from ('' for none)"),
+    Spec("ros.checkpoint_period", "checkpoint_period", "float",
+         "importance_node: checkpoint every this many seconds of mission time, and on shutdown"),
+)
+_KEY = {s.attr: s.key for s in ROS_SPECS}
+_NAMESPACE = re.compile(r"/?[A-Za-z][A-Za-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)*")
+
+
+@dataclass(frozen=True)
+class RosSettings(SpecParameters):
+    """How the graph runs a mission; the defaults are those of config/paper.yaml."""
+
+    SPECS: ClassVar[tuple[Spec, ...]] = ROS_SPECS
+
+    timing: str = "lock_step"
+    command_type: str = "twist"
+    drone_namespace: str = "drone{id}"
+    input_timeout: float = 0.5
+    command_timeout: float = 0.5
+    lockstep_timeout: float = 10.0
+    visualization_period: float = 0.5
+    checkpoint_path: str = ""
+    checkpoint_period: float = 1.0
+
+    @classmethod
+    def owns(cls, key: str) -> bool:
+        return key.startswith("ros.")
+
+    def __post_init__(self):
+        for s in ROS_SPECS:
+            coerce(s, getattr(self, s.attr))
+        for attr in ("input_timeout", "command_timeout", "lockstep_timeout",
+                     "visualization_period", "checkpoint_period"):
+            if not getattr(self, attr) > 0:
+                raise ParameterError(_KEY[attr], getattr(self, attr), "must be > 0")
+        if self.timing not in TIMING_MODES:
+            raise ParameterError(_KEY["timing"], self.timing,
+                                 "must be one of " + ", ".join(TIMING_MODES))
+        if self.command_type not in COMMAND_TYPES:
+            raise ParameterError(_KEY["command_type"], self.command_type,
+                                 "must be one of " + ", ".join(COMMAND_TYPES))
+        ns = self.drone_namespace
+        if "{id}" not in ns or not _NAMESPACE.fullmatch(ns.replace("{id}", "x")):
+            raise ParameterError(_KEY["drone_namespace"], ns,
+                                 "must be a ROS namespace containing {id}, e.g. drone{id}")
+
+    def namespace(self, drone: int) -> str:
+        """The absolute namespace of drone 1..n."""
+        return "/" + self.drone_namespace.format(id=drone).strip("/")
+
+
+def load_settings(path: str | Path, node_name: str | None = None,
+                  overrides: Mapping[str, Any] | None = None) -> RosSettings:
+    """The ros.* parameters of a ROS 2 parameter file, validated."""
+    return RosSettings.load(path, node_name, overrides)

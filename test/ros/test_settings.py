@@ -1,0 +1,65 @@
+"""The ros.* parameters (ros/settings.py): read from the same file as the mission's, each bad
+value refused with its name and what is allowed, and the mission loader leaves them alone."""
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+from angle_coverage_ros.core.parameters import ParameterError, load_parameters
+from angle_coverage_ros.paths import default_config
+from angle_coverage_ros.ros.settings import RosSettings, load_settings
+
+
+def with_ros(tmp_path, **ros):
+    doc = yaml.safe_load(default_config().read_text())
+    doc["/**"]["ros__parameters"]["ros"].update(ros)
+    path = tmp_path / "case.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+def test_paper_file_settings():
+    r = load_settings(default_config())
+    assert (r.timing, r.command_type, r.drone_namespace) == ("lock_step", "twist", "drone{id}")
+    assert r.namespace(3) == "/drone3"
+    assert RosSettings(drone_namespace="/fleet/cf{id}").namespace(12) == "/fleet/cf12"
+    assert r == RosSettings()       # the defaults are the paper file's
+
+
+BAD = [("timing", "sometimes"), ("command_type", "pose"), ("drone_namespace", "drone"),
+       ("drone_namespace", "9drone{id}"), ("input_timeout", 0.0), ("command_timeout", -1.0),
+       ("lockstep_timeout", float("nan")), ("visualization_period", 0.0),
+       ("checkpoint_period", "often"), ("checkpoint_path", 3.0)]
+
+
+@pytest.mark.parametrize("attr,value", BAD, ids=[f"{a}={v!r}" for a, v in BAD])
+def test_each_bad_setting_is_refused_with_its_name(tmp_path, attr, value):
+    path = with_ros(tmp_path, **{attr: value})
+    with pytest.raises(ParameterError) as err:
+        load_settings(path)
+    assert err.value.name == f"ros.{attr}"
+    assert str(err.value).split(": ", 1)[1]
+    load_parameters(path)       # the mission's loader does not judge ros.* keys
+
+
+def test_unknown_and_missing_settings_are_named(tmp_path):
+    with pytest.raises(ParameterError, match="'ros.timeing'.*unknown"):
+        load_settings(with_ros(tmp_path, timeing="lock_step"))
+    doc = yaml.safe_load(default_config().read_text())
+    del doc["/**"]["ros__parameters"]["ros"]["timing"]
+    path = tmp_path / "missing.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(ParameterError, match="'ros.timing'.*missing"):
+        load_settings(path)
+
+
+def test_offline_simulator_refuses_a_bad_setting(tmp_path):
+    """One file, one verdict: the offline driver reads no ros.* key but refuses a bad one."""
+    path = with_ros(tmp_path, timing="sometimes")
+    proc = subprocess.run([sys.executable, "-m", "angle_coverage_ros.sim.cli", "--config",
+                           str(path), "--out", str(tmp_path / "o")], capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 2
+    assert "'ros.timing'" in proc.stderr and "lock_step" in proc.stderr
+    assert not (tmp_path / "o").exists()
