@@ -2,10 +2,12 @@
 
 Renders only: both drivers compute what is shown (experiments/compare.py:mission_report) and
 call write_report() after writing summary.json, so the figures and the report's numbers come
-from the same record. Also the figure of an ensemble of starts (experiments/effectiveness.py).
+from the same record. Also the experiments' figures and tables (experiments/compare.py and
+experiments/effectiveness.py compute them).
 """
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -284,3 +286,127 @@ def write_report(out: Path, rec, summary: dict, params: MissionParameters, grid:
     if maps:
         fig4_angles(out / FIG4, maps, params, float(rec.t[-1]))
     (out / "report.md").write_text(report_text(rec, summary, maps, baselines, bound))
+
+
+# -- the experiments' tables ---------------------------------------------------------------
+
+def _comparison_cell(v, key) -> str:
+    if v is None:
+        return "-"
+    return f"{v:.1f}" if key.startswith("t_") or key.startswith("flown") else f"{v:.4f}"
+
+
+def comparison_table(rows: dict[str, dict], columns: tuple[str, ...]) -> str:
+    """experiments/compare.py's rows (controller -> {column: value}) as a markdown table."""
+    head = "| controller | " + " | ".join(columns) + " |"
+    sep = "|---" * (len(columns) + 1) + "|"
+    body = ["| " + name + " | " + " | ".join(_comparison_cell(r[k], k) for k in columns) + " |"
+            for name, r in rows.items()]
+    return "\n".join([head, sep, *body])
+
+
+# metric key of experiments/effectiveness.py -> its column heading
+EFFECTIVENESS_COLUMNS = {
+    "t_J_0.05": "t(J<=0.05 J0) [s]", "t_J_0.02": "t(J<=0.02 J0) [s]",
+    "t_C_0.95": "t(C>=0.95) [s]", "J_end": "J/J0 end", "C_end": "C end",
+    "min_pair": "d_min [m]", "min_wall": "wall_min [m]", "fallbacks": "QP fallbacks",
+    "step_ms": "step [ms]",
+}
+
+
+def effectiveness_markdown(summary: dict) -> str:
+    """effectiveness.md from experiments/effectiveness.py's summary."""
+    st = summary["settings"]
+    md = ["# Effectiveness: every controller over an ensemble of starts", "",
+          f"Each case flown from its configured start and {st['starts'] - 1} seeded random starts "
+          f"(seed {st['seed']}). Cells: median / worst over the starts; times also as a multiple "
+          f"of the exposure bound (the physical limit). '-': not reached within the horizon "
+          f"(counted as +inf for medians and worst cases). C and J_phi from N = "
+          f"{st['sample_size']} sampled cells (one sample for every run).", ""]
+    md += [f"Note: {n}" for n in summary["notes"]] + ([""] if summary["notes"] else [])
+    for name, cs in summary["cases"].items():
+        md += _case_markdown(name, cs)
+    md += _loss_markdown(summary["drone_loss"])
+    md += ["", f"Wall time {summary['elapsed_seconds']:.0f} s with {st['workers']} worker "
+           "processes."]
+    return "\n".join(md) + "\n"
+
+
+def _effectiveness_cell(v, key, bound=None) -> str:
+    if v is None or (isinstance(v, float) and math.isinf(v)):
+        return "-"
+    if key.startswith("t_"):
+        return f"{v:.1f}" + (f" ({v / bound:.1f}x)" if bound else "")
+    if key == "fallbacks":
+        return f"{v:g}"
+    if key == "step_ms":
+        return f"{v:.2f}"
+    return f"{v:.4f}" if key in ("J_end", "C_end") else f"{v:.3f}"
+
+
+def setting_label(setting) -> str:
+    """A lawnmower setting (track spacing, speed) in words."""
+    spacing, speed = setting
+    return f"spacing {spacing:.2f} m, speed {'box max' if speed is None else f'{speed:g} m/s'}"
+
+
+def _case_markdown(name: str, cs: dict) -> list[str]:
+    bound = cs["exposure_bound"]
+    keys = list(EFFECTIVENESS_COLUMNS)
+    head = "| controller | " + " | ".join(EFFECTIVENESS_COLUMNS[k] for k in keys) + " |"
+    lines = [f"## {name} ({len(cs['starts'])} starts, {cs['duration']:g} s)", "",
+             f"Exposure bound: H_max = {bound['H_max']:.4g} cells at ({bound['at'][0]:.3f}, "
+             f"{bound['at'][1]:.3f}); t(J<=0.05 J0) >= {bound['t_J_0.05']:.1f} s, "
+             f"t(J<=0.02 J0) >= {bound['t_J_0.02']:.1f} s, t(C>=0.95) >= {bound['t_C_0.95']:.1f} s.",
+             "", head, "|---" * (len(keys) + 1) + "|"]
+
+    def row(name, per_key):
+        cells = []
+        for k in keys:
+            s = per_key.get(k)
+            if s is None:
+                cells.append("")
+                continue
+            bd = bound.get(k)
+            cells.append(f"{_effectiveness_cell(s['median'], k, bd)} / {_effectiveness_cell(s['worst'], k, bd)}")
+        return f"| {name} | " + " | ".join(cells) + " |"
+
+    ctl = cs["controllers"]
+    for label in ("paper", "fast", "angle_unaware"):
+        if label in ctl:
+            lines.append(row(label, ctl[label]))
+    best = cs["best_lawnmower"]
+    if best:
+        # safety and cost columns: the setting tuned for t(J <= 0.05 J0)
+        first = ctl[best["t_J_0.05"]["label"]]
+        lines.append(row("lawnmower (best per metric)",
+                         {k: best.get(k, first[k]) for k in keys}))
+        lines += ["", "Best lawnmower settings (by median): " + "; ".join(
+            f"{EFFECTIVENESS_COLUMNS[k]}: " + (setting_label(v["setting"]) if math.isfinite(v["median"])
+                                    else "none reached it")
+            for k, v in best.items())
+            + f". Other columns: the setting best for {EFFECTIVENESS_COLUMNS['t_J_0.05']}."]
+    half = {lab: ctl[lab]["C_end_half_width"] for lab in ctl}
+    lines += ["", "C's 95 % half-width at the horizon (median over starts): " + ", ".join(
+        f"{lab} {v:.4f}" for lab, v in half.items() if not lab.startswith("lawnmower ")
+    ) + (f", lawnmower settings {min(v for k, v in half.items() if k.startswith('lawnmower ')):.4f}"
+         f"-{max(v for k, v in half.items() if k.startswith('lawnmower ')):.4f}"
+         if any(k.startswith("lawnmower ") for k in half) else "") + "."]
+    if cs["fast_over_best_lawnmower"]:
+        lines += ["", "fast median / best lawnmower median: " + ", ".join(
+            f"{EFFECTIVENESS_COLUMNS[k]} {'-' if v is None else f'{v:.2f}'}"
+            for k, v in cs["fast_over_best_lawnmower"].items()) + "."]
+    lines += ["", f"![J/J0 over time, {name}](fig_J_{name}.png)", ""]
+    return lines
+
+
+def _loss_markdown(loss: dict) -> list[str]:
+    if "skipped" in loss:
+        return ["", f"Drone loss: skipped ({loss['skipped']})."]
+    lines = ["", f"## paper, drone {loss['loss'][0]} lost at {loss['loss'][1]:g} s", "",
+             f"| controller | C({loss['duration']:g}) median / worst |", "|---|---|"]
+    for label, s in loss["controllers"].items():
+        name = label if label != "lawnmower" else (
+            "lawnmower (" + setting_label(loss["lawnmower_setting"]) + ")")
+        lines.append(f"| {name} | {s['median']:.4f} / {s['worst']:.4f} |")
+    return lines

@@ -16,7 +16,8 @@ import argparse
 
 from angle_coverage_ros.core.parameters import load_parameters
 from angle_coverage_ros.paths import default_config
-from angle_coverage_ros.experiments.compare import compare, markdown_table
+from angle_coverage_ros.experiments.compare import COLUMNS, compare
+from angle_coverage_ros.report import comparison_table
 
 
 def main() -> None:
@@ -26,7 +27,7 @@ def main() -> None:
     args = ap.parse_args()
     p = load_parameters(args.config)
     print(f"{p.n} drones, {p.duration:g} s, dt = {p.dt:g} s")
-    print(markdown_table(compare(p, args.seeds)))
+    print(comparison_table(compare(p, args.seeds), COLUMNS))
 
 
 if __name__ == "__main__":

@@ -10,7 +10,7 @@ from angle_coverage_ros.analysis.photographed import trajectory_summary
 from angle_coverage_ros.analysis.sampled import exposure_bound
 from angle_coverage_ros.core.parameters import SPECS, MissionParameters, load_parameters
 from angle_coverage_ros.paths import default_config
-from angle_coverage_ros.report import write_report
+from angle_coverage_ros.report import comparison_table, write_report
 from angle_coverage_ros.sim.mission import run_mission
 
 COLUMNS = ("J/J0", "t_J0.1", "t_J.05", "C_end", "t_C.9", "t_C.95", "phi(-0.5,-0.2,0)",
@@ -87,20 +87,6 @@ def compare(params: MissionParameters, seeds: int = 5, proposed=None) -> dict[st
     return rows
 
 
-def _cell(v, key) -> str:
-    if v is None:
-        return "-"
-    return f"{v:.1f}" if key.startswith("t_") or key.startswith("flown") else f"{v:.4f}"
-
-
-def markdown_table(rows: dict[str, dict]) -> str:
-    head = "| controller | " + " | ".join(COLUMNS) + " |"
-    sep = "|---" * (len(COLUMNS) + 1) + "|"
-    body = ["| " + name + " | " + " | ".join(_cell(r[k], k) for k in COLUMNS) + " |"
-            for name, r in rows.items()]
-    return "\n".join([head, sep, *body])
-
-
 def mission_report(out, rec, summary: dict, params: MissionParameters, grid,
                    angle_unaware: bool = True, baselines: bool = False) -> None:
     """report.md and the figures of a flown mission (report.write_report), with what they set
@@ -111,5 +97,5 @@ def mission_report(out, rec, summary: dict, params: MissionParameters, grid,
     if angle_unaware:
         other, _ = run_mission(paper_variant(params), controller="angle_unaware")
         maps = angle_maps({"proposed": rec, "angle-unaware": other}, params)
-    table = markdown_table(compare(params, proposed=rec)) if baselines else None
+    table = comparison_table(compare(params, proposed=rec), COLUMNS) if baselines else None
     write_report(out, rec, summary, params, grid, maps, table, exposure_bound(params))

@@ -27,7 +27,7 @@ from angle_coverage_ros.core.parameters import MissionParameters, load_parameter
 from angle_coverage_ros.analysis.sampled import exposure_bound, sampled_exact_along
 from angle_coverage_ros.core.parameters import load_importance_map
 from angle_coverage_ros.experiments.compare import coverage_diff, paper_variant
-from angle_coverage_ros.report import fig_ensemble_J
+from angle_coverage_ros.report import effectiveness_markdown, fig_ensemble_J, setting_label
 from angle_coverage_ros.analysis.metrics import (first_time, pair_distances, time_to_fraction,
                                                  wall_distances)
 from angle_coverage_ros.sim.mission import run_mission
@@ -38,18 +38,10 @@ QUICK_LAWNMOWER = ((0.2, None),)     # tracks 2 sigma apart at top speed
 LOSS = (1, 10.0)                     # drone 1 lost at 10 s
 START_CLEARANCE = 0.1                # random starts at least d_ca + this apart [m]
 
-# metric key -> (heading, better: "min" or "max", exposure-bound level or None)
-METRICS = {
-    "t_J_0.05": ("t(J<=0.05 J0) [s]", "min", ("J", 0.05)),
-    "t_J_0.02": ("t(J<=0.02 J0) [s]", "min", ("J", 0.02)),
-    "t_C_0.95": ("t(C>=0.95) [s]", "min", ("C", 0.95)),
-    "J_end": ("J/J0 end", "min", None),
-    "C_end": ("C end", "max", None),
-    "min_pair": ("d_min [m]", "max", None),
-    "min_wall": ("wall_min [m]", "max", None),
-    "fallbacks": ("QP fallbacks", "min", None),
-    "step_ms": ("step [ms]", "min", None),
-}
+# metric key -> which is better ("min" or "max"); headings: report.EFFECTIVENESS_COLUMNS
+METRICS = {"t_J_0.05": "min", "t_J_0.02": "min", "t_C_0.95": "min", "J_end": "min",
+           "C_end": "max", "min_pair": "max", "min_wall": "max", "fallbacks": "min",
+           "step_ms": "min"}
 TIMES = ("t_J_0.05", "t_J_0.02", "t_C_0.95")
 TUNED = ("t_J_0.05", "t_J_0.02", "t_C_0.95", "J_end", "C_end")   # lawnmower picked per metric
 
@@ -145,23 +137,6 @@ def _json_num(v):
     return None if v is None or (isinstance(v, float) and not math.isfinite(v)) else v
 
 
-def _fmt(v, key, bound=None) -> str:
-    if v is None or (isinstance(v, float) and math.isinf(v)):
-        return "-"
-    if key in TIMES:
-        return f"{v:.1f}" + (f" ({v / bound:.1f}x)" if bound else "")
-    if key == "fallbacks":
-        return f"{v:g}"
-    if key == "step_ms":
-        return f"{v:.2f}"
-    return f"{v:.4f}" if key in ("J_end", "C_end") else f"{v:.3f}"
-
-
-def setting_label(setting) -> str:
-    spacing, speed = setting
-    return f"spacing {spacing:.2f} m, speed {'box max' if speed is None else f'{speed:g} m/s'}"
-
-
 def main(argv: list[str] | None = None) -> dict:
     from angle_coverage_ros.paths import share_dir
     root = share_dir()
@@ -230,29 +205,20 @@ def main(argv: list[str] | None = None) -> dict:
     by_key = {r["key"]: r for r in results}
 
     summary = {"settings": {"starts": starts + 1, "seed": args.seed, "sample_size": args.sample_size,
+                            "workers": args.workers,
                             "lawnmower_settings": [list(s) for s in settings],
                             "fast_coverage_diff": diff, "unreached": "null in values, +inf in median/worst"},
                "notes": notes, "cases": {}}
-    md = ["# Effectiveness: every controller over an ensemble of starts", "",
-          f"Each case flown from its configured start and {starts} seeded random starts "
-          f"(seed {args.seed}). Cells: median / worst over the starts; times also as a multiple "
-          f"of the exposure bound (the physical limit). '-': not reached within the horizon "
-          f"(counted as +inf for medians and worst cases). C and J_phi from N = "
-          f"{args.sample_size} sampled cells (one sample for every run).", ""]
-    md += [f"Note: {n}" for n in notes] + ([""] if notes else [])
     for case in cases:
         cs = _case_summary(case, meta[case.name], by_key, settings)
         summary["cases"][case.name] = cs
-        md += _case_markdown(case, cs, meta[case.name], settings)
         fig_ensemble_J(out / f"fig_J_{case.name}.png", case.name, case.params.dt,
                        _curves(case, cs, meta[case.name], by_key), cs["exposure_bound"]["t_J_0.05"])
 
     loss = _loss_case(cases, meta, summary, settings, args, t_start)
     summary["drone_loss"] = loss
-    md += _loss_markdown(loss)
     summary["elapsed_seconds"] = time.perf_counter() - t_start
-    md += ["", f"Wall time {summary['elapsed_seconds']:.0f} s with {args.workers} worker processes."]
-    text = "\n".join(md) + "\n"
+    text = effectiveness_markdown(summary)
     (out / "effectiveness.md").write_text(text)
     (out / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
     print(text)
@@ -297,14 +263,14 @@ def _case_summary(case: Case, meta: dict, by_key: dict, settings) -> dict:
     ctl = {}
     for label in _labels(case.name, by_key):
         runs = [by_key[(case.name, label, k)] for k in range(n_starts)]
-        ctl[label] = {key: stats([r[key] for r in runs], METRICS[key][1]) for key in METRICS}
+        ctl[label] = {key: stats([r[key] for r in runs], METRICS[key]) for key in METRICS}
         ctl[label]["C_end_half_width"] = float(np.median([r["C_end_half_width"] for r in runs]))
     best = {}
     lawn = [lab for lab in ctl if lab.startswith("lawnmower ")]
     for key in TUNED:
         if not lawn:
             break
-        sign = 1 if METRICS[key][1] == "min" else -1
+        sign = 1 if METRICS[key] == "min" else -1
         pick = min(lawn, key=lambda lab: sign * ctl[lab][key]["median"])
         best[key] = {"label": pick, "setting": list(settings[int(pick.split()[1])]),
                      **ctl[pick][key]}
@@ -315,56 +281,6 @@ def _case_summary(case: Case, meta: dict, by_key: dict, settings) -> dict:
             ratio[key] = f / lm if math.isfinite(f) and math.isfinite(lm) else None
     return {"duration": meta["duration"], "starts": meta["starts"], "exposure_bound": bound,
             "controllers": ctl, "best_lawnmower": best, "fast_over_best_lawnmower": ratio}
-
-
-def _case_markdown(case: Case, cs: dict, meta: dict, settings) -> list[str]:
-    bound = cs["exposure_bound"]
-    keys = list(METRICS)
-    head = "| controller | " + " | ".join(METRICS[k][0] for k in keys) + " |"
-    lines = [f"## {case.name} ({len(cs['starts'])} starts, {cs['duration']:g} s)", "",
-             f"Exposure bound: H_max = {bound['H_max']:.4g} cells at ({bound['at'][0]:.3f}, "
-             f"{bound['at'][1]:.3f}); t(J<=0.05 J0) >= {bound['t_J_0.05']:.1f} s, "
-             f"t(J<=0.02 J0) >= {bound['t_J_0.02']:.1f} s, t(C>=0.95) >= {bound['t_C_0.95']:.1f} s.",
-             "", head, "|---" * (len(keys) + 1) + "|"]
-
-    def row(name, per_key):
-        cells = []
-        for k in keys:
-            s = per_key.get(k)
-            if s is None:
-                cells.append("")
-                continue
-            bd = bound.get(k)
-            cells.append(f"{_fmt(s['median'], k, bd)} / {_fmt(s['worst'], k, bd)}")
-        return f"| {name} | " + " | ".join(cells) + " |"
-
-    ctl = cs["controllers"]
-    for label in ("paper", "fast", "angle_unaware"):
-        if label in ctl:
-            lines.append(row(label, ctl[label]))
-    best = cs["best_lawnmower"]
-    if best:
-        # safety and cost columns: the setting tuned for t(J <= 0.05 J0)
-        first = ctl[best["t_J_0.05"]["label"]]
-        lines.append(row("lawnmower (best per metric)",
-                         {k: best.get(k, first[k]) for k in keys}))
-        lines += ["", "Best lawnmower settings (by median): " + "; ".join(
-            f"{METRICS[k][0]}: " + (setting_label(v["setting"]) if math.isfinite(v["median"])
-                                    else "none reached it")
-            for k, v in best.items())
-            + f". Other columns: the setting best for {METRICS['t_J_0.05'][0]}."]
-    half = {lab: ctl[lab]["C_end_half_width"] for lab in ctl}
-    lines += ["", "C's 95 % half-width at the horizon (median over starts): " + ", ".join(
-        f"{lab} {v:.4f}" for lab, v in half.items() if not lab.startswith("lawnmower ")
-    ) + (f", lawnmower settings {min(v for k, v in half.items() if k.startswith('lawnmower ')):.4f}"
-         f"-{max(v for k, v in half.items() if k.startswith('lawnmower ')):.4f}"
-         if any(k.startswith("lawnmower ") for k in half) else "") + "."]
-    if cs["fast_over_best_lawnmower"]:
-        lines += ["", "fast median / best lawnmower median: " + ", ".join(
-            f"{METRICS[k][0]} {'-' if v is None else f'{v:.2f}'}"
-            for k, v in cs["fast_over_best_lawnmower"].items()) + "."]
-    lines += ["", f"![J/J0 over time, {case.name}](fig_J_{case.name}.png)", ""]
-    return lines
 
 
 def _curves(case: Case, cs: dict, meta: dict, by_key: dict) -> dict:
@@ -408,18 +324,6 @@ def _loss_case(cases, meta, summary, settings, args, t_start) -> dict:
     if cs["best_lawnmower"]:
         out["lawnmower_setting"] = cs["best_lawnmower"]["C_end"]["setting"]
     return out
-
-
-def _loss_markdown(loss: dict) -> list[str]:
-    if "skipped" in loss:
-        return ["", f"Drone loss: skipped ({loss['skipped']})."]
-    lines = ["", f"## paper, drone {loss['loss'][0]} lost at {loss['loss'][1]:g} s", "",
-             f"| controller | C({loss['duration']:g}) median / worst |", "|---|---|"]
-    for label, s in loss["controllers"].items():
-        name = label if label != "lawnmower" else (
-            "lawnmower (" + setting_label(loss["lawnmower_setting"]) + ")")
-        lines.append(f"| {name} | {s['median']:.4f} / {s['worst']:.4f} |")
-    return lines
 
 
 def _jsonable(x):

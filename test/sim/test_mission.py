@@ -245,7 +245,8 @@ def test_the_exact_model_flies_the_mission(paper):
 
 
 def test_comparison_table_has_every_controller(paper):
-    from angle_coverage_ros.experiments.compare import COLUMNS, compare, markdown_table
+    from angle_coverage_ros.experiments.compare import COLUMNS, compare
+    from angle_coverage_ros.report import comparison_table
     short = paper.replace(duration=5.0)
     rows = compare(short, seeds=2)
     assert list(rows) == ["paper's (7)/(8): this run", "fast (nominal rich)", "angle_unaware",
@@ -255,7 +256,7 @@ def test_comparison_table_has_every_controller(paper):
     from angle_coverage_ros.core.parameters import load_parameters
     fast, _ = run_mission(load_parameters(default_config().parent / "fast.yaml"), duration=5.0)
     assert rows["fast (nominal rich)"]["J/J0"] == pytest.approx(fast.J[-1] / fast.J[0], rel=1e-12)
-    table = markdown_table(rows)
+    table = comparison_table(rows, COLUMNS)
     assert table.count("\n") == 1 + len(rows) and all(c in table for c in COLUMNS)
 
 
