@@ -17,10 +17,15 @@ setup(
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*.yaml") + glob("config/*.xml")),
         ("share/" + package_name + "/config/sites", glob("config/sites/*")),
+        ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
+        ("share/" + package_name + "/rviz", glob("rviz/*")),
         # ros2 run looks for executables in lib/<package>; pip ignores setup.cfg's script
         # dirs, so the node executables travel as data files (colcon installs them too).
+        # (the two command lines too, so that a pip install lists the same five executables
+        # as a colcon build, whose console scripts land there)
         ("lib/" + package_name, ["scripts/importance_node", "scripts/controller_node",
-                                 "scripts/simulator_node"]),
+                                 "scripts/simulator_node", "scripts/angle-coverage-sim",
+                                 "scripts/angle-coverage-launch"]),
     ],
     python_requires=">=3.10",
     install_requires=["setuptools", "numpy>=1.24", "numba>=0.60", "pyyaml>=6",

@@ -22,8 +22,22 @@ from support import REPO
 
 PACKAGE = "angle_coverage_ros"
 NODES = ("importance_node", "controller_node", "simulator_node")
+EXECUTABLES = sorted(NODES + ("angle-coverage-sim", "angle-coverage-launch"))
+LAUNCH_FILES = ["mission.launch.py", "real_drones.launch.py"]
 SOURCES = ("package.xml", "setup.py", "setup.cfg", "resource", "angle_coverage_ros", "config",
-           "scripts", "README.md")
+           "launch", "rviz", "scripts", "README.md")
+
+
+def installed(prefix: Path) -> None:
+    """What `ros2 pkg executables` and `ros2 launch` find: the five executables in
+    lib/<pkg>, the launch files and the RViz config in share/<pkg>."""
+    exes = sorted(p.name for p in (prefix / "lib" / PACKAGE).iterdir()
+                  if p.is_file() and os.access(p, os.X_OK))
+    assert exes == EXECUTABLES
+    share = prefix / "share" / PACKAGE
+    assert sorted(p.name for p in (share / "launch").iterdir()) == LAUNCH_FILES
+    assert (share / "rviz" / "mission.rviz").is_file()
+    assert (share / "config" / "real_drones.yaml").is_file()
 
 
 def ros2_run(prefixes: list[Path], exe: str) -> Path:
@@ -92,6 +106,7 @@ def test_colcon_build_installs_executables_and_marker(tmp_path):
     prefix = ws / "install" / PACKAGE
     for exe in NODES:
         assert ros2_run([prefix], exe).parent == prefix / "lib" / PACKAGE
+    installed(prefix)
     assert (prefix / "share" / PACKAGE / "package.xml").is_file()
     config = prefix / "share" / PACKAGE / "config" / "paper.yaml"
     site = next((prefix / "lib").glob("python3*/site-packages"))
@@ -112,6 +127,7 @@ def test_pip_install_puts_executables_where_ros2_run_looks(tmp_path):
     assert proc.returncode == 0, proc.stdout + proc.stderr
     for exe in NODES:
         ros2_run([prefix], exe)
+    installed(prefix)
     assert (prefix / "share" / PACKAGE / "config" / "paper.yaml").is_file()
     site = next((prefix / "lib").glob("python3*/site-packages"))
     env = venv_env(PYTHONPATH=str(site))

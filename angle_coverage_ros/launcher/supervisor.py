@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Callable
 
 from angle_coverage_ros.core.parameters import MissionParameters
+from angle_coverage_ros.launcher.graph import mission_graph, ros_arguments
 from angle_coverage_ros.ros.settings import RosSettings
 from angle_coverage_ros.paths import udp_only_profile
 
@@ -46,23 +47,11 @@ class Child:
 
 def node_commands(params: MissionParameters, ros: RosSettings, config: Path,
                   overrides: list[str], recorders: int = 1) -> list[tuple[str, list[str]]]:
-    """(name, argv) of every node process, as `ros2 run` would start them."""
-    def argv(node, *extra):
-        cmd = [sys.executable, "-m", NODE_MODULES[node], "--ros-args", "--params-file", str(config)]
-        for o in overrides:
-            cmd += ["-p", o]
-        return cmd + list(extra)
-
-    out = [("importance_node", argv("importance_node", "-p", "use_sim_time:=true",
-                                    "-p", f"expected_readers:={params.n + recorders}"))]
-    for i in range(1, params.n + 1):
-        ns = ros.namespace(i)
-        out.append((f"{ns.strip('/')}/controller_node",
-                    argv("controller_node", "-r", f"__ns:={ns}", "-p", f"drone_id:={i}",
-                         "-p", "use_sim_time:=true", "-p", f"expected_readers:={1 + recorders}")))
-    out.append(("simulator_node", argv("simulator_node", "-p",
-                                       f"expected_readers:={params.n + 1 + recorders}")))
-    return out
+    """(name, argv) of every node process of the simulated graph (graph.py), as `ros2 run`
+    would start them."""
+    return [(spec.name, [sys.executable, "-m", NODE_MODULES[spec.executable],
+                         *ros_arguments(spec, config, overrides)])
+            for spec in mission_graph(params, ros, recorders=recorders)]
 
 
 def discovery_environment(profile: str) -> dict[str, str]:

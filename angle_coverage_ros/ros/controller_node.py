@@ -20,16 +20,13 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
 from angle_coverage_ros.control.angle_aware import DroneController
-from angle_coverage_ros.core.coverage import CoverageScale
-from angle_coverage_ros.core.importance import ImportanceGrid
-from angle_coverage_ros.core.kernels import warm_up
 from angle_coverage_ros.core.parameters import ParameterError
-from angle_coverage_ros.ros.interface import (COVERAGE_SUMS_TOPIC, DIAGNOSTICS_TOPIC,
-                                              IMPORTANCE_QOS, IMPORTANCE_TOPIC, STATE_QOS,
-                                              TEAM_STATUS_TOPIC, command_class, command_message,
-                                              controller_health_message, pose_topic,
-                                              read_coverage_sums, read_importance, read_pose,
-                                              drone_names, read_team_status, sums_width)
+from angle_coverage_ros.ros.feeds import controller_input
+from angle_coverage_ros.ros.interface import (DIAGNOSTICS_TOPIC, IMPORTANCE_QOS, OVERRIDABLE,
+                                              STATE_QOS, TEAM_STATUS_TOPIC, command_class,
+                                              command_message, controller_health_message,
+                                              drone_names, importance_topic, pose_qos,
+                                              pose_topic, read_pose, read_team_status)
 from angle_coverage_ros.ros.parameters import (declare_parameters, expected_readers,
                                                node_parameter)
 from angle_coverage_ros.ros.runtime import STEADY_CLOCK, readers_matched
@@ -48,12 +45,7 @@ class ControllerNode(Node):
                                  "(team.initial_positions holds n drones)")
         self.i = drone_id - 1
         self.controller = DroneController.from_parameters(p)
-        self.exact = p.model == "exact"
-        if self.exact:      # no field here: the importance node sends this drone's sums
-            self.scale, self.sums = CoverageScale.from_parameters(p), None
-        else:
-            self.importance, _ = ImportanceGrid.from_parameters(p)
-            warm_up(exact=False)         # the exact model's controller needs no kernel
+        self.input = controller_input(p, self.i)    # psi, or (exact) this drone's sums
         self.psi_ns: int | None = None
         self.poses: dict[int, tuple[np.ndarray, int]] = {}
         self.answered_ns = -1
@@ -62,20 +54,20 @@ class ControllerNode(Node):
         self.health_name = self.names[self.i] + "/controller_node"
         self.warn = RateLimitedWarnings(self.get_logger())
         self.cmd_cls = command_class(ros)
-        self.pub = self.create_publisher(self.cmd_cls, "cmd_vel", STATE_QOS)
-        self.pub_health = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, STATE_QOS)
+        over = {"qos_overriding_options": OVERRIDABLE}
+        self.pub = self.create_publisher(self.cmd_cls, "cmd_vel", STATE_QOS, **over)
+        self.pub_health = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, STATE_QOS,
+                                                **over)
         self.pub_health.publish(controller_health_message(self.health_name, 0, "", 0))
-        self.create_subscription(DiagnosticArray, TEAM_STATUS_TOPIC, self.on_team_status, STATE_QOS)
-        if self.exact:
-            self.create_subscription(Float64MultiArray, COVERAGE_SUMS_TOPIC, self.on_sums,
-                                     IMPORTANCE_QOS)
-        else:
-            self.create_subscription(Float64MultiArray, IMPORTANCE_TOPIC, self.on_importance,
-                                     IMPORTANCE_QOS)
+        self.create_subscription(DiagnosticArray, TEAM_STATUS_TOPIC, self.on_team_status,
+                                 STATE_QOS, **over)
+        self.input_topic = importance_topic(p)
+        self.create_subscription(Float64MultiArray, self.input_topic, self.on_importance,
+                                 IMPORTANCE_QOS, **over)
         self.pose_topics = {k: ("pose" if k == self.i else pose_topic(ros, k + 1)) for k in range(p.n)}
         for k, topic in self.pose_topics.items():
             self.create_subscription(PoseStamped, topic, lambda msg, k=k: self.on_pose(k, msg),
-                                     STATE_QOS)
+                                     pose_qos(ros), **over)
         if ros.timing == "free_running":
             self.timer = self.create_timer(p.dt, self.on_timer)
         else:
@@ -85,25 +77,15 @@ class ControllerNode(Node):
                                f"{p.model} model")
 
     def on_importance(self, msg: Float64MultiArray):
+        """psi (compressed model) or the sums of every drone (exact) of one round."""
         try:
-            psi, t = read_importance(msg, self.importance.grid)
+            t, value = self.input.read(msg)
         except ValueError as e:
-            self.warn(IMPORTANCE_TOPIC, str(e))
+            self.warn(self.input_topic, str(e))
             return None
-        if not self.newer(IMPORTANCE_TOPIC, t):
+        if not self.newer(self.input_topic, t):
             return None
-        self.importance.psi = np.array(psi)   # own copy: the message buffer is read-only
-        return self.try_answer()
-
-    def on_sums(self, msg: Float64MultiArray):
-        try:
-            sums, t, _, _ = read_coverage_sums(msg, self.params.n, sums_width(self.params))
-        except ValueError as e:
-            self.warn(COVERAGE_SUMS_TOPIC, str(e))
-            return None
-        if not self.newer(COVERAGE_SUMS_TOPIC, t):
-            return None
-        self.sums = sums[self.i]
+        self.input.take(value)
         return self.try_answer()
 
     def newer(self, topic: str, t: float) -> bool:
@@ -166,11 +148,7 @@ class ControllerNode(Node):
         return self.publish_command(positions, now)
 
     def publish_command(self, positions: np.ndarray, t_ns: int):
-        if self.exact:
-            result, _ = self.controller.command_from_sums(self.sums[:4], self.scale, positions,
-                                                          self.i, self.sums[4:])
-        else:
-            result, _ = self.controller.command(self.importance, positions, self.i, self.covering)
+        result, _ = self.input.command(self.controller, positions, self.covering)
         if result.fallback:
             self.fallbacks += 1
             self.warn("cmd_vel", f"QP fallback (braking): {result.reason}", dropped=False)

@@ -10,6 +10,7 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos_overriding_options import QoSOverridingOptions
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from angle_coverage_ros.core.field import SquareGrid
@@ -34,6 +35,26 @@ IMPORTANCE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
 STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+# Poses from outside the graph (mocap, PX4 through MAVROS, Crazyswarm2) are published
+# best-effort and often volatile; a best-effort, volatile reader matches every writer, reliable
+# or not, volatile or transient-local. Free-running reads poses so (the latest one is all it
+# uses); lock-step keeps STATE_QOS, since every round's pose must arrive.
+SENSOR_POSE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                             reliability=ReliabilityPolicy.BEST_EFFORT,
+                             durability=DurabilityPolicy.VOLATILE)
+
+
+def pose_qos(r: RosSettings) -> QoSProfile:
+    """The QoS a node reads drone poses with."""
+    return STATE_QOS if r.timing == "lock_step" else SENSOR_POSE_QOS
+
+
+# Every publisher and subscription takes qos_overrides.<topic>.<publisher|subscription>.<policy>
+# parameters (reliability, durability, history, depth) at start-up, the topic named after
+# remapping, as rclcpp's nodes do.
+OVERRIDABLE = QoSOverridingOptions.with_default_policies()
 
 
 IMPORTANCE_TOPIC = "/importance"

@@ -25,9 +25,10 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from angle_coverage_ros.core.parameters import ParameterError
-from angle_coverage_ros.ros.interface import (STATE_QOS, TEAM_STATUS_TOPIC, cmd_topic,
-                                              command_class, ns_to_time, pose_message, pose_topic,
-                                              drone_names, read_command, team_status_message)
+from angle_coverage_ros.ros.interface import (OVERRIDABLE, STATE_QOS, TEAM_STATUS_TOPIC,
+                                              cmd_topic, command_class, drone_names, ns_to_time,
+                                              pose_message, pose_topic, read_command,
+                                              team_status_message)
 from angle_coverage_ros.ros.lockstep import LockstepRounds, Step
 from angle_coverage_ros.ros.parameters import declare_parameters, expected_readers
 from angle_coverage_ros.ros.runtime import readers_matched
@@ -51,14 +52,15 @@ class SimulatorNode(Node):
         self.warn = RateLimitedWarnings(self.get_logger())
         self.cmd_cls = command_class(ros)
         # reliable and transient local: matches rclpy's time sources and a late recorder alike
-        self.pub_clock = self.create_publisher(Clock, "/clock", STATE_QOS)
-        self.pub_status = self.create_publisher(DiagnosticArray, TEAM_STATUS_TOPIC, STATE_QOS)
-        self.pub_pose = [self.create_publisher(PoseStamped, pose_topic(ros, i + 1), STATE_QOS)
+        over = {"qos_overriding_options": OVERRIDABLE}
+        self.pub_clock = self.create_publisher(Clock, "/clock", STATE_QOS, **over)
+        self.pub_status = self.create_publisher(DiagnosticArray, TEAM_STATUS_TOPIC, STATE_QOS, **over)
+        self.pub_pose = [self.create_publisher(PoseStamped, pose_topic(ros, i + 1), STATE_QOS, **over)
                          for i in range(p.n)]
         self.cmd_topics = [cmd_topic(ros, i + 1) for i in range(p.n)]
         for i, topic in enumerate(self.cmd_topics):
             self.create_subscription(self.cmd_cls, topic, lambda msg, i=i: self.on_command(i, msg),
-                                     STATE_QOS)
+                                     STATE_QOS, **over)
         if ros.timing == "lock_step":
             self.timer = self.create_timer(0.02, self.on_lockstep_timer)
         else:

@@ -66,9 +66,8 @@ def test_lock_step_round_trip_reproduces_the_offline_mission(ctx, paper, model, 
             for c in ctrls:
                 for j, msg in enumerate(poses):
                     assert c.on_pose(j, msg) is None   # psi(t) not in yet
-                answer = c.on_sums if model == "exact" else c.on_importance
-                cmds.append(answer(arr[0]))
-                assert answer(arr[0]) is None           # answered once per time
+                cmds.append(c.on_importance(arr[0]))
+                assert c.on_importance(arr[0]) is None   # answered once per time
             if model == "exact":
                 assert len(arr[0].data) == 3 + 4 * paper.n   # what travels instead of phi
             np.testing.assert_array_equal([[m.twist.linear.x, m.twist.linear.y] for m in cmds],
@@ -99,12 +98,12 @@ def test_bad_inputs_are_dropped_and_state_kept(ctx, paper, paper_importance):
     try:
         good = importance_message(paper_importance.psi, paper_importance.grid, 0)
         c.on_importance(good)
-        before = c.importance.psi.copy()
+        before = c.input.importance.psi.copy()
         wrong = importance_message(paper_importance.psi[:50], paper_importance.grid, 10**8)
         nan = importance_message(paper_importance.psi * np.nan, paper_importance.grid, 10**8)
         for bad in (wrong, nan):
             assert c.on_importance(bad) is None
-        np.testing.assert_array_equal(c.importance.psi, before)
+        np.testing.assert_array_equal(c.input.importance.psi, before)
         assert c.warn.dropped == 2
         pose = PoseStamped()
         pose.header.stamp = ns_to_time(10**8)
@@ -129,8 +128,9 @@ def test_bad_coverage_sums_are_dropped_and_state_kept(ctx, paper):
         got, t, J, near = read_coverage_sums(good, paper.n)
         np.testing.assert_array_equal(got, sums)
         assert (t, J, near) == (pytest.approx(0.1), 5.0, 0.1)
-        c.on_sums(good)
-        before = c.sums.copy()
+        c.on_importance(good)
+        np.testing.assert_array_equal(c.input.sums, sums[1])       # drone 2's own row
+        before = c.input.sums.copy()
         bad = [coverage_sums_message(sums[:2], 2 * 10**8, 5.0, 0.1),          # two drones
                coverage_sums_message(sums * np.nan, 2 * 10**8, 5.0, 0.1),
                coverage_sums_message(-sums, 2 * 10**8, 5.0, 0.1),
@@ -138,8 +138,8 @@ def test_bad_coverage_sums_are_dropped_and_state_kept(ctx, paper):
         relabelled = coverage_sums_message(sums, 2 * 10**8, 5.0, 0.1)
         relabelled.layout.dim[0].label = "x"
         for msg in bad + [relabelled]:
-            assert c.on_sums(msg) is None
-        np.testing.assert_array_equal(c.sums, before)
+            assert c.on_importance(msg) is None
+        np.testing.assert_array_equal(c.input.sums, before)
         assert c.warn.dropped == 5
         assert c.psi_ns == 10**8
     finally:
@@ -170,11 +170,11 @@ def test_first_publication_waits_for_every_reader(ctx, paper):
             msg = PoseStamped()
             msg.pose.position.x, msg.pose.position.y = float(p[0]), float(p[1])
             sent += imp.on_pose(i, msg)
-        assert sent == [] and len(imp.deferred) == 1 and imp.t_ns is None
+        assert sent == [] and len(imp.deferred) == 1 and imp.feed.t_ns is None
         assert imp.on_gate_timer() == []           # still nobody listening
         imp.expected_readers = 0
         out = imp.on_gate_timer()
-        assert isinstance(out[0], Float64MultiArray) and imp.t_ns == 0
+        assert isinstance(out[0], Float64MultiArray) and imp.feed.t_ns == 0
     finally:
         imp.destroy_node()
 
