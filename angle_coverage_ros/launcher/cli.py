@@ -3,15 +3,16 @@
 Spawns the importance node, one controller per drone and the simulator, records every topic
 they publish into DIR/mission.mcap, shows progress in mission time, stops every process at
 the end (or on Ctrl-C) and writes DIR/summary.json and DIR/timeseries.csv like
-angle-coverage-sim. The run is isolated: its own ROS_DOMAIN_ID (unless given) and
-localhost-only discovery. A node that dies is named; by default that stops the run with a
-non-zero exit; with --on-node-death restart it is started again (the importance node from its
+angle-coverage-sim. The run is on the exported ROS_DOMAIN_ID (or --domain-id), else isolated
+on a random domain of its own, with localhost-only discovery; --pace 1 runs it at real time.
+A node that dies is named; by default that stops the run with a non-zero exit; with --on-node-death restart it is started again (the importance node from its
 checkpoint, which the launcher always keeps in DIR unless ros.checkpoint_path names one); with
 --on-node-death continue a dead controller's drone is held still and the others fly on.
 """
 from __future__ import annotations
 
 import argparse
+import os
 import random
 import sys
 from pathlib import Path
@@ -31,7 +32,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=Path("results/ros"), help="output folder")
     ap.add_argument("--timing", choices=TIMING_MODES, help="default: ros.timing")
     ap.add_argument("--model", choices=MODELS, help="default: coverage.model")
-    ap.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: a random one in 100-199)")
+    ap.add_argument("--pace", type=float, help="lock_step: run at this real-time factor, e.g. 1 "
+                    "to watch it live (default: ros.pace; 0: as fast as the nodes answer)")
+    ap.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: the exported "
+                    "ROS_DOMAIN_ID, else a random one in 100-199, isolating the run)")
     ap.add_argument("--no-record", action="store_true", help="no MCAP recording")
     ap.add_argument("--timeout", type=float, default=600.0,
                     help="wall seconds before the run is given up (default %(default)s)")
@@ -55,6 +59,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.timing is not None:
             ros = ros.replace(timing=args.timing)
             overrides.append(f"ros.timing:={args.timing}")
+        if args.pace is not None:
+            ros = ros.replace(pace=args.pace)
+            overrides.append(f"ros.pace:={args.pace!r}")
         if args.model is not None:
             params = params.replace(model=args.model)
             overrides.append(f"coverage.model:={args.model}")
@@ -63,9 +70,19 @@ def main(argv: list[str] | None = None) -> int:
     except ParameterError as e:
         print(f"angle-coverage-launch: {args.config}: {e}", file=sys.stderr)
         return 2
-    domain = args.domain_id if args.domain_id is not None else random.randint(100, 199)
+    exported = os.environ.get("ROS_DOMAIN_ID", "").strip()
+    if args.domain_id is not None:
+        domain, source = args.domain_id, "--domain-id"
+    elif exported:
+        if not exported.isdigit():
+            print(f"angle-coverage-launch: ROS_DOMAIN_ID={exported!r}: must be an integer in "
+                  "0..232", file=sys.stderr)
+            return 2
+        domain, source = int(exported), "ROS_DOMAIN_ID"
+    else:
+        domain, source = random.randint(100, 199), "--domain-id"
     if not 0 <= domain <= 232:
-        print(f"angle-coverage-launch: --domain-id {domain}: must be in 0..232", file=sys.stderr)
+        print(f"angle-coverage-launch: {source} {domain}: must be in 0..232", file=sys.stderr)
         return 2
     if args.max_restarts < 0:
         print(f"angle-coverage-launch: --max-restarts {args.max_restarts}: must be >= 0",

@@ -206,7 +206,8 @@ class MissionLauncher:
             subs = [self._subscribe(node, t, c) for t, c in first]
             self.supervisor.start_children(env)
             self.say(f"[launch] domain {self.domain_id}: {len(self.children)} nodes, logs in "
-                     f"{self.out / 'logs'}")
+                     f"{self.out / 'logs'}; to look in: ROS_DOMAIN_ID={self.domain_id} ros2 "
+                     "topic list")
             # Pose topics last: the simulator starts once they have every subscriber, and by
             # then the recorder hears every other topic, so it misses nothing.
             code = self._wait(executor, lambda: all(s.get_publisher_count() >= 1 for s in subs),

@@ -29,14 +29,19 @@ class LockstepRounds:
     and including the duration. A round waits for a command stamped t from every drone not
     held; a drone whose command is missing `timeout` wall seconds after the round opened (at
     least FIRST_ROUND_TIMEOUT in the first round, which also waits for discovery) is held still
-    and no longer waited for, until its controller answers again."""
+    and no longer waited for, until its controller answers again.
+
+    pace > 0: round k opens no sooner than k dt / pace wall seconds after round 0 did (a
+    real-time factor of `pace`, to watch a run live); 0: as soon as the last one closed."""
 
     def __init__(self, positions: np.ndarray, dt: float, duration: float, timeout: float,
-                 clock: Callable[[], float] = time.monotonic):
+                 clock: Callable[[], float] = time.monotonic, pace: float = 0.0):
         self.positions = np.array(positions, dtype=float)
         self.n = len(self.positions)
         self.commands = np.zeros((self.n, 2))
-        self.dt, self.timeout, self.clock = dt, timeout, clock
+        self.dt, self.timeout, self.clock, self.pace = dt, timeout, clock, pace
+        self.first_opened: float | None = None
+        self.paced = False          # the next round is closed and waits for its wall time
         self.dt_ns = round(dt * 1e9)
         self.end_ns = round(duration * 1e9)
         self.k = 0
@@ -56,6 +61,9 @@ class LockstepRounds:
 
     def open_round(self) -> Step:
         self.started = True
+        self.paced = False
+        if self.first_opened is None:
+            self.first_opened = self.clock()
         self.awaiting = {i for i in range(self.n) if not self.held[i]}
         self.commands[self.held] = 0.0
         self.answered[:] = False
@@ -67,6 +75,8 @@ class LockstepRounds:
         """The periodic check of the open round: hold whoever is overdue, and go on."""
         if not self.started or self.finished:
             return Step()
+        if self.paced:
+            return self.open_round() if self.clock() >= self.opens_at() else Step()
         limit = self.timeout if self.k else max(self.timeout, FIRST_ROUND_TIMEOUT)
         if self.clock() - self.round_started <= limit:
             return Step()
@@ -96,7 +106,8 @@ class LockstepRounds:
             if current and self.started and not self.finished:
                 self.commands[i] = u
                 self.answered[i] = True
-            if self.held.sum() == self.n - 1 and not self.awaiting and self.started:
+            if self.held.sum() == self.n - 1 and not self.awaiting and self.started \
+                    and not self.paced:
                 step = self.close_round()   # it was the only one left: no need to wait
             else:
                 step = Step()
@@ -120,4 +131,11 @@ class LockstepRounds:
         self.positions = self.positions + self.dt * np.where(self.held[:, None], 0.0,
                                                              self.commands)
         self.k += 1
+        if self.pace > 0 and self.clock() < self.opens_at():
+            self.paced = True          # tick() opens it
+            return Step()
         return self.open_round()
+
+    def opens_at(self) -> float:
+        """The wall time round k may open at under pace."""
+        return self.first_opened + self.k * self.dt / self.pace

@@ -29,6 +29,9 @@ ROS_SPECS: tuple[Spec, ...] = (
     Spec("ros.lockstep_timeout", "lockstep_timeout", "float",
          "lock_step: wall time the simulator waits for a missing command before holding "
          "that drone still for the step [s]"),
+    Spec("ros.pace", "pace", "float",
+         "lock_step: the simulator's real-time factor (round k opens no sooner than k dt / pace "
+         "wall seconds after the first, to watch a run live); 0: as fast as the nodes answer"),
     Spec("ros.visualization_period", "visualization_period", "float",
          "period of the RViz map and markers [s of mission time]"),
     Spec("ros.checkpoint_path", "checkpoint_path", "str",
@@ -52,6 +55,7 @@ class RosSettings(SpecParameters):
     input_timeout: float = 0.5
     command_timeout: float = 0.5
     lockstep_timeout: float = 10.0
+    pace: float = 0.0
     visualization_period: float = 0.5
     checkpoint_path: str = ""
     checkpoint_period: float = 1.0
@@ -67,6 +71,8 @@ class RosSettings(SpecParameters):
                      "visualization_period", "checkpoint_period"):
             if not getattr(self, attr) > 0:
                 raise ParameterError(_KEY[attr], getattr(self, attr), "must be > 0")
+        if not self.pace >= 0:
+            raise ParameterError(_KEY["pace"], self.pace, "must be >= 0 (0: unpaced)")
         if self.timing not in TIMING_MODES:
             raise ParameterError(_KEY["timing"], self.timing,
                                  "must be one of " + ", ".join(TIMING_MODES))

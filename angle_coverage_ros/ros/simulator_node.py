@@ -46,7 +46,7 @@ class SimulatorNode(Node):
         self.expected_readers = expected_readers(self, p.n + 1)
         # the drones' state; in lock-step also the rounds (ros/lockstep.py)
         self.rounds = LockstepRounds(p.initial_positions_array(), p.dt, p.duration,
-                                     ros.lockstep_timeout)
+                                     ros.lockstep_timeout, pace=ros.pace)
         self.command_time = np.full(p.n, -np.inf)    # free-running: wall time of each latest command
         self.published_held: np.ndarray | None = None
         self.warn = RateLimitedWarnings(self.get_logger())

@@ -57,6 +57,7 @@
       input_timeout: 0.5             # free_running: stale controller inputs -> zero command [s]
       command_timeout: 0.5           # free_running: simulator holds a drone without commands [s]
       lockstep_timeout: 10.0         # lock_step: wall seconds to wait for a missing command
+      pace: 0.0                      # lock_step: real-time factor of the simulator (0: as fast as the nodes answer)
       visualization_period: 0.5      # RViz map and markers, every this many mission seconds
       checkpoint_path: ""            # importance node: checkpoint file for psi ("" for none)
       checkpoint_period: 1.0         # checkpoint every this many mission seconds and on shutdown

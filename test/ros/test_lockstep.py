@@ -137,3 +137,23 @@ def test_an_unstamped_command_answers_the_open_round(stamp):
     r.command(1, np.array([0.0, 0.0]), stamp)
     assert r.command(2, np.array([0.0, 0.0]), stamp).kind == "open"
     np.testing.assert_allclose(r.positions[0], [0.02, 0.0])
+
+
+def test_paced_rounds_open_at_k_dt_over_pace_and_not_before():
+    """pace 2: round k opens 0.05 k wall seconds after round 0; a slower round opens at once."""
+    clock = Clock()
+    r = LockstepRounds(START, DT, 0.3, 0.5, clock, pace=2.0)
+    assert r.open_round().kind == "open"
+    for i in range(3):
+        step = answer(r, i, [0.1, 0.0])
+    assert step.kind is None and r.k == 1 and r.paced       # closed, not yet open
+    clock.now = 100.049
+    assert r.tick().kind is None
+    clock.now = 100.05
+    assert r.tick().kind == "open" and not r.paced
+    np.testing.assert_allclose(r.positions[:, 0], [0.01, 1.01, 0.01], rtol=0, atol=1e-15)
+    clock.now = 100.3                                       # round 1 took longer than 0.05 s
+    for i in range(3):
+        step = answer(r, i, [0.0, 0.0])
+    assert step.kind == "open" and r.k == 2
+    assert r.tick().kind is None and r.awaiting == {0, 1, 2}  # no hold: its deadline counts from now
