@@ -37,6 +37,9 @@ class ParameterError(ValueError):
         super().__init__(f"parameter '{name}' = {value!r}: {allowed}")
 
 
+POSITIVE = (0.0, math.inf)      # bounds of a float that must be >= 0 (validate() may say > 0)
+
+
 @dataclass(frozen=True)
 class Spec:
     key: str          # dotted name in the parameter file
@@ -44,63 +47,82 @@ class Spec:
     kind: str         # "float", "str" or "floats" (a list of floats)
     description: str
     length: int | None = None   # required list length (None: any)
+    bounds: tuple[float, float] | None = None   # a float's range, shown in ROS descriptors
+    choices: tuple[str, ...] | None = None      # a string's allowed values
+    live: bool = False          # may change in flight (the controllers apply it at once)
 
 
 SPECS: tuple[Spec, ...] = (
     Spec("team.initial_positions", "initial_positions", "floats",
          "initial drone positions x1, y1, x2, y2, ... [m]; n = len / 2"),
-    Spec("team.altitude", "altitude", "float", "common flight altitude z_c [m]"),
-    Spec("team.velocity_min", "velocity_min", "floats", "lower corner of the input box U [m/s]", 2),
-    Spec("team.velocity_max", "velocity_max", "floats", "upper corner of the input box U [m/s]", 2),
+    Spec("team.altitude", "altitude", "float", "common flight altitude z_c [m]", bounds=POSITIVE),
+    Spec("team.velocity_min", "velocity_min", "floats", "lower corner of the input box U [m/s]",
+         2, live=True),
+    Spec("team.velocity_max", "velocity_max", "floats", "upper corner of the input box U [m/s]",
+         2, live=True),
     Spec("drone_field.x_range", "field_x_range", "floats", "x extent of the drone field P [m]", 2),
     Spec("drone_field.y_range", "field_y_range", "floats", "y extent of the drone field P [m]", 2),
-    Spec("drone_field.cell", "field_cell", "float", "side of the compression squares A_k [m]"),
+    Spec("drone_field.cell", "field_cell", "float", "side of the compression squares A_k [m]",
+         bounds=POSITIVE),
     Spec("target.x_range", "target_x_range", "floats", "x extent of the target box B [m]", 2),
     Spec("target.y_range", "target_y_range", "floats", "y extent of the target box B [m]", 2),
     Spec("target.z_range", "target_z_range", "floats", "z extent of the target box B [m]", 2),
-    Spec("target.cell_xy", "target_cell_xy", "float", "x and y size of a virtual-field cell [m]"),
-    Spec("target.cell_z", "target_cell_z", "float", "z size of a virtual-field cell [m]"),
+    Spec("target.cell_xy", "target_cell_xy", "float", "x and y size of a virtual-field cell [m]",
+         bounds=POSITIVE),
+    Spec("target.cell_z", "target_cell_z", "float", "z size of a virtual-field cell [m]",
+         bounds=POSITIVE),
     Spec("target.theta_h_range_deg", "theta_h_range_deg", "floats",
          "horizontal viewing angles Theta_h [deg]", 2),
     Spec("target.theta_v_range_deg", "theta_v_range_deg", "floats",
          "vertical viewing angles Theta_v [deg]", 2),
-    Spec("target.cell_theta_h_deg", "cell_theta_h_deg", "float", "theta_h size of a cell [deg]"),
-    Spec("target.cell_theta_v_deg", "cell_theta_v_deg", "float", "theta_v size of a cell [deg]"),
-    Spec("target.initial_importance", "initial_importance", "float", "phi_j(t0) of every cell"),
+    Spec("target.cell_theta_h_deg", "cell_theta_h_deg", "float", "theta_h size of a cell [deg]",
+         bounds=POSITIVE),
+    Spec("target.cell_theta_v_deg", "cell_theta_v_deg", "float", "theta_v size of a cell [deg]",
+         bounds=POSITIVE),
+    Spec("target.initial_importance", "initial_importance", "float", "phi_j(t0) of every cell",
+         bounds=POSITIVE),
     Spec("target.importance_map", "importance_map", "str",
          "weights w(x, y) >= 0 of the target's x-y cells, phi_j(t0) = initial_importance w: "
          "a .npy array (nx, ny) or a grayscale PNG (north up), relative to the parameter "
          "file's folder ('' for uniform)"),
-    Spec("coverage.sigma", "sigma", "float", "width of the performance function h [m]"),
-    Spec("coverage.delta", "delta", "float", "importance decay rate delta [1/s]"),
-    Spec("coverage.gamma", "gamma", "float", "target value gamma of I_i"),
-    Spec("coverage.a", "a", "float", "gain a of alpha(b) = a b [1/s]"),
-    Spec("coverage.epsilon", "epsilon", "float", "input penalty epsilon of the QP"),
+    Spec("coverage.sigma", "sigma", "float", "width of the performance function h [m]",
+         bounds=POSITIVE),
+    Spec("coverage.delta", "delta", "float", "importance decay rate delta [1/s]", bounds=POSITIVE),
+    Spec("coverage.gamma", "gamma", "float", "target value gamma of I_i", bounds=POSITIVE,
+         live=True),
+    Spec("coverage.a", "a", "float", "gain a of alpha(b) = a b [1/s]", bounds=POSITIVE),
+    Spec("coverage.epsilon", "epsilon", "float", "input penalty epsilon of the QP",
+         bounds=POSITIVE),
     Spec("coverage.model", "model", "str",
-         "compressed (psi on the squares of P, the paper's V-A) or exact (phi on every 5-D cell)"),
+         "compressed (psi on the squares of P, the paper's V-A) or exact (phi on every 5-D cell)",
+         choices=MODELS),
     Spec("coverage.nominal", "nominal", "str",
          "nominal input u_nom of the QP objective eps |u - u_nom|^2 + w^2: none (the paper's "
          "u_nom = 0), centroid (toward the importance-weighted centroid of the drone's whole "
-         "cell) or rich (toward where its cell's importance is richest, nearest first)"),
+         "cell) or rich (toward where its cell's importance is richest, nearest first)",
+         choices=NOMINALS),
     Spec("coverage.nominal_gain", "nominal_gain", "float",
-         "u_nom = nominal_gain * (target - p_i) before the speed cap [1/s]"),
+         "u_nom = nominal_gain * (target - p_i) before the speed cap [1/s]", bounds=POSITIVE),
     Spec("coverage.nominal_speed", "nominal_speed", "float",
-         "cap on |u_nom| [m/s]; the input box still bounds u"),
+         "cap on |u_nom| [m/s]; the input box still bounds u", bounds=POSITIVE),
     Spec("coverage.nominal_horizon", "nominal_horizon", "float",
-         "rich: importance at distance d counts exp(-d / (nominal_speed * horizon)) [s]"),
+         "rich: importance at distance d counts exp(-d / (nominal_speed * horizon)) [s]",
+         bounds=POSITIVE),
     Spec("safety.collision_distance", "collision_distance", "float",
-         "minimum distance d_ca between drones [m]"),
+         "minimum distance d_ca between drones [m]", bounds=POSITIVE),
     Spec("safety.barrier_gain", "barrier_gain", "float",
-         "gain of beta(b) = barrier_gain * b for collision avoidance [1/s]"),
+         "gain of beta(b) = barrier_gain * b for collision avoidance [1/s]", bounds=POSITIVE),
     Spec("safety.collision_mode", "collision_mode", "str",
-         "all_within_radius (every neighbour within sensing_radius) or nearest (the paper's)"),
+         "all_within_radius (every neighbour within sensing_radius) or nearest (the paper's)",
+         choices=COLLISION_MODES),
     Spec("safety.sensing_radius", "sensing_radius", "float",
-         "drones closer than this get a collision row [m]"),
+         "drones closer than this get a collision row [m]", bounds=POSITIVE),
     Spec("safety.geofence_margin", "geofence_margin", "float",
-         "drones keep at least this far inside every wall of the drone field P [m]"),
-    Spec("control.dt", "dt", "float", "control and integration period [s]"),
-    Spec("control.duration", "duration", "float", "mission length [s]"),
-    Spec("control.solver", "solver", "str", "QP solver: " + ", ".join(SOLVERS)),
+         "drones keep at least this far inside every wall of the drone field P [m]",
+         bounds=POSITIVE),
+    Spec("control.dt", "dt", "float", "control and integration period [s]", bounds=POSITIVE),
+    Spec("control.duration", "duration", "float", "mission length [s]", bounds=POSITIVE),
+    Spec("control.solver", "solver", "str", "QP solver: " + ", ".join(SOLVERS), choices=SOLVERS),
 )
 SPEC_BY_KEY = {s.key: s for s in SPECS}
 SPEC_BY_ATTR = {s.attr: s for s in SPECS}

@@ -27,7 +27,8 @@ from angle_coverage_ros.ros.interface import (DIAGNOSTICS_TOPIC, IMPORTANCE_QOS,
                                               command_message, controller_health_message,
                                               drone_names, importance_topic, pose_qos,
                                               pose_topic, read_pose, read_team_status)
-from angle_coverage_ros.ros.parameters import (declare_parameters, expected_readers,
+from angle_coverage_ros.ros.parameters import (LIVE_KEYS, LiveParameters, declare_parameters,
+                                               expected_readers, finish_declaring,
                                                node_parameter)
 from angle_coverage_ros.ros.runtime import STEADY_CLOCK, readers_matched
 from angle_coverage_ros.ros.warnings import RateLimitedWarnings
@@ -46,6 +47,8 @@ class ControllerNode(Node):
         self.i = drone_id - 1
         self.controller = DroneController.from_parameters(p)
         self.input = controller_input(p, self.i)    # psi, or (exact) this drone's sums
+        finish_declaring(self, live=LIVE_KEYS)
+        self.live = LiveParameters(self, p, self.fly_with)
         self.psi_ns: int | None = None
         self.poses: dict[int, tuple[np.ndarray, int]] = {}
         self.answered_ns = -1
@@ -75,6 +78,11 @@ class ControllerNode(Node):
             self.gate_timer = self.create_timer(0.005, self.on_gate_timer, clock=STEADY_CLOCK)
         self.get_logger().info(f"drone {drone_id} of {p.n}, {ros.timing}, solver {p.solver}, "
                                f"{p.model} model")
+
+    def fly_with(self, params) -> None:
+        """Parameters changed in flight (gamma, the input box): the next command uses them."""
+        self.params = params
+        self.controller = DroneController.from_parameters(params)
 
     def on_importance(self, msg: Float64MultiArray):
         """psi (compressed model) or the sums of every drone (exact) of one round."""

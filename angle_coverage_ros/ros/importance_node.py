@@ -38,7 +38,8 @@ from angle_coverage_ros.ros.interface import (IMPORTANCE_QOS, MAP_TOPIC, MARKERS
                                               TEAM_STATUS_TOPIC, drone_names, importance_topic,
                                               ns_to_time, pose_qos, pose_topic, read_pose,
                                               read_team_status)
-from angle_coverage_ros.ros.parameters import declare_parameters, expected_readers
+from angle_coverage_ros.ros.parameters import (declare_parameters, expected_readers,
+                                               finish_declaring)
 from angle_coverage_ros.ros.runtime import STEADY_CLOCK, readers_matched
 from angle_coverage_ros.ros.warnings import RateLimitedWarnings
 
@@ -49,6 +50,7 @@ class ImportanceNode(Node):
         self.params, self.ros = p, ros = declare_parameters(self)
         self.names = drone_names(ros, p.n)
         self.expected_readers = expected_readers(self, p.n)   # of psi: the controllers
+        finish_declaring(self)
         # complete pose sets held back until every reader of psi is matched (lock-step)
         self.deferred: list[tuple[int, np.ndarray]] = []
         self.gate_passed = ros.timing != "lock_step"

@@ -1,16 +1,23 @@
 """A node's parameters: the mission's (core/parameters.py) and the graph's (ros/settings.py),
 declared with their descriptions, read from the parameter file and validated, plus the
-nodes' own."""
+nodes' own.
+
+Once validated, each parameter's descriptor says what `ros2 param describe` should: its range
+(floats), its allowed values (strings) and whether it may change in flight. Every parameter is
+read-only except those a node applies live (the controllers: Spec.live), which `ros2 param set`
+changes through the same validation as at start (LiveParameters)."""
 from __future__ import annotations
 
 import os
 import sys
 
-from rcl_interfaces.msg import ParameterDescriptor
+from typing import Callable
+
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 
-from angle_coverage_ros.core.parameters import (ROS_STANDARD_KEYS, SPECS, MissionParameters,
-                                                ParameterError)
+from angle_coverage_ros.core.parameters import (ROS_STANDARD_KEYS, SPEC_BY_ATTR, SPEC_BY_KEY, SPECS,
+                                                MissionParameters, ParameterError, Spec)
 from angle_coverage_ros.ros.settings import ROS_SPECS, RosSettings
 
 
@@ -61,6 +68,80 @@ def declare_parameters(node: Node, extra: dict[str, str] | None = None
     node_keys = frozenset(NODE_PARAMETERS)
     return (MissionParameters.from_mapping(values, extra_keys=node_keys),
             RosSettings.from_mapping(values, extra_keys=node_keys))
+
+
+def descriptor(spec: Spec, live: bool) -> ParameterDescriptor:
+    """What `ros2 param describe` shows of a parameter once it is validated."""
+    d = ParameterDescriptor(name=spec.key, description=spec.description, dynamic_typing=True,
+                            read_only=not live)
+    if spec.bounds is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=spec.bounds[0],
+                                                     to_value=spec.bounds[1], step=0.0)]
+    said = []
+    if spec.choices:
+        said.append("one of: " + ", ".join(spec.choices))
+    if spec.kind == "floats":
+        said.append("a list of floats" + (f", {spec.length} of them" if spec.length else ""))
+    said.append("changeable in flight, validated as at start" if live else
+                "read-only: set at start (parameter file or -p)")
+    d.additional_constraints = "; ".join(said)
+    return d
+
+
+def finish_declaring(node: Node, live: frozenset[str] = frozenset()) -> None:
+    """Give every mission and ros.* parameter its final descriptor (read-only unless in live),
+    and make the node's own parameters read-only."""
+    for s in SPECS + ROS_SPECS:
+        node.set_descriptor(s.key, descriptor(s, s.key in live))
+    for key, text in NODE_PARAMETERS.items():
+        if node.has_parameter(key):
+            node.set_descriptor(key, ParameterDescriptor(
+                name=key, description=text, dynamic_typing=True, read_only=True,
+                additional_constraints="read-only: set at start"))
+
+
+LIVE_KEYS = frozenset(s.key for s in SPECS if s.live)
+
+
+class LiveParameters:
+    """`ros2 param set` of the live mission parameters: the changed parameters replace the
+    current ones through MissionParameters' validation (a bad value is refused with the
+    reason, naming the parameter), then `apply` takes the new parameters."""
+
+    def __init__(self, node: Node, params: MissionParameters,
+                 apply: Callable[[MissionParameters], None]):
+        self.node, self.params, self.apply = node, params, apply
+        node.add_on_set_parameters_callback(self.on_set)
+
+    def on_set(self, changes: list) -> SetParametersResult:
+        attrs = {}
+        for prm in changes:
+            if prm.name in LIVE_KEYS:
+                v = prm.value
+                attrs[SPEC_BY_KEY[prm.name].attr] = (
+                    list(v) if v is not None and not isinstance(v, (str, int, float, bool)) else v)
+        if not attrs:
+            return SetParametersResult(successful=True)
+        try:
+            new = self.params.replace(**attrs)
+        except ParameterError as e:
+            return SetParametersResult(successful=False, reason=str(e))
+        self.params = new
+        self.apply(new)
+        self.node.get_logger().info("in flight: " + ", ".join(
+            f"{SPEC_BY_ATTR[a].key} = {getattr(new, a)!r}" for a in attrs))
+        return SetParametersResult(successful=True)
+
+
+def refuse_sim_time(node: Node, why: str) -> None:
+    """use_sim_time can be set neither at start (checked by the node) nor in flight."""
+    def on_set(changes: list) -> SetParametersResult:
+        for prm in changes:
+            if prm.name == "use_sim_time" and prm.value:
+                return SetParametersResult(successful=False,
+                                           reason=f"parameter 'use_sim_time' = True: {why}")
+        return SetParametersResult(successful=True)
+    node.add_on_set_parameters_callback(on_set)
 
 
 def params_file_folder(argv: list[str]) -> str | None:

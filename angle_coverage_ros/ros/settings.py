@@ -9,35 +9,44 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar, Mapping
 
-from angle_coverage_ros.core.parameters import ParameterError, Spec, SpecParameters, coerce
+from angle_coverage_ros.core.parameters import (POSITIVE, ParameterError, Spec, SpecParameters,
+                                                coerce)
 
 TIMING_MODES = ("lock_step", "free_running")
 COMMAND_TYPES = ("twist", "twist_stamped")
 
 ROS_SPECS: tuple[Spec, ...] = (
     Spec("ros.timing", "timing", "str",
-         "lock_step (simulation: every step waits for every controller) or free_running"),
+         "lock_step (simulation: every step waits for every controller) or free_running",
+         choices=TIMING_MODES),
     Spec("ros.command_type", "command_type", "str",
          "free_running cmd_vel message: twist (geometry_msgs/Twist) or twist_stamped "
-         "(lock_step commands are always stamped)"),
+         "(lock_step commands are always stamped)",
+         choices=COMMAND_TYPES),
     Spec("ros.drone_namespace", "drone_namespace", "str",
          "namespace of drone i, with {id} for i = 1..n, e.g. drone{id}"),
     Spec("ros.input_timeout", "input_timeout", "float",
-         "free_running: a controller whose inputs are older than this commands zero [s]"),
+         "free_running: a controller whose inputs are older than this commands zero [s]",
+         bounds=POSITIVE),
     Spec("ros.command_timeout", "command_timeout", "float",
-         "free_running: the simulator holds a drone whose commands are older than this [s]"),
+         "free_running: the simulator holds a drone whose commands are older than this [s]",
+         bounds=POSITIVE),
     Spec("ros.lockstep_timeout", "lockstep_timeout", "float",
          "lock_step: wall time the simulator waits for a missing command before holding "
-         "that drone still for the step [s]"),
+         "that drone still for the step [s]",
+         bounds=POSITIVE),
     Spec("ros.pace", "pace", "float",
          "lock_step: the simulator's real-time factor (round k opens no sooner than k dt / pace "
-         "wall seconds after the first, to watch a run live); 0: as fast as the nodes answer"),
+         "wall seconds after the first, to watch a run live); 0: as fast as the nodes answer",
+         bounds=POSITIVE),
     Spec("ros.visualization_period", "visualization_period", "float",
-         "period of the RViz map and markers [s of mission time]"),
+         "period of the RViz map and markers [s of mission time]",
+         bounds=POSITIVE),
     Spec("ros.checkpoint_path", "checkpoint_path", "str",
          "importance_node: file psi is checkpointed to and restored from ('' for none)"),
     Spec("ros.checkpoint_period", "checkpoint_period", "float",
-         "importance_node: checkpoint every this many seconds of mission time, and on shutdown"),
+         "importance_node: checkpoint every this many seconds of mission time, and on shutdown",
+         bounds=POSITIVE),
 )
 _KEY = {s.attr: s.key for s in ROS_SPECS}
 _NAMESPACE = re.compile(r"/?[A-Za-z][A-Za-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)*")

@@ -30,7 +30,8 @@ from angle_coverage_ros.ros.interface import (OVERRIDABLE, STATE_QOS, TEAM_STATU
                                               pose_message, pose_topic, read_command,
                                               team_status_message)
 from angle_coverage_ros.ros.lockstep import LockstepRounds, Step
-from angle_coverage_ros.ros.parameters import declare_parameters, expected_readers
+from angle_coverage_ros.ros.parameters import (declare_parameters, expected_readers,
+                                               finish_declaring, refuse_sim_time)
 from angle_coverage_ros.ros.runtime import readers_matched
 from angle_coverage_ros.ros.warnings import RateLimitedWarnings
 
@@ -44,6 +45,8 @@ class SimulatorNode(Node):
                                  "the node that publishes /clock")
         # the importance node and every controller read each pose and /clock
         self.expected_readers = expected_readers(self, p.n + 1)
+        finish_declaring(self)
+        refuse_sim_time(self, "the simulator publishes /clock, so it runs on wall time")
         # the drones' state; in lock-step also the rounds (ros/lockstep.py)
         self.rounds = LockstepRounds(p.initial_positions_array(), p.dt, p.duration,
                                      ros.lockstep_timeout, pace=ros.pace)

@@ -457,3 +457,38 @@ def test_the_launcher_ends_on_the_simulators_final_status_without_a_dead_control
     assert la.finished()
     assert la.held_steps() == [0, 0, 1] and la.count(cmd_topic(r, 3)) == 2
     assert isinstance(la.latest(TEAM_STATUS_TOPIC), DiagnosticArray)
+
+
+def test_a_live_input_box_bounds_the_next_command(ctx, paper, paper_importance):
+    """team.velocity_min/max set in flight (the SetParameters path): the same state that was
+    commanded at more than 0.05 m/s is commanded within +-0.05 m/s from then on, and J's
+    target gamma set in flight changes the QP as DroneController with those values does."""
+    from rclpy.parameter import Parameter
+
+    from angle_coverage_ros.control.angle_aware import DroneController
+    from angle_coverage_ros.ros.interface import pose_message
+    c = make(ControllerNode, ctx, "drone_id:=1", "expected_readers:=0")
+    try:
+        pos = paper.initial_positions_array()
+
+        def command(t_ns):
+            for k in range(paper.n):
+                c.on_pose(k, pose_message(pos[k], paper.altitude, t_ns))
+            msg = c.on_importance(importance_message(paper_importance.psi, paper_importance.grid,
+                                                     t_ns))
+            return np.array([msg.twist.linear.x, msg.twist.linear.y])
+
+        before = command(0)
+        assert np.abs(before).max() > 0.05
+        box = [Parameter("team.velocity_min", Parameter.Type.DOUBLE_ARRAY, [-0.05, -0.05]),
+               Parameter("team.velocity_max", Parameter.Type.DOUBLE_ARRAY, [0.05, 0.05]),
+               Parameter("coverage.gamma", Parameter.Type.DOUBLE, 0.3)]
+        assert all(r.successful for r in c.set_parameters(box))
+        after = command(100_000_000)
+        assert np.abs(after).max() <= 0.05 + 1e-9
+        ref = DroneController.from_parameters(paper.replace(
+            velocity_min=(-0.05, -0.05), velocity_max=(0.05, 0.05), gamma=0.3))
+        expected, _ = ref.command(paper_importance, pos, 0)
+        np.testing.assert_allclose(after, expected.u, rtol=0, atol=1e-12)
+    finally:
+        c.destroy_node()

@@ -1,0 +1,128 @@
+"""Parameters as a ROS user meets them: a real controller_node and simulator_node process,
+asked through their real DescribeParameters / SetParameters / GetParameters services from an
+rclpy client (what `ros2 param describe/set/get` send), and a live change reaching the QP."""
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import DescribeParameters, GetParameters, SetParameters
+
+from angle_coverage_ros.launcher.supervisor import run_environment
+from angle_coverage_ros.paths import default_config
+
+CONTROLLER = "/drone1/controller_node"
+
+
+def value(v) -> ParameterValue:
+    if isinstance(v, str):
+        return ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=v)
+    if isinstance(v, list):
+        return ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=v)
+    if isinstance(v, bool):
+        return ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=v)
+    return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=v)
+
+
+class ParamClient:
+    def __init__(self, node, ex, target):
+        self.node, self.ex, self.target = node, ex, target
+
+    def call(self, srv, name, request):
+        client = self.node.create_client(srv, f"{self.target}/{name}")
+        assert client.wait_for_service(timeout_sec=60), f"no {self.target}/{name}"
+        future = client.call_async(request)
+        self.ex.spin_until_future_complete(future, timeout_sec=30)
+        assert future.done()
+        return future.result()
+
+    def set(self, **values):
+        req = SetParameters.Request(parameters=[Parameter(name=k.replace("__", "."), value=value(v))
+                                                for k, v in values.items()])
+        return self.call(SetParameters, "set_parameters", req).results
+
+    def describe(self, *names):
+        return self.call(DescribeParameters, "describe_parameters",
+                         DescribeParameters.Request(names=list(names))).descriptors
+
+    def get(self, *names):
+        return self.call(GetParameters, "get_parameters",
+                         GetParameters.Request(names=list(names))).values
+
+
+@pytest.fixture(scope="module")
+def graph():
+    """drone 1's controller and the simulator, free-running, as ros2 run starts them."""
+    domain = 160 + os.getpid() % 10
+    env = run_environment(domain)
+    base = ["--ros-args", "--params-file", str(default_config()), "-p", "ros.timing:=free_running"]
+    procs = [subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.ros.controller_node",
+                               *base, "-r", "__ns:=/drone1", "-p", "drone_id:=1"], env=env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL),
+             subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.ros.simulator_node",
+                               *base], env=env, stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL)]
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    node = rclpy.create_node("param_client", context=ctx)
+    ex = rclpy.executors.SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    yield node, ex
+    node.destroy_node()
+    rclpy.shutdown(context=ctx)
+    for p in procs:
+        p.send_signal(signal.SIGINT)
+    for p in procs:
+        assert p.wait(30) == 0
+
+
+def test_describe_shows_ranges_choices_and_what_is_read_only(graph):
+    c = ParamClient(*graph, CONTROLLER)
+    sigma, gamma, vmax, solver, drone = c.describe("coverage.sigma", "coverage.gamma",
+                                                   "team.velocity_max", "control.solver",
+                                                   "drone_id")
+    assert sigma.read_only and not gamma.read_only and not vmax.read_only and drone.read_only
+    r = sigma.floating_point_range[0]
+    assert (r.from_value, r.to_value) == (0.0, math.inf)
+    assert "one of: daqp, quadprog, cvxopt, osqp" in solver.additional_constraints
+    assert "width of the performance function" in sigma.description
+
+
+def test_start_only_parameters_are_refused_with_the_reason(graph):
+    c = ParamClient(*graph, CONTROLLER)
+    (r,) = c.set(coverage__sigma=0.2)
+    assert not r.successful and "read-only" in r.reason
+    (r,) = c.set(coverage__delta="abc")
+    assert not r.successful and "read-only" in r.reason
+    (v,) = c.get("coverage.sigma")
+    assert v.double_value == 0.1                                  # unchanged
+
+
+def test_live_parameters_go_through_the_validation(graph):
+    c = ParamClient(*graph, CONTROLLER)
+    (r,) = c.set(coverage__gamma=0.0)
+    assert not r.successful and "'coverage.gamma'" in r.reason and "must be > 0" in r.reason
+    (r,) = c.set(coverage__gamma="abc")
+    assert not r.successful and "'coverage.gamma'" in r.reason and "number" in r.reason
+    (r,) = c.set(coverage__gamma=-1.0)                            # below the descriptor's range
+    assert not r.successful
+    (r,) = c.set(team__velocity_max=[0.5])
+    assert not r.successful and "'team.velocity_max'" in r.reason and "2 elements" in r.reason
+    assert c.get("coverage.gamma")[0].double_value == 0.1
+    (r,) = c.set(coverage__gamma=0.2)
+    assert r.successful, r.reason
+    assert c.get("coverage.gamma")[0].double_value == 0.2
+    r = c.set(team__velocity_min=[-0.05, -0.05], team__velocity_max=[0.05, 0.05])
+    assert all(x.successful for x in r), [x.reason for x in r]
+
+
+def test_the_simulator_refuses_sim_time(graph):
+    c = ParamClient(*graph, "/simulator_node")
+    (r,) = c.set(use_sim_time=True)
+    assert not r.successful and "'use_sim_time'" in r.reason and "/clock" in r.reason
