@@ -30,7 +30,7 @@ from angle_coverage_ros.ros.interface import (DIAGNOSTICS_TOPIC, IMPORTANCE_QOS,
 from angle_coverage_ros.ros.parameters import (LIVE_KEYS, LiveParameters, declare_parameters,
                                                expected_readers, finish_declaring,
                                                node_parameter)
-from angle_coverage_ros.ros.runtime import STEADY_CLOCK, readers_matched
+from angle_coverage_ros.ros.runtime import STEADY_CLOCK, readers_matched, say_if_no_clock
 from angle_coverage_ros.ros.warnings import RateLimitedWarnings
 
 
@@ -67,10 +67,13 @@ class ControllerNode(Node):
         self.input_topic = importance_topic(p)
         self.create_subscription(Float64MultiArray, self.input_topic, self.on_importance,
                                  IMPORTANCE_QOS, **over)
-        self.pose_topics = {k: ("pose" if k == self.i else pose_topic(ros, k + 1)) for k in range(p.n)}
-        for k, topic in self.pose_topics.items():
-            self.create_subscription(PoseStamped, topic, lambda msg, k=k: self.on_pose(k, msg),
-                                     pose_qos(ros), **over)
+        names = {k: ("pose" if k == self.i else pose_topic(ros, k + 1)) for k in range(p.n)}
+        subs = {k: self.create_subscription(PoseStamped, topic,
+                                            lambda msg, k=k: self.on_pose(k, msg),
+                                            pose_qos(ros), **over)
+                for k, topic in names.items()}
+        self.pose_topics = {k: s.topic_name for k, s in subs.items()}   # after remapping
+        self.no_clock_timer = say_if_no_clock(self)
         if ros.timing == "free_running":
             self.timer = self.create_timer(p.dt, self.on_timer)
         else:
@@ -148,8 +151,12 @@ class ControllerNode(Node):
         now = self.get_clock().now().nanoseconds
         limit = round(self.ros.input_timeout * 1e9)
         own = self.poses.get(self.i)
-        if self.psi_ns is None or own is None or now - self.psi_ns > limit or now - own[1] > limit:
-            return self.publish_zero(now, "inputs are stale")
+        stale = [topic for topic, t in ((self.input_topic, self.psi_ns),
+                                        (self.pose_topics[self.i], own and own[1]))
+                 if t is None or now - t > limit]
+        if stale:
+            return self.publish_zero(now, "no message within ros.input_timeout = "
+                                     f"{self.ros.input_timeout:g} s on " + ", ".join(stale))
         # other drones keep their last known position (safer than forgetting them)
         positions = np.array([self.poses.get(k, own)[0] if k != self.i else own[0]
                               for k in range(self.params.n)])
@@ -159,7 +166,8 @@ class ControllerNode(Node):
         result, _ = self.input.command(self.controller, positions, self.covering)
         if result.fallback:
             self.fallbacks += 1
-            self.warn("cmd_vel", f"QP fallback (braking): {result.reason}", dropped=False)
+            self.warn(self.pub.topic_name, f"QP fallback (braking): {result.reason}",
+                      dropped=False)
             self.pub_health.publish(controller_health_message(self.health_name, self.fallbacks,
                                                               result.reason, t_ns))
         msg = command_message(result.u, self.cmd_cls, t_ns)
@@ -167,7 +175,7 @@ class ControllerNode(Node):
         return msg
 
     def publish_zero(self, t_ns: int, why: str):
-        self.warn("cmd_vel", f"zero velocity: {why}", dropped=False)
+        self.warn(self.pub.topic_name, f"zero velocity: {why}", dropped=False)
         msg = command_message(np.zeros(2), self.cmd_cls, t_ns)
         self.pub.publish(msg)
         return msg

@@ -40,7 +40,7 @@ from angle_coverage_ros.ros.interface import (IMPORTANCE_QOS, MAP_TOPIC, MARKERS
                                               read_team_status)
 from angle_coverage_ros.ros.parameters import (declare_parameters, expected_readers,
                                                finish_declaring)
-from angle_coverage_ros.ros.runtime import STEADY_CLOCK, readers_matched
+from angle_coverage_ros.ros.runtime import STEADY_CLOCK, readers_matched, say_if_no_clock
 from angle_coverage_ros.ros.warnings import RateLimitedWarnings
 
 
@@ -83,6 +83,7 @@ class ImportanceNode(Node):
         if self.feed.takes_team_status:
             self.create_subscription(DiagnosticArray, TEAM_STATUS_TOPIC, self.on_team_status,
                                      STATE_QOS, **over)
+        self.no_clock_timer = say_if_no_clock(self)
         if ros.timing == "free_running":
             self.timer = self.create_timer(p.dt, self.on_timer)
         else:
@@ -125,7 +126,7 @@ class ImportanceNode(Node):
     # -- inputs -------------------------------------------------------------------------
     def on_pose(self, i: int, msg: PoseStamped) -> list:
         """Returns the messages this pose caused to be published."""
-        topic = pose_topic(self.ros, i + 1)
+        topic = self.subs[i].topic_name     # after remapping
         try:
             pos, stamp = read_pose(msg)
         except ValueError as e:

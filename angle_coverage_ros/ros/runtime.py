@@ -21,6 +21,39 @@ def readers_matched(publishers, expected: int) -> bool:
     return all(p.get_subscription_count() >= expected for p in publishers)
 
 
+CLOCK_SILENCE = 5.0     # wall seconds on sim time without /clock before a node says so
+WAITING_REPORT = 5.0    # wall seconds between the simulator's "waiting for" lines
+
+
+def say_if_no_clock(node: Node, after: float = CLOCK_SILENCE):
+    """A node on sim time whose clock has not started `after` wall seconds on says so once,
+    with the likely fix: nothing else would tell, since its timers stand still."""
+    if not node.get_parameter("use_sim_time").value:
+        return None
+
+    def check():
+        timer.cancel()
+        if node.get_clock().now().nanoseconds:
+            return
+        if node.count_publishers("/clock") == 0:
+            node.get_logger().warning(
+                f"use_sim_time is true but no node publishes /clock ({after:g} s): start "
+                "simulator_node, or set use_sim_time:=false to fly real drones on wall time")
+        else:
+            node.get_logger().warning(
+                f"use_sim_time is true and /clock has not started ({after:g} s): the simulator "
+                "starts it once every node is up; its log says whom it waits for")
+    timer = node.create_timer(after, check, clock=STEADY_CLOCK)
+    return timer
+
+
+def missing_readers(publishers, expected: int) -> list[str]:
+    """'<topic> has k of N readers' for each publisher short of `expected` (topics named
+    after remapping)."""
+    return [f"{p.topic_name} has {p.get_subscription_count()} of {expected} readers"
+            for p in publishers if p.get_subscription_count() < expected]
+
+
 def run_node(factory: Callable[[], Node], name: str, args=None) -> int:
     """rclpy.init, build the node, spin until shutdown; a bad parameter exits with 2.
 

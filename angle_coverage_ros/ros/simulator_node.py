@@ -32,7 +32,7 @@ from angle_coverage_ros.ros.interface import (OVERRIDABLE, STATE_QOS, TEAM_STATU
 from angle_coverage_ros.ros.lockstep import LockstepRounds, Step
 from angle_coverage_ros.ros.parameters import (declare_parameters, expected_readers,
                                                finish_declaring, refuse_sim_time)
-from angle_coverage_ros.ros.runtime import readers_matched
+from angle_coverage_ros.ros.runtime import WAITING_REPORT, missing_readers
 from angle_coverage_ros.ros.warnings import RateLimitedWarnings
 
 class SimulatorNode(Node):
@@ -60,10 +60,11 @@ class SimulatorNode(Node):
         self.pub_status = self.create_publisher(DiagnosticArray, TEAM_STATUS_TOPIC, STATE_QOS, **over)
         self.pub_pose = [self.create_publisher(PoseStamped, pose_topic(ros, i + 1), STATE_QOS, **over)
                          for i in range(p.n)]
-        self.cmd_topics = [cmd_topic(ros, i + 1) for i in range(p.n)]
-        for i, topic in enumerate(self.cmd_topics):
-            self.create_subscription(self.cmd_cls, topic, lambda msg, i=i: self.on_command(i, msg),
-                                     STATE_QOS, **over)
+        subs = [self.create_subscription(self.cmd_cls, cmd_topic(ros, i + 1),
+                                         lambda msg, i=i: self.on_command(i, msg), STATE_QOS, **over)
+                for i in range(p.n)]
+        self.cmd_topics = [s.topic_name for s in subs]    # after remapping: what logs name
+        self.last_waiting_report = time.monotonic()
         if ros.timing == "lock_step":
             self.timer = self.create_timer(0.02, self.on_lockstep_timer)
         else:
@@ -71,9 +72,20 @@ class SimulatorNode(Node):
         self.get_logger().info(f"{p.n} drones, dt = {p.dt:g} s, {p.duration:g} s, {ros.timing}")
 
     def ready(self) -> bool:
-        """Every pose topic read by the expected nodes and every controller publishing."""
-        return (readers_matched(self.pub_pose + [self.pub_clock], self.expected_readers)
-                and all(self.count_publishers(t) >= 1 for t in self.cmd_topics))
+        """Every pose topic read by the expected nodes and every controller publishing; while
+        not, says every WAITING_REPORT wall seconds whom it waits for."""
+        missing = missing_readers(self.pub_pose + [self.pub_clock], self.expected_readers)
+        missing += [f"no publisher on {t} (drone {i + 1}'s controller)"
+                    for i, t in enumerate(self.cmd_topics) if self.count_publishers(t) < 1]
+        if not missing:
+            return True
+        now = time.monotonic()
+        if now - self.last_waiting_report >= WAITING_REPORT:
+            self.last_waiting_report = now
+            clock = ("; nodes read /clock only with use_sim_time:=true" if any(
+                m.startswith("/clock ") for m in missing) else "")
+            self.get_logger().info("waiting before the start: " + "; ".join(missing) + clock)
+        return False
 
     def publish_state(self) -> list:
         r = self.rounds

@@ -1,0 +1,56 @@
+"""No silent waits: real node processes that wait for something say what, naming the topics
+after remapping and the likely fix."""
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from angle_coverage_ros.launcher.supervisor import run_environment
+from angle_coverage_ros.paths import default_config
+
+
+def start(module, *args, domain):
+    return subprocess.Popen([sys.executable, "-m", f"angle_coverage_ros.ros.{module}",
+                             "--ros-args", "--params-file", str(default_config()), *args],
+                            env=run_environment(domain), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT)
+
+
+def output_until(procs, wanted, timeout=60.0):
+    """Each process's output once every one holds its wanted text (or at the timeout), after
+    SIGINT, which each must answer with exit code 0."""
+    deadline = time.monotonic() + timeout
+    for p in procs:
+        os.set_blocking(p.stdout.fileno(), False)
+    buf = [b"" for _ in procs]
+    while time.monotonic() < deadline and not all(w.encode() in b for w, b in zip(wanted, buf)):
+        for k, p in enumerate(procs):
+            try:
+                buf[k] += os.read(p.stdout.fileno(), 65536)
+            except BlockingIOError:
+                pass
+        time.sleep(0.2)
+    texts = []
+    for k, p in enumerate(procs):
+        p.send_signal(signal.SIGINT)
+        os.set_blocking(p.stdout.fileno(), True)
+        rest, _ = p.communicate(timeout=30)
+        texts.append((buf[k] + (rest or b"")).decode(errors="replace"))
+        assert p.returncode == 0, texts[-1]
+    return texts
+
+
+def test_a_sim_time_controller_without_simulator_says_so_and_the_simulator_names_whom_it_waits_for():
+    domain = 140 + os.getpid() % 10
+    ctrl = start("controller_node", "-r", "__ns:=/drone1", "-p", "drone_id:=1",
+                 "-p", "use_sim_time:=true", "-r", "/drone1/cmd_vel:=/cf1/cmd_vel",
+                 domain=domain)
+    # a simulator on another domain: it sees no node at all
+    sim = start("simulator_node", "-p", "ros.timing:=free_running", domain=domain + 10)
+    c, s = output_until([ctrl, sim], ["no node publishes /clock", "waiting before the start"])
+    assert "use_sim_time is true but no node publishes /clock" in c and "use_sim_time:=false" in c
+    line = next(l for l in s.splitlines() if "waiting before the start" in l)
+    assert "/drone1/pose has 0 of 4 readers" in line and "/clock has 0 of 4 readers" in line
+    assert "no publisher on /drone3/cmd_vel (drone 3's controller)" in line
+    assert "use_sim_time:=true" in line
