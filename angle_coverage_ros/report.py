@@ -21,6 +21,7 @@ PAPER_STEP_MS = 57.9   # the paper's compressed algorithm per time step (i7-8650
 FIGURES = ("fig2_psi.png", "fig3a_objective.png", "fig3b_speed_vs_jnear.png")
 FIG4 = "fig4_angles.png"
 FIG_EXACT = "fig_compression_error.png"
+MOVIE = "mission.gif"
 
 
 def _pyplot():
@@ -211,7 +212,7 @@ def _bound_lines(rec, summary: dict, bound) -> list[str]:
 
 
 def report_text(rec, summary: dict, maps: dict | None = None, baselines: str | None = None,
-                bound=None) -> str:
+                bound=None, movie: bool = False) -> str:
     J0 = summary["J0"]
     rows = []
     for t in (10.0, 20.0, 30.0, 40.0):
@@ -233,6 +234,7 @@ def report_text(rec, summary: dict, maps: dict | None = None, baselines: str | N
         + ("the exact model (phi on every cell)" if summary.get("model") == "exact"
            else f"compressed onto l = {summary['l']} squares") + f"; J0 = m A = {J0:.6g}.",
         "",
+        *([f"![the mission: psi and the drones]({MOVIE})", ""] if movie else []),
         *(["![psi snapshots](fig2_psi.png)", ""] if rec.psi_snapshots else
           ["(No psi snapshots: an exact-model run through ROS 2 publishes no psi.)", ""]),
         "| t [s] | J | J / J0 |",
@@ -270,13 +272,56 @@ def report_text(rec, summary: dict, maps: dict | None = None, baselines: str | N
     return "\n".join(lines)
 
 
+def gif_mission(path: Path, rec, params: MissionParameters, grid: SquareGrid, steps,
+                frames: list) -> None:
+    """An animation of psi over P with the drones, their trails and 2-sigma circles, and J/J0
+    in the title: one frame per given step, ten frames a second."""
+    plt = _pyplot()
+    from matplotlib.animation import FuncAnimation, PillowWriter
+    fig, ax = plt.subplots(figsize=(3.6, 3.4), dpi=72, constrained_layout=True)
+    top = float(frames[0].max()) or 1.0
+    extent = (grid.x0, grid.x1, grid.y0, grid.y1)
+    im = ax.imshow(frames[0].T, origin="lower", extent=extent, cmap="jet", vmin=0, vmax=top)
+    n = rec.positions.shape[1]
+    trails = [ax.plot([], [], "-", color="w", lw=0.8)[0] for _ in range(n)]
+    dots = ax.plot([], [], "o", color="k", mfc="w", ms=4)[0]
+    r = near_radius(params.sigma)
+    circles = [plt.Circle((0, 0), r, fill=False, color="w", lw=0.6) for _ in range(n)]
+    for c in circles:
+        ax.add_patch(c)
+    ax.set_xlim(grid.x0, grid.x1)
+    ax.set_ylim(grid.y0, grid.y1)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    J0 = float(rec.J[0]) or 1.0
+
+    def draw(f):
+        k = int(steps[f])
+        im.set_data(frames[f].T)
+        p = rec.positions[k]
+        for i in range(n):
+            trails[i].set_data(rec.positions[:k + 1, i, 0], rec.positions[:k + 1, i, 1])
+            circles[i].center = (p[i, 0], p[i, 1])
+        dots.set_data(p[:, 0], p[:, 1])
+        ax.set_title(f"t = {rec.t[k]:4.1f} s   J/J0 = {rec.J[k] / J0:.3f}", fontsize=9)
+        return [im, dots, *trails, *circles]
+
+    anim = FuncAnimation(fig, draw, frames=len(frames), blit=False)
+    anim.save(str(path), writer=PillowWriter(fps=10))
+    plt.close(fig)
+
+
 def write_report(out: Path, rec, summary: dict, params: MissionParameters, grid: SquareGrid,
-                 maps: dict | None = None, baselines: str | None = None, bound=None) -> None:
+                 maps: dict | None = None, baselines: str | None = None, bound=None,
+                 frames: tuple | None = None) -> None:
     """DIR/fig2_psi.png, fig3a_objective.png, fig3b_speed_vs_jnear.png, fig4_angles.png (given
     maps: phi over each Fig. 4 point's angles per controller), fig_compression_error.png (when
     rec.J_phi is known) and report.md, with the baseline table and the exposure bound when
-    given. Renders only: what it shows is computed by the caller."""
+    given, and mission.gif (given frames: (steps, psi at each)). Renders only: what it shows
+    is computed by the caller."""
     out = Path(out)
+    if frames is not None:
+        gif_mission(out / MOVIE, rec, params, grid, *frames)
     if rec.psi_snapshots:
         fig2_psi(out / FIGURES[0], rec, params, grid)
     fig3a_objective(out / FIGURES[1], rec, summary["J0"])
@@ -285,7 +330,8 @@ def write_report(out: Path, rec, summary: dict, params: MissionParameters, grid:
         fig_compression_error(out / FIG_EXACT, rec, summary["J0"], summary.get("model", "compressed"))
     if maps:
         fig4_angles(out / FIG4, maps, params, float(rec.t[-1]))
-    (out / "report.md").write_text(report_text(rec, summary, maps, baselines, bound))
+    (out / "report.md").write_text(report_text(rec, summary, maps, baselines, bound,
+                                               movie=frames is not None))
 
 
 # -- the experiments' tables ---------------------------------------------------------------

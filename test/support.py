@@ -22,7 +22,12 @@ def assert_report(out, summary):
         img = mpimg.imread(out / name)
         assert img.shape[0] > 300 and img.shape[1] > 500, name
         assert img[..., :3].std() > 0.05, name          # not a blank canvas
+    from PIL import Image
+    from angle_coverage_ros.report import MOVIE
+    movie = Image.open(out / MOVIE)      # a frame per 0.5 s of mission time, t = 0 included
+    assert movie.n_frames == int(round(summary["duration"] / 0.5)) + 1
     text = (out / "report.md").read_text()
+    assert f"]({MOVIE})" in text
     assert f"{summary['max_abs_J_error'] / summary['J0']:.2e} J0" in text
     for name in FIGURES + (FIG4, FIG_EXACT):
         assert f"]({name})" in text

@@ -8,6 +8,7 @@ from angle_coverage_ros.analysis.angle_maps import angle_maps
 from angle_coverage_ros.analysis.metrics import distance_flown, pair_distances, time_to_fraction
 from angle_coverage_ros.analysis.photographed import trajectory_summary
 from angle_coverage_ros.analysis.sampled import exposure_bound
+from angle_coverage_ros.analysis.frames import psi_frames
 from angle_coverage_ros.core.parameters import SPECS, MissionParameters, load_parameters
 from angle_coverage_ros.paths import default_config
 from angle_coverage_ros.report import comparison_table, write_report
@@ -98,4 +99,5 @@ def mission_report(out, rec, summary: dict, params: MissionParameters, grid,
         other, _ = run_mission(paper_variant(params), controller="angle_unaware")
         maps = angle_maps({"proposed": rec, "angle-unaware": other}, params)
     table = comparison_table(compare(params, proposed=rec), COLUMNS) if baselines else None
-    write_report(out, rec, summary, params, grid, maps, table, exposure_bound(params))
+    write_report(out, rec, summary, params, grid, maps, table, exposure_bound(params),
+                 psi_frames(rec, params))
