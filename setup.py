@@ -32,8 +32,10 @@ setup(
                       "mcap-ros2-support>=0.5", "matplotlib>=3.7", "pillow>=9", "scipy>=1.10",
                       "quadprog>=0.1.12",
                       "daqp>=0.6", "cvxopt>=1.3", "qpsolvers>=4.0", "osqp>=1.0"],
-    extras_require={"ros": ros,
-                    "test": ros + ["pytest>=8", "hypothesis>=6", "colcon-common-extensions"]},
+    # live: angle-coverage-launch --foxglove (a WebSocket server for Foxglove)
+    extras_require={"ros": ros, "live": ["foxglove-sdk>=0.30"],
+                    "test": ros + ["pytest>=8", "hypothesis>=6", "colcon-common-extensions",
+                                   "foxglove-sdk>=0.30", "websockets>=12"]},
     zip_safe=True,
     maintainer="angle_coverage_ros maintainers",
     maintainer_email="maintainers@angle-coverage-ros.dev",

@@ -18,6 +18,8 @@ import sys
 from pathlib import Path
 
 from angle_coverage_ros.core.parameters import MODELS, ParameterError, load_parameters
+from angle_coverage_ros.launcher.live_view import DEFAULT_PORT
+from angle_coverage_ros.launcher.live_view import available as live_view_available
 from angle_coverage_ros.launcher.mission import MissionLauncher
 from angle_coverage_ros.launcher.supervisor import NODE_DEATH_POLICIES
 from angle_coverage_ros.paths import default_config
@@ -48,6 +50,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-restarts", type=int, default=3,
                     help="with --on-node-death restart: restarts per node before the run stops "
                          "(default %(default)s)")
+    ap.add_argument("--foxglove", type=int, nargs="?", const=DEFAULT_PORT, metavar="PORT",
+                    help="serve the run live to Foxglove over a WebSocket on PORT (default "
+                         f"{DEFAULT_PORT}; 0: any free port); needs the foxglove-sdk wheel "
+                         "(pip install '.[live]'); with --pace 1 to watch it")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
     overrides = []
@@ -84,6 +90,15 @@ def main(argv: list[str] | None = None) -> int:
     if not 0 <= domain <= 232:
         print(f"angle-coverage-launch: {source} {domain}: must be in 0..232", file=sys.stderr)
         return 2
+    if args.foxglove is not None:
+        if not 0 <= args.foxglove <= 65535:
+            print(f"angle-coverage-launch: --foxglove {args.foxglove}: must be a port in "
+                  "0..65535", file=sys.stderr)
+            return 2
+        if not live_view_available():
+            print("angle-coverage-launch: --foxglove needs the foxglove-sdk wheel: pip install "
+                  "foxglove-sdk (or the package's 'live' extra)", file=sys.stderr)
+            return 2
     if args.max_restarts < 0:
         print(f"angle-coverage-launch: --max-restarts {args.max_restarts}: must be >= 0",
               file=sys.stderr)
@@ -91,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
     launcher = MissionLauncher(params, ros, args.config.resolve(), args.out, overrides, domain,
                                record=not args.no_record, timeout=args.timeout, quiet=args.quiet,
                                compare=args.compare, on_node_death=args.on_node_death,
-                               max_restarts=args.max_restarts)
+                               max_restarts=args.max_restarts, live_port=args.foxglove)
     return launcher.run()
 
 

@@ -27,7 +27,8 @@ class MissionLauncher:
 
     def __init__(self, params: MissionParameters, ros: RosSettings, config: Path, out: Path,
                  overrides: list[str], domain_id: int, record: bool = True, timeout: float = 600.0, quiet: bool = False,
-                 compare: bool = False, on_node_death: str = "stop", max_restarts: int = 3):
+                 compare: bool = False, on_node_death: str = "stop", max_restarts: int = 3,
+                 live_port: int | None = None):
         self.params, self.ros, self.config, self.out = params, ros, config, out
         overrides, self.domain_id = list(overrides), domain_id
         checkpoint = Path(ros.checkpoint_path or out / "importance_checkpoint.npz")
@@ -39,6 +40,7 @@ class MissionLauncher:
         self.recording_enabled, self.timeout, self.quiet = record, timeout, quiet
         self.compare = compare
         self.recorder = None
+        self.live_port, self.live = live_port, None
         self.raw: dict[str, list[tuple[bytes, float]]] = {}
         self._classes: dict[str, type] = {}
         self.stop_requested = False
@@ -78,6 +80,8 @@ class MissionLauncher:
         if self.recorder is not None:
             self.recorder.write(topic, data, info.get("received_timestamp", now) or now,
                                 info.get("source_timestamp", 0))
+        if self.live is not None:
+            self.live.write(topic, data, info.get("received_timestamp", now) or now)
         self.raw.setdefault(topic, []).append((bytes(data), time.perf_counter()))
 
     def count(self, topic: str) -> int:
@@ -198,7 +202,13 @@ class MissionLauncher:
         executor.add_node(node)
         if self.recording_enabled:
             from angle_coverage_ros.launcher.recorder import McapRecorder
-            self.recorder = McapRecorder(self.out / "mission.mcap")
+            self.recorder = McapRecorder(self.out / "mission.mcap", lambda topic: [
+                e.qos_profile for e in node.get_publishers_info_by_topic(topic)])
+        if self.live_port is not None:
+            from angle_coverage_ros.launcher.live_view import LiveView
+            self.live = LiveView(self.live_port)
+            self.say(f"[launch] live view for Foxglove: open a Foxglove WebSocket connection to "
+                     f"{self.live.url} (layout: rviz/foxglove_layout.json)")
         code = 1
         started = time.perf_counter()
         try:
@@ -224,6 +234,8 @@ class MissionLauncher:
             rclpy.shutdown(context=ctx)
             if self.recorder is not None:
                 self.recorder.close()
+            if self.live is not None:
+                self.live.close()
             for s, h in previous.items():
                 signal.signal(s, h)
         if code != 0:
@@ -242,6 +254,8 @@ class MissionLauncher:
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
         if self.recorder is not None:
             self.recorder.add_topic(topic, cls)
+        if self.live is not None:
+            self.live.add_topic(topic, cls)
         self._classes[topic] = cls
         return node.create_subscription(cls, topic, lambda data, info, t=topic:
                                         self.on_message(t, data, info), qos, raw=True)

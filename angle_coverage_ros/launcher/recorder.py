@@ -2,7 +2,10 @@
 
 Each channel carries CDR bytes as received; its schema is the message's full "ros2msg"
 definition: the .msg text, then every dependency once, depth first in sorted order, each
-after a line of 80 '=' and "MSG: pkg/Type" (what rosbag2 writes).
+after a line of 80 '=' and "MSG: pkg/Type" (what rosbag2 writes). Its metadata holds
+offered_qos_profiles, the QoS its publishers offered, in rosbag2's YAML (metadata version 9),
+so that `ros2 bag play` offers the same; a channel is registered at its first message, when
+its publishers are known.
 """
 from __future__ import annotations
 
@@ -62,10 +65,29 @@ def full_definition(name: str) -> str:
     return walk(pkg, msg)
 
 
-class McapRecorder:
-    """Writes raw messages of registered topics to one MCAP file."""
+def _duration(d) -> dict:
+    ns = d.nanoseconds
+    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
 
-    def __init__(self, path: Path):
+
+def offered_qos_profiles(profiles) -> str:
+    """rclpy QoS profiles (a topic's publishers') as rosbag2 writes them."""
+    import yaml
+    return yaml.safe_dump([{
+        "history": p.history.name.lower(), "depth": int(p.depth),
+        "reliability": p.reliability.name.lower(), "durability": p.durability.name.lower(),
+        "deadline": _duration(p.deadline), "lifespan": _duration(p.lifespan),
+        "liveliness": p.liveliness.name.lower(),
+        "liveliness_lease_duration": _duration(p.liveliness_lease_duration),
+        "avoid_ros_namespace_conventions": bool(p.avoid_ros_namespace_conventions)}
+        for p in profiles], sort_keys=False)
+
+
+class McapRecorder:
+    """Writes raw messages of registered topics to one MCAP file. offered(topic): the QoS
+    profiles of the topic's publishers."""
+
+    def __init__(self, path: Path, offered=lambda topic: []):
         from mcap.writer import CompressionType, Writer
         self._file = open(path, "wb")
         # LZ4: a lock-step run must not wait for the recorder; zstd costs several times more CPU
@@ -74,6 +96,8 @@ class McapRecorder:
         self._channels: dict[str, int] = {}
         self._schemas: dict[str, int] = {}
         self._seq: dict[str, int] = {}
+        self._types: dict[str, str] = {}
+        self._offered = offered
         self.counts: dict[str, int] = {}
 
     def add_topic(self, topic: str, msg_class) -> None:
@@ -81,12 +105,15 @@ class McapRecorder:
         if name not in self._schemas:
             self._schemas[name] = self._writer.register_schema(
                 name=name, encoding="ros2msg", data=full_definition(name).encode())
-        self._channels[topic] = self._writer.register_channel(
-            topic=topic, message_encoding="cdr", schema_id=self._schemas[name])
+        self._types[topic] = name
         self._seq[topic] = 0
         self.counts[topic] = 0
 
     def write(self, topic: str, data: bytes, log_ns: int, publish_ns: int) -> None:
+        if topic not in self._channels:
+            self._channels[topic] = self._writer.register_channel(
+                topic=topic, message_encoding="cdr", schema_id=self._schemas[self._types[topic]],
+                metadata={"offered_qos_profiles": offered_qos_profiles(self._offered(topic))})
         self._writer.add_message(channel_id=self._channels[topic], data=bytes(data),
                                  sequence=self._seq[topic], log_time=log_ns,
                                  publish_time=publish_ns or log_ns)

@@ -125,6 +125,19 @@ def test_recording_holds_every_topic_with_the_expected_counts(ros_run, paper, pa
     for i in range(1, paper.n + 1):
         expected[f"/drone{i}/pose"] = expected[f"/drone{i}/cmd_vel"] = steps
     assert counts == expected
+    # rosbag2's channel metadata: what each topic's publisher offered
+    import yaml
+    offered = {c.topic: yaml.safe_load(c.metadata["offered_qos_profiles"])
+               for c in summary.channels.values()}
+    for topic in expected:   # one publisher each; /diagnostics: the controllers known at its
+        many = paper.n if topic == "/diagnostics" else 1          # first message
+        assert 1 <= len(offered[topic]) <= many, topic
+        for profile in offered[topic]:
+            assert (profile["reliability"], profile["durability"]) == ("reliable",
+                                                                       "transient_local")
+            assert set(profile) >= {"history", "depth", "deadline", "lifespan", "liveliness",
+                                    "liveliness_lease_duration",
+                                    "avoid_ros_namespace_conventions"}
     schemas = {s.name for s in summary.schemas.values()}
     assert {"geometry_msgs/msg/PoseStamped", "geometry_msgs/msg/TwistStamped",
             "rosgraph_msgs/msg/Clock",
