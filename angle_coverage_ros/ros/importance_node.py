@@ -63,6 +63,7 @@ class ImportanceNode(Node):
         self.pending: dict[int, dict[int, np.ndarray]] = {}
         self.latest: dict[int, tuple[np.ndarray, int]] = {}
         self.next_view_ns = 0
+        self.trails: dict[int, list[Point]] = {}   # each drone's positions at every view
         # lock-step: the last round always has its view, which tells a recorder that this
         # node has published everything of the mission
         self.last_round_ns = round(p.duration * 1e9) if ros.timing == "lock_step" else None
@@ -228,28 +229,37 @@ class ImportanceNode(Node):
         return msg
 
     def markers_message(self, t_ns: int, positions: np.ndarray) -> MarkerArray:
-        """Each drone as a sphere and its 2-sigma view circle on the drone plane."""
+        """Each drone as a sphere, its 2-sigma view circle on the drone plane and its trail
+        (its positions at every view so far); a drone of unknown position is left out."""
         arr = MarkerArray()
         z = self.params.altitude
         r = near_radius(self.params.sigma)
+        circle = np.linspace(0, 2 * math.pi, 33)
         for i, p in enumerate(positions):
-            for kind in (Marker.SPHERE, Marker.LINE_STRIP):
+            if not np.isfinite(p).all():
+                continue
+            self.trails.setdefault(i, []).append(Point(x=float(p[0]), y=float(p[1]), z=z))
+            # a trail is drawn from its second point on (a line strip needs two)
+            for ns in ("drones", "view", "trails")[:3 if len(self.trails[i]) > 1 else 2]:
                 m = Marker()
                 m.header.stamp = ns_to_time(t_ns)
                 m.header.frame_id = "world"
-                m.ns = "drones" if kind == Marker.SPHERE else "view"
-                m.id = i
-                m.type = kind
-                m.action = Marker.ADD
+                m.ns, m.id, m.action = ns, i, Marker.ADD
                 m.pose.orientation.w = 1.0
                 m.color = ColorRGBA(r=1.0, g=0.1, b=0.1, a=1.0)
-                if kind == Marker.SPHERE:
-                    m.pose.position.x, m.pose.position.y, m.pose.position.z = float(p[0]), float(p[1]), z
+                if ns == "drones":
+                    m.type = Marker.SPHERE
+                    m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(p[0]),
+                                                                               float(p[1]), z)
                     m.scale.x = m.scale.y = m.scale.z = 0.08
+                elif ns == "view":
+                    m.type, m.scale.x = Marker.LINE_STRIP, 0.01
+                    m.points = [Point(x=float(p[0] + r * math.cos(a)),
+                                      y=float(p[1] + r * math.sin(a)), z=z) for a in circle]
                 else:
-                    m.scale.x = 0.01
-                    m.points = [Point(x=float(p[0] + r * math.cos(a)), y=float(p[1] + r * math.sin(a)), z=z)
-                                for a in np.linspace(0, 2 * math.pi, 33)]
+                    m.type, m.scale.x = Marker.LINE_STRIP, 0.006
+                    m.color = ColorRGBA(r=1.0, g=1.0, b=1.0, a=0.8)
+                    m.points = list(self.trails[i])
                 arr.markers.append(m)
         return arr
 

@@ -492,3 +492,24 @@ def test_a_live_input_box_bounds_the_next_command(ctx, paper, paper_importance):
         np.testing.assert_allclose(after, expected.u, rtol=0, atol=1e-12)
     finally:
         c.destroy_node()
+
+
+def test_markers_show_each_drone_its_view_circle_and_its_trail(ctx, paper):
+    from visualization_msgs.msg import Marker
+    imp = make(ImportanceNode, ctx, "expected_readers:=0")
+    try:
+        first = np.array([[0.0, 0.0], [0.6, 0.0], [np.nan, np.nan]])     # drone 3 unknown
+        a = imp.markers_message(0, first)
+        assert sorted((m.ns, m.id) for m in a.markers) == [("drones", 0), ("drones", 1),
+                                                          ("view", 0), ("view", 1)]
+        second = np.array([[0.1, 0.0], [0.6, 0.2], [0.0, 0.7]])
+        b = {(m.ns, m.id): m for m in imp.markers_message(500_000_000, second).markers}
+        trail = b[("trails", 0)]
+        assert trail.type == Marker.LINE_STRIP and trail.header.frame_id == "world"
+        assert [(q.x, q.y, q.z) for q in trail.points] == [(0.0, 0.0, 1.0), (0.1, 0.0, 1.0)]
+        assert ("trails", 2) not in b and (b[("drones", 2)].pose.position.x,
+                                           b[("drones", 2)].pose.position.y) == (0.0, 0.7)
+        circle = b[("view", 1)].points                     # radius 2 sigma around (0.6, 0.2)
+        assert np.allclose([np.hypot(q.x - 0.6, q.y - 0.2) for q in circle], 2 * paper.sigma)
+    finally:
+        imp.destroy_node()
