@@ -249,9 +249,14 @@ class MissionLauncher:
 
     def _subscribe(self, node, topic, cls):
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-        # keep-all: a reader's own keep-last history would overwrite what it has not taken yet
+
+        from angle_coverage_ros.ros.interface import VOLATILE_TOPICS
+        # keep-all: a reader's own keep-last history would overwrite what it has not taken yet;
+        # transient local where the writers keep history (a transient-local reader would not
+        # match a volatile writer)
         qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+                         durability=DurabilityPolicy.VOLATILE if topic in VOLATILE_TOPICS
+                         else DurabilityPolicy.TRANSIENT_LOCAL)
         if self.recorder is not None:
             self.recorder.add_topic(topic, cls)
         if self.live is not None:

@@ -35,6 +35,7 @@ from angle_coverage_ros.ros.checkpoint import (BackgroundCheckpoints, Checkpoint
 from angle_coverage_ros.ros.feeds import importance_feed
 from angle_coverage_ros.ros.interface import (IMPORTANCE_QOS, MAP_TOPIC, MARKERS_TOPIC,
                                               OBJECTIVE_TOPIC, OVERRIDABLE, STATE_QOS,
+                                              VOLATILE_QOS,
                                               TEAM_STATUS_TOPIC, drone_names, importance_topic,
                                               ns_to_time, pose_qos, pose_topic, read_pose,
                                               read_team_status)
@@ -74,7 +75,7 @@ class ImportanceNode(Node):
         over = {"qos_overriding_options": OVERRIDABLE}
         self.pub_psi = self.create_publisher(Float64MultiArray, importance_topic(p), IMPORTANCE_QOS,
                                              **over)
-        self.pub_j = self.create_publisher(Float64, OBJECTIVE_TOPIC, STATE_QOS, **over)
+        self.pub_j = self.create_publisher(Float64, OBJECTIVE_TOPIC, VOLATILE_QOS, **over)
         self.pub_map = self.create_publisher(OccupancyGrid, MAP_TOPIC, IMPORTANCE_QOS, **over)
         self.pub_markers = self.create_publisher(MarkerArray, MARKERS_TOPIC, IMPORTANCE_QOS, **over)
         self.subs = [self.create_subscription(PoseStamped, pose_topic(ros, i + 1),

@@ -37,6 +37,18 @@ STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
+# J and /clock: read by recorders and people, never needed from the past by a node (rclpy's
+# time source reads /clock best-effort, volatile), so volatile: `ros2 topic echo --once`
+# shows the current value. A recorder still hears every one: the importance node's first J
+# and the simulator's first /clock wait until their readers are matched.
+VOLATILE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+
+CLOCK_TOPIC = "/clock"
+VOLATILE_TOPICS = ("/objective", CLOCK_TOPIC)
+
+
 # Poses from outside the graph (mocap, PX4 through MAVROS, Crazyswarm2) are published
 # best-effort and often volatile; a best-effort, volatile reader matches every writer, reliable
 # or not, volatile or transient-local. Free-running reads poses so (the latest one is all it

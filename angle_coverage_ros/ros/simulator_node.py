@@ -25,7 +25,8 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from angle_coverage_ros.core.parameters import ParameterError
-from angle_coverage_ros.ros.interface import (OVERRIDABLE, STATE_QOS, TEAM_STATUS_TOPIC,
+from angle_coverage_ros.ros.interface import (CLOCK_TOPIC, OVERRIDABLE, STATE_QOS,
+                                              TEAM_STATUS_TOPIC, VOLATILE_QOS,
                                               cmd_topic, command_class, drone_names, ns_to_time,
                                               pose_message, pose_topic, read_command,
                                               team_status_message)
@@ -54,9 +55,9 @@ class SimulatorNode(Node):
         self.published_held: np.ndarray | None = None
         self.warn = RateLimitedWarnings(self.get_logger())
         self.cmd_cls = command_class(ros)
-        # reliable and transient local: matches rclpy's time sources and a late recorder alike
+        # /clock reliable and volatile (ros/interface.py): rclpy's time sources read it best-effort
         over = {"qos_overriding_options": OVERRIDABLE}
-        self.pub_clock = self.create_publisher(Clock, "/clock", STATE_QOS, **over)
+        self.pub_clock = self.create_publisher(Clock, CLOCK_TOPIC, VOLATILE_QOS, **over)
         self.pub_status = self.create_publisher(DiagnosticArray, TEAM_STATUS_TOPIC, STATE_QOS, **over)
         self.pub_pose = [self.create_publisher(PoseStamped, pose_topic(ros, i + 1), STATE_QOS, **over)
                          for i in range(p.n)]

@@ -132,9 +132,10 @@ def test_recording_holds_every_topic_with_the_expected_counts(ros_run, paper, pa
     for topic in expected:   # one publisher each; /diagnostics: the controllers known at its
         many = paper.n if topic == "/diagnostics" else 1          # first message
         assert 1 <= len(offered[topic]) <= many, topic
+        # J and /clock are volatile (`ros2 topic echo --once` shows the current value)
+        durability = "volatile" if topic in ("/clock", "/objective") else "transient_local"
         for profile in offered[topic]:
-            assert (profile["reliability"], profile["durability"]) == ("reliable",
-                                                                       "transient_local")
+            assert (profile["reliability"], profile["durability"]) == ("reliable", durability)
             assert set(profile) >= {"history", "depth", "deadline", "lifespan", "liveliness",
                                     "liveliness_lease_duration",
                                     "avoid_ros_namespace_conventions"}
@@ -230,21 +231,41 @@ def test_each_class_of_bad_parameter_file_stops_a_real_node(tmp_path, edit, key,
 
 
 class PoseProbe:
-    """A test-side node on `domain`: publishes every drone's pose and collects J."""
+    """A test-side node on `domain`: publishes every drone's pose and collects J of every
+    round the importance node serves, from what it sends the controllers (psi, whose sum times
+    the cell volume is J, or the exact model's sums, which carry J): transient-local topics, so
+    a restarted importance node's first round is heard however late the probe matches it."""
 
-    def __init__(self, domain: int, n: int, name: str):
+    def __init__(self, domain: int, n: int, name: str, model: str = "compressed"):
         import rclpy
         from geometry_msgs.msg import PoseStamped
         from rclpy.executors import SingleThreadedExecutor
-        from std_msgs.msg import Float64
+        from std_msgs.msg import Float64MultiArray
 
-        from angle_coverage_ros.ros.interface import STATE_QOS
+        from angle_coverage_ros.core.importance import ImportanceGrid
+        from angle_coverage_ros.core.parameters import load_parameters
+        from angle_coverage_ros.ros.interface import (COVERAGE_SUMS_TOPIC, IMPORTANCE_QOS,
+                                                      IMPORTANCE_TOPIC, STATE_QOS,
+                                                      read_coverage_sums, read_importance)
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx, domain_id=domain)
         self.node = rclpy.create_node(name, context=self.ctx)
         self.J = []
-        self.node.create_subscription(Float64, "/objective", lambda m: self.J.append(m.data),
-                                      STATE_QOS)
+        if model == "exact":
+            def on_round(msg):
+                self.J.append(read_coverage_sums(msg, n)[2])
+            topic = COVERAGE_SUMS_TOPIC
+        else:
+            grid, _ = ImportanceGrid.from_parameters(load_parameters(default_config()))
+
+            def on_round(msg):
+                try:
+                    psi, _ = read_importance(msg, grid.grid)
+                except ValueError:
+                    return          # not a round's psi (a test's own bad message)
+                self.J.append(float(psi.sum()) * grid.cell_volume)
+            topic = IMPORTANCE_TOPIC
+        self.node.create_subscription(Float64MultiArray, topic, on_round, IMPORTANCE_QOS)
         self.pubs = [self.node.create_publisher(PoseStamped, f"/drone{i + 1}/pose", STATE_QOS)
                      for i in range(n)]
         self.ex = SingleThreadedExecutor(context=self.ctx)
@@ -366,7 +387,7 @@ def test_importance_node_killed_restarts_from_its_checkpoint(tmp_path, paper, mo
     period, pace = (0.5, 0.0) if model == "compressed" else (1.0, 0.1)
     argv = importance_node_argv(f"ros.checkpoint_path:={ckpt}", f"ros.checkpoint_period:={period}",
                                 f"coverage.model:={model}")
-    probe = PoseProbe(domain, paper.n, "checkpoint_probe")
+    probe = PoseProbe(domain, paper.n, "checkpoint_probe", model)
     J = probe.J
     rec, _ = run_mission(paper.replace(model=model), duration=3.0)
     procs = []

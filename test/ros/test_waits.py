@@ -21,16 +21,22 @@ def output_until(procs, wanted, timeout=60.0):
     """Each process's output once every one holds its wanted text (or at the timeout), after
     SIGINT, which each must answer with exit code 0."""
     deadline = time.monotonic() + timeout
-    for p in procs:
-        os.set_blocking(p.stdout.fileno(), False)
     buf = [b"" for _ in procs]
-    while time.monotonic() < deadline and not all(w.encode() in b for w, b in zip(wanted, buf)):
-        for k, p in enumerate(procs):
-            try:
-                buf[k] += os.read(p.stdout.fileno(), 65536)
-            except BlockingIOError:
-                pass
-        time.sleep(0.2)
+    try:
+        for p in procs:
+            os.set_blocking(p.stdout.fileno(), False)
+        while time.monotonic() < deadline and not all(w.encode() in b
+                                                      for w, b in zip(wanted, buf)):
+            for k, p in enumerate(procs):
+                try:
+                    buf[k] += os.read(p.stdout.fileno(), 65536)
+                except BlockingIOError:
+                    pass
+            time.sleep(0.2)
+    except BaseException:
+        for p in procs:
+            p.kill()
+        raise
     texts = []
     for k, p in enumerate(procs):
         p.send_signal(signal.SIGINT)
