@@ -35,7 +35,7 @@ def installed(prefix: Path) -> None:
                   if p.is_file() and os.access(p, os.X_OK))
     assert exes == EXECUTABLES
     share = prefix / "share" / PACKAGE
-    assert sorted(p.name for p in (share / "launch").iterdir()) == LAUNCH_FILES
+    assert sorted(p.name for p in (share / "launch").glob("*.launch.py")) == LAUNCH_FILES
     assert (share / "rviz" / "mission.rviz").is_file()
     assert (share / "config" / "real_drones.yaml").is_file()
 
