@@ -273,42 +273,41 @@ def report_text(rec, summary: dict, maps: dict | None = None, baselines: str | N
 
 
 def gif_mission(path: Path, rec, params: MissionParameters, grid: SquareGrid, steps,
-                frames: list) -> None:
-    """An animation of psi over P with the drones, their trails and 2-sigma circles, and J/J0
-    in the title: one frame per given step, ten frames a second."""
-    plt = _pyplot()
-    from matplotlib.animation import FuncAnimation, PillowWriter
-    fig, ax = plt.subplots(figsize=(3.6, 3.4), dpi=72, constrained_layout=True)
+                frames: list, scale: int = 3) -> None:
+    """An animation of psi over P (jet, 0 to its initial maximum) with the drones, their
+    trails and 2-sigma circles, t and J/J0 above: one frame per given step, ten a second.
+    Drawn with Pillow on the colour-mapped grid, `scale` pixels a square: a few milliseconds a
+    frame, where a matplotlib figure per frame costs a good part of a second."""
+    from matplotlib import colormaps
+    from PIL import Image, ImageDraw
+    cmap = colormaps["jet"]
     top = float(frames[0].max()) or 1.0
-    extent = (grid.x0, grid.x1, grid.y0, grid.y1)
-    im = ax.imshow(frames[0].T, origin="lower", extent=extent, cmap="jet", vmin=0, vmax=top)
-    n = rec.positions.shape[1]
-    trails = [ax.plot([], [], "-", color="w", lw=0.8)[0] for _ in range(n)]
-    dots = ax.plot([], [], "o", color="k", mfc="w", ms=4)[0]
-    r = near_radius(params.sigma)
-    circles = [plt.Circle((0, 0), r, fill=False, color="w", lw=0.6) for _ in range(n)]
-    for c in circles:
-        ax.add_patch(c)
-    ax.set_xlim(grid.x0, grid.x1)
-    ax.set_ylim(grid.y0, grid.y1)
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
+    nx, ny = frames[0].shape
+    width, height, bar = nx * scale, ny * scale, 16
+    r = near_radius(params.sigma) / grid.cell * scale
     J0 = float(rec.J[0]) or 1.0
 
-    def draw(f):
-        k = int(steps[f])
-        im.set_data(frames[f].T)
-        p = rec.positions[k]
-        for i in range(n):
-            trails[i].set_data(rec.positions[:k + 1, i, 0], rec.positions[:k + 1, i, 1])
-            circles[i].center = (p[i, 0], p[i, 1])
-        dots.set_data(p[:, 0], p[:, 1])
-        ax.set_title(f"t = {rec.t[k]:4.1f} s   J/J0 = {rec.J[k] / J0:.3f}", fontsize=9)
-        return [im, dots, *trails, *circles]
+    def pixel(x, y):
+        return ((x - grid.x0) / grid.cell * scale, bar + height - (y - grid.y0) / grid.cell * scale)
 
-    anim = FuncAnimation(fig, draw, frames=len(frames), blit=False)
-    anim.save(str(path), writer=PillowWriter(fps=10))
-    plt.close(fig)
+    images = []
+    for k, psi in zip(steps, frames):
+        k = int(k)
+        rgb = (cmap(np.clip(psi.T[::-1] / top, 0.0, 1.0))[..., :3] * 255).astype(np.uint8)
+        field = Image.fromarray(rgb).resize((width, height), Image.NEAREST)
+        img = Image.new("RGB", (width, height + bar), "white")
+        img.paste(field, (0, bar))
+        d = ImageDraw.Draw(img)
+        for i in range(rec.positions.shape[1]):
+            trail = [pixel(*q) for q in rec.positions[:k + 1, i]]
+            if len(trail) > 1:
+                d.line(trail, fill="white", width=1)
+            cx, cy = pixel(*rec.positions[k, i])
+            d.ellipse((cx - r, cy - r, cx + r, cy + r), outline="white")
+            d.ellipse((cx - 3, cy - 3, cx + 3, cy + 3), fill="white", outline="black")
+        d.text((4, 2), f"t = {rec.t[k]:4.1f} s   J/J0 = {rec.J[k] / J0:.3f}", fill="black")
+        images.append(img)
+    images[0].save(path, save_all=True, append_images=images[1:], duration=100, loop=0)
 
 
 def write_report(out: Path, rec, summary: dict, params: MissionParameters, grid: SquareGrid,
