@@ -32,6 +32,40 @@ def snapshot_steps(duration: float, dt: float, count: int = 5) -> set[int]:
     return {int(round(k * steps / (count - 1))) for k in range(count)}
 
 
+class OutputFolderError(OSError):
+    """An output folder that cannot be written, or that another run is writing."""
+
+
+_LOCKS: dict[str, object] = {}      # folder -> its open lock file, held until the process ends
+
+
+def claim_output_folder(out: Path) -> None:
+    """Make `out`, check that files can be written there and lock it for this process (an
+    advisory lock on DIR/.lock that the operating system drops when the process ends, however
+    it ends), before any work is done; OutputFolderError saying why otherwise."""
+    import fcntl
+    import os
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        lock = open(out / ".lock", "a+")
+    except OSError as e:
+        raise OutputFolderError(f"cannot write there: {e.strerror or e}") from None
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        lock.seek(0)
+        holder = lock.read().strip() or "another process"
+        lock.close()
+        raise OutputFolderError(f"is in use by another run (pid {holder}); give another "
+                                "folder or wait for it") from None
+    lock.seek(0)
+    lock.truncate()
+    lock.write(str(os.getpid()))
+    lock.flush()
+    _LOCKS[str(out.resolve())] = lock
+
+
 def write_outputs(out: Path, rec: MissionRecord, summary: dict) -> None:
     """DIR/summary.json and DIR/timeseries.csv (t, J, J_near, u1_norm, [J_phi,] x1, y1, ux1,
     uy1, ...), each written to a temporary file first so that a fault leaves no half file."""

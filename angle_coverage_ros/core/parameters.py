@@ -381,6 +381,9 @@ def validate(p: MissionParameters) -> None:
         _fail("collision_mode", p.collision_mode, "must be one of " + ", ".join(COLLISION_MODES))
     if round(p.dt * 1e9) < 1:
         _fail("dt", p.dt, "must be at least 1 ns")
+    if cell_count(0.0, p.duration, p.dt) is None:
+        _fail("duration", p.duration, f"must be a whole number of control.dt = {p.dt:g} s steps "
+              f"(duration / dt = {p.duration / p.dt:.6g})")
     if p.collision_mode == "all_within_radius":
         reach = p.collision_distance + 2 * p.dt * math.hypot(*(max(abs(a), abs(b)) for a, b in
                                                                zip(p.velocity_min, p.velocity_max)))

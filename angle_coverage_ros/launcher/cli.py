@@ -17,6 +17,7 @@ import random
 import sys
 from pathlib import Path
 
+from angle_coverage_ros.analysis.record import OutputFolderError, claim_output_folder
 from angle_coverage_ros.core.parameters import MODELS, ParameterError, load_parameters
 from angle_coverage_ros.launcher.live_view import DEFAULT_PORT
 from angle_coverage_ros.launcher.live_view import available as live_view_available
@@ -102,6 +103,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.max_restarts < 0:
         print(f"angle-coverage-launch: --max-restarts {args.max_restarts}: must be >= 0",
               file=sys.stderr)
+        return 2
+    try:
+        claim_output_folder(args.out)
+    except OutputFolderError as e:
+        print(f"angle-coverage-launch: --out {args.out}: {e}", file=sys.stderr)
         return 2
     launcher = MissionLauncher(params, ros, args.config.resolve(), args.out, overrides, domain,
                                record=not args.no_record, timeout=args.timeout, quiet=args.quiet,

@@ -43,7 +43,7 @@ class MissionLauncher:
         self.live_port, self.live = live_port, None
         self.raw: dict[str, list[tuple[bytes, float]]] = {}
         self._classes: dict[str, type] = {}
-        self.stop_requested = False
+        self.stop_requested = 0      # the signal that asked the run to stop
         self.grid_view = None
         self.decoder: RunDecoder | None = None
         self._stamps: dict[str, list] = {}
@@ -272,8 +272,9 @@ class MissionLauncher:
         self._mission_start = time.perf_counter()
         while not done():
             if self.stop_requested:
-                self.say("[launch] interrupted: stopping every node", err=True)
-                return 130
+                self.say(f"[launch] {signal.Signals(self.stop_requested).name}: stopping every "
+                         "node", err=True)
+                return 128 + self.stop_requested     # the shell's code for death by it
             dead = self.supervisor.dead_child()
             if dead is not None and not self.supervisor.handle_death(dead, env, what):
                 return 1
@@ -298,7 +299,7 @@ class MissionLauncher:
                  f"wall {time.perf_counter() - self._mission_start:5.1f} s")
 
     def _on_signal(self, signum, frame) -> None:
-        self.stop_requested = True
+        self.stop_requested = signum
 
     def say(self, text: str, err: bool = False) -> None:
         if not self.quiet or err:
@@ -331,7 +332,9 @@ class MissionLauncher:
         if self.compare:
             self.say("[launch] flying every baseline offline for report.md (about a minute)")
         mission_report(self.out, rec, summary, p, self.grid_view.grid, baselines=self.compare)
+        dist = summary["min_pair_distance"]
         self.say(f"[launch] J({p.duration:g}) / J0 = {summary['J_final_over_J0']:.4f}, min pair "
-                 f"distance {summary['min_pair_distance']:.4f} m, {mission_wall:.2f} s of wall time "
+                 f"distance {'n/a (one drone)' if dist is None else f'{dist:.4f} m'}, "
+                 f"{mission_wall:.2f} s of wall time "
                  f"for {p.duration:g} s ({summary['realtime_factor']:.1f} x real time); wrote "
                  f"{self.out}/")

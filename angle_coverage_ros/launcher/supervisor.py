@@ -22,6 +22,18 @@ NODE_MODULES = {"importance_node": "angle_coverage_ros.ros.importance_node",
                 "simulator_node": "angle_coverage_ros.ros.simulator_node"}
 
 
+def interrupt_when_parent_dies() -> None:
+    """In a node's process before it runs (Linux): SIGINT it when the launcher dies, even by
+    SIGKILL, so that no node outlives its run; it then stops as on Ctrl-C, the importance node
+    with its final checkpoint. Elsewhere, nothing."""
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGINT, 0, 0, 0)        # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
 @dataclass
 class Child:
     name: str
@@ -35,7 +47,8 @@ class Child:
     def start(self, env: dict) -> None:
         self._log = open(self.log, "ab" if self.proc is not None else "wb")
         self.proc = subprocess.Popen(self.argv, env=env, stdout=self._log, stderr=subprocess.STDOUT,
-                                     stdin=subprocess.DEVNULL, start_new_session=True)
+                                     stdin=subprocess.DEVNULL, start_new_session=True,
+                                     preexec_fn=interrupt_when_parent_dies)
 
     def tail(self, lines: int = 6) -> str:
         try:

@@ -26,7 +26,8 @@ from angle_coverage_ros.ros.interface import (DIAGNOSTICS_TOPIC, IMPORTANCE_QOS,
                                               STATE_QOS, TEAM_STATUS_TOPIC, command_class,
                                               command_message, controller_health_message,
                                               drone_names, importance_topic, pose_qos,
-                                              pose_topic, read_pose, read_team_status)
+                                              pose_topic, read_pose, read_team_status,
+                                              stamp_problem)
 from angle_coverage_ros.ros.parameters import (LIVE_KEYS, LiveParameters, declare_parameters,
                                                expected_readers, finish_declaring,
                                                node_parameter)
@@ -121,11 +122,18 @@ class ControllerNode(Node):
             self.warn(self.pose_topics[k], str(e))
             return None
         last = self.poses.get(k)
-        if last is not None and stamp < last[1]:
-            self.warn(self.pose_topics[k], f"stamp {stamp * 1e-9:.9f} s is older than the last one")
+        why = stamp_problem(stamp, last and last[1], *self.future_limit())
+        if why:
+            self.warn(self.pose_topics[k], why)
             return None
         self.poses[k] = (pos, stamp)
         return self.try_answer()
+
+    def future_limit(self) -> tuple[int | None, int | None]:
+        """(now, how far ahead a stamp may be) in free-running; lock-step stamps are rounds."""
+        if self.ros.timing == "lock_step":
+            return None, None
+        return self.get_clock().now().nanoseconds, round(self.ros.input_timeout * 1e9)
 
     def try_answer(self):
         """Lock-step: the command for time t once psi(t) and all poses(t) are in; else None."""

@@ -38,7 +38,7 @@ from angle_coverage_ros.ros.interface import (IMPORTANCE_QOS, MAP_TOPIC, MARKERS
                                               VOLATILE_QOS,
                                               TEAM_STATUS_TOPIC, drone_names, importance_topic,
                                               ns_to_time, pose_qos, pose_topic, read_pose,
-                                              read_team_status)
+                                              read_team_status, stamp_problem)
 from angle_coverage_ros.ros.parameters import (declare_parameters, expected_readers,
                                                finish_declaring)
 from angle_coverage_ros.ros.runtime import STEADY_CLOCK, readers_matched, say_if_no_clock
@@ -135,8 +135,12 @@ class ImportanceNode(Node):
             self.warn(topic, str(e))
             return []
         last = self.latest.get(i)
-        if last is not None and stamp < last[1]:
-            self.warn(topic, f"stamp {stamp * 1e-9:.9f} s is older than the last one")
+        free = self.ros.timing != "lock_step"        # lock-step stamps are rounds, not clocks
+        why = stamp_problem(stamp, last and last[1],
+                            self.get_clock().now().nanoseconds if free else None,
+                            round(self.ros.input_timeout * 1e9))
+        if why:
+            self.warn(topic, why)
             return []
         self.latest[i] = (pos, stamp)
         if self.ros.timing != "lock_step":

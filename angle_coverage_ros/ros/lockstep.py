@@ -11,6 +11,17 @@ from typing import Callable
 import numpy as np
 
 FIRST_ROUND_TIMEOUT = 10.0   # wall seconds, at least, before the first round holds a drone
+BOX_TOLERANCE = 1e-9         # m/s a command may stand outside the input box (QP rounding)
+
+
+def limit_command(u: np.ndarray, lo, hi) -> tuple[np.ndarray, bool]:
+    """u clamped to the input box [lo, hi] (a drone flies no faster than it can), and whether
+    it stood outside by more than BOX_TOLERANCE; within it, u is returned as it came, so that
+    a QP's answer on the box's edge is flown bit for bit."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    if np.all(u >= lo - BOX_TOLERANCE) and np.all(u <= hi + BOX_TOLERANCE):
+        return u, False
+    return np.clip(u, lo, hi), True
 
 
 @dataclass

@@ -30,7 +30,7 @@ from angle_coverage_ros.ros.interface import (CLOCK_TOPIC, OVERRIDABLE, STATE_QO
                                               cmd_topic, command_class, drone_names, ns_to_time,
                                               pose_message, pose_topic, read_command,
                                               team_status_message)
-from angle_coverage_ros.ros.lockstep import LockstepRounds, Step
+from angle_coverage_ros.ros.lockstep import LockstepRounds, Step, limit_command
 from angle_coverage_ros.ros.parameters import (declare_parameters, expected_readers,
                                                finish_declaring, refuse_sim_time)
 from angle_coverage_ros.ros.runtime import WAITING_REPORT, missing_readers
@@ -138,6 +138,14 @@ class SimulatorNode(Node):
         except ValueError as e:
             self.warn(self.cmd_topics[i], str(e))
             return None
+        p = self.params
+        flown, clamped = limit_command(u, p.velocity_min, p.velocity_max)
+        if clamped:
+            self.warn(self.cmd_topics[i], f"velocity ({u[0]:.6g}, {u[1]:.6g}) m/s is outside the "
+                      f"input box [{p.velocity_min[0]:g}, {p.velocity_max[0]:g}] x "
+                      f"[{p.velocity_min[1]:g}, {p.velocity_max[1]:g}]: flown as "
+                      f"({flown[0]:.6g}, {flown[1]:.6g})", dropped=False)
+            u = flown
         if self.ros.timing != "lock_step":
             self.rounds.commands[i] = u
             self.command_time[i] = time.monotonic()

@@ -6,7 +6,7 @@ import math
 import sys
 from pathlib import Path
 
-from angle_coverage_ros.analysis.record import write_outputs
+from angle_coverage_ros.analysis.record import OutputFolderError, claim_output_folder, write_outputs
 from angle_coverage_ros.analysis.summary import build_summary
 from angle_coverage_ros.core.field import SquareGrid
 from angle_coverage_ros.core.parameters import MODELS, SOLVERS, ParameterError, load_parameters
@@ -49,6 +49,11 @@ def main(argv: list[str] | None = None) -> int:
         losses = [parse_loss(text, params.n, params.duration) for text in args.lose_drone]
     except ValueError as e:
         print(f"angle-coverage-sim: --lose-drone {e}", file=sys.stderr)
+        return 2
+    try:
+        claim_output_folder(args.out)
+    except OutputFolderError as e:
+        print(f"angle-coverage-sim: --out {args.out}: {e}", file=sys.stderr)
         return 2
     progress = None if args.quiet else ProgressLine("sim")
     rec, info = run_mission(params, progress=progress, controller=args.controller, seed=args.seed,

@@ -95,7 +95,8 @@ BAD = [
     ("safety.collision_distance", -1.0), ("safety.barrier_gain", 0.0),
     ("safety.barrier_gain", 20.0), ("safety.collision_mode", "sometimes"),
     ("safety.sensing_radius", 0.55), ("control.dt", 0.0), ("control.duration", -1.0),
-    ("control.solver", "gurobi"), ("target.initial_importance", -1.0), ("coverage.model", "5d"),
+    ("control.solver", "gurobi"), ("control.duration", 1.0 / 3),
+    ("target.initial_importance", -1.0), ("coverage.model", "5d"),
 ]
 
 

@@ -172,7 +172,7 @@ def test_a_best_effort_pose_publisher_drives_a_real_drone_controller(tmp_path, p
     from angle_coverage_ros.ros.interface import SENSOR_POSE_QOS
 
     config, specs, overrides = launch_graph(defaults(real=True), simulated=False)
-    domain = 170 + os.getpid() % 20
+    domain = 121
     env = run_environment(domain)
     extra = {"importance_node": ["qos_overrides./objective.publisher.reliability:=best_effort"]}
     procs = []

@@ -188,10 +188,13 @@ def node_processes(domain: int) -> list[int]:
     return pids
 
 
-def test_ctrl_c_stops_every_node(tmp_path):
+@pytest.mark.parametrize("how,code", [("SIGINT", 130), ("SIGTERM", 143), ("SIGKILL", -9)])
+def test_ctrl_c_stops_every_node(tmp_path, how, code):
+    """Ctrl-C or SIGTERM: the launcher stops every node and exits with the shell's code for
+    death by that signal; SIGKILL of the launcher itself: its nodes notice and exit too."""
     import signal
     import time
-    domain = 188
+    domain = {"SIGINT": 188, "SIGTERM": 189, "SIGKILL": 185}[how]
     proc = subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.launcher", "--out",
                              str(tmp_path / "out"), "--duration", "100000", "--domain-id",
                              str(domain), "--no-record"], stdout=subprocess.PIPE,
@@ -203,9 +206,13 @@ def test_ctrl_c_stops_every_node(tmp_path):
             if line.startswith("[launch] t =") and "J/J0" in line:
                 break
         assert len(node_processes(domain)) == 5
-        proc.send_signal(signal.SIGINT)
-        assert proc.wait(60) == 130
-        assert "interrupted" in proc.stderr.read()
+        proc.send_signal(getattr(signal, how))
+        assert proc.wait(60) == code
+        if how != "SIGKILL":
+            assert f"{how}: stopping every node" in proc.stderr.read()
+        deadline = time.monotonic() + 30
+        while node_processes(domain) and time.monotonic() < deadline:
+            time.sleep(0.2)
         assert node_processes(domain) == []          # no orphans
     finally:
         if proc.poll() is None:
@@ -714,10 +721,23 @@ def test_the_launcher_uses_the_exported_domain_and_paces_the_run(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "angle_coverage_ros.launcher", "--out", str(out),
                            "--timeout", "120", "--duration", "2", "--pace", "2", "--no-record"],
                           capture_output=True, text=True, timeout=400,
-                          env={**os.environ, "ROS_DOMAIN_ID": "197"})
+                          env={**os.environ, "ROS_DOMAIN_ID": "194"})
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "ROS_DOMAIN_ID=197 ros2 topic list" in proc.stdout
+    assert "ROS_DOMAIN_ID=194 ros2 topic list" in proc.stdout
     s = json.loads((out / "summary.json").read_text())
-    assert s["domain_id"] == 197
+    assert s["domain_id"] == 194
     # round 20 (t = 2 s) opens 20 dt / 2 = 1 s after round 0; the clock starts as it arrives
     assert s["mission_wall_seconds"] >= 0.9
+
+
+def test_a_one_drone_mission_through_the_launcher(tmp_path):
+    """One drone: no pair distance, said so, and exit 0 (it used to end in a TypeError)."""
+    cfg = tmp_path / "one.yaml"
+    cfg.write_text(re.sub(r"initial_positions: \[[^\]]*\]", "initial_positions: [0.0, 0.0]",
+                          default_config().read_text()))
+    out = tmp_path / "out"
+    proc = launch(out, "--config", str(cfg), "--duration", "1", "--no-record")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "Traceback" not in proc.stderr and "min pair distance n/a (one drone)" in proc.stdout
+    s = json.loads((out / "summary.json").read_text())
+    assert s["n"] == 1 and s["min_pair_distance"] is None

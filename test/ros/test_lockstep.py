@@ -157,3 +157,13 @@ def test_paced_rounds_open_at_k_dt_over_pace_and_not_before():
         step = answer(r, i, [0.0, 0.0])
     assert step.kind == "open" and r.k == 2
     assert r.tick().kind is None and r.awaiting == {0, 1, 2}  # no hold: its deadline counts from now
+
+
+def test_a_command_outside_the_box_is_clamped_and_one_on_its_edge_is_flown_as_it_came():
+    from angle_coverage_ros.ros.lockstep import limit_command
+    lo, hi = (-0.5, -0.5), (0.5, 0.5)
+    u, clamped = limit_command(np.array([1e6, -1e6]), lo, hi)
+    assert clamped and u.tolist() == [0.5, -0.5]
+    edge = np.array([0.5 + 1e-15, -0.2])                    # a QP's rounding past the edge
+    u, clamped = limit_command(edge, lo, hi)
+    assert not clamped and u is edge

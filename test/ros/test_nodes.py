@@ -4,7 +4,7 @@ import os
 import numpy as np
 import pytest
 import rclpy
-from geometry_msgs.msg import PoseStamped, Twist
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from std_msgs.msg import Float64, Float64MultiArray
 
 from angle_coverage_ros.core.parameters import ParameterError
@@ -512,4 +512,51 @@ def test_markers_show_each_drone_its_view_circle_and_its_trail(ctx, paper):
         circle = b[("view", 1)].points                     # radius 2 sigma around (0.6, 0.2)
         assert np.allclose([np.hypot(q.x - 0.6, q.y - 0.2) for q in circle], 2 * paper.sigma)
     finally:
+        imp.destroy_node()
+
+
+def test_the_simulator_flies_no_command_faster_than_the_input_box(ctx, paper):
+    """A hostile (1e6, -1e6) m/s command: flown as the box's corner (0.5, -0.5), with a
+    warning naming the topic; the drone moves dt * 0.5 per axis, not 1e5 m."""
+    sim = make(SimulatorNode, ctx, "expected_readers:=0")
+    try:
+        sim.open_round()
+        sim.rounds.started = True
+        start = sim.rounds.positions.copy()
+        cmd = TwistStamped()
+        cmd.twist.linear.x, cmd.twist.linear.y = 1e6, -1e6
+        sim.on_command(0, cmd)
+        for i in (1, 2):
+            sim.on_command(i, TwistStamped())
+        np.testing.assert_allclose(sim.rounds.positions[0] - start[0], [0.05, -0.05],
+                                   rtol=0, atol=1e-15)
+        assert (sim.cmd_topics[0], "velocity") in sim.warn._last     # said so, not dropped
+        assert sim.warn.dropped == 0
+    finally:
+        sim.destroy_node()
+
+
+def test_a_pose_from_the_future_is_dropped_and_never_freezes_a_drone(ctx, paper):
+    """Free-running: a pose stamped 1000 s ahead of the node's clock is dropped (it would make
+    every true pose after it look older, and never go stale), the true poses after it are
+    taken, and a controller with no true pose of its drone commands zero."""
+    from angle_coverage_ros.ros.interface import pose_message
+    c = make(ControllerNode, ctx, "drone_id:=1", "ros.timing:=free_running",
+             "expected_readers:=0")
+    imp = make(ImportanceNode, ctx, "ros.timing:=free_running", "expected_readers:=0")
+    try:
+        now = c.get_clock().now().nanoseconds
+        future = pose_message(np.array([1.4, -1.4]), paper.altitude, now + 1000 * 10**9)
+        assert c.on_pose(0, future) is None and 0 not in c.poses
+        assert imp.on_pose(0, future) == [] and 0 not in imp.latest
+        assert c.warn.dropped == 1 and imp.warn.dropped == 1
+        cmd = c.on_timer()                                    # no true pose of drone 1 yet
+        assert (cmd.linear.x, cmd.linear.y) == (0.0, 0.0)
+        true = pose_message(np.array([1.0, 0.2]), paper.altitude, now)
+        c.on_pose(0, true)
+        imp.on_pose(0, true)
+        np.testing.assert_array_equal(c.poses[0][0], [1.0, 0.2])
+        np.testing.assert_array_equal(imp.latest[0][0], [1.0, 0.2])
+    finally:
+        c.destroy_node()
         imp.destroy_node()

@@ -59,7 +59,7 @@ class ParamClient:
 @pytest.fixture(scope="module")
 def graph():
     """drone 1's controller and the simulator, free-running, as ros2 run starts them."""
-    domain = 160 + os.getpid() % 10
+    domain = 131
     env = run_environment(domain)
     base = ["--ros-args", "--params-file", str(default_config()), "-p", "ros.timing:=free_running"]
     procs = [subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.ros.controller_node",

@@ -48,7 +48,7 @@ def output_until(procs, wanted, timeout=60.0):
 
 
 def test_a_sim_time_controller_without_simulator_says_so_and_the_simulator_names_whom_it_waits_for():
-    domain = 140 + os.getpid() % 10
+    domain = 141
     ctrl = start("controller_node", "-r", "__ns:=/drone1", "-p", "drone_id:=1",
                  "-p", "use_sim_time:=true", "-r", "/drone1/cmd_vel:=/cf1/cmd_vel",
                  domain=domain)

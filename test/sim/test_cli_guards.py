@@ -1,0 +1,44 @@
+"""What both command lines refuse before any work: an output folder that cannot be written or
+that another run is writing, and a duration that is not a whole number of steps. Each exits 2
+with one line naming the argument or key."""
+import os
+import subprocess
+import sys
+
+import pytest
+
+from angle_coverage_ros.analysis.record import claim_output_folder
+
+COMMANDS = {"sim": "angle_coverage_ros.sim.cli", "launch": "angle_coverage_ros.launcher"}
+
+
+def run(which, *args):
+    return subprocess.run([sys.executable, "-m", COMMANDS[which], "--duration", "1", *args],
+                          capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.parametrize("which", list(COMMANDS))
+def test_an_output_folder_below_a_file_is_refused_at_once(tmp_path, which):
+    (tmp_path / "file").write_text("x")
+    proc = run(which, "--out", str(tmp_path / "file" / "out"))
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--out" in lines[0] and "cannot write there" in lines[0]
+    assert "Traceback" not in proc.stderr and "[launch] t =" not in proc.stdout
+
+
+@pytest.mark.parametrize("which", list(COMMANDS))
+def test_an_output_folder_in_use_is_refused(tmp_path, which):
+    out = tmp_path / "out"
+    claim_output_folder(out)                    # this process is "the other run"
+    proc = run(which, "--out", str(out))
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert f"in use by another run (pid {os.getpid()})" in proc.stderr
+    assert sorted(p.name for p in out.iterdir()) == [".lock"]     # nothing of the second run
+
+
+def test_a_duration_off_the_step_grid_is_refused(tmp_path):
+    proc = run("sim", "--dt", "0.07", "--out", str(tmp_path / "o"))
+    assert proc.returncode == 2
+    assert "'control.duration'" in proc.stderr and "whole number of control.dt" in proc.stderr
+    assert not (tmp_path / "o").exists()
