@@ -269,6 +269,55 @@ def map_shape(p: MissionParameters) -> tuple[int, int]:
             cell_count(*p.target_y_range, p.target_cell_xy))
 
 
+def cells(p: MissionParameters) -> tuple[int, int]:
+    """(m, l): the cells of the virtual field and the squares of the drone field P."""
+    m = math.prod(cell_count(lo, hi, c) for (lo, hi), c in (
+        (p.target_x_range, p.target_cell_xy), (p.target_y_range, p.target_cell_xy),
+        (p.target_z_range, p.target_cell_z), (p.theta_h_range_deg, p.cell_theta_h_deg),
+        (p.theta_v_range_deg, p.cell_theta_v_deg)))
+    l = cell_count(*p.field_x_range, p.field_cell) * cell_count(*p.field_y_range, p.field_cell)
+    return m, l
+
+
+MEMORY_OVERHEAD = 400 * 2 ** 20    # the interpreter, numba, matplotlib and rclpy [bytes]
+
+
+def memory_needed(p: MissionParameters) -> tuple[int, str]:
+    """Bytes a mission needs at most, and the key that sets most of them. The squares of P
+    carry psi and its per-step maximum of h (16 bytes each); phi, one float64 per cell, lives
+    once in the after-mission pass that every run makes (C and J_phi along the trajectory) and
+    once more in the exact model (whose checkpoints copy it, so twice there)."""
+    m, l = cells(p)
+    phi = 8 * m * (3 if p.model == "exact" else 1)
+    squares = 16 * l
+    key = "target.cell_xy" if phi >= squares else "drone_field.cell"
+    return MEMORY_OVERHEAD + phi + squares, key
+
+
+def memory_available() -> int | None:
+    """MemAvailable of /proc/meminfo [bytes] (None where there is none)."""
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def check_memory(p: MissionParameters, available: int | None = None) -> None:
+    """ParameterError naming the key that sets most of the memory when the mission cannot fit
+    in what this machine has available: found before any work, not in the after-mission pass."""
+    need, key = memory_needed(p)
+    have = memory_available() if available is None else available
+    if have is not None and need > have:
+        m, l = cells(p)
+        value = p.target_cell_xy if key == "target.cell_xy" else p.field_cell
+        raise ParameterError(key, value, f"the mission needs about {need / 2 ** 30:.3g} GiB "
+                             f"(m = {m:.4g} cells, l = {l:.4g} squares, {p.model} model), more "
+                             f"than the {have / 2 ** 30:.3g} GiB available")
+
+
 def load_importance_map(p: MissionParameters) -> np.ndarray | None:
     """The weights w of target.importance_map (core/sites.py), float (nx, ny), read-only;
     None for a uniform site (no map). A map that cannot be used is a ParameterError naming

@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 from angle_coverage_ros.analysis.record import OutputFolderError, claim_output_folder
-from angle_coverage_ros.core.parameters import MODELS, ParameterError, load_parameters
+from angle_coverage_ros.core.parameters import MODELS, ParameterError, check_memory, load_parameters
 from angle_coverage_ros.launcher.live_view import DEFAULT_PORT
 from angle_coverage_ros.launcher.live_view import available as live_view_available
 from angle_coverage_ros.launcher.mission import MissionLauncher
@@ -72,6 +72,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.model is not None:
             params = params.replace(model=args.model)
             overrides.append(f"coverage.model:={args.model}")
+        check_memory(params)
         if params.importance_map:       # absolute: the nodes need not know the file's folder
             overrides.append(f"target.importance_map:={params.importance_map}")
     except ParameterError as e:

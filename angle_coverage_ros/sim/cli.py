@@ -9,7 +9,8 @@ from pathlib import Path
 from angle_coverage_ros.analysis.record import OutputFolderError, claim_output_folder, write_outputs
 from angle_coverage_ros.analysis.summary import build_summary
 from angle_coverage_ros.core.field import SquareGrid
-from angle_coverage_ros.core.parameters import MODELS, SOLVERS, ParameterError, load_parameters
+from angle_coverage_ros.core.parameters import (MODELS, SOLVERS, ParameterError, check_memory,
+                                                load_parameters)
 from angle_coverage_ros.ros.settings import load_settings
 from angle_coverage_ros.experiments.compare import mission_report
 from angle_coverage_ros.paths import default_config
@@ -42,6 +43,7 @@ def main(argv: list[str] | None = None) -> int:
         overrides = {k: v for k, v in (("duration", args.duration), ("dt", args.dt),
                                        ("solver", args.solver), ("model", args.model)) if v is not None}
         params = params.replace(**overrides)
+        check_memory(params)
     except ParameterError as e:
         print(f"angle-coverage-sim: {args.config}: {e}", file=sys.stderr)
         return 2

@@ -42,3 +42,31 @@ def test_a_duration_off_the_step_grid_is_refused(tmp_path):
     assert proc.returncode == 2
     assert "'control.duration'" in proc.stderr and "whole number of control.dt" in proc.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_a_mission_too_big_for_the_memory_is_refused_before_it_flies(tmp_path):
+    """0.1 mm target cells: 6e11 cells, terabytes for phi; refused at load, naming the key and
+    the figure, instead of dying in the after-mission pass."""
+    from angle_coverage_ros.paths import default_config
+    cfg = tmp_path / "huge.yaml"
+    cfg.write_text(default_config().read_text().replace("cell_xy: 0.02", "cell_xy: 0.0001"))
+    assert "cell_xy: 0.0001" in cfg.read_text()
+    for which in COMMANDS:
+        proc = run(which, "--config", str(cfg), "--out", str(tmp_path / which))
+        assert proc.returncode == 2, proc.stdout + proc.stderr
+        line = proc.stderr.strip()
+        assert "'target.cell_xy'" in line and "GiB" in line and "m = 6e+11 cells" in line
+        assert not (tmp_path / which).exists()
+
+
+def test_memory_is_checked_against_what_is_available(paper):
+    from angle_coverage_ros.core.parameters import ParameterError, check_memory, memory_needed
+    need, key = memory_needed(paper)
+    assert key == "target.cell_xy" and need > 8 * 15_000_000     # phi of the m cells at least
+    check_memory(paper, available=need)
+    with pytest.raises(ParameterError, match="'target.cell_xy'.*more than the"):
+        check_memory(paper, available=need - 1)
+    wide = paper.replace(field_x_range=(-1000.0, 1000.0), field_y_range=(-1000.0, 1000.0),
+                         field_cell=0.025)                      # 6.4e9 squares of P
+    with pytest.raises(ParameterError, match="'drone_field.cell'"):
+        check_memory(wide, available=2 ** 36)
