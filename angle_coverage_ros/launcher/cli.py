@@ -13,12 +13,12 @@ from __future__ import annotations
 
 import argparse
 import os
-import random
 import sys
 from pathlib import Path
 
 from angle_coverage_ros.analysis.record import OutputFolderError, claim_output_folder
 from angle_coverage_ros.core.parameters import MODELS, ParameterError, check_memory, load_parameters
+from angle_coverage_ros.launcher.domain import free_domain, mission_nodes_on
 from angle_coverage_ros.launcher.live_view import DEFAULT_PORT
 from angle_coverage_ros.launcher.live_view import available as live_view_available
 from angle_coverage_ros.launcher.mission import MissionLauncher
@@ -88,8 +88,8 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         domain, source = int(exported), "ROS_DOMAIN_ID"
     else:
-        domain, source = random.randint(100, 199), "--domain-id"
-    if not 0 <= domain <= 232:
+        domain, source = None, "--domain-id"
+    if domain is not None and not 0 <= domain <= 232:
         print(f"angle-coverage-launch: {source} {domain}: must be in 0..232", file=sys.stderr)
         return 2
     if args.foxglove is not None:
@@ -110,6 +110,19 @@ def main(argv: list[str] | None = None) -> int:
     except OutputFolderError as e:
         print(f"angle-coverage-launch: --out {args.out}: {e}", file=sys.stderr)
         return 2
+    if domain is None:                  # isolated: a random domain that no mission uses
+        domain = free_domain()
+        if domain is None:
+            print("angle-coverage-launch: every domain tried in 100-199 already has a mission "
+                  "graph: give --domain-id", file=sys.stderr)
+            return 2
+    else:
+        taken = mission_nodes_on(domain)
+        if taken:
+            print(f"angle-coverage-launch: {source} {domain}: the domain already has a mission "
+                  f"graph ({', '.join(taken)}): another run? Give another domain",
+                  file=sys.stderr)
+            return 2
     launcher = MissionLauncher(params, ros, args.config.resolve(), args.out, overrides, domain,
                                record=not args.no_record, timeout=args.timeout, quiet=args.quiet,
                                compare=args.compare, on_node_death=args.on_node_death,

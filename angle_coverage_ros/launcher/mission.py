@@ -197,7 +197,7 @@ class MissionLauncher:
         ctx = rclpy.Context()
         rclpy.init(context=ctx, domain_id=self.domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)
-        node = rclpy.create_node("mission_recorder", context=ctx)
+        node = self._node = rclpy.create_node("mission_recorder", context=ctx)
         executor = SingleThreadedExecutor(context=ctx)
         executor.add_node(node)
         if self.recording_enabled:
@@ -287,6 +287,13 @@ class MissionLauncher:
             if progress and time.monotonic() - last >= 1.0:
                 last = time.monotonic()
                 self._progress()
+                clocks = self._node.count_publishers("/clock")
+                if clocks > 1:          # the simulator never restarts: another mission's
+                    self.say(f"[launch] {clocks} nodes publish /clock on domain "
+                             f"{self.domain_id}: another mission shares the domain and mixes "
+                             "with this one; stopping (give each run its own --domain-id)",
+                             err=True)
+                    return 1
         if progress:
             self._progress()
         return 0

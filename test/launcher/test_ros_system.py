@@ -741,3 +741,32 @@ def test_a_one_drone_mission_through_the_launcher(tmp_path):
     assert "Traceback" not in proc.stderr and "min pair distance n/a (one drone)" in proc.stdout
     s = json.loads((out / "summary.json").read_text())
     assert s["n"] == 1 and s["min_pair_distance"] is None
+
+
+def test_a_domain_that_already_has_a_mission_graph_is_refused(tmp_path):
+    """Two missions on one domain would corrupt each other silently: a simulator already on
+    the domain makes the launcher refuse it at start, naming what it found (exit 2), or, if
+    its 2 s of listening missed it on a busy machine, stop the run as soon as that simulator
+    mixes in (two /clock publishers, exit 1); never a silent success."""
+    import signal
+    import time
+    domain = 179
+    other = subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.ros.simulator_node",
+                              "--ros-args", "--params-file", str(default_config())],
+                             env=domain_env(domain), stdout=subprocess.PIPE,
+                             stderr=subprocess.STDOUT, text=True)
+    try:
+        assert "drones, dt =" in other.stdout.readline()          # it is up
+        time.sleep(0.5)
+        proc = launch(tmp_path / "out", "--domain-id", str(domain), "--duration", "1",
+                      "--no-record", timeout=120)
+        if proc.returncode == 2:
+            assert (f"--domain-id {domain}: the domain already has a mission graph "
+                    "(/simulator_node)") in proc.stderr
+            assert "[launch] domain" not in proc.stdout            # no node was started
+        else:
+            assert proc.returncode == 1, proc.stdout + proc.stderr
+            assert "2 nodes publish /clock" in proc.stderr and "another mission" in proc.stderr
+    finally:
+        other.send_signal(signal.SIGINT)
+        other.communicate(timeout=30)
