@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import re
+import struct
 import sys
 from pathlib import Path
 
@@ -87,11 +88,11 @@ class McapRecorder:
     """Writes raw messages of registered topics to one MCAP file. offered(topic): the QoS
     profiles of the topic's publishers."""
 
-    def __init__(self, path: Path, offered=lambda topic: []):
+    def __init__(self, path: Path, offered=lambda topic: [], chunk_size: int = 1 << 20):
         from mcap.writer import CompressionType, Writer
         self._file = open(path, "wb")
         # LZ4: a lock-step run must not wait for the recorder; zstd costs several times more CPU
-        self._writer = Writer(self._file, compression=CompressionType.LZ4)
+        self._writer = Writer(self._file, compression=CompressionType.LZ4, chunk_size=chunk_size)
         self._writer.start(profile="ros2", library="angle_coverage_ros")
         self._channels: dict[str, int] = {}
         self._schemas: dict[str, int] = {}
@@ -125,3 +126,47 @@ class McapRecorder:
             self._writer.finish()
             self._file.close()
             self._file = None
+
+
+def salvage(src: Path, dst: Path) -> int:
+    """The messages of every complete chunk of a recording cut short (its launcher killed:
+    no summary, no footer, maybe half a chunk), written to a new, complete MCAP file; returns
+    how many. A reader refuses the cut file; this one reads records in order and stops at the
+    first that is incomplete."""
+    from mcap.exceptions import McapError
+    from mcap.records import Channel, Message, Schema
+    from mcap.stream_reader import StreamReader
+    from mcap.writer import CompressionType, Writer
+
+    count = 0
+    with open(src, "rb") as f, open(dst, "wb") as out:
+        writer = Writer(out, compression=CompressionType.LZ4)
+        writer.start(profile="ros2", library="angle_coverage_ros")
+        schemas, channels = {}, {}
+        try:
+            for record in StreamReader(f).records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = writer.register_schema(record.name, record.encoding,
+                                                                record.data)
+                elif isinstance(record, Channel):
+                    channels[record.id] = writer.register_channel(
+                        record.topic, record.message_encoding, schemas[record.schema_id],
+                        dict(record.metadata))
+                elif isinstance(record, Message):
+                    writer.add_message(channels[record.channel_id], record.log_time,
+                                       record.data, record.publish_time, record.sequence)
+                    count += 1
+        except (McapError, EOFError, ValueError, KeyError, struct.error):
+            pass                        # the cut: everything before it is kept
+        writer.finish()
+    return count
+
+
+if __name__ == "__main__":
+    import argparse
+    ap = argparse.ArgumentParser(description="Recover the complete chunks of a mission.mcap "
+                                             "that was cut short (its launcher killed).")
+    ap.add_argument("src", type=Path)
+    ap.add_argument("dst", type=Path)
+    args = ap.parse_args()
+    print(f"{salvage(args.src, args.dst)} messages recovered into {args.dst}")
