@@ -21,8 +21,7 @@ import pytest
 import yaml
 
 from angle_coverage_ros.core.parameters import ParameterError
-from angle_coverage_ros.launcher.graph import (launch_arguments, launch_graph, mission_graph,
-                                               read_drones_file, ros_arguments)
+from angle_coverage_ros.launcher.graph import launch_arguments, launch_graph, ros_arguments
 from angle_coverage_ros.launcher.supervisor import NODE_MODULES, node_commands
 from angle_coverage_ros.paths import default_config
 from angle_coverage_ros.ros.settings import RosSettings

@@ -9,7 +9,7 @@ from mcap_ros2.reader import read_ros2_messages
 from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64
 
-from angle_coverage_ros.launcher.recorder import McapRecorder, salvage
+from angle_coverage_ros.launcher.recorder import McapRecorder
 
 
 def test_a_cut_recording_is_refused_and_its_complete_chunks_salvaged(tmp_path):

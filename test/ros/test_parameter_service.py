@@ -2,13 +2,10 @@
 asked through their real DescribeParameters / SetParameters / GetParameters services from an
 rclpy client (what `ros2 param describe/set/get` send), and a live change reaching the QP."""
 import math
-import os
 import signal
 import subprocess
 import sys
-import time
 
-import numpy as np
 import pytest
 import rclpy
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
