@@ -96,14 +96,23 @@ class RunDecoder:
         d.j_near[t_ns] = self.grid_view.objective_near(p1, near_radius(self.params.sigma))
         del d.psi_waiting[t_ns]
 
-    def mission_record(self) -> MissionRecord:
-        """The run as the offline simulator's MissionRecord (lock-step rows t = k dt).
+    def rounds_complete(self) -> int:
+        """How many rounds from t = 0 on have every drone's pose and J (an interrupted run's)."""
+        p, d = self.params, self.data
+        dt_ns, k = round(p.dt * 1e9), 0
+        while k * dt_ns in d.J_at and all(k * dt_ns in d.poses.get(i, {}) for i in range(p.n)):
+            k += 1
+        return k
+
+    def mission_record(self, steps: int | None = None) -> MissionRecord:
+        """The run as the offline simulator's MissionRecord (lock-step rows t = k dt), up to
+        and including round `steps` (default: the whole mission).
 
         Rows are keyed by stamp. When a drone was held or a controller restarted, its
         recorded commands no longer fall one per round; the velocities actually flown,
         (p(t + dt) - p(t)) / dt, stand in for them."""
         p, d = self.params, self.data
-        steps = int(round(p.duration / p.dt))
+        steps = int(round(p.duration / p.dt)) if steps is None else steps
         dt_ns = round(p.dt * 1e9)
         stamps = [k * dt_ns for k in range(steps + 1)]
         positions = np.array([[d.poses[i][s] for i in range(p.n)] for s in stamps])

@@ -239,6 +239,8 @@ class MissionLauncher:
             for s, h in previous.items():
                 signal.signal(s, h)
         if code != 0:
+            if self.stop_requested:
+                self.write_interrupted(time.perf_counter() - started)
             return code
         if bad:
             for name, c in bad:
@@ -313,6 +315,26 @@ class MissionLauncher:
             print(text, file=sys.stderr if err else sys.stdout, flush=True)
 
     # -- results --------------------------------------------------------------------------
+    def write_interrupted(self, total_wall: float) -> None:
+        """Stopped by a signal: summary.json and timeseries.csv of the rounds flown (lock-step),
+        marked interrupted; no figures and no after-mission pass, so the stop stays quick."""
+        if self.ros.timing != "lock_step" or self.decoder is None:
+            return
+        self.decoder.decode(self.raw, self._classes)
+        steps = self.decoder.rounds_complete() - 1
+        if steps < 1:
+            return
+        p = self.params.replace(duration=steps * self.params.dt)
+        rec = self.decoder.mission_record(steps)
+        driver = {"interrupted": True, "rounds_flown": steps + 1,
+                  "planned_duration": self.params.duration, "driver": "ros2",
+                  "timing": self.ros.timing, "domain_id": self.domain_id,
+                  "wall_seconds": total_wall}
+        write_outputs(self.out, rec, build_summary(rec, self.info, p, exact_pass=False,
+                                                   driver=driver))
+        self.say(f"[launch] interrupted at t = {steps * p.dt:g} s: wrote summary.json and "
+                 f"timeseries.csv of the {steps + 1} rounds flown to {self.out}/", err=True)
+
     def write_results(self, total_wall: float, mission_wall: float | None) -> None:
         p = self.params
         if self.ros.timing != "lock_step":

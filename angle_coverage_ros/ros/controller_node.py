@@ -27,7 +27,7 @@ from angle_coverage_ros.ros.interface import (DIAGNOSTICS_TOPIC, IMPORTANCE_QOS,
                                               command_message, controller_health_message,
                                               drone_names, importance_topic, pose_qos,
                                               pose_topic, read_pose, read_team_status,
-                                              stamp_problem)
+                                              outside_field, stamp_problem)
 from angle_coverage_ros.ros.parameters import (LIVE_KEYS, LiveParameters, declare_parameters,
                                                expected_readers, finish_declaring,
                                                node_parameter)
@@ -126,6 +126,9 @@ class ControllerNode(Node):
         if why:
             self.warn(self.pose_topics[k], why)
             return None
+        far = outside_field(pos, self.params)
+        if far:
+            self.warn(self.pose_topics[k], far, dropped=False)
         self.poses[k] = (pos, stamp)
         return self.try_answer()
 

@@ -38,7 +38,7 @@ from angle_coverage_ros.ros.interface import (IMPORTANCE_QOS, MAP_TOPIC, MARKERS
                                               VOLATILE_QOS,
                                               TEAM_STATUS_TOPIC, drone_names, importance_topic,
                                               ns_to_time, pose_qos, pose_topic, read_pose,
-                                              read_team_status, stamp_problem)
+                                              outside_field, read_team_status, stamp_problem)
 from angle_coverage_ros.ros.parameters import (declare_parameters, expected_readers,
                                                finish_declaring)
 from angle_coverage_ros.ros.runtime import STEADY_CLOCK, readers_matched, say_if_no_clock
@@ -142,6 +142,9 @@ class ImportanceNode(Node):
         if why:
             self.warn(topic, why)
             return []
+        far = outside_field(pos, self.params)
+        if far:
+            self.warn(topic, far, dropped=False)
         self.latest[i] = (pos, stamp)
         if self.ros.timing != "lock_step":
             return []

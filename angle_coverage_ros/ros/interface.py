@@ -132,6 +132,16 @@ def stamp_problem(stamp_ns: int, last_ns: int | None, now_ns: int | None = None,
     return None
 
 
+def outside_field(pos: np.ndarray, p: MissionParameters) -> str | None:
+    """A warning for a pose outside the drone field P (kept: the drone is there, and its
+    geofence row brings it back), or None."""
+    (x0, x1), (y0, y1) = p.field_x_range, p.field_y_range
+    if x0 <= pos[0] <= x1 and y0 <= pos[1] <= y1:
+        return None
+    return (f"position ({pos[0]:.6g}, {pos[1]:.6g}) is outside the drone field "
+            f"[{x0:g}, {x1:g}] x [{y0:g}, {y1:g}]")
+
+
 def ns_to_time(t_ns: int) -> Time:
     return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
 

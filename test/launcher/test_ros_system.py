@@ -210,6 +210,12 @@ def test_ctrl_c_stops_every_node(tmp_path, how, code):
         assert proc.wait(60) == code
         if how != "SIGKILL":
             assert f"{how}: stopping every node" in proc.stderr.read()
+            # what was flown is kept: the rounds up to the stop, marked interrupted
+            s = json.loads((tmp_path / "out" / "summary.json").read_text())
+            assert s["interrupted"] is True and s["rounds_flown"] >= 2
+            ts = np.genfromtxt(tmp_path / "out" / "timeseries.csv", delimiter=",", names=True)
+            assert len(ts) == s["rounds_flown"] and np.isfinite(ts["J"]).all()
+            assert np.all(np.diff(ts["J"]) <= 0) and s["duration"] < 100000
         deadline = time.monotonic() + 30
         while node_processes(domain) and time.monotonic() < deadline:
             time.sleep(0.2)

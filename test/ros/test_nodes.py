@@ -557,6 +557,10 @@ def test_a_pose_from_the_future_is_dropped_and_never_freezes_a_drone(ctx, paper)
         imp.on_pose(0, true)
         np.testing.assert_array_equal(c.poses[0][0], [1.0, 0.2])
         np.testing.assert_array_equal(imp.latest[0][0], [1.0, 0.2])
+        far = pose_message(np.array([40.0, 0.2]), paper.altitude, now + 1)   # outside P
+        c.on_pose(0, far)
+        np.testing.assert_array_equal(c.poses[0][0], [40.0, 0.2])     # kept, but said so
+        assert (c.pose_topics[0], "position") in c.warn._last and c.warn.dropped == 1
     finally:
         c.destroy_node()
         imp.destroy_node()
