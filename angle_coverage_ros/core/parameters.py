@@ -498,16 +498,22 @@ def _resolve_map_path(values: Mapping[str, Any], folder: Path) -> dict[str, Any]
     return {}
 
 
+def read_yaml(path: Path, key: str) -> Any:
+    """A YAML file's document; one that cannot be read or parsed is a ParameterError naming
+    `key` (the command-line argument or parameter that gave the path)."""
+    try:
+        return yaml.safe_load(path.read_text())
+    except OSError as e:
+        raise ParameterError(key, str(path), f"cannot be read: {e.strerror}") from None
+    except yaml.YAMLError as e:
+        raise ParameterError(key, str(path), f"is not valid YAML: {e}") from None
+
+
 def read_parameter_file(path: str | Path, node_name: str | None = None) -> dict[str, Any]:
     """The dotted-key values of a ROS 2 parameter file that apply to node_name ('/**' first,
     then the node's own section), target.importance_map made absolute."""
     path = Path(path)
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except OSError as e:
-        raise ParameterError("config", str(path), f"cannot be read: {e.strerror}") from None
-    except yaml.YAMLError as e:
-        raise ParameterError("config", str(path), f"is not valid YAML: {e}") from None
+    doc = read_yaml(path, "config")
     if not isinstance(doc, Mapping):
         raise ParameterError("config", str(path), "must map node names to 'ros__parameters'")
     values: dict[str, Any] = {}

@@ -5,9 +5,10 @@ they publish into DIR/mission.mcap, shows progress in mission time, stops every 
 the end (or on Ctrl-C) and writes DIR/summary.json and DIR/timeseries.csv like
 angle-coverage-sim. The run is on the exported ROS_DOMAIN_ID (or --domain-id), else isolated
 on a random domain of its own, with localhost-only discovery; --pace 1 runs it at real time.
-A node that dies is named; by default that stops the run with a non-zero exit; with --on-node-death restart it is started again (the importance node from its
-checkpoint, which the launcher always keeps in DIR unless ros.checkpoint_path names one); with
---on-node-death continue a dead controller's drone is held still and the others fly on.
+A node that dies is named; by default that stops the run with a non-zero exit; with
+--on-node-death restart it is started again (the importance node from its checkpoint, which
+the launcher always keeps in DIR unless ros.checkpoint_path names one); with --on-node-death
+continue a dead controller's drone is held still and the others fly on.
 """
 from __future__ import annotations
 

@@ -45,8 +45,9 @@ class RunDecoder:
         self.raw, self._classes = raw, classes
         from rclpy.serialization import deserialize_message
 
-        from angle_coverage_ros.ros.interface import (COVERAGE_SUMS_TOPIC, IMPORTANCE_TOPIC,
-                                                      OBJECTIVE_TOPIC, read_command,
+        from angle_coverage_ros.ros.interface import (CLOCK_TOPIC, COVERAGE_SUMS_TOPIC,
+                                                      IMPORTANCE_TOPIC, OBJECTIVE_TOPIC,
+                                                      read_command,
                                                       read_coverage_sums, read_importance,
                                                       read_pose, sums_width, time_to_ns)
         d = self.data = Collected()
@@ -55,7 +56,7 @@ class RunDecoder:
                 msg = deserialize_message(data, cls)
                 if topic == OBJECTIVE_TOPIC:
                     d.J.append(msg.data)
-                elif topic == "/clock":
+                elif topic == CLOCK_TOPIC:
                     d.clock_ns = time_to_ns(msg.clock)
                     d.round_wall.setdefault(d.clock_ns, wall)
                 elif topic == IMPORTANCE_TOPIC:

@@ -12,9 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from angle_coverage_ros.core.parameters import MissionParameters, ParameterError
+from angle_coverage_ros.core.parameters import MissionParameters, ParameterError, read_yaml
 from angle_coverage_ros.ros.settings import RosSettings
 
 PACKAGE = "angle_coverage_ros"
@@ -105,12 +103,7 @@ def read_drones_file(path: str | Path) -> DronesFile:
     """A real-drone graph's drones file (config/real_drones.yaml shows the format); a bad one
     is a ParameterError naming the key."""
     path = Path(path)
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except OSError as e:
-        raise ParameterError("drones", str(path), f"cannot be read: {e.strerror}") from None
-    except yaml.YAMLError as e:
-        raise ParameterError("drones", str(path), f"is not valid YAML: {e}") from None
+    doc = read_yaml(path, "drones")
     if not isinstance(doc, dict) or not isinstance(doc.get("drones"), list) or not doc["drones"]:
         raise ParameterError("drones", str(path), "must hold a non-empty list 'drones' of "
                              "{pose: <topic>, cmd_vel: <topic>}")
@@ -143,7 +136,8 @@ def read_drones_file(path: str | Path) -> DronesFile:
 def launch_arguments(share: Path, real: bool = False) -> list[tuple[str, str, str]]:
     """(name, default, description) of every launch argument of mission.launch.py (real:
     real_drones.launch.py); an empty default means the parameter file's value."""
-    args = [("config", str(share / "config" / "paper.yaml"), "the ROS 2 parameter file of the mission")]
+    args = [("config", str(share / "config" / "paper.yaml"),
+             "the ROS 2 parameter file of the mission")]
     if real:
         args.append(("drones", str(share / "config" / "real_drones.yaml"),
                      "each drone's pose and cmd_vel topics and the pose QoS"))

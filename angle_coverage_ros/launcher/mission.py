@@ -26,8 +26,8 @@ class MissionLauncher:
     topic, completion, and the results (RunDecoder, build_summary, the report)."""
 
     def __init__(self, params: MissionParameters, ros: RosSettings, config: Path, out: Path,
-                 overrides: list[str], domain_id: int, record: bool = True, timeout: float = 600.0, quiet: bool = False,
-                 compare: bool = False, on_node_death: str = "stop", max_restarts: int = 3,
+                 overrides: list[str], domain_id: int, record: bool = True, timeout: float = 600.0,
+                 quiet: bool = False, compare: bool = False, on_node_death: str = "stop", max_restarts: int = 3,
                  live_port: int | None = None):
         self.params, self.ros, self.config, self.out = params, ros, config, out
         overrides, self.domain_id = list(overrides), domain_id
@@ -60,12 +60,13 @@ class MissionLauncher:
 
         from diagnostic_msgs.msg import DiagnosticArray
 
-        from angle_coverage_ros.ros.interface import (DIAGNOSTICS_TOPIC, MAP_TOPIC, MARKERS_TOPIC,
+        from angle_coverage_ros.ros.interface import (CLOCK_TOPIC, DIAGNOSTICS_TOPIC, MAP_TOPIC,
+                                                      MARKERS_TOPIC,
                                                       OBJECTIVE_TOPIC, TEAM_STATUS_TOPIC,
                                                       cmd_topic, command_class, importance_topic,
                                                       pose_topic)
         p, ros = self.params, self.ros
-        first = [("/clock", Clock), (importance_topic(p), Float64MultiArray),
+        first = [(CLOCK_TOPIC, Clock), (importance_topic(p), Float64MultiArray),
                  (OBJECTIVE_TOPIC, Float64), (MAP_TOPIC, OccupancyGrid),
                  (MARKERS_TOPIC, MarkerArray), (TEAM_STATUS_TOPIC, DiagnosticArray),
                  (DIAGNOSTICS_TOPIC, DiagnosticArray)]
@@ -95,7 +96,8 @@ class MissionLauncher:
 
     def clock_ns(self) -> int:
         from angle_coverage_ros.ros.interface import time_to_ns
-        msg = self.latest("/clock")
+        from angle_coverage_ros.ros.interface import CLOCK_TOPIC
+        msg = self.latest(CLOCK_TOPIC)
         return 0 if msg is None else time_to_ns(msg.clock)
 
     def team_status(self) -> dict[str, dict[str, str]]:
@@ -144,7 +146,7 @@ class MissionLauncher:
         the recorder never gets); what only such a node could have sent is not waited for:
         the record then uses the flown velocities, and says which rounds have no psi."""
         from angle_coverage_ros.ros.interface import (MAP_TOPIC, MARKERS_TOPIC, cmd_topic,
-                                                      importance_topic, pose_topic)
+                                                      drone_names, importance_topic, pose_topic)
         p, ros = self.params, self.ros
         if ros.timing == "free_running":
             return self.clock_ns() >= round(p.duration * 1e9)
@@ -160,8 +162,7 @@ class MissionLauncher:
         if not all(rounds <= self.stamps(pose_topic(ros, i + 1)) for i in range(p.n)):
             return False
         died = {c.name for c in self.children if c.restarts or c.abandoned}
-        for i in range(p.n):
-            name = ros.namespace(i + 1).strip("/")
+        for i, name in enumerate(drone_names(ros, p.n)):
             if f"{name}/controller_node" in died:
                 continue
             accepted = int(status.get(name, {}).get("commands_accepted", 0))
@@ -289,7 +290,8 @@ class MissionLauncher:
             if progress and time.monotonic() - last >= 1.0:
                 last = time.monotonic()
                 self._progress()
-                clocks = self._node.count_publishers("/clock")
+                from angle_coverage_ros.ros.interface import CLOCK_TOPIC
+                clocks = self._node.count_publishers(CLOCK_TOPIC)
                 if clocks > 1:          # the simulator never restarts: another mission's
                     self.say(f"[launch] {clocks} nodes publish /clock on domain "
                              f"{self.domain_id}: another mission shares the domain and mixes "

@@ -50,6 +50,10 @@ class ControllerNode(Node):
         self.input = controller_input(p, self.i)    # psi, or (exact) this drone's sums
         finish_declaring(self, live=LIVE_KEYS)
         self.live = LiveParameters(self, p, self.fly_with)
+        self.input_timeout_ns = round(ros.input_timeout * 1e9)
+        # free-running: how far ahead of this node's clock a pose stamp may be (lock-step
+        # stamps are rounds, not clocks)
+        self.ahead_ns = None if ros.timing == "lock_step" else self.input_timeout_ns
         self.psi_ns: int | None = None
         self.poses: dict[int, tuple[np.ndarray, int]] = {}
         self.answered_ns = -1
@@ -122,7 +126,8 @@ class ControllerNode(Node):
             self.warn(self.pose_topics[k], str(e))
             return None
         last = self.poses.get(k)
-        why = stamp_problem(stamp, last and last[1], *self.future_limit())
+        why = stamp_problem(stamp, last and last[1], self.get_clock().now().nanoseconds,
+                            self.ahead_ns)
         if why:
             self.warn(self.pose_topics[k], why)
             return None
@@ -131,12 +136,6 @@ class ControllerNode(Node):
             self.warn(self.pose_topics[k], far, dropped=False)
         self.poses[k] = (pos, stamp)
         return self.try_answer()
-
-    def future_limit(self) -> tuple[int | None, int | None]:
-        """(now, how far ahead a stamp may be) in free-running; lock-step stamps are rounds."""
-        if self.ros.timing == "lock_step":
-            return None, None
-        return self.get_clock().now().nanoseconds, round(self.ros.input_timeout * 1e9)
 
     def try_answer(self):
         """Lock-step: the command for time t once psi(t) and all poses(t) are in; else None."""
@@ -160,7 +159,7 @@ class ControllerNode(Node):
 
     def on_timer(self):
         now = self.get_clock().now().nanoseconds
-        limit = round(self.ros.input_timeout * 1e9)
+        limit = self.input_timeout_ns
         own = self.poses.get(self.i)
         stale = [topic for topic, t in ((self.input_topic, self.psi_ns),
                                         (self.pose_topics[self.i], own and own[1]))

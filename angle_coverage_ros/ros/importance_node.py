@@ -59,6 +59,10 @@ class ImportanceNode(Node):
         # what the controllers read each round, and the time the importance belongs to
         self.feed = importance_feed(p, self.importance, lock_step=ros.timing == "lock_step")
         self.covering = np.ones(p.n, dtype=bool)
+        self.input_timeout_ns = round(ros.input_timeout * 1e9)
+        # free-running: how far ahead of this node's clock a pose stamp may be (lock-step
+        # stamps are rounds, not clocks)
+        self.ahead_ns = None if ros.timing == "lock_step" else self.input_timeout_ns
         self.writer = (BackgroundCheckpoints(ros.checkpoint_path, p)
                        if self.feed.background_checkpoints and ros.checkpoint_path else None)
         self.pending: dict[int, dict[int, np.ndarray]] = {}
@@ -135,10 +139,8 @@ class ImportanceNode(Node):
             self.warn(topic, str(e))
             return []
         last = self.latest.get(i)
-        free = self.ros.timing != "lock_step"        # lock-step stamps are rounds, not clocks
-        why = stamp_problem(stamp, last and last[1],
-                            self.get_clock().now().nanoseconds if free else None,
-                            round(self.ros.input_timeout * 1e9))
+        why = stamp_problem(stamp, last and last[1], self.get_clock().now().nanoseconds,
+                            self.ahead_ns)
         if why:
             self.warn(topic, why)
             return []
@@ -188,7 +190,7 @@ class ImportanceNode(Node):
 
     def on_timer(self) -> list:
         now = self.get_clock().now().nanoseconds
-        positions = self.feed.fresh_positions(self.latest, now, round(self.ros.input_timeout * 1e9))
+        positions = self.feed.fresh_positions(self.latest, now, self.input_timeout_ns)
         return self.advance(now, positions, hold=False)
 
     # -- the step -----------------------------------------------------------------------

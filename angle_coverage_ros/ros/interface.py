@@ -119,14 +119,14 @@ def view_count(p: MissionParameters, r: RosSettings) -> int:
     return count
 
 
-def stamp_problem(stamp_ns: int, last_ns: int | None, now_ns: int | None = None,
+def stamp_problem(stamp_ns: int, last_ns: int | None, now_ns: int,
                   ahead_ns: int | None = None) -> str | None:
     """Why a stamped input must be dropped, or None: its stamp goes back, or (free-running,
-    now_ns given) it lies more than ahead_ns in this node's future. A future stamp taken would
+    ahead_ns given) it lies more than ahead_ns in this node's future (now_ns). A future stamp taken would
     freeze the input (every later, true one looks older) and keep it from ever going stale."""
     if last_ns is not None and stamp_ns < last_ns:
         return f"stamp {stamp_ns * 1e-9:.9f} s is older than the last one"
-    if now_ns is not None and stamp_ns - now_ns > ahead_ns:
+    if ahead_ns is not None and stamp_ns - now_ns > ahead_ns:
         return (f"stamp {stamp_ns * 1e-9:.9f} s is {(stamp_ns - now_ns) * 1e-9:.3f} s ahead of "
                 "this node's clock (more than ros.input_timeout): are the clocks in sync?")
     return None

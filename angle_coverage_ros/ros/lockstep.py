@@ -18,7 +18,7 @@ def limit_command(u: np.ndarray, lo, hi) -> tuple[np.ndarray, bool]:
     """u clamped to the input box [lo, hi] (a drone flies no faster than it can), and whether
     it stood outside by more than BOX_TOLERANCE; within it, u is returned as it came, so that
     a QP's answer on the box's edge is flown bit for bit."""
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)    # no copy for arrays
     if np.all(u >= lo - BOX_TOLERANCE) and np.all(u <= hi + BOX_TOLERANCE):
         return u, False
     return np.clip(u, lo, hi), True

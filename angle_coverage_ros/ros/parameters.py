@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import os
 import sys
-
 from typing import Callable
 
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
@@ -42,6 +41,13 @@ def expected_readers(node: Node, default: int) -> int:
     return v
 
 
+def plain(value):
+    """A ROS parameter value as the mission parameters take it: arrays as lists."""
+    if value is None or isinstance(value, (str, int, float, bool)):
+        return value
+    return list(value)
+
+
 def declare_parameters(node: Node, extra: dict[str, str] | None = None
                        ) -> tuple[MissionParameters, RosSettings]:
     """Declare every mission and ros.* parameter (with its description) and build both,
@@ -51,7 +57,7 @@ def declare_parameters(node: Node, extra: dict[str, str] | None = None
         desc = ParameterDescriptor(name=s.key, description=s.description, dynamic_typing=True)
         v = node.declare_parameter(s.key, None, desc).value
         if v is not None:
-            values[s.key] = list(v) if not isinstance(v, (str, int, float, bool)) else v
+            values[s.key] = plain(v)
     for key, text in (extra or {}).items():
         node.declare_parameter(key, None, ParameterDescriptor(name=key, description=text,
                                                               dynamic_typing=True))
@@ -117,9 +123,7 @@ class LiveParameters:
         attrs = {}
         for prm in changes:
             if prm.name in LIVE_KEYS:
-                v = prm.value
-                attrs[SPEC_BY_KEY[prm.name].attr] = (
-                    list(v) if v is not None and not isinstance(v, (str, int, float, bool)) else v)
+                attrs[SPEC_BY_KEY[prm.name].attr] = plain(prm.value)
         if not attrs:
             return SetParametersResult(successful=True)
         try:

@@ -9,6 +9,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from angle_coverage_ros.core.parameters import ParameterError
+from angle_coverage_ros.ros.interface import CLOCK_TOPIC
 
 
 # For timers that must run while sim time stands still (lock-step start-up, watchdogs).
@@ -35,7 +36,7 @@ def say_if_no_clock(node: Node, after: float = CLOCK_SILENCE):
         timer.cancel()
         if node.get_clock().now().nanoseconds:
             return
-        if node.count_publishers("/clock") == 0:
+        if node.count_publishers(CLOCK_TOPIC) == 0:
             node.get_logger().warning(
                 f"use_sim_time is true but no node publishes /clock ({after:g} s): start "
                 "simulator_node, or set use_sim_time:=false to fly real drones on wall time")

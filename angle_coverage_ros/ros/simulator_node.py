@@ -51,6 +51,7 @@ class SimulatorNode(Node):
         # the drones' state; in lock-step also the rounds (ros/lockstep.py)
         self.rounds = LockstepRounds(p.initial_positions_array(), p.dt, p.duration,
                                      ros.lockstep_timeout, pace=ros.pace)
+        self.box = (np.array(p.velocity_min), np.array(p.velocity_max))   # what a drone can fly
         self.command_time = np.full(p.n, -np.inf)    # free-running: wall time of each latest command
         self.published_held: np.ndarray | None = None
         self.warn = RateLimitedWarnings(self.get_logger())
@@ -139,7 +140,7 @@ class SimulatorNode(Node):
             self.warn(self.cmd_topics[i], str(e))
             return None
         p = self.params
-        flown, clamped = limit_command(u, p.velocity_min, p.velocity_max)
+        flown, clamped = limit_command(u, *self.box)
         if clamped:
             self.warn(self.cmd_topics[i], f"velocity ({u[0]:.6g}, {u[1]:.6g}) m/s is outside the "
                       f"input box [{p.velocity_min[0]:g}, {p.velocity_max[0]:g}] x "
