@@ -325,6 +325,8 @@ class MissionLauncher:
         self.decoder.decode(self.raw, self._classes)
         steps = self.decoder.rounds_complete() - 1
         if steps < 1:
+            self.say("[launch] interrupted before the first step was flown: no summary written",
+                     err=True)
             return
         p = self.params.replace(duration=steps * self.params.dt)
         rec = self.decoder.mission_record(steps)

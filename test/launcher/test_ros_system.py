@@ -203,7 +203,9 @@ def test_ctrl_c_stops_every_node(tmp_path, how, code):
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline:   # until the mission is under way
             line = proc.stdout.readline()
-            if line.startswith("[launch] t =") and "J/J0" in line:
+            # a few rounds flown, not only t = 0: a stop before round 1 has nothing to keep
+            flown = re.match(r"\[launch\] t =\s*([0-9.]+) /", line)
+            if flown and float(flown.group(1)) >= 0.5 and "J/J0" in line:
                 break
         assert len(node_processes(domain)) == 5
         proc.send_signal(getattr(signal, how))
