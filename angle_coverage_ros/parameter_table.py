@@ -26,7 +26,7 @@ def type_name(spec: Spec) -> str:
         return "one of " + ", ".join(f"`{c}`" for c in spec.choices)
     if spec.kind == "floats":
         return f"float[{spec.length}]" if spec.length is not None else "float[]"
-    return {"float": "float", "str": "string"}[spec.kind]
+    return {"float": "float", "int": "integer", "str": "string"}[spec.kind]
 
 
 def format_value(value: Any) -> str:

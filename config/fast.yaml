@@ -43,6 +43,7 @@
       nominal_horizon: 1.0           # importance d away counts exp(-d / (speed horizon)) [s]
     safety:
       collision_distance: 0.5        # d_ca
+      collision_margin: 0.0          # the barrier keeps d_ca + this (late, noisy poses: docs/design.md section 4)
       barrier_gain: 5.0              # beta(b) = barrier_gain * b; barrier_gain * dt <= 1
       collision_mode: all_within_radius   # or "nearest" (the paper's (8))
       sensing_radius: 1.0            # neighbours considered in all_within_radius mode
@@ -59,6 +60,15 @@
       command_timeout: 0.5           # free_running: simulator holds a drone without commands [s]
       lockstep_timeout: 10.0         # lock_step: wall seconds to wait for a missing command
       pace: 0.0                      # lock_step: real-time factor of the simulator (0: as fast as the nodes answer)
+      emulator:                      # free_running simulator: drones as real ones behave (all 0: p' = u, poses on time)
+        time_constant: 0.0           # first-order lag of the velocity tracking [s]
+        latency: 0.0                 # a pose is published this long after it was true [s]
+        jitter: 0.0                  # plus a uniform extra delay in [0, jitter): reorders poses [s]
+        noise: 0.0                   # standard deviation of each pose coordinate [m]
+        drop: 0.0                    # probability that a pose is lost
+        clock_offset: 0.0            # the drones' clock minus the graph's, in pose stamps [s]
+        pose_period: 0.1             # a pose of every drone this often [s]
+        seed: 0                      # of the noise, drops and jitter
       visualization_period: 0.5      # RViz map and markers, every this many mission seconds
       checkpoint_path: ""            # importance node: checkpoint file for psi ("" for none)
       checkpoint_period: 1.0         # checkpoint every this many mission seconds and on shutdown

@@ -44,7 +44,7 @@ def reference_qp(xi1, xi2, positions, i, p: MissionParameters, solver: str = "cv
         d = positions[i] - positions[j]
         if d @ d <= p.sensing_radius ** 2:
             G.append([-2 * d[0], -2 * d[1], 0.0])
-            h.append(0.5 * p.barrier_gain * (d @ d - p.collision_distance ** 2))
+            h.append(0.5 * p.barrier_gain * (d @ d - p.barrier_distance() ** 2))
     lb = np.array([p.velocity_min[0], p.velocity_min[1], -1e9])
     ub = np.array([p.velocity_max[0], p.velocity_max[1], 1e9])
     x = qpsolvers.solve_qp(P, np.zeros(3), np.array(G), np.array(h), lb=lb, ub=ub, solver=solver)

@@ -44,7 +44,7 @@ POSITIVE = (0.0, math.inf)      # bounds of a float that must be >= 0 (validate(
 class Spec:
     key: str          # dotted name in the parameter file
     attr: str         # attribute of MissionParameters
-    kind: str         # "float", "str" or "floats" (a list of floats)
+    kind: str         # "float", "int", "str" or "floats" (a list of floats)
     description: str
     length: int | None = None   # required list length (None: any)
     bounds: tuple[float, float] | None = None   # a float's range, shown in ROS descriptors
@@ -110,6 +110,9 @@ SPECS: tuple[Spec, ...] = (
          bounds=POSITIVE),
     Spec("safety.collision_distance", "collision_distance", "float",
          "minimum distance d_ca between drones [m]", bounds=POSITIVE),
+    Spec("safety.collision_margin", "collision_margin", "float",
+         "the barrier keeps collision_distance + this apart, for poses that arrive late or "
+         "noisy (free-running; docs/design.md section 4) [m]", bounds=POSITIVE),
     Spec("safety.barrier_gain", "barrier_gain", "float",
          "gain of beta(b) = barrier_gain * b for collision avoidance [1/s]", bounds=POSITIVE),
     Spec("safety.collision_mode", "collision_mode", "str",
@@ -219,6 +222,7 @@ class MissionParameters(SpecParameters):
     nominal_speed: float = 0.7
     nominal_horizon: float = 1.0
     collision_distance: float = 0.5
+    collision_margin: float = 0.0
     barrier_gain: float = 5.0
     collision_mode: str = "all_within_radius"
     sensing_radius: float = 1.0
@@ -240,6 +244,10 @@ class MissionParameters(SpecParameters):
     @property
     def n(self) -> int:
         return len(self.initial_positions) // 2
+
+    def barrier_distance(self) -> float:
+        """What the collision barrier keeps between drones: d_ca plus the latency margin."""
+        return self.collision_distance + self.collision_margin
 
     def geofence(self) -> tuple[float, float, float, float]:
         """x_lo, x_hi, y_lo, y_hi: the drone field P shrunk by safety.geofence_margin."""
@@ -341,6 +349,10 @@ def coerce(spec: Spec, value: Any) -> Any:
 
     if spec.kind == "float":
         return number(value)
+    if spec.kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ParameterError(spec.key, value, f"must be an integer ({spec.description})")
+        return value
     if spec.kind == "str":
         if not isinstance(value, str):
             raise ParameterError(spec.key, value, f"must be a string ({spec.description})")
@@ -415,6 +427,8 @@ def validate(p: MissionParameters) -> None:
         _fail("initial_importance", p.initial_importance, "must be >= 0")
     if not p.collision_distance >= 0:
         _fail("collision_distance", p.collision_distance, "must be >= 0")
+    if not p.collision_margin >= 0:
+        _fail("collision_margin", p.collision_margin, "must be >= 0")
     if p.delta * p.dt > MAX_DELTA_DT:
         _fail("delta", p.delta, f"delta * dt must be <= {MAX_DELTA_DT:g} (dt = {p.dt:g})")
     if p.barrier_gain * p.dt > 1.0:
@@ -434,10 +448,10 @@ def validate(p: MissionParameters) -> None:
         _fail("duration", p.duration, f"must be a whole number of control.dt = {p.dt:g} s steps "
               f"(duration / dt = {p.duration / p.dt:.6g})")
     if p.collision_mode == "all_within_radius":
-        reach = p.collision_distance + 2 * p.dt * math.hypot(*(max(abs(a), abs(b)) for a, b in
+        reach = p.barrier_distance() + 2 * p.dt * math.hypot(*(max(abs(a), abs(b)) for a, b in
                                                                zip(p.velocity_min, p.velocity_max)))
         if not p.sensing_radius >= reach:
-            _fail("sensing_radius", p.sensing_radius, f"must be >= collision_distance + 2 dt |u|max "
+            _fail("sensing_radius", p.sensing_radius, f"must be >= collision_distance + collision_margin + 2 dt |u|max "
                   f"= {reach:.6g}, or a drone could close in unseen within one step")
     m = p.geofence_margin
     half = 0.5 * min(p.field_x_range[1] - p.field_x_range[0], p.field_y_range[1] - p.field_y_range[0])
@@ -453,9 +467,10 @@ def validate(p: MissionParameters) -> None:
     for i in range(len(xy)):
         for j in range(i + 1, len(xy)):
             d = math.dist(xy[i], xy[j])
-            if d < p.collision_distance:
+            if d < p.barrier_distance():
                 _fail("initial_positions", list(pos), f"drones {i + 1} and {j + 1} start {d:.6g} m "
-                      f"apart, closer than safety.collision_distance = {p.collision_distance:g}")
+                      f"apart, closer than safety.collision_distance + collision_margin = "
+                      f"{p.barrier_distance():g}")
     if p.importance_map:
         load_importance_map(p)
 

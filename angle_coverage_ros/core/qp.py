@@ -68,7 +68,7 @@ class CoverageQP:
         if solver not in SOLVERS:
             raise ValueError(f"solver {solver!r}: must be one of {', '.join(SOLVERS)}")
         return cls(p.epsilon, np.asarray(p.velocity_min, float), np.asarray(p.velocity_max, float),
-                   p.collision_distance, p.barrier_gain, p.collision_mode, p.sensing_radius, solver,
+                   p.barrier_distance(), p.barrier_gain, p.collision_mode, p.sensing_radius, solver,
                    geofence=p.geofence())
 
     def input_bounds(self, x: float, y: float) -> tuple[list, list]:

@@ -75,7 +75,7 @@ def random_starts(params: MissionParameters, count: int, seed: int = 0,
     default_rng(seed)."""
     rng = np.random.default_rng(seed)
     x0, x1, y0, y1 = params.geofence()
-    need = params.collision_distance + clearance
+    need = params.barrier_distance() + clearance
     out = np.zeros((count, params.n, 2))
     for c in range(count):
         for _ in range(tries):

@@ -8,7 +8,7 @@ import math
 import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
+from geometry_msgs.msg import Pose, PoseArray, PoseStamped, Twist, TwistStamped
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
@@ -86,6 +86,11 @@ TEAM_STATUS_TOPIC = "/team_status"
 
 
 DIAGNOSTICS_TOPIC = "/diagnostics"
+
+
+# free-running simulator: where the emulated drones really are, every tick (their published
+# poses are late and noisy); read by the launcher to measure what the drones did
+TRUE_POSES_TOPIC = "/true_poses"
 
 
 # coverage.model exact: phi (1.5e7 cells) stays in the importance node, which publishes
@@ -266,6 +271,23 @@ def pose_message(p: np.ndarray, altitude: float, t_ns: int, frame: str = "world"
     msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = float(p[0]), float(p[1]), altitude
     msg.pose.orientation.w = 1.0
     return msg
+
+
+def true_poses_message(positions: np.ndarray, altitude: float, t_ns: int) -> PoseArray:
+    msg = PoseArray()
+    msg.header.stamp = ns_to_time(t_ns)
+    msg.header.frame_id = "world"
+    for x, y in positions:
+        pose = Pose()
+        pose.position.x, pose.position.y, pose.position.z = float(x), float(y), altitude
+        pose.orientation.w = 1.0
+        msg.poses.append(pose)
+    return msg
+
+
+def read_true_poses(msg: PoseArray) -> tuple[np.ndarray, int]:
+    return (np.array([[q.position.x, q.position.y] for q in msg.poses]).reshape(-1, 2),
+            time_to_ns(msg.header.stamp))
 
 
 def read_pose(msg: PoseStamped) -> tuple[np.ndarray, int]:

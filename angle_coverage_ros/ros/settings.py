@@ -39,6 +39,28 @@ ROS_SPECS: tuple[Spec, ...] = (
          "lock_step: the simulator's real-time factor (round k opens no sooner than k dt / pace "
          "wall seconds after the first, to watch a run live); 0: as fast as the nodes answer",
          bounds=POSITIVE),
+    Spec("ros.emulator.time_constant", "emulator_time_constant", "float",
+         "free_running simulator: each drone tracks its command with this first-order lag "
+         "(0: p' = u) [s]", bounds=POSITIVE),
+    Spec("ros.emulator.latency", "emulator_latency", "float",
+         "free_running simulator: a pose is published this long after it was true [s]",
+         bounds=POSITIVE),
+    Spec("ros.emulator.jitter", "emulator_jitter", "float",
+         "free_running simulator: plus a uniform extra delay in [0, jitter), which reorders "
+         "poses [s]", bounds=POSITIVE),
+    Spec("ros.emulator.noise", "emulator_noise", "float",
+         "free_running simulator: standard deviation of each published pose coordinate [m]",
+         bounds=POSITIVE),
+    Spec("ros.emulator.drop", "emulator_drop", "float",
+         "free_running simulator: probability that a pose is never published",
+         bounds=(0.0, 1.0)),
+    Spec("ros.emulator.clock_offset", "emulator_clock_offset", "float",
+         "free_running simulator: the drones' clock minus the graph's, in every pose stamp [s]"),
+    Spec("ros.emulator.pose_period", "emulator_pose_period", "float",
+         "free_running simulator: a pose of every drone this often (a motion-capture rate) "
+         "[s]", bounds=POSITIVE),
+    Spec("ros.emulator.seed", "emulator_seed", "int",
+         "free_running simulator: seed of the noise, drops and jitter"),
     Spec("ros.visualization_period", "visualization_period", "float",
          "period of the RViz map and markers [s of mission time]",
          bounds=POSITIVE),
@@ -65,6 +87,14 @@ class RosSettings(SpecParameters):
     command_timeout: float = 0.5
     lockstep_timeout: float = 10.0
     pace: float = 0.0
+    emulator_time_constant: float = 0.0
+    emulator_latency: float = 0.0
+    emulator_jitter: float = 0.0
+    emulator_noise: float = 0.0
+    emulator_drop: float = 0.0
+    emulator_clock_offset: float = 0.0
+    emulator_pose_period: float = 0.1
+    emulator_seed: int = 0
     visualization_period: float = 0.5
     checkpoint_path: str = ""
     checkpoint_period: float = 1.0
@@ -88,10 +118,27 @@ class RosSettings(SpecParameters):
         if self.command_type not in COMMAND_TYPES:
             raise ParameterError(_KEY["command_type"], self.command_type,
                                  "must be one of " + ", ".join(COMMAND_TYPES))
+        for attr in ("emulator_time_constant", "emulator_latency", "emulator_jitter",
+                     "emulator_noise"):
+            if not getattr(self, attr) >= 0:
+                raise ParameterError(_KEY[attr], getattr(self, attr), "must be >= 0")
+        if not self.emulator_pose_period > 0:
+            raise ParameterError(_KEY["emulator_pose_period"], self.emulator_pose_period,
+                                 "must be > 0")
+        if not 0 <= self.emulator_drop < 1:
+            raise ParameterError(_KEY["emulator_drop"], self.emulator_drop,
+                                 "must be in [0, 1)")
         ns = self.drone_namespace
         if "{id}" not in ns or not _NAMESPACE.fullmatch(ns.replace("{id}", "x")):
             raise ParameterError(_KEY["drone_namespace"], ns,
                                  "must be a ROS namespace containing {id}, e.g. drone{id}")
+
+    def emulator(self):
+        """The free-running simulator's drones (sim/emulator.py)."""
+        from angle_coverage_ros.sim.emulator import EmulatorSettings
+        return EmulatorSettings(self.emulator_time_constant, self.emulator_latency,
+                                self.emulator_jitter, self.emulator_noise, self.emulator_drop,
+                                self.emulator_clock_offset, self.emulator_seed)
 
     def namespace(self, drone: int) -> str:
         """The absolute namespace of drone 1..n."""

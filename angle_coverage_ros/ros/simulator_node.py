@@ -5,8 +5,12 @@ answered for t, then integrates to t + dt. Each step runs as fast as the control
 A drone whose command is missing for ros.lockstep_timeout wall seconds (at least 10 s in the
 first round, which also waits for discovery) is held still and no longer waited for, until
 its controller answers again (a restarted controller rejoins).
-Free-running: a wall-clock timer at 1 / dt integrates the latest commands; a drone whose
-command is older than ros.command_timeout is held still.
+Free-running: the drones are emulated (sim/emulator.py, ros.emulator.*): a wall-clock timer
+every tick (at most 10 ms, dividing dt) flies the latest commands with a first-order lag and
+publishes /clock, the true positions on /true_poses and the poses due, which are sampled every
+ros.emulator.pose_period and arrive late, noisy, reordered or not at all, stamped by the drones'
+clock; all zero: p' = u and every pose on time. A drone whose command is older than
+ros.command_timeout is held still.
 Whenever the set of held drones changes, /team_status (one DiagnosticStatus per drone, STALE
 while held) says so before the poses, so that the other controllers take over its squares.
 """
@@ -20,21 +24,24 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseArray, PoseStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from angle_coverage_ros.core.parameters import ParameterError
 from angle_coverage_ros.ros.interface import (CLOCK_TOPIC, OVERRIDABLE, STATE_QOS,
-                                              TEAM_STATUS_TOPIC, VOLATILE_QOS,
+                                              TEAM_STATUS_TOPIC, TRUE_POSES_TOPIC,
+                                              VOLATILE_QOS,
                                               cmd_topic, command_class, drone_names, ns_to_time,
                                               pose_message, pose_topic, read_command,
-                                              team_status_message)
+                                              team_status_message, true_poses_message)
 from angle_coverage_ros.ros.lockstep import LockstepRounds, Step, limit_command
 from angle_coverage_ros.ros.parameters import (declare_parameters, expected_readers,
                                                finish_declaring, refuse_sim_time)
 from angle_coverage_ros.ros.runtime import WAITING_REPORT, missing_readers
 from angle_coverage_ros.ros.warnings import RateLimitedWarnings
+from angle_coverage_ros.sim.emulator import DroneEmulator
+from angle_coverage_ros.sim.free_running import emulator_tick, pose_every
 
 class SimulatorNode(Node):
     def __init__(self, **kwargs):
@@ -70,7 +77,13 @@ class SimulatorNode(Node):
         if ros.timing == "lock_step":
             self.timer = self.create_timer(0.02, self.on_lockstep_timer)
         else:
-            self.timer = self.create_timer(p.dt, self.on_free_timer)
+            tick, self.tick_steps = emulator_tick(p.dt)
+            self.tick_ns = round(tick * 1e9)
+            self.pose_every = pose_every(ros.emulator_pose_period, tick)
+            self.drones = DroneEmulator(p.initial_positions_array(), ros.emulator())
+            self.ticks = 0
+            self.pub_truth = self.create_publisher(PoseArray, TRUE_POSES_TOPIC, STATE_QOS, **over)
+            self.timer = self.create_timer(tick, self.on_free_timer)
         self.get_logger().info(f"{p.n} drones, dt = {p.dt:g} s, {p.duration:g} s, {ros.timing}")
 
     def ready(self) -> bool:
@@ -176,15 +189,39 @@ class SimulatorNode(Node):
             self.command_time[:] = time.monotonic()   # the timeout counts from the start
             self.get_logger().info("every node is up: starting")
         r.held = time.monotonic() - self.command_time > self.ros.command_timeout
-        u = np.where(r.held[:, None], 0.0, r.commands)
-        if r.k > 0:
-            r.held_steps += r.held
-            r.accepted += ~r.held
-            r.positions = r.positions + self.params.dt * u
-        out = self.publish_state()
-        if r.t_ns >= r.end_ns:
+        j = self.ticks
+        if j > 0:
+            self.drones.step(np.where(r.held[:, None], 0.0, r.commands), self.tick_ns * 1e-9)
+            if j % self.tick_steps == 0:
+                r.held_steps += r.held
+                r.accepted += ~r.held
+        r.k, r.positions = j // self.tick_steps, self.drones.positions
+        now_ns = j * self.tick_ns
+        out = self.publish_emulated(now_ns, j % self.pose_every == 0)
+        if j % self.tick_steps == 0 and r.t_ns >= r.end_ns:
             out += self.finish()
-        r.k += 1
+        self.ticks += 1
+        return out
+
+    def publish_emulated(self, now_ns: int, sample: bool) -> list:
+        """/team_status when it changed, /clock, the truth, then the poses due now."""
+        r, altitude = self.rounds, self.params.altitude
+        out = []
+        if self.published_held is None or not np.array_equal(r.held, self.published_held):
+            out.append(team_status_message(self.names, r.held, r.held_steps, now_ns))
+            self.pub_status.publish(out[-1])
+            self.published_held = r.held.copy()
+        out.append(Clock(clock=ns_to_time(now_ns)))
+        self.pub_clock.publish(out[-1])
+        out.append(true_poses_message(r.positions, altitude, now_ns))
+        self.pub_truth.publish(out[-1])
+        now = now_ns * 1e-9
+        if sample:
+            self.drones.sample(now)
+        for report in self.drones.due(now):
+            stamp_ns = max(0, round(report.stamp * 1e9))    # a clock behind starts at 0
+            out.append(pose_message(report.position, altitude, stamp_ns))
+            self.pub_pose[report.drone].publish(out[-1])
         return out
 
 

@@ -206,11 +206,13 @@ def test_free_running_simulator_holds_a_drone_whose_commands_stop(ctx, paper):
         cmd = Twist()
         cmd.linear.x = 0.5
         sim.on_command(0, cmd)                                # drone 1 flies, 2 and 3 never do
-        sim.on_free_timer()
+        for _ in range(sim.tick_steps):                       # one dt, in ticks of the emulator
+            sim.on_free_timer()
         np.testing.assert_allclose(sim.rounds.positions[0], start[0] + [0.05, 0.0])
         np.testing.assert_array_equal(sim.rounds.positions[1:], start[1:])
         sim.command_time[0] -= RosSettings().command_timeout + 0.01   # drone 1's command goes stale
-        sim.on_free_timer()
+        for _ in range(sim.tick_steps):
+            sim.on_free_timer()
         np.testing.assert_allclose(sim.rounds.positions[0], start[0] + [0.05, 0.0])
     finally:
         for n in [sim, *ctrls]:

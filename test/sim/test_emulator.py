@@ -1,11 +1,11 @@
-"""The drone emulator (ros/emulator.py) against answers worked out by hand: the first-order
+"""The drone emulator (sim/emulator.py) against answers worked out by hand: the first-order
 step response, the delivery times of late poses, and the rates of drops and noise."""
 import math
 
 import numpy as np
 import pytest
 
-from angle_coverage_ros.ros.emulator import DroneEmulator, EmulatorSettings
+from angle_coverage_ros.sim.emulator import DroneEmulator, EmulatorSettings
 
 
 def test_step_response_is_the_first_order_lag_exactly():

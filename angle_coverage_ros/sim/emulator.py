@@ -1,6 +1,7 @@
 """Drones as real ones behave, for free-running runs: each tracks its commanded velocity with a
 first-order lag, and the poses it reports are late, noisy, sometimes lost or reordered, and
-stamped by a clock that is off. Plain numpy, seeded; the simulator node publishes what it says.
+stamped by a clock that is off. Plain numpy, seeded: the ROS simulator node publishes what it
+says, and sim/free_running.py flies the same drones offline.
 
 Dynamics, exact over a step of dt with the command u held (time constant tau > 0):
 

@@ -1,0 +1,121 @@
+"""The free-running graph without ROS: emulated drones (sim/emulator.py) whose poses reach the
+nodes late, noisy or not at all, and nodes that act every dt on the latest poses they hold,
+as importance_node and controller_node do in ros.timing free_running.
+
+What it models of the graph, per tick of at most EMULATOR_TICK: the drones fly their latest
+command (first-order lag), every ros.emulator.pose_period their poses are sampled and queued,
+and the poses due are delivered (a stamp older than the last one taken, or more than
+ros.input_timeout in the future, is dropped, as the nodes drop it). Every dt: the importance
+decays over the elapsed time with the fresh poses (older than ros.input_timeout take no
+part), and every drone's command comes from that psi and the latest poses; a drone whose own
+pose is stale gets zero. What it leaves out: the nodes' scheduling (all act at the same
+instant) and transport delays of psi and commands.
+
+Measured on the truth: J of psi decayed along the true positions (what the cameras
+photographed), the closest any two drones came and the furthest any left P, over every tick.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from angle_coverage_ros.analysis.metrics import pair_distances, wall_distances
+from angle_coverage_ros.control.angle_aware import DroneController
+from angle_coverage_ros.core.importance import ImportanceGrid
+from angle_coverage_ros.core.parameters import MissionParameters
+from angle_coverage_ros.sim.emulator import DroneEmulator, EmulatorSettings
+
+EMULATOR_TICK = 0.01    # s, at most: the emulated drones' physics, clock and pose deliveries
+
+
+def emulator_tick(dt: float) -> tuple[float, int]:
+    """(tick, ticks per control step): the largest tick <= EMULATOR_TICK that divides dt."""
+    m = max(1, math.ceil(dt / EMULATOR_TICK - 1e-9))
+    return dt / m, m
+
+
+def pose_every(pose_period: float, tick: float) -> int:
+    """Ticks between two pose samples (at least one)."""
+    return max(1, round(pose_period / tick))
+
+
+@dataclass
+class FreeRunningRecord:
+    t: np.ndarray                 # k dt
+    J: np.ndarray                 # of psi along the true positions
+    J_seen: np.ndarray            # of the psi the controllers were given
+    positions: np.ndarray         # true, at k dt (steps + 1, n, 2)
+    tick_positions: np.ndarray    # true, at every tick
+    tick: float
+    fallbacks: int
+    zero_commands: int            # commands zeroed: the drone's own pose was stale
+    poses_sent: int
+    poses_dropped: int
+
+
+def fly_free_running(params: MissionParameters, emulator: EmulatorSettings,
+                     pose_period: float, input_timeout: float) -> FreeRunningRecord:
+    """Fly params' mission (compressed model) through the emulated drones."""
+    tick, m = emulator_tick(params.dt)
+    every = pose_every(pose_period, tick)
+    steps = int(round(params.duration / params.dt))
+    n = params.n
+    drones = DroneEmulator(params.initial_positions_array(), emulator)
+    seen = ImportanceGrid.from_parameters(params)[0]
+    truth, info = ImportanceGrid.from_parameters(params)
+    controller = DroneController.from_parameters(params)
+    latest: dict[int, tuple[np.ndarray, float]] = {}
+    u = np.zeros((n, 2))
+    J, J_seen = np.zeros(steps + 1), np.zeros(steps + 1)
+    positions = np.zeros((steps + 1, n, 2))
+    ticks = np.zeros((steps * m + 1, n, 2))
+    fallbacks = zeros = 0
+    last_decay: float | None = None
+    for j in range(steps * m + 1):
+        now = j * tick
+        if j:
+            drones.step(u, tick)
+        ticks[j] = drones.positions
+        if j % every == 0:
+            drones.sample(now)
+        for r in drones.due(now):
+            last = latest.get(r.drone)
+            if (last is None or r.stamp >= last[1]) and r.stamp - now <= input_timeout:
+                latest[r.drone] = (r.position, r.stamp)
+        if j % m:
+            continue
+        k = j // m
+        positions[k] = drones.positions
+        J[k] = truth.objective()
+        truth.decay(drones.positions, params.dt)
+        fresh = np.array([p for p, s in latest.values() if now - s <= input_timeout]).reshape(-1, 2)
+        if last_decay is not None and len(fresh):
+            seen.decay(fresh, now - last_decay)
+        last_decay = now
+        J_seen[k] = seen.objective()
+        own = [latest.get(i) for i in range(n)]
+        u = np.zeros((n, 2))
+        for i in range(n):
+            if own[i] is None or now - own[i][1] > input_timeout:
+                zeros += 1
+                continue
+            # a drone never heard of stands where this one is, as controller_node has it
+            belief = np.array([own[k][0] if own[k] is not None else own[i][0] for k in range(n)])
+            result, _ = controller.command(seen, belief, i)
+            fallbacks += result.fallback
+            u[i] = result.u
+    return FreeRunningRecord(np.arange(steps + 1) * params.dt, J, J_seen, positions, ticks, tick,
+                             fallbacks, zeros, drones.sent, drones.dropped)
+
+
+def safety_summary(tick_positions: np.ndarray, params: MissionParameters) -> dict:
+    """The closest two true drones came, and how far any was outside P (0: never), over every
+    row of (rows, n, 2)."""
+    closest = float(pair_distances(tick_positions).min())
+    outside = float(max(0.0, -wall_distances(tick_positions, params).min()))
+    return {"min_pair_distance": closest if math.isfinite(closest) else None,
+            "collision_distance": params.collision_distance,
+            "closer_than_collision_distance": bool(closest < params.collision_distance),
+            "max_outside_drone_field": outside}
