@@ -7,7 +7,7 @@ PY     := $(VENV)/bin/python
 OUT    ?= results/paper
 STAMP  := $(VENV)/.installed
 
-.PHONY: mission sim test bench bench-ros bench-exact compare effectiveness venv clean
+.PHONY: mission sim test bench bench-ros bench-exact bench-latency compare effectiveness venv clean
 
 venv: $(STAMP)
 
@@ -37,6 +37,11 @@ bench-ros: $(STAMP)
 
 bench-exact: $(STAMP)
 	$(PY) benchmarks/bench_exact.py
+
+# Late and noisy poses: closest true pair against latency and noise (offline sweep), then
+# config/realistic.yaml through the ROS graph: results/latency/. About ten minutes.
+bench-latency: $(STAMP)
+	$(PY) benchmarks/latency.py
 
 compare: $(STAMP)
 	$(PY) benchmarks/compare_controllers.py

@@ -8,6 +8,7 @@ experiments/effectiveness.py compute them).
 from __future__ import annotations
 
 import math
+import statistics
 from pathlib import Path
 
 import numpy as np
@@ -172,6 +173,53 @@ def fig_ensemble_J(path: Path, case: str, dt: float, curves: dict, t_bound: floa
     plt.close(fig)
 
 
+def fig_latency(path: Path, rows: list[dict]) -> None:
+    """The closest two true drones came against pose latency (noise fixed) and against noise
+    (latency fixed), per case, with the paper's barrier and the derived one; d_ca marked.
+    rows: experiments/latency.py's sweep."""
+    plt = _pyplot()
+    cases = list(dict.fromkeys(r["case"] for r in rows))
+    fig, axes = plt.subplots(len(cases), 2, figsize=(10, 3.4 * len(cases)), squeeze=False)
+    sweeps = [r for r in rows if r["barrier"] != "lock_step"]
+    noise0 = statistics.mode(r["noise"] for r in sweeps)
+    latency0 = statistics.mode(r["latency"] for r in sweeps)
+    for row, case in zip(axes, cases):
+        mine = [r for r in sweeps if r["case"] == case]
+        for ax, (key, fixed, other, unit) in zip(row, (("latency", noise0, "noise", "ms"),
+                                                      ("noise", latency0, "latency", "mm"))):
+            for label, style in (("paper", "o-"), ("derived", "s-")):
+                pts = sorted((r[key], r["min_pair_distance"]) for r in mine
+                             if r["barrier"] == label and r[other] == fixed)
+                if pts:
+                    x, y = zip(*pts)
+                    ax.plot(np.array(x) * 1e3, y, style, label=f"{label} barrier")
+            ax.axhline(mine[0]["collision_distance"], color="k", ls="--", lw=1, label="d_ca")
+            fixed_text = f"{fixed * 1e3:g} {'mm' if other == 'noise' else 'ms'}"
+            ax.set_xlabel(f"pose {key} [{unit}]")
+            ax.set_ylabel("closest true pair [m]")
+            ax.set_title(f"{case}: {other} {fixed_text}", fontsize=10)
+            ax.legend(fontsize=8)
+    fig.suptitle("Free-running, emulated drones (0.1 s lag, 50 Hz poses, 5 % lost): worst of "
+                 "the seeds", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def latency_markdown(rows: list[dict]) -> str:
+    """experiments/latency.py's sweep as a table."""
+    out = ["| case | barrier | latency [ms] | noise [mm] | barrier_gain | collision_margin [m] "
+           "| closest true pair [m] | furthest outside P [m] | mean J/J0 (median) | "
+           "QP fallbacks |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        out.append(f"| {r['case']} | {r['barrier']} | {r['latency'] * 1e3:g} | "
+                   f"{r['noise'] * 1e3:g} | {r['barrier_gain']:.3g} | "
+                   f"{r['collision_margin']:.3g} | {r['min_pair_distance']:.4f} | "
+                   f"{r['max_outside_drone_field']:.4f} | {r['J_mean_over_J0']:.3f} | "
+                   f"{r['fallbacks']} |")
+    return "\n".join(out) + "\n"
+
+
 def _at(rec, t: float) -> int | None:
     k = int(np.argmin(np.abs(rec.t - t)))
     return k if abs(rec.t[k] - t) < 1e-9 else None
@@ -211,6 +259,17 @@ def _bound_lines(rec, summary: dict, bound) -> list[str]:
     return out + [""]
 
 
+def _emulated_lines(summary: dict) -> list[str]:
+    e = summary["emulator"]
+    return [f"Free-running through emulated drones (lag {e['time_constant']:g} s; a pose every "
+            f"{e['pose_period']:g} s, {e['latency'] * 1e3:g} ms late, noise {e['noise'] * 1e3:g} "
+            f"mm, {e['drop']:.0%} lost): everything below is measured on their true positions. "
+            f"Closest true pair over every tick {summary['min_pair_distance']:.4f} m (d_ca "
+            f"{summary['collision_distance']:g} m), furthest outside P "
+            f"{summary['max_outside_drone_field']:.4f} m, mean J / J0 "
+            f"{summary['J_mean_over_J0']:.4f}.", ""]
+
+
 def report_text(rec, summary: dict, maps: dict | None = None, baselines: str | None = None,
                 bound=None, movie: bool = False) -> str:
     J0 = summary["J0"]
@@ -234,6 +293,7 @@ def report_text(rec, summary: dict, maps: dict | None = None, baselines: str | N
         + ("the exact model (phi on every cell)" if summary.get("model") == "exact"
            else f"compressed onto l = {summary['l']} squares") + f"; J0 = m A = {J0:.6g}.",
         "",
+        *(_emulated_lines(summary) if "emulator" in summary else []),
         *([f"![the mission: psi and the drones]({MOVIE})", ""] if movie else []),
         *(["![psi snapshots](fig2_psi.png)", ""] if rec.psi_snapshots else
           ["(No psi snapshots: an exact-model run through ROS 2 publishes no psi.)", ""]),
@@ -251,7 +311,9 @@ def report_text(rec, summary: dict, maps: dict | None = None, baselines: str | N
         "|---|---|",
         f"| Pearson correlation of \\|u1\\| and J_near | {'n/a' if corr is None else f'{corr:.4f}'} |",
         f"| minimum distance between two drones | {'n/a' if dist is None else f'{dist:.6f} m'} |",
-        f"| compute per step ({step_what}) | {step:.3f} ms (the paper: {PAPER_STEP_MS} ms) |",
+        f"| compute per step ({step_what}) | "
+        + ("n/a (free-running: each node on its own timer)" if step is None
+           else f"{step:.3f} ms (the paper: {PAPER_STEP_MS} ms)") + " |",
         "",
     ]
     if maps:

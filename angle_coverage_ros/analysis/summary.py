@@ -23,12 +23,15 @@ def build_summary(rec: MissionRecord, info: dict, params: MissionParameters, *,
         "m": info["m"], "l": info["l"], "A": info["A"], "J0": J0,
         "cells_outside": info["cells_outside"],
         "J_final": float(rec.J[-1]), "J_final_over_J0": float(rec.J[-1] / J0) if J0 else None,
+        # the whole run's worth, steadier than J at the end of a chaotic one
+        "J_mean_over_J0": float(np.mean(rec.J) / J0) if J0 else None,
         "duration": params.duration, "dt": params.dt, "n": params.n, "steps": len(rec.t) - 1,
         "min_pair_distance": finite_or_none(pair_distances(rec.positions).min()),
         "min_wall_distance": float(wall_distances(rec.positions, params).min()),
         "corr_u1_Jnear": pearson(np.linalg.norm(rec.commands[:, 0], axis=1), rec.J_near),
         # a ROS round whose wall time is unknown (its /clock never arrived) is NaN
-        "mean_step_ms": float(np.nanmean(steps) * 1e3),
+        "mean_step_ms": (float(np.nanmean(steps) * 1e3) if np.isfinite(steps).any()
+                         else None),
         "solver": params.solver, "collision_mode": params.collision_mode, "model": params.model,
         "controller": controller,
         "nominal": params.nominal if controller == "proposed" else None,

@@ -342,3 +342,28 @@ def _osqp(eps, xi, G, h, lo, hi, u_nom=(0.0, 0.0)):
 
 
 _SOLVE = {"quadprog": _quadprog, "daqp": _daqp, "cvxopt": _cvxopt, "osqp": _osqp}
+
+
+# -- late and noisy poses (docs/design.md section 4) ----------------------------------------
+NOISE_SIGMAS = 3.0      # a margin covers this many standard deviations of the pose noise
+
+
+def pose_age_steps(dt: float, age: float) -> int:
+    """l = ceil(age / dt): how many control steps old the poses a controller acts on may be."""
+    return max(0, math.ceil(age / dt - 1e-9))
+
+
+def delayed_barrier_gain(dt: float, age: float) -> float:
+    """The largest barrier_gain for which a pair closing as fast as its rows allow, on poses
+    l = ceil(age / dt) steps old, does not overshoot: x_{k+1} = x_k - a x_{k-l} (a = gain dt)
+    has solutions that stay positive iff a <= l^l / (l + 1)^(l + 1) (l = 0: the lock-step
+    condition gain dt <= 1)."""
+    l = pose_age_steps(dt, age)
+    return l ** l / (l + 1) ** (l + 1) / dt
+
+
+def noise_margins(noise: float) -> tuple[float, float]:
+    """(collision_margin, geofence_margin) for pose noise of standard deviation `noise` per
+    coordinate: NOISE_SIGMAS standard deviations of the relative position of two drones along
+    any line (sqrt 2 noise) and of one coordinate of one drone (noise)."""
+    return NOISE_SIGMAS * math.sqrt(2.0) * noise, NOISE_SIGMAS * noise

@@ -7,6 +7,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 
 from angle_coverage_ros.analysis.record import write_outputs
 from angle_coverage_ros.analysis.summary import build_summary
@@ -71,6 +72,11 @@ class MissionLauncher:
                  (MARKERS_TOPIC, MarkerArray), (TEAM_STATUS_TOPIC, DiagnosticArray),
                  (DIAGNOSTICS_TOPIC, DiagnosticArray)]
         first += [(cmd_topic(ros, i + 1), command_class(ros)) for i in range(p.n)]
+        if ros.timing == "free_running":      # the emulated drones' true positions
+            from geometry_msgs.msg import PoseArray
+
+            from angle_coverage_ros.ros.interface import TRUE_POSES_TOPIC
+            first.append((TRUE_POSES_TOPIC, PoseArray))
         poses = [(pose_topic(ros, i + 1), PoseStamped) for i in range(p.n)]
         return first, poses
 
@@ -149,7 +155,9 @@ class MissionLauncher:
                                                       drone_names, importance_topic, pose_topic)
         p, ros = self.params, self.ros
         if ros.timing == "free_running":
-            return self.clock_ns() >= round(p.duration * 1e9)
+            from angle_coverage_ros.ros.interface import TRUE_POSES_TOPIC
+            return (self.clock_ns() >= round(p.duration * 1e9)
+                    and self.count(TRUE_POSES_TOPIC) >= self.free_running_ticks())
         status = self.final_status()
         if status is None:
             return False
@@ -339,12 +347,52 @@ class MissionLauncher:
         self.say(f"[launch] interrupted at t = {steps * p.dt:g} s: wrote summary.json and "
                  f"timeseries.csv of the {steps + 1} rounds flown to {self.out}/", err=True)
 
+    def free_running_ticks(self) -> int:
+        from angle_coverage_ros.sim.free_running import emulator_tick
+        return int(round(self.params.duration / self.params.dt)) * emulator_tick(self.params.dt)[1] + 1
+
+    def write_free_running(self, total_wall: float, mission_wall: float | None) -> None:
+        """The emulated drones' truth (/true_poses, every tick) as a mission record: J of psi
+        along the true positions at t = k dt, the closest approach and any excursion out of
+        P over every tick; then summary.json, timeseries.csv and the figures, as lock-step."""
+        from geometry_msgs.msg import PoseArray
+        from rclpy.serialization import deserialize_message
+
+        from angle_coverage_ros.ros.interface import (TRUE_POSES_TOPIC, pose_topic,
+                                                      read_true_poses)
+        from angle_coverage_ros.sim.free_running import (emulator_tick, record_of_truth,
+                                                         safety_summary)
+        p, ros = self.params, self.ros
+        rows = sorted((read_true_poses(deserialize_message(data, PoseArray))
+                       for data, _ in self.raw.get(TRUE_POSES_TOPIC, [])), key=lambda r: r[1])
+        ticks = np.array([pos for pos, _ in rows])[:self.free_running_ticks()]
+        self.decoder.decode(self.raw, self._classes)
+        rec, _ = record_of_truth(p, ticks[::emulator_tick(p.dt)[1]], self.decoder.qp_fallbacks())
+        driver = {**safety_summary(ticks, p), "positions": "true (/true_poses)",
+                  "emulator": {k.split(".")[-1]: v for k, v in ros.to_dict().items()
+                               if k.startswith("ros.emulator.")},
+                  "poses_published": [self.count(pose_topic(ros, i + 1)) for i in range(p.n)],
+                  "restarts": sum(c.restarts for c in self.children),
+                  "nodes_lost": self.supervisor.lost, "driver": "ros2", "timing": ros.timing,
+                  "domain_id": self.domain_id, "wall_seconds": total_wall,
+                  "mission_wall_seconds": mission_wall}
+        if self.recorder is not None:
+            driver["recording"] = "mission.mcap"
+            driver["recorded_messages"] = dict(self.recorder.counts)
+        summary = build_summary(rec, self.info, p, driver=driver)
+        write_outputs(self.out, rec, summary)
+        mission_report(self.out, rec, summary, p, self.grid_view.grid, baselines=self.compare)
+        dist = summary["min_pair_distance"]
+        self.say(f"[launch] free-running, true positions: J({p.duration:g}) / J0 = "
+                 f"{summary['J_final_over_J0']:.4f}, mean J / J0 = "
+                 f"{summary['J_mean_over_J0']:.4f}, min pair distance "
+                 f"{'n/a (one drone)' if dist is None else f'{dist:.4f} m'}, furthest outside "
+                 f"P {summary['max_outside_drone_field']:.4f} m; wrote {self.out}/")
+
     def write_results(self, total_wall: float, mission_wall: float | None) -> None:
         p = self.params
         if self.ros.timing != "lock_step":
-            self.say("[launch] free-running run: no time series is written (rows would not "
-                     "fall on t = k dt)")
-            return
+            return self.write_free_running(total_wall, mission_wall)
         self.decoder.decode(self.raw, self._classes)
         rec = self.decoder.mission_record()
         rec.fallbacks = self.decoder.qp_fallbacks()     # from each controller's /diagnostics

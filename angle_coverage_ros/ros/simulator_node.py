@@ -82,6 +82,7 @@ class SimulatorNode(Node):
             self.pose_every = pose_every(ros.emulator_pose_period, tick)
             self.drones = DroneEmulator(p.initial_positions_array(), ros.emulator())
             self.ticks = 0
+            self.command_stamp = np.full(p.n, -1, dtype=np.int64)   # of the last command flown
             self.pub_truth = self.create_publisher(PoseArray, TRUE_POSES_TOPIC, STATE_QOS, **over)
             self.timer = self.create_timer(tick, self.on_free_timer)
         self.get_logger().info(f"{p.n} drones, dt = {p.dt:g} s, {p.duration:g} s, {ros.timing}")
@@ -161,10 +162,30 @@ class SimulatorNode(Node):
                       f"({flown[0]:.6g}, {flown[1]:.6g})", dropped=False)
             u = flown
         if self.ros.timing != "lock_step":
+            why = self.command_stamp_problem(i, stamp)
+            if why:
+                self.warn(self.cmd_topics[i], why)
+                return None
             self.rounds.commands[i] = u
             self.command_time[i] = time.monotonic()
             return None
         return self.announce(self.rounds.command(i, u, stamp))
+
+    def command_stamp_problem(self, i: int, stamp: int | None) -> str | None:
+        """Free-running, stamped commands: one older than the last flown (out of order), older
+        than ros.command_timeout (late) or further ahead than that (a clock in the future) is
+        not flown. Unstamped Twist carries no time to check."""
+        if stamp is None:
+            return None
+        now = self.ticks * self.tick_ns
+        limit = round(self.ros.command_timeout * 1e9)
+        if stamp < self.command_stamp[i]:
+            return f"stamp {stamp * 1e-9:.9f} s is older than the last command's"
+        if now - stamp > limit or stamp - now > limit:
+            return (f"stamp {stamp * 1e-9:.9f} s is more than ros.command_timeout = "
+                    f"{self.ros.command_timeout:g} s from the clock ({now * 1e-9:.3f} s)")
+        self.command_stamp[i] = stamp
+        return None
 
     def finish(self) -> list:
         r = self.rounds

@@ -89,3 +89,11 @@ class DroneEmulator:
         while self._queue and self._queue[0].due <= now:
             out.append(heapq.heappop(self._queue))
         return out
+
+
+def pose_age(s: EmulatorSettings, pose_period: float) -> float:
+    """How old, at most, the position a controller acts on is when no pose is lost: the
+    latency and jitter, up to one pose period since the last sample, and the lag (a drone
+    tracking with time constant tau is where a command of about tau ago would have put it).
+    Each pose lost in a row adds a pose period."""
+    return s.latency + s.jitter + pose_period + s.time_constant

@@ -21,13 +21,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from angle_coverage_ros.analysis.metrics import pair_distances, wall_distances
+from angle_coverage_ros.analysis.metrics import near_radius, pair_distances, wall_distances
+from angle_coverage_ros.analysis.record import MissionRecord, snapshot_steps
 from angle_coverage_ros.control.angle_aware import DroneController
 from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.parameters import MissionParameters
 from angle_coverage_ros.sim.emulator import DroneEmulator, EmulatorSettings
 
 EMULATOR_TICK = 0.01    # s, at most: the emulated drones' physics, clock and pose deliveries
+DISTANCE_TOLERANCE = 1e-9   # m: a pair held on the barrier sits at d_ca up to rounding
 
 
 def emulator_tick(dt: float) -> tuple[float, int]:
@@ -43,33 +45,52 @@ def pose_every(pose_period: float, tick: float) -> int:
 
 @dataclass
 class FreeRunningRecord:
-    t: np.ndarray                 # k dt
-    J: np.ndarray                 # of psi along the true positions
-    J_seen: np.ndarray            # of the psi the controllers were given
-    positions: np.ndarray         # true, at k dt (steps + 1, n, 2)
-    tick_positions: np.ndarray    # true, at every tick
-    tick: float
-    fallbacks: int
+    truth: MissionRecord          # rows t = k dt of the true positions, J of psi along them
+    J_seen: np.ndarray            # J of the psi the controllers were given, at k dt
+    tick_positions: np.ndarray    # true, at every tick (steps m + 1, n, 2)
     zero_commands: int            # commands zeroed: the drone's own pose was stale
     poses_sent: int
     poses_dropped: int
 
 
+def record_of_truth(params: MissionParameters, positions: np.ndarray,
+                    fallbacks: int = 0) -> tuple[MissionRecord, dict]:
+    """The offline simulator's record of a flight known by its true positions at t = k dt:
+    psi decayed along them as offline (held over each step), J and J_near of it, the flown
+    velocities (p(t + dt) - p(t)) / dt as commands; and the field's facts."""
+    importance, info = ImportanceGrid.from_parameters(params)
+    steps = len(positions) - 1
+    rec = MissionRecord(np.arange(steps + 1) * params.dt, np.zeros(steps + 1),
+                        np.zeros(steps + 1), np.array(positions, dtype=float),
+                        np.concatenate([np.diff(positions, axis=0) / params.dt,
+                                        np.zeros((1, params.n, 2))]),
+                        np.full(steps + 1, np.nan), fallbacks)
+    near = near_radius(params.sigma)
+    snaps = snapshot_steps(params.duration, params.dt)
+    for k in range(steps + 1):
+        rec.J[k] = importance.objective()
+        rec.J_near[k] = importance.objective_near(rec.positions[k, 0], near)
+        if k in snaps:
+            rec.psi_snapshots[float(rec.t[k])] = importance.per_square()
+        if k < steps:
+            importance.decay(rec.positions[k], params.dt)
+    return rec, info
+
+
 def fly_free_running(params: MissionParameters, emulator: EmulatorSettings,
-                     pose_period: float, input_timeout: float) -> FreeRunningRecord:
-    """Fly params' mission (compressed model) through the emulated drones."""
+                     pose_period: float, input_timeout: float) -> tuple[FreeRunningRecord, dict]:
+    """Fly params' mission (compressed model) through the emulated drones; the record and
+    the field's facts."""
     tick, m = emulator_tick(params.dt)
     every = pose_every(pose_period, tick)
     steps = int(round(params.duration / params.dt))
     n = params.n
     drones = DroneEmulator(params.initial_positions_array(), emulator)
     seen = ImportanceGrid.from_parameters(params)[0]
-    truth, info = ImportanceGrid.from_parameters(params)
     controller = DroneController.from_parameters(params)
     latest: dict[int, tuple[np.ndarray, float]] = {}
     u = np.zeros((n, 2))
-    J, J_seen = np.zeros(steps + 1), np.zeros(steps + 1)
-    positions = np.zeros((steps + 1, n, 2))
+    J_seen = np.zeros(steps + 1)
     ticks = np.zeros((steps * m + 1, n, 2))
     fallbacks = zeros = 0
     last_decay: float | None = None
@@ -86,15 +107,11 @@ def fly_free_running(params: MissionParameters, emulator: EmulatorSettings,
                 latest[r.drone] = (r.position, r.stamp)
         if j % m:
             continue
-        k = j // m
-        positions[k] = drones.positions
-        J[k] = truth.objective()
-        truth.decay(drones.positions, params.dt)
         fresh = np.array([p for p, s in latest.values() if now - s <= input_timeout]).reshape(-1, 2)
         if last_decay is not None and len(fresh):
             seen.decay(fresh, now - last_decay)
         last_decay = now
-        J_seen[k] = seen.objective()
+        J_seen[j // m] = seen.objective()
         own = [latest.get(i) for i in range(n)]
         u = np.zeros((n, 2))
         for i in range(n):
@@ -106,16 +123,18 @@ def fly_free_running(params: MissionParameters, emulator: EmulatorSettings,
             result, _ = controller.command(seen, belief, i)
             fallbacks += result.fallback
             u[i] = result.u
-    return FreeRunningRecord(np.arange(steps + 1) * params.dt, J, J_seen, positions, ticks, tick,
-                             fallbacks, zeros, drones.sent, drones.dropped)
+    truth, info = record_of_truth(params, ticks[::m], fallbacks)
+    return FreeRunningRecord(truth, J_seen, ticks, zeros, drones.sent, drones.dropped), info
 
 
 def safety_summary(tick_positions: np.ndarray, params: MissionParameters) -> dict:
-    """The closest two true drones came, and how far any was outside P (0: never), over every
-    row of (rows, n, 2)."""
+    """The closest two true drones came and how far any was outside P (0: never), over every
+    row of (rows, n, 2): every tick, so also between control steps."""
     closest = float(pair_distances(tick_positions).min())
     outside = float(max(0.0, -wall_distances(tick_positions, params).min()))
     return {"min_pair_distance": closest if math.isfinite(closest) else None,
             "collision_distance": params.collision_distance,
-            "closer_than_collision_distance": bool(closest < params.collision_distance),
+            "closer_than_collision_distance": bool(closest < params.collision_distance
+                                                   - DISTANCE_TOLERANCE),
             "max_outside_drone_field": outside}
+

@@ -778,3 +778,25 @@ def test_a_domain_that_already_has_a_mission_graph_is_refused(tmp_path):
     finally:
         other.send_signal(signal.SIGINT)
         other.communicate(timeout=30)
+
+
+def test_realistic_drones_free_running_keep_the_true_distance(tmp_path):
+    """config/realistic.yaml through the launcher (free-running, wall clock): the simulator
+    emulates late, noisy, lost poses; the results are measured on /true_poses: the closest
+    true pair stays at or above d_ca, no drone leaves P, the poses lost are the binomial 5 %
+    (each sampled every 20 ms for 5 s), and J of the true positions falls."""
+    out = tmp_path / "out"
+    proc = launch(out, "--config", str(default_config().parent / "realistic.yaml"),
+                  "--duration", "5", "--no-record", "--domain-id", "167")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "free-running, true positions" in proc.stdout
+    s = json.loads((out / "summary.json").read_text())
+    assert s["positions"] == "true (/true_poses)" and s["timing"] == "free_running"
+    assert not s["closer_than_collision_distance"] and s["min_pair_distance"] >= 0.5 - 1e-9
+    assert s["max_outside_drone_field"] == 0.0
+    sampled = 251
+    sd = (sampled * 0.05 * 0.95) ** 0.5
+    for published in s["poses_published"]:     # the last few may still be on their way
+        assert sampled * 0.95 - 5 * sd - 3 <= published <= sampled * 0.95 + 5 * sd
+    ts = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
+    assert len(ts) == 51 and np.all(np.diff(ts["J"]) <= 0) and ts["J"][-1] < ts["J"][0]

@@ -8,7 +8,8 @@ from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from std_msgs.msg import Float64, Float64MultiArray
 
 from angle_coverage_ros.core.parameters import ParameterError
-from angle_coverage_ros.ros.interface import META, importance_message, ns_to_time, read_importance
+from angle_coverage_ros.ros.interface import (META, importance_message, ns_to_time, read_importance,
+                                              time_to_ns)
 from angle_coverage_ros.ros.controller_node import ControllerNode
 from angle_coverage_ros.ros.importance_node import ImportanceNode
 from angle_coverage_ros.ros.settings import RosSettings
@@ -217,6 +218,51 @@ def test_free_running_simulator_holds_a_drone_whose_commands_stop(ctx, paper):
     finally:
         for n in [sim, *ctrls]:
             n.destroy_node()
+
+
+def test_free_running_simulator_publishes_late_poses_and_the_truth(ctx, paper):
+    """ros.emulator.latency 50 ms, a pose every 0.1 s: the truth and /clock every 10 ms tick,
+    each pose 5 ticks after it was taken, stamped when it was taken (plus the clock offset)."""
+    from geometry_msgs.msg import PoseArray
+    from rosgraph_msgs.msg import Clock
+    sim = make(SimulatorNode, ctx, "ros.timing:=free_running", "expected_readers:=0",
+               "ros.emulator.latency:=0.05", "ros.emulator.clock_offset:=0.25")
+    try:
+        sim.rounds.started = True          # no controllers here: every drone is held still
+        got = {}
+        for j in range(30):
+            out = sim.on_free_timer()
+            assert len(of_type(out, Clock)) == 1 and len(of_type(out, PoseArray)) == 1
+            poses = of_type(out, PoseStamped)
+            if poses:
+                got[j] = {time_to_ns(m.header.stamp) for m in poses}
+                assert len(poses) == paper.n
+        assert got == {5: {250_000_000}, 15: {350_000_000}, 25: {450_000_000}}
+        truth = of_type(out, PoseArray)[0]
+        np.testing.assert_array_equal([[q.position.x, q.position.y] for q in truth.poses],
+                                      paper.initial_positions_array())
+    finally:
+        sim.destroy_node()
+
+
+def test_free_running_simulator_flies_no_late_out_of_order_or_future_command(ctx, paper):
+    """twist_stamped, free-running: at t = 1 s a command stamped 0.95 s flies; then one stamped
+    0.9 s (out of order), one stamped 0.4 s (late) and one stamped 1.6 s (ahead of the clock)
+    are dropped: drone 1 keeps flying the first."""
+    from geometry_msgs.msg import TwistStamped
+    sim = make(SimulatorNode, ctx, "ros.timing:=free_running", "expected_readers:=0",
+               "ros.command_type:=twist_stamped")
+    try:
+        sim.rounds.started = True
+        sim.ticks = 100                       # t = 1 s
+        for stamp, vx in ((0.95, 0.3), (0.9, -0.5), (0.4, -0.5), (1.6, -0.5)):
+            cmd = TwistStamped()
+            cmd.header.stamp = ns_to_time(round(stamp * 1e9))
+            cmd.twist.linear.x = vx
+            sim.on_command(0, cmd)
+        np.testing.assert_array_equal(sim.rounds.commands[0], [0.3, 0.0])
+    finally:
+        sim.destroy_node()
 
 
 def test_twist_stamped_commands_carry_and_are_checked_by_time(ctx, paper, paper_importance):
