@@ -39,7 +39,7 @@ bench-exact: $(STAMP)
 	$(PY) benchmarks/bench_exact.py
 
 # Late and noisy poses: closest true pair against latency and noise (offline sweep), then
-# config/realistic.yaml through the ROS graph: results/latency/. About ten minutes.
+# config/realistic.yaml through the ROS graph: results/latency/. About twelve minutes.
 bench-latency: $(STAMP)
 	$(PY) benchmarks/latency.py
 

@@ -1,7 +1,7 @@
 """Late and noisy poses: what the collision guarantee needs, and the goal through the ROS graph.
 
     python benchmarks/latency.py [--seeds 3] [--ros-runs 3] [--out results/latency]
-    (or: make bench-latency; about ten minutes)
+    (or: make bench-latency; about twelve minutes)
 
 1. Offline sweep (experiments/latency.py): the paper's case and a crowded ten-drone case flown
    free-running through emulated drones (0.1 s velocity lag, 50 Hz poses, 5 % lost), pose
@@ -11,7 +11,8 @@
    realistic.yaml (50 ms latency, 5 mm noise, 5 % drops) over the 40 s mission, once per
    emulator seed: no true pair closer than d_ca, no drone outside P, and the mean of J/J0
    over the mission within 10 % of the lock-step run's (the offline simulator's, which equals
-   lock-step ROS bit for bit), measured on the median of the runs.
+   lock-step ROS bit for bit), measured on the median of the runs. Then one run with the
+   paper's barrier on the same drones, beside what the offline sweep found for it.
 
 Writes OUT/latency.md, OUT/latency.json and OUT/fig_latency.png.
 """
@@ -37,31 +38,42 @@ REPO = Path(__file__).resolve().parent.parent
 REALISTIC = REPO / "config" / "realistic.yaml"
 
 
+def ros_run(seed: int, folder: Path, paper_barrier: bool = False) -> dict:
+    """config/realistic.yaml (emulator seed `seed`; optionally with the paper's barrier)
+    through angle-coverage-launch; its summary.json."""
+    text, count = re.subn(r"(\n\s+seed: )0", rf"\g<1>{seed}", REALISTIC.read_text())
+    assert count == 1
+    if paper_barrier:
+        for key, value in (("barrier_gain", "5.0"), ("collision_margin", "0.0"),
+                           ("geofence_margin", "0.0")):
+            text, count = re.subn(rf"({key}: )[0-9.]+", rf"\g<1>{value}", text)
+            assert count == 1
+    cfg = Path(tempfile.mkdtemp()) / "realistic.yaml"
+    cfg.write_text(text)
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "angle_coverage_ros.launcher", "--config",
+                           str(cfg), "--out", str(folder), "--no-record", "--quiet"],
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise SystemExit(f"the ROS run with seed {seed} failed (exit {proc.returncode}):\n"
+                         + proc.stderr[-2000:])
+    s = json.loads((folder / "summary.json").read_text())
+    print(f"  ROS seed {seed}{', paper barrier' if paper_barrier else ''}: closest true pair "
+          f"{s['min_pair_distance']:.4f} m, furthest outside P "
+          f"{s['max_outside_drone_field']:.4f} m, mean J/J0 {s['J_mean_over_J0']:.4f}, "
+          f"J(40)/J0 {s['J_final_over_J0']:.4f}, {s['qp_fallbacks']} fallbacks "
+          f"({time.perf_counter() - t0:.0f} s)", flush=True)
+    return s
+
+
 def ros_goal(runs: int, out: Path) -> dict:
-    """config/realistic.yaml through angle-coverage-launch, once per emulator seed."""
+    """config/realistic.yaml through angle-coverage-launch, once per emulator seed; then once
+    with the paper's barrier on the same drones, to set beside the offline sweep."""
     paper = load_parameters(default_config())
     rec, info = run_mission(paper)
     lock_step = float(rec.J.mean() / info["J0"])
-    results = []
-    for seed in range(runs):
-        cfg = Path(tempfile.mkdtemp()) / "realistic.yaml"
-        text, count = re.subn(r"(\n\s+seed: )0", rf"\g<1>{seed}", REALISTIC.read_text())
-        assert count == 1
-        cfg.write_text(text)
-        folder = out / f"ros_seed{seed}"
-        t0 = time.perf_counter()
-        proc = subprocess.run([sys.executable, "-m", "angle_coverage_ros.launcher", "--config",
-                               str(cfg), "--out", str(folder), "--no-record", "--quiet"],
-                              capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise SystemExit(f"the ROS run with seed {seed} failed (exit {proc.returncode}):\n"
-                             + proc.stderr[-2000:])
-        s = json.loads((folder / "summary.json").read_text())
-        results.append(s)
-        print(f"  ROS seed {seed}: closest true pair {s['min_pair_distance']:.4f} m, furthest "
-              f"outside P {s['max_outside_drone_field']:.4f} m, mean J/J0 "
-              f"{s['J_mean_over_J0']:.4f}, J(40)/J0 {s['J_final_over_J0']:.4f}, "
-              f"{s['qp_fallbacks']} fallbacks ({time.perf_counter() - t0:.0f} s)", flush=True)
+    results = [ros_run(seed, out / f"ros_seed{seed}") for seed in range(runs)]
+    bare = ros_run(0, out / "ros_seed0_paper_barrier", paper_barrier=True)
     p = load_parameters(REALISTIC)
     closest = min(s["min_pair_distance"] for s in results)
     outside = max(s["max_outside_drone_field"] for s in results)
@@ -74,6 +86,9 @@ def ros_goal(runs: int, out: Path) -> dict:
             "per_run": [{k: s[k] for k in ("min_pair_distance", "max_outside_drone_field",
                                            "J_mean_over_J0", "J_final_over_J0", "qp_fallbacks")}
                         for s in results],
+            "paper_barrier_run": {k: bare[k] for k in ("min_pair_distance",
+                                                       "max_outside_drone_field",
+                                                       "J_mean_over_J0", "qp_fallbacks")},
             "goal_met": bool(not any(s["closer_than_collision_distance"] for s in results)
                              and outside == 0.0
                              and abs(ratio - 1.0) <= 0.10)}
