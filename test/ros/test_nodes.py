@@ -612,3 +612,30 @@ def test_a_pose_from_the_future_is_dropped_and_never_freezes_a_drone(ctx, paper)
     finally:
         c.destroy_node()
         imp.destroy_node()
+
+
+def test_repeated_and_reordered_poses_change_no_command(ctx, paper, paper_importance):
+    """Free-running: every pose delivered twice, then an older pose of drone 2 that puts it
+    next to drone 1 (arriving late, out of order): the command is the one the poses gave
+    once; the late pose is dropped, naming the topic."""
+    from angle_coverage_ros.ros.interface import pose_message
+    c = make(ControllerNode, ctx, "drone_id:=1", "ros.timing:=free_running",
+             "expected_readers:=0")
+    try:
+        now = c.get_clock().now().nanoseconds
+        c.on_importance(importance_message(paper_importance.psi, paper_importance.grid, now))
+        start = paper.initial_positions_array()
+        for k in range(paper.n):
+            c.on_pose(k, pose_message(start[k], paper.altitude, now))
+        once = c.on_timer()
+        for k in range(paper.n):
+            c.on_pose(k, pose_message(start[k], paper.altitude, now))
+        late = pose_message(start[0] + [0.0, 0.45], paper.altitude, now - 10**6)
+        c.on_pose(1, late)
+        np.testing.assert_array_equal(c.poses[1][0], start[1])
+        assert c.warn.dropped == 1 and (c.pose_topics[1], "stamp") in c.warn._last
+        again = c.on_timer()
+        assert (again.linear.x, again.linear.y) == (once.linear.x, once.linear.y)
+        assert (once.linear.x, once.linear.y) != (0.0, 0.0)
+    finally:
+        c.destroy_node()
