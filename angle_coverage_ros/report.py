@@ -233,6 +233,17 @@ def _fidelity_lines(rec, summary: dict) -> list[str]:
     what = ("the compressed psi against the exact phi of all m cells along the same "
             "trajectory" if model == "compressed" else "the exact model against a second, "
             "independent exact pass along its trajectory (0 up to rounding)")
+    if summary.get("evaluation") == "sampled":
+        return [f"![compression error]({FIG_EXACT})", "",
+                f"C and J_phi estimated from {summary['evaluation_sample_size']} cells drawn "
+                f"uniformly (seed {summary['evaluation_seed']}) of the m = {summary['m']} "
+                "(the sampled evaluation): J_phi("
+                f"{rec.t[-1]:g} s) = {summary['J_phi_final']:.6g} +- "
+                f"{summary['J_phi_final_half_width']:.2g} ({summary['J_phi_final'] / J0:.4f} "
+                f"J0), C = {summary['C_final']:.4f} +- {summary['C_final_half_width']:.4f} "
+                "(95 %); max |J - J_phi| = "
+                f"{summary['max_abs_J_error'] / J0:.2e} J0 (J_phi's own 95 % half-width: "
+                f"{summary['J_phi_final_half_width'] / J0:.2e} J0).", ""]
     return [f"![compression error]({FIG_EXACT})", "",
             f"Fidelity ({what}): J_phi({rec.t[-1]:g} s) = {summary['J_phi_final']:.6g} "
             f"({summary['J_phi_final'] / J0:.4f} J0), max |J - J_phi| = "

@@ -55,16 +55,3 @@ def coverage_summary(t: np.ndarray, C: np.ndarray) -> dict:
         idx = np.flatnonzero(C >= level)
         return float(t[idx[0]]) if len(idx) else None
     return {"C_final": float(C[-1]), "t_C_0.9": first(0.9), "t_C_0.95": first(0.95)}
-
-
-def trajectory_summary(params: MissionParameters, rec, J0: float) -> dict:
-    """C(t) and J_phi(t) along rec.positions (kept as rec.J_phi) and what they say: C_final,
-    t_C_0.9, t_C_0.95, J_phi_final and max_abs_J_error = max |J(t) - J_phi(t)|, J being the
-    record's own (psi's, for the compressed model), also over J0."""
-    J_phi, C = exact_along(params, rec.positions)
-    rec.J_phi = J_phi
-    err = np.abs(np.asarray(rec.J) - J_phi)
-    worst = float(np.nanmax(err)) if np.isfinite(err).any() else None
-    return {**coverage_summary(rec.t, C), "J_phi_final": float(J_phi[-1]),
-            "max_abs_J_error": worst,
-            "max_abs_J_error_over_J0": worst / J0 if worst is not None and J0 else None}

@@ -5,16 +5,17 @@ import numpy as np
 
 from angle_coverage_ros.analysis.metrics import (distance_flown, finite_or_none, pair_distances,
                                                  pearson, time_to_fraction, wall_distances)
-from angle_coverage_ros.analysis.photographed import trajectory_summary
+from angle_coverage_ros.analysis.evaluation import trajectory_summary
 from angle_coverage_ros.analysis.record import MissionRecord
 from angle_coverage_ros.core.parameters import MissionParameters
 
 
 def build_summary(rec: MissionRecord, info: dict, params: MissionParameters, *,
-                  exact_pass: bool = True, driver: dict | None = None) -> dict:
+                  evaluation: str | None = "auto", driver: dict | None = None) -> dict:
     """The facts of one flown mission. info: the importance model's facts (m, l, A, J0,
-    cells_outside, controller, seed, losses); exact_pass: also C(t) and J_phi(t) from the
-    exact phi of every cell along rec.positions (kept as rec.J_phi); driver: what only the
+    cells_outside, controller, seed, losses); evaluation: also C(t) and J_phi(t) along
+    rec.positions (kept as rec.J_phi), from every cell or a sample (analysis/evaluation.py:
+    auto, exact, sampled; None: neither); driver: what only the
     driver knows (the ROS graph: restarts, held rounds, wall time), added last."""
     J0 = info["J0"]
     steps = rec.step_seconds[:-1] if len(rec.step_seconds) > 1 else rec.step_seconds
@@ -44,7 +45,7 @@ def build_summary(rec: MissionRecord, info: dict, params: MissionParameters, *,
         "losses": info.get("losses", []),
         "restarts": 0,
     }
-    if exact_pass:
-        out.update(trajectory_summary(params, rec, J0))
+    if evaluation is not None:
+        out.update(trajectory_summary(params, rec, J0, evaluation))
     out.update(driver or {})
     return out

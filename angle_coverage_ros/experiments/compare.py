@@ -6,7 +6,7 @@ import numpy as np
 
 from angle_coverage_ros.analysis.angle_maps import angle_maps
 from angle_coverage_ros.analysis.metrics import distance_flown, pair_distances, time_to_fraction
-from angle_coverage_ros.analysis.photographed import trajectory_summary
+from angle_coverage_ros.analysis.evaluation import trajectory_summary
 from angle_coverage_ros.analysis.sampled import exposure_bound
 from angle_coverage_ros.analysis.frames import psi_frames
 from angle_coverage_ros.core.parameters import SPECS, MissionParameters, load_parameters

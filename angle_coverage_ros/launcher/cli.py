@@ -17,6 +17,7 @@ import os
 import sys
 from pathlib import Path
 
+from angle_coverage_ros.analysis.evaluation import EVALUATIONS
 from angle_coverage_ros.analysis.record import OutputFolderError, claim_output_folder
 from angle_coverage_ros.core.parameters import MODELS, ParameterError, check_memory, load_parameters
 from angle_coverage_ros.launcher.domain import free_domain, mission_nodes_on
@@ -45,6 +46,10 @@ def main(argv: list[str] | None = None) -> int:
                     help="wall seconds before the run is given up (default %(default)s)")
     ap.add_argument("--compare", action="store_true",
                     help="also fly every baseline offline and add the comparison to report.md")
+    ap.add_argument("--evaluation", choices=EVALUATIONS, default="auto",
+                    help="C(t) and J_phi(t) after the mission: from every cell (exact), from a seeded sample of "
+                         "cells with a 95 %% interval (sampled), or auto: exact while that is cheap "
+                         "(default %(default)s)")
     ap.add_argument("--on-node-death", choices=NODE_DEATH_POLICIES, default="stop",
                     help="a node that dies: stop the run with exit 1 (default); restart it (not "
                          "the simulator; the importance node resumes from its checkpoint); or "
@@ -126,7 +131,8 @@ def main(argv: list[str] | None = None) -> int:
             return 2
     launcher = MissionLauncher(params, ros, args.config.resolve(), args.out, overrides, domain,
                                record=not args.no_record, timeout=args.timeout, quiet=args.quiet,
-                               compare=args.compare, on_node_death=args.on_node_death,
+                               compare=args.compare, evaluation=args.evaluation,
+                               on_node_death=args.on_node_death,
                                max_restarts=args.max_restarts, live_port=args.foxglove)
     return launcher.run()
 

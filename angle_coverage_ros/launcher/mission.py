@@ -28,7 +28,8 @@ class MissionLauncher:
 
     def __init__(self, params: MissionParameters, ros: RosSettings, config: Path, out: Path,
                  overrides: list[str], domain_id: int, record: bool = True, timeout: float = 600.0,
-                 quiet: bool = False, compare: bool = False, on_node_death: str = "stop", max_restarts: int = 3,
+                 quiet: bool = False, compare: bool = False, evaluation: str = "auto",
+                 on_node_death: str = "stop", max_restarts: int = 3,
                  live_port: int | None = None):
         self.params, self.ros, self.config, self.out = params, ros, config, out
         overrides, self.domain_id = list(overrides), domain_id
@@ -39,7 +40,7 @@ class MissionLauncher:
                                      max_restarts, self.say, self.clock_ns)
         self.children = self.supervisor.children
         self.recording_enabled, self.timeout, self.quiet = record, timeout, quiet
-        self.compare = compare
+        self.compare, self.evaluation = compare, evaluation
         self.recorder = None
         self.live_port, self.live = live_port, None
         self.raw: dict[str, list[tuple[bytes, float]]] = {}
@@ -342,7 +343,7 @@ class MissionLauncher:
                   "planned_duration": self.params.duration, "driver": "ros2",
                   "timing": self.ros.timing, "domain_id": self.domain_id,
                   "wall_seconds": total_wall}
-        write_outputs(self.out, rec, build_summary(rec, self.info, p, exact_pass=False,
+        write_outputs(self.out, rec, build_summary(rec, self.info, p, evaluation=None,
                                                    driver=driver))
         self.say(f"[launch] interrupted at t = {steps * p.dt:g} s: wrote summary.json and "
                  f"timeseries.csv of the {steps + 1} rounds flown to {self.out}/", err=True)
@@ -379,7 +380,7 @@ class MissionLauncher:
         if self.recorder is not None:
             driver["recording"] = "mission.mcap"
             driver["recorded_messages"] = dict(self.recorder.counts)
-        summary = build_summary(rec, self.info, p, driver=driver)
+        summary = build_summary(rec, self.info, p, evaluation=self.evaluation, driver=driver)
         write_outputs(self.out, rec, summary)
         mission_report(self.out, rec, summary, p, self.grid_view.grid, baselines=self.compare)
         dist = summary["min_pair_distance"]
@@ -396,8 +397,13 @@ class MissionLauncher:
         self.decoder.decode(self.raw, self._classes)
         rec = self.decoder.mission_record()
         rec.fallbacks = self.decoder.qp_fallbacks()     # from each controller's /diagnostics
-        self.say(f"[launch] the exact phi of all {self.info['m']} cells along the flown trajectory "
-                 "(C(t), J_phi(t))")
+        from angle_coverage_ros.analysis.evaluation import SAMPLE_SIZE, evaluation_for
+        if evaluation_for(p, len(rec.positions), self.evaluation) == "exact":
+            self.say(f"[launch] the exact phi of all {self.info['m']} cells along the flown "
+                     "trajectory (C(t), J_phi(t))")
+        else:
+            self.say(f"[launch] C(t), J_phi(t) along the flown trajectory from {SAMPLE_SIZE} of "
+                     f"the {self.info['m']} cells (95 % intervals in summary.json)")
         driver = {"restarts": sum(c.restarts for c in self.children),
                   "restarts_by_node": {c.name: c.restarts for c in self.children if c.restarts},
                   "held_steps": self.held_steps(), "nodes_lost": self.supervisor.lost,
@@ -408,7 +414,7 @@ class MissionLauncher:
         if self.recorder is not None:
             driver["recording"] = "mission.mcap"
             driver["recorded_messages"] = dict(self.recorder.counts)
-        summary = build_summary(rec, self.info, p, driver=driver)
+        summary = build_summary(rec, self.info, p, evaluation=self.evaluation, driver=driver)
         write_outputs(self.out, rec, summary)
         if self.compare:
             self.say("[launch] flying every baseline offline for report.md (about a minute)")

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from angle_coverage_ros.analysis.record import OutputFolderError, claim_output_folder, write_outputs
+from angle_coverage_ros.analysis.evaluation import EVALUATIONS
 from angle_coverage_ros.analysis.summary import build_summary
 from angle_coverage_ros.core.field import SquareGrid
 from angle_coverage_ros.core.parameters import (MODELS, SOLVERS, ParameterError, check_memory,
@@ -31,6 +32,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="seed of the random controller")
     ap.add_argument("--compare", action="store_true",
                     help="also fly every baseline and add the comparison table to report.md")
+    ap.add_argument("--evaluation", choices=EVALUATIONS, default="auto",
+                    help="C(t) and J_phi(t) after the mission: from every cell (exact), from a seeded sample of "
+                         "cells with a 95 %% interval (sampled), or auto: exact while that is cheap "
+                         "(default %(default)s)")
     ap.add_argument("--lose-drone", action="append", default=[], metavar="I@T",
                     help="drone I (1..n) stops at mission time T [s] and stays where it is "
                          "(repeatable); the angle-aware controllers drop it from the partition")
@@ -60,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     progress = None if args.quiet else ProgressLine("sim")
     rec, info = run_mission(params, progress=progress, controller=args.controller, seed=args.seed,
                             losses=losses)
-    summary = build_summary(rec, info, params)
+    summary = build_summary(rec, info, params, evaluation=args.evaluation)
     write_outputs(args.out, rec, summary)
     mission_report(args.out, rec, summary, params, SquareGrid.from_parameters(params),
                    angle_unaware=args.controller == "proposed",

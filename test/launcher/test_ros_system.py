@@ -465,7 +465,8 @@ def launch_and_kill(out: Path, domain: int, config: Path, duration: float, polic
     import time
     proc = subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.launcher", "--out", str(out),
                              "--duration", str(duration), "--domain-id", str(domain), "--config",
-                             str(config), "--on-node-death", policy, "--no-record", "--timeout", "180"],
+                             str(config), "--on-node-death", policy, "--no-record", "--timeout", "180",
+                             "--evaluation", "sampled"],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     plan, lines = list(plan), []
     # after the launcher's own timeouts, which say why: 180 s for the nodes to come up, 180 s

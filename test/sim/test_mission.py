@@ -17,7 +17,7 @@ from support import assert_report
 @pytest.fixture(scope="module")
 def paper_run(paper):
     rec, info = run_mission(paper, duration=40.0)
-    return rec, info, build_summary(rec, info, paper, exact_pass=False)
+    return rec, info, build_summary(rec, info, paper, evaluation=None)
 
 
 def test_objective_never_rises_and_falls_far(paper_run):
@@ -193,7 +193,7 @@ def hand_built_flight():
 def test_summary_of_a_hand_built_flight():
     rec, info = hand_built_flight()
     p = MissionParameters()
-    s = build_summary(rec, info, p.replace(duration=3.2, dt=0.1, solver="daqp"), exact_pass=False)
+    s = build_summary(rec, info, p.replace(duration=3.2, dt=0.1, solver="daqp"), evaluation=None)
     # J = J0 exp(-t): first grid time with exp(-t) <= 0.1 (t >= ln 10 = 2.303) and <= 0.05
     # (t >= ln 20 = 2.996)
     assert s["t_J_0.1"] == pytest.approx(2.4) and s["t_J_0.05"] == pytest.approx(3.0)
@@ -210,7 +210,7 @@ def test_summary_of_a_hand_built_flight():
 def test_angle_coverage_and_compression_error_of_the_paper_mission(paper_run, paper):
     """Along the paper's trajectory: C rises to most cells, and the compressed J_psi stays
     within 1 % of J0 of the exact J_phi at every step (the fidelity goal)."""
-    from angle_coverage_ros.analysis.photographed import trajectory_summary
+    from angle_coverage_ros.analysis.evaluation import trajectory_summary
     rec, info, _ = paper_run
     s = trajectory_summary(paper, rec, info["J0"])
     J_phi = rec.J_phi
@@ -230,7 +230,7 @@ def test_angle_coverage_and_compression_error_of_the_paper_mission(paper_run, pa
 def test_the_exact_model_flies_the_mission(paper):
     """coverage.model: exact, offline, for 3 s: J falls, the independent exact pass along the
     trajectory agrees with it to rounding, nothing collides."""
-    from angle_coverage_ros.analysis.photographed import trajectory_summary
+    from angle_coverage_ros.analysis.evaluation import trajectory_summary
     p = paper.replace(model="exact", duration=3.0)
     rec, info = run_mission(p)
     assert info["m"] == 15_000_000 and rec.J[0] == pytest.approx(6.57974, rel=1e-5)
@@ -241,7 +241,7 @@ def test_the_exact_model_flies_the_mission(paper):
     # the two controllers start alike (same gradients to the compression's accuracy)
     np.testing.assert_allclose(rec.positions[:5], compressed.positions[:5], atol=2e-3)
     assert pair_distances(rec.positions).min() >= p.collision_distance - 1e-3
-    assert build_summary(rec, info, p, exact_pass=False)["model"] == "exact"
+    assert build_summary(rec, info, p, evaluation=None)["model"] == "exact"
 
 
 def test_comparison_table_has_every_controller(paper):
@@ -296,5 +296,5 @@ def test_wall_distance_is_signed_and_to_the_nearest_wall():
     # one lone drone: no pair, and the summary says so
     rec, info = hand_built_flight()
     rec.positions, rec.commands = rec.positions[:, :1], rec.commands[:, :1]
-    s = build_summary(rec, info, p.replace(initial_positions=(0.0, 0.0), duration=3.2, dt=0.1, solver="daqp"), exact_pass=False)
+    s = build_summary(rec, info, p.replace(initial_positions=(0.0, 0.0), duration=3.2, dt=0.1, solver="daqp"), evaluation=None)
     assert s["min_pair_distance"] is None and s["min_wall_distance"] == pytest.approx(0.3)
