@@ -104,6 +104,27 @@ class ImportanceGrid:
             self.decay(positions, dt)
         return sums
 
+    def covering_sums(self, positions: np.ndarray, covering: np.ndarray | None, dt: float) -> np.ndarray:
+        """What each drone's controller needs, (n, 4): drone i's partition_sums over its cell
+        of the partition among the covering drones and i itself (DroneController.command's
+        partition), the drones without a finite position taking no part (their row 0); then
+        psi decays over dt with every drone. The importance node sends these instead of psi
+        (ros.controller_input sums)."""
+        positions = np.asarray(positions, dtype=float).reshape(-1, 2)
+        n = len(positions)
+        known = np.isfinite(positions).all(axis=1)
+        covering = np.ones(n, dtype=bool) if covering is None else np.asarray(covering, dtype=bool)
+        if covering.all() and known.all():
+            return self.team_sums(positions, dt)
+        sums = np.zeros((n, 4))
+        for i in np.flatnonzero(known):
+            keep = covering & known
+            keep[i] = True
+            sums[i] = self.partition_sums(positions[keep], int(np.count_nonzero(keep[:i])))
+        if dt > 0:
+            self.decay(positions, dt)
+        return sums
+
     def per_square(self) -> np.ndarray:
         """psi on the squares of P (a copy)."""
         return self.psi.copy()

@@ -68,7 +68,7 @@ class MissionLauncher:
                                                       cmd_topic, command_class, importance_topic,
                                                       pose_topic)
         p, ros = self.params, self.ros
-        first = [(CLOCK_TOPIC, Clock), (importance_topic(p), Float64MultiArray),
+        first = [(CLOCK_TOPIC, Clock), (importance_topic(p, ros), Float64MultiArray),
                  (OBJECTIVE_TOPIC, Float64), (MAP_TOPIC, OccupancyGrid),
                  (MARKERS_TOPIC, MarkerArray), (TEAM_STATUS_TOPIC, DiagnosticArray),
                  (DIAGNOSTICS_TOPIC, DiagnosticArray)]
@@ -178,7 +178,7 @@ class MissionLauncher:
             if self.count(cmd_topic(ros, i + 1)) < accepted:
                 return False
         last = {max(rounds)}
-        if not (rounds <= self.stamps(importance_topic(p))
+        if not (rounds <= self.stamps(importance_topic(p, ros))
                 and last <= self.stamps(MAP_TOPIC) and last <= self.stamps(MARKERS_TOPIC)):
             # a restarted importance node publishes the last round too, but a round the killed
             # one had sent may be lost
@@ -361,14 +361,14 @@ class MissionLauncher:
 
         from angle_coverage_ros.ros.interface import (TRUE_POSES_TOPIC, pose_topic,
                                                       read_true_poses)
-        from angle_coverage_ros.sim.free_running import (emulator_tick, record_of_truth,
+        from angle_coverage_ros.sim.free_running import (emulator_tick, record_along,
                                                          safety_summary)
         p, ros = self.params, self.ros
         rows = sorted((read_true_poses(deserialize_message(data, PoseArray))
                        for data, _ in self.raw.get(TRUE_POSES_TOPIC, [])), key=lambda r: r[1])
         ticks = np.array([pos for pos, _ in rows])[:self.free_running_ticks()]
         self.decoder.decode(self.raw, self._classes)
-        rec, _ = record_of_truth(p, ticks[::emulator_tick(p.dt)[1]], self.decoder.qp_fallbacks())
+        rec, _ = record_along(p, ticks[::emulator_tick(p.dt)[1]], self.decoder.qp_fallbacks())
         driver = {**safety_summary(ticks, p), "positions": "true (/true_poses)",
                   "emulator": {k.split(".")[-1]: v for k, v in ros.to_dict().items()
                                if k.startswith("ros.emulator.")},
@@ -397,6 +397,11 @@ class MissionLauncher:
         self.decoder.decode(self.raw, self._classes)
         rec = self.decoder.mission_record()
         rec.fallbacks = self.decoder.qp_fallbacks()     # from each controller's /diagnostics
+        if not rec.psi_snapshots and p.model == "compressed":
+            # ros.controller_input sums: psi never travelled; decayed along the flown
+            # positions as the importance node did, for the figures
+            from angle_coverage_ros.sim.free_running import record_along
+            rec.psi_snapshots = record_along(p, rec.positions)[0].psi_snapshots
         from angle_coverage_ros.analysis.evaluation import SAMPLE_SIZE, evaluation_for
         if evaluation_for(p, len(rec.positions), self.evaluation) == "exact":
             self.say(f"[launch] the exact phi of all {self.info['m']} cells along the flown "

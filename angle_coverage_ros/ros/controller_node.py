@@ -47,7 +47,7 @@ class ControllerNode(Node):
                                  "(team.initial_positions holds n drones)")
         self.i = drone_id - 1
         self.controller = DroneController.from_parameters(p)
-        self.input = controller_input(p, self.i)    # psi, or (exact) this drone's sums
+        self.input = controller_input(p, ros, self.i)    # psi, or this drone's sums
         finish_declaring(self, live=LIVE_KEYS)
         self.live = LiveParameters(self, p, self.fly_with)
         self.input_timeout_ns = round(ros.input_timeout * 1e9)
@@ -69,7 +69,7 @@ class ControllerNode(Node):
         self.pub_health.publish(controller_health_message(self.health_name, 0, "", 0))
         self.create_subscription(DiagnosticArray, TEAM_STATUS_TOPIC, self.on_team_status,
                                  STATE_QOS, **over)
-        self.input_topic = importance_topic(p)
+        self.input_topic = importance_topic(p, ros)
         self.create_subscription(Float64MultiArray, self.input_topic, self.on_importance,
                                  IMPORTANCE_QOS, **over)
         names = {k: ("pose" if k == self.i else pose_topic(ros, k + 1)) for k in range(p.n)}

@@ -5,7 +5,9 @@ one place where the two models travel differently.
   it (PsiFeed, PsiInput);
 - exact: phi of every cell (120 MB for the paper's case) never leaves the importance node; it
   sends every drone its four sums of (5) over its cell (a few hundred bytes), computed together
-  with the decay over dt in one pass, so that phi then belongs to t + dt (SumsFeed, SumsInput).
+  with the decay over dt in one pass, so that phi then belongs to t + dt (SumsFeed, SumsInput);
+- compressed with ros.controller_input sums: the same for psi (GridSumsFeed, SumsInput), so
+  the bytes per round grow with the drones, not with the field.
 
 A feed holds the importance node's clock (t_ns: the time its importance belongs to) and turns
 one round's poses into the messages of that round; an input is the controller's side.
@@ -23,7 +25,8 @@ from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.kernels import warm_up
 from angle_coverage_ros.core.parameters import MissionParameters
 from angle_coverage_ros.ros.interface import (coverage_sums_message, importance_message,
-                                              read_coverage_sums, read_importance, sums_width)
+                                              read_coverage_sums, read_importance, sends_sums,
+                                              sums_width)
 
 
 class PsiFeed:
@@ -100,7 +103,7 @@ class SumsFeed:
 
     def __init__(self, params: MissionParameters, importance: ExactImportance, lock_step: bool):
         self.params, self.importance, self.lock_step = params, importance, lock_step
-        warm_up(exact=True)
+        warm_up(exact=isinstance(importance, ExactImportance))
         self.dt_ns = round(params.dt * 1e9)
         self.nominal = NominalInput.from_parameters(params)   # each drone's moments go out too
         self.t_ns: int | None = None          # the time phi belongs to: the last round + dt
@@ -165,10 +168,41 @@ class SumsFeed:
         return self.importance.target_map(), cell, f.xs[0] - cell / 2, f.ys[0] - cell / 2
 
 
-def importance_feed(params: MissionParameters, importance, lock_step: bool):
-    """The feed of coverage.model for the importance node's model (core/model.py)."""
+class GridSumsFeed(SumsFeed):
+    """Compressed model, ros.controller_input sums: SumsFeed over psi. The sums are the same
+    numbers each controller would compute from psi (ImportanceGrid.covering_sums), so
+    lock-step still equals the offline simulator bit for bit; psi never travels."""
+
+    background_checkpoints = False      # psi is small: written in the node's own thread
+
+    def describe(self, info: dict) -> str:
+        g = self.importance.grid
+        return (f"psi over {g.nx} x {g.ny} squares from m = {info['m']} cells; each drone "
+                "gets its sums")
+
+    @property
+    def state_shape(self) -> tuple[int, ...]:
+        return self.importance.grid.shape
+
+    def state(self) -> np.ndarray:
+        return self.importance.psi
+
+    def restore(self, state: np.ndarray, t_ns: int) -> None:
+        self.importance.psi = state
+        self.t_ns = t_ns
+        self.served_ns = t_ns - 1
+
+    def view(self) -> tuple[np.ndarray, float, float, float]:
+        g = self.importance.grid
+        return self.importance.psi, g.cell, g.x0, g.y0
+
+
+def importance_feed(params: MissionParameters, ros, importance, lock_step: bool):
+    """What the importance node sends (ros/interface.py sends_sums) for its model."""
     if params.model == "exact":
         return SumsFeed(params, importance, lock_step)
+    if sends_sums(params, ros):
+        return GridSumsFeed(params, importance, lock_step)
     return PsiFeed(params, importance)
 
 
@@ -213,6 +247,6 @@ class SumsInput:
                                             self.sums[4:])
 
 
-def controller_input(params: MissionParameters, drone: int):
-    """What controller `drone` (0-based) reads each round under coverage.model."""
-    return SumsInput(params, drone) if params.model == "exact" else PsiInput(params, drone)
+def controller_input(params: MissionParameters, ros, drone: int):
+    """What controller `drone` (0-based) reads each round: its sums or psi."""
+    return SumsInput(params, drone) if sends_sums(params, ros) else PsiInput(params, drone)

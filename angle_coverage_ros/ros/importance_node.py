@@ -57,7 +57,7 @@ class ImportanceNode(Node):
         self.gate_passed = ros.timing != "lock_step"
         self.importance, self.info = importance_model(p)
         # what the controllers read each round, and the time the importance belongs to
-        self.feed = importance_feed(p, self.importance, lock_step=ros.timing == "lock_step")
+        self.feed = importance_feed(p, ros, self.importance, lock_step=ros.timing == "lock_step")
         self.covering = np.ones(p.n, dtype=bool)
         self.input_timeout_ns = round(ros.input_timeout * 1e9)
         # free-running: how far ahead of this node's clock a pose stamp may be (lock-step
@@ -77,7 +77,7 @@ class ImportanceNode(Node):
             self.restore(ros.checkpoint_path)
         self.warn = RateLimitedWarnings(self.get_logger())
         over = {"qos_overriding_options": OVERRIDABLE}
-        self.pub_psi = self.create_publisher(Float64MultiArray, importance_topic(p), IMPORTANCE_QOS,
+        self.pub_psi = self.create_publisher(Float64MultiArray, importance_topic(p, ros), IMPORTANCE_QOS,
                                              **over)
         self.pub_j = self.create_publisher(Float64, OBJECTIVE_TOPIC, VOLATILE_QOS, **over)
         self.pub_map = self.create_publisher(OccupancyGrid, MAP_TOPIC, IMPORTANCE_QOS, **over)

@@ -155,9 +155,15 @@ def time_to_ns(t: Time) -> int:
     return int(t.sec) * 1_000_000_000 + int(t.nanosec)
 
 
-def importance_topic(p: MissionParameters) -> str:
-    """What the importance node sends the controllers each round: psi, or (exact) their sums."""
-    return COVERAGE_SUMS_TOPIC if p.model == "exact" else IMPORTANCE_TOPIC
+def sends_sums(p: MissionParameters, r: RosSettings) -> bool:
+    """Whether the importance node sends each drone its sums (exact model always; compressed
+    with ros.controller_input sums) rather than psi."""
+    return p.model == "exact" or r.controller_input == "sums"
+
+
+def importance_topic(p: MissionParameters, r: RosSettings) -> str:
+    """What the importance node sends the controllers each round: psi, or their sums."""
+    return COVERAGE_SUMS_TOPIC if sends_sums(p, r) else IMPORTANCE_TOPIC
 
 
 def pose_topic(r: RosSettings, drone: int) -> str:

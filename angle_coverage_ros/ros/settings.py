@@ -14,6 +14,7 @@ from angle_coverage_ros.core.parameters import (POSITIVE, ParameterError, Spec, 
 
 TIMING_MODES = ("lock_step", "free_running")
 COMMAND_TYPES = ("twist", "twist_stamped")
+CONTROLLER_INPUTS = ("psi", "sums")
 
 ROS_SPECS: tuple[Spec, ...] = (
     Spec("ros.timing", "timing", "str",
@@ -23,6 +24,11 @@ ROS_SPECS: tuple[Spec, ...] = (
          "free_running cmd_vel message: twist (geometry_msgs/Twist) or twist_stamped "
          "(lock_step commands are always stamped)",
          choices=COMMAND_TYPES),
+    Spec("ros.controller_input", "controller_input", "str",
+         "what the importance node sends the controllers each round, compressed model: psi "
+         "(whole, to every controller; each sums its own cell) or sums (each drone's sums over "
+         "its cell, seven values a drone, as the exact model always does: traffic that grows "
+         "with the drones, not the field)", choices=CONTROLLER_INPUTS),
     Spec("ros.drone_namespace", "drone_namespace", "str",
          "namespace of drone i, with {id} for i = 1..n, e.g. drone{id}"),
     Spec("ros.input_timeout", "input_timeout", "float",
@@ -82,6 +88,7 @@ class RosSettings(SpecParameters):
 
     timing: str = "lock_step"
     command_type: str = "twist"
+    controller_input: str = "psi"
     drone_namespace: str = "drone{id}"
     input_timeout: float = 0.5
     command_timeout: float = 0.5
@@ -128,6 +135,9 @@ class RosSettings(SpecParameters):
         if not 0 <= self.emulator_drop < 1:
             raise ParameterError(_KEY["emulator_drop"], self.emulator_drop,
                                  "must be in [0, 1)")
+        if self.controller_input not in CONTROLLER_INPUTS:
+            raise ParameterError(_KEY["controller_input"], self.controller_input,
+                                 "must be one of " + ", ".join(CONTROLLER_INPUTS))
         ns = self.drone_namespace
         if "{id}" not in ns or not _NAMESPACE.fullmatch(ns.replace("{id}", "x")):
             raise ParameterError(_KEY["drone_namespace"], ns,

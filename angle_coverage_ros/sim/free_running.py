@@ -53,7 +53,7 @@ class FreeRunningRecord:
     poses_dropped: int
 
 
-def record_of_truth(params: MissionParameters, positions: np.ndarray,
+def record_along(params: MissionParameters, positions: np.ndarray,
                     fallbacks: int = 0) -> tuple[MissionRecord, dict]:
     """The offline simulator's record of a flight known by its true positions at t = k dt:
     psi decayed along them as offline (held over each step), J and J_near of it, the flown
@@ -123,7 +123,7 @@ def fly_free_running(params: MissionParameters, emulator: EmulatorSettings,
             result, _ = controller.command(seen, belief, i)
             fallbacks += result.fallback
             u[i] = result.u
-    truth, info = record_of_truth(params, ticks[::m], fallbacks)
+    truth, info = record_along(params, ticks[::m], fallbacks)
     return FreeRunningRecord(truth, J_seen, ticks, zeros, drones.sent, drones.dropped), info
 
 

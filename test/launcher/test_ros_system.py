@@ -801,3 +801,29 @@ def test_realistic_drones_free_running_keep_the_true_distance(tmp_path):
         assert sampled * 0.95 - 5 * sd - 3 <= published <= sampled * 0.95 + 5 * sd
     ts = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
     assert len(ts) == 51 and np.all(np.diff(ts["J"]) <= 0) and ts["J"][-1] < ts["J"][0]
+
+
+def test_sums_instead_of_psi_through_the_launcher_equals_offline(tmp_path, paper):
+    """ros.controller_input sums: the importance node sends each drone its sums (3 + 4 n values
+    a round) and psi never travels; J, J_near and every position still equal the offline
+    mission's bit for bit, and the figures still show psi (decayed along the flown positions)."""
+    from mcap.reader import make_reader
+    cfg = tmp_path / "sums.yaml"
+    cfg.write_text(default_config().read_text().replace("controller_input: psi ",
+                                                         "controller_input: sums"))
+    out = tmp_path / "out"
+    proc = launch(out, "--config", str(cfg), "--duration", "3", "--evaluation", "sampled")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    ros = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
+    offline, _ = run_mission(paper, duration=3.0)
+    np.testing.assert_array_equal(ros["J"], offline.J)
+    np.testing.assert_array_equal(ros["J_near"], offline.J_near)
+    for i in range(paper.n):
+        np.testing.assert_array_equal(ros[f"x{i + 1}"], offline.positions[:, i, 0])
+        np.testing.assert_array_equal(ros[f"y{i + 1}"], offline.positions[:, i, 1])
+    with open(out / "mission.mcap", "rb") as f:
+        summary = make_reader(f).get_summary()
+    topics = {c.id: c.topic for c in summary.channels.values()}
+    counts = {topics[k]: v for k, v in summary.statistics.channel_message_counts.items()}
+    assert counts["/coverage_sums"] == 31 and "/importance" not in counts
+    assert (out / "fig2_psi.png").exists()

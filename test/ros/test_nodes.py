@@ -40,15 +40,19 @@ def of_type(msgs, cls):
     return [m for m in msgs if isinstance(m, cls)]
 
 
-@pytest.mark.parametrize("model,duration", [("compressed", 5.0), ("exact", 2.0)])
-def test_lock_step_round_trip_reproduces_the_offline_mission(ctx, paper, model, duration):
+@pytest.mark.parametrize("model,transport,duration", [("compressed", "psi", 5.0),
+                                                       ("compressed", "sums", 5.0),
+                                                       ("exact", "psi", 2.0)])
+def test_lock_step_round_trip_reproduces_the_offline_mission(ctx, paper, model, transport,
+                                                             duration):
     """Drive the three nodes' callbacks by hand: J(t) and every command equal the offline
-    simulator's. Exact model: the controllers get their sums, never phi."""
+    simulator's. Exact model, and compressed with ros.controller_input sums: the controllers
+    get their sums (3 + 4 n values a round), never psi or phi."""
     # expected_readers:=0: publish without waiting for DDS matches (callbacks are called here)
-    m = f"coverage.model:={model}"
-    sim = make(SimulatorNode, ctx, "expected_readers:=0", m)
-    imp = make(ImportanceNode, ctx, "expected_readers:=0", m)
-    ctrls = [make(ControllerNode, ctx, f"drone_id:={i + 1}", "expected_readers:=0", m)
+    m = (f"coverage.model:={model}", f"ros.controller_input:={transport}")
+    sim = make(SimulatorNode, ctx, "expected_readers:=0", *m)
+    imp = make(ImportanceNode, ctx, "expected_readers:=0", *m)
+    ctrls = [make(ControllerNode, ctx, f"drone_id:={i + 1}", "expected_readers:=0", *m)
              for i in range(paper.n)]
     offline, _ = run_mission(paper.replace(model=model), duration=duration)
     try:
@@ -69,8 +73,8 @@ def test_lock_step_round_trip_reproduces_the_offline_mission(ctx, paper, model, 
                     assert c.on_pose(j, msg) is None   # psi(t) not in yet
                 cmds.append(c.on_importance(arr[0]))
                 assert c.on_importance(arr[0]) is None   # answered once per time
-            if model == "exact":
-                assert len(arr[0].data) == 3 + 4 * paper.n   # what travels instead of phi
+            if model == "exact" or transport == "sums":
+                assert len(arr[0].data) == 3 + 4 * paper.n   # what travels instead of phi, psi
             np.testing.assert_array_equal([[m.twist.linear.x, m.twist.linear.y] for m in cmds],
                                           offline.commands[k])
             if k == len(offline.t) - 1:
@@ -486,7 +490,7 @@ def test_the_launcher_ends_on_the_simulators_final_status_without_a_dead_control
         t = k * 100_000_000
         for i in range(3):
             put(pose_topic(r, i + 1), pose_message(pos[i], p.altitude, t))
-        put(importance_topic(p), importance_message(paper_importance.psi, grid, t))
+        put(importance_topic(p, r), importance_message(paper_importance.psi, grid, t))
         for i in range(3):
             if (i == 2 and k >= 2) or (i == 0 and k == 3):
                 continue                 # drone 3: lost and then held; drone 1's: on its way
