@@ -150,7 +150,11 @@ class ImportanceGrid:
 
 
 def _merge_boxes(boxes: list[list[int]]) -> list[list[int]]:
-    """Merge overlapping rectangles until none overlap, so no square is decayed twice."""
+    """Merge overlapping rectangles until none overlap, so no square is decayed twice. Which
+    merge does not matter: outside every window hmax is 0 and exp(0) = 1 leaves psi as it is,
+    so any non-overlapping cover of the windows decays psi bit for bit alike."""
+    if len(boxes) > 8:
+        return _merge_many(np.array(boxes))
     merged = True
     while merged and len(boxes) > 1:
         merged = False
@@ -165,3 +169,24 @@ def _merge_boxes(boxes: list[list[int]]) -> list[list[int]]:
             if merged:
                 break
     return boxes
+
+
+def _merge_many(b: np.ndarray) -> list[list[int]]:
+    """Many drones: each group of overlapping boxes becomes its bounding box, until none
+    overlap (connected components of the overlap graph, by label propagation)."""
+    while len(b) > 1:
+        touch = ((b[:, None, 0] < b[None, :, 1]) & (b[None, :, 0] < b[:, None, 1])
+                 & (b[:, None, 2] < b[None, :, 3]) & (b[None, :, 2] < b[:, None, 3]))
+        np.fill_diagonal(touch, True)
+        if touch.sum() == len(b):
+            break
+        label = np.arange(len(b))
+        while True:
+            new = np.where(touch, label[None, :], len(b)).min(axis=1)
+            if np.array_equal(new, label):
+                break
+            label = new
+        groups = np.unique(label)
+        b = np.array([[b[label == g, 0].min(), b[label == g, 1].max(),
+                       b[label == g, 2].min(), b[label == g, 3].max()] for g in groups])
+    return b.tolist()

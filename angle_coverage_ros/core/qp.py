@@ -91,8 +91,8 @@ class CoverageQP:
         G, h = self._rows(np.asarray(positions, dtype=float).tolist(), i)
         return SafetyRows(np.array(G, dtype=float).reshape(-1, 2), np.array(h, dtype=float))
 
-    def _rows(self, pts: list, i: int) -> tuple[list, list]:
-        # Plain Python: teams are small and this runs every step for every drone.
+    def _rows(self, pts: list, i: int, arr: np.ndarray | None = None) -> tuple[list, list]:
+        # Plain Python for small teams: this runs every step for every drone.
         xi, yi = pts[i]
         d2ca = self.collision_distance ** 2
         if self.collision_mode == "nearest":
@@ -110,6 +110,16 @@ class CoverageQP:
         r2 = self.sensing_radius ** 2
         half = 0.5 * self.barrier_gain
         G, h = [], []
+        if len(pts) > 16:        # many drones: find the neighbours at once (the same arithmetic)
+            arr = np.array(pts) if arr is None else arr.reshape(-1, 2)
+            dx, dy = xi - arr[:, 0], yi - arr[:, 1]
+            d2 = dx * dx + dy * dy
+            near = d2 <= r2
+            near[i] = False
+            for k in np.flatnonzero(near).tolist():
+                G.append((-2.0 * float(dx[k]), -2.0 * float(dy[k])))
+                h.append(half * (float(d2[k]) - d2ca))
+            return G, h
         for k, (xk, yk) in enumerate(pts):
             if k != i:
                 dx, dy = xi - xk, yi - yk
@@ -129,15 +139,15 @@ class CoverageQP:
         solver is called only when a hard row binds.
         """
         try:
-            pts = np.asarray(positions, dtype=float).tolist()
+            arr = np.asarray(positions, dtype=float)
             x1, x2 = float(xi1[0]), float(xi1[1])
             xi2 = float(xi2)
             n0, n1 = (0.0, 0.0) if u_nom is None else (float(u_nom[0]), float(u_nom[1]))
             if not (math.isfinite(x1) and math.isfinite(x2) and math.isfinite(xi2)
-                    and math.isfinite(n0) and math.isfinite(n1)
-                    and all(math.isfinite(c) for pt in pts for c in pt)):
+                    and math.isfinite(n0) and math.isfinite(n1) and np.isfinite(arr).all()):
                 return self._brake("non-finite input")
-            rows_G, rows_h = self._rows(pts, i)
+            pts = arr.tolist()
+            rows_G, rows_h = self._rows(pts, i, arr)
             lo, hi = self.input_bounds(*pts[i])
             if self.closed_form_first:
                 if u_nom is None:

@@ -1,0 +1,72 @@
+# Scaling out: 10 drones on a 6 m drone field over a 5 m target (the paper's cells, angles,
+# gains and speeds), on a 5 x 2 grid, 10 s; the importance node sends each drone its sums
+# (ros.controller_input sums). make bench-scale flies it offline and through the ROS graph.
+# ROS 2 parameter-file format: "/**" applies the parameters to every node of the mission.
+# Angles are in degrees (YAML has no pi); lengths in metres, speeds in m/s, time in seconds.
+/**:
+  ros__parameters:
+    team:
+      # x1, y1, x2, y2, ... on the drone plane; n = len / 2
+      initial_positions: [-2, -1.25, -1, -1.25, 0, -1.25, 1, -1.25, 2, -1.25, -2, 1.25, -1, 1.25, 0, 1.25, 1, 1.25, 2, 1.25]
+      altitude: 1.0                  # z_c, common flight height
+      velocity_min: [-0.5, -0.5]     # input box U, lower corner
+      velocity_max: [0.5, 0.5]       # input box U, upper corner
+    drone_field:                     # P and its compression squares A_k
+      x_range: [-3, 3]           # x extent of the drone field P
+      y_range: [-3, 3]           # y extent of P
+      cell: 0.03                     # side of the compression squares A_k (l = 1e4 squares)
+    target:                          # virtual field B x Theta_h x Theta_v
+      x_range: [-2.5, 2.5]           # x extent of the target box B
+      y_range: [-2.5, 2.5]           # y extent of B
+      z_range: [0.0, 0.5]            # z extent of B
+      cell_xy: 0.02                  # x and y size of a cell
+      cell_z: 0.1                    # z size of a cell
+      theta_h_range_deg: [-180.0, 180.0]  # horizontal viewing angles Theta_h
+      theta_v_range_deg: [60.0, 90.0]  # vertical viewing angles Theta_v
+      cell_theta_h_deg: 6.0          # theta_h size of a cell (pi/30)
+      cell_theta_v_deg: 6.0          # theta_v size of a cell; m = 1.5e7 cells
+      initial_importance: 1.0        # phi_j(t0) for every cell
+      importance_map: ""             # weights w(x, y) of the target's x-y cells, .npy or grayscale PNG ("" for uniform)
+    coverage:
+      sigma: 0.1                     # width of the performance function h (1)
+      delta: 5.0                     # importance decay rate (2)
+      gamma: 0.1                     # target value of I_i
+      a: 5.0                         # gain of alpha(b) = a b
+      epsilon: 0.0001                # input penalty in the QP (7)
+      model: compressed              # or "exact": phi on all 1.5e7 cells, controller (5)
+      nominal: none                  # the paper's controller (u_nom = 0); centroid | rich: see config/fast.yaml
+      nominal_gain: 5.0              # u_nom = gain (target - p), when nominal is not none
+      nominal_speed: 0.7             # cap on |u_nom| [m/s]
+      nominal_horizon: 1.0           # rich: importance d away counts exp(-d / (speed horizon)) [s]
+    safety:
+      collision_distance: 0.5        # d_ca
+      collision_margin: 0.0          # the barrier keeps d_ca + this (late, noisy poses: docs/design.md section 4)
+      barrier_gain: 5.0              # beta(b) = barrier_gain * b; barrier_gain * dt <= 1
+      collision_mode: all_within_radius   # or "nearest" (the paper's (8))
+      sensing_radius: 1.0            # neighbours considered in all_within_radius mode
+      geofence_margin: 0.0           # keep this far inside every wall of P (0: P itself)
+    control:
+      dt: 0.1                        # control and integration period
+      duration: 10.0                 # mission length
+      solver: daqp                   # daqp | quadprog | cvxopt | osqp
+    ros:                             # the ROS 2 graph (the offline simulator only checks them)
+      timing: lock_step              # or free_running (real drones: timers on the latest inputs)
+      command_type: twist            # free_running cmd_vel: geometry_msgs/Twist, or twist_stamped (lock_step: always stamped)
+      controller_input: sums         # psi to every controller, or sums: each drone its own (traffic grows with n, not the field)
+      drone_namespace: drone{id}     # namespace of drone i: /drone1/pose, /drone1/cmd_vel, ...
+      input_timeout: 0.5             # free_running: stale controller inputs -> zero command [s]
+      command_timeout: 0.5           # free_running: simulator holds a drone without commands [s]
+      lockstep_timeout: 10.0         # lock_step: wall seconds to wait for a missing command
+      pace: 0.0                      # lock_step: real-time factor of the simulator (0: as fast as the nodes answer)
+      emulator:                      # free_running simulator: drones as real ones behave (all 0: p' = u, poses on time)
+        time_constant: 0.0           # first-order lag of the velocity tracking [s]
+        latency: 0.0                 # a pose is published this long after it was true [s]
+        jitter: 0.0                  # plus a uniform extra delay in [0, jitter): reorders poses [s]
+        noise: 0.0                   # standard deviation of each pose coordinate [m]
+        drop: 0.0                    # probability that a pose is lost
+        clock_offset: 0.0            # the drones' clock minus the graph's, in pose stamps [s]
+        pose_period: 0.1             # a pose of every drone this often [s]
+        seed: 0                      # of the noise, drops and jitter
+      visualization_period: 0.5      # RViz map and markers, every this many mission seconds
+      checkpoint_path: ""            # importance node: checkpoint file for psi ("" for none)
+      checkpoint_period: 1.0         # checkpoint every this many mission seconds and on shutdown
