@@ -17,6 +17,7 @@ setup(
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*.yaml") + glob("config/*.xml")),
         ("share/" + package_name + "/config/sites", glob("config/sites/*")),
+        ("share/" + package_name + "/config/scale", glob("config/scale/*")),
         ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
         ("share/" + package_name + "/rviz", glob("rviz/*")),
         # ros2 run looks for executables in lib/<package>; pip ignores setup.cfg's script
@@ -24,6 +25,7 @@ setup(
         # (the two command lines too, so that a pip install lists the same five executables
         # as a colcon build, whose console scripts land there)
         ("lib/" + package_name, ["scripts/importance_node", "scripts/controller_node",
+                                 "scripts/controller_group",
                                  "scripts/simulator_node", "scripts/angle-coverage-sim",
                                  "scripts/angle-coverage-launch"]),
     ],

@@ -1,5 +1,5 @@
 """ros2 launch angle_coverage_ros mission.launch.py [config:=FILE] [timing:=lock_step|free_running]
-[model:=compressed|exact] [drone_namespace:=drone{id}] [rviz:=true]
+[model:=compressed|exact] [drone_namespace:=drone{id}] [rviz:=true] [drones_per_process:=1]
 
 The simulated mission: the importance node, one controller per drone of the config's team and
 the simulator, the same nodes with the same parameters and remaps as angle-coverage-launch
@@ -25,7 +25,7 @@ def nodes(context):
               launch_arguments(SHARE)}
     config, specs, overrides = launch_graph(values, simulated=True)
     return [Node(package=PACKAGE, executable=spec.executable, namespace=spec.namespace or None,
-                 parameters=[str(config), overrides, spec.parameters],
+                 arguments=list(spec.arguments), parameters=[str(config), overrides, spec.parameters],
                  remappings=list(spec.remappings), output="screen", emulate_tty=True)
             for spec in specs]
 

@@ -22,14 +22,14 @@ from support import REPO
 
 PACKAGE = "angle_coverage_ros"
 NODES = ("importance_node", "controller_node", "simulator_node")
-EXECUTABLES = sorted(NODES + ("angle-coverage-sim", "angle-coverage-launch"))
+EXECUTABLES = sorted(NODES + ("controller_group", "angle-coverage-sim", "angle-coverage-launch"))
 LAUNCH_FILES = ["mission.launch.py", "real_drones.launch.py"]
 SOURCES = ("package.xml", "setup.py", "setup.cfg", "resource", "angle_coverage_ros", "config",
            "launch", "rviz", "scripts", "README.md")
 
 
 def installed(prefix: Path) -> None:
-    """What `ros2 pkg executables` and `ros2 launch` find: the five executables in
+    """What `ros2 pkg executables` and `ros2 launch` find: the six executables in
     lib/<pkg>, the launch files and the RViz config in share/<pkg>."""
     exes = sorted(p.name for p in (prefix / "lib" / PACKAGE).iterdir()
                   if p.is_file() and os.access(p, os.X_OK))

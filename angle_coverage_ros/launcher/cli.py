@@ -50,6 +50,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="C(t) and J_phi(t) after the mission: from every cell (exact), from a seeded sample of "
                          "cells with a 95 %% interval (sampled), or auto: exact while that is cheap "
                          "(default %(default)s)")
+    ap.add_argument("--drones-per-process", type=int, default=1, metavar="K",
+                    help="run the controllers of K drones in one process (controller_group: "
+                         "each still its own node, namespace and parameters); default 1")
     ap.add_argument("--on-node-death", choices=NODE_DEATH_POLICIES, default="stop",
                     help="a node that dies: stop the run with exit 1 (default); restart it (not "
                          "the simulator; the importance node resumes from its checkpoint); or "
@@ -107,6 +110,10 @@ def main(argv: list[str] | None = None) -> int:
             print("angle-coverage-launch: --foxglove needs the foxglove-sdk wheel: pip install "
                   "foxglove-sdk (or the package's 'live' extra)", file=sys.stderr)
             return 2
+    if args.drones_per_process < 1:
+        print(f"angle-coverage-launch: --drones-per-process {args.drones_per_process}: must be "
+              ">= 1", file=sys.stderr)
+        return 2
     if args.max_restarts < 0:
         print(f"angle-coverage-launch: --max-restarts {args.max_restarts}: must be >= 0",
               file=sys.stderr)
@@ -133,7 +140,8 @@ def main(argv: list[str] | None = None) -> int:
                                record=not args.no_record, timeout=args.timeout, quiet=args.quiet,
                                compare=args.compare, evaluation=args.evaluation,
                                on_node_death=args.on_node_death,
-                               max_restarts=args.max_restarts, live_port=args.foxglove)
+                               max_restarts=args.max_restarts, live_port=args.foxglove,
+                               per_process=args.drones_per_process)
     return launcher.run()
 
 

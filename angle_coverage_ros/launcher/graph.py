@@ -25,10 +25,12 @@ class NodeSpec:
     """One node process: `ros2 run angle_coverage_ros <executable>` in <namespace>, with the
     parameter file, then these parameters and remaps."""
     name: str                       # the node's full name without the leading slash
-    executable: str                 # importance_node, controller_node or simulator_node
+    executable: str                 # importance_node, controller_node, controller_group, simulator_node
     namespace: str = ""             # "" (root) or "/droneI"
     parameters: dict[str, Any] = field(default_factory=dict)
     remappings: tuple[tuple[str, str], ...] = ()
+    arguments: tuple[str, ...] = ()         # before --ros-args (controller_group's drones)
+    drones: tuple[int, ...] = ()            # the drones (1..n) whose controllers it runs
 
 
 @dataclass(frozen=True)
@@ -45,13 +47,20 @@ class DronesFile:
 
 
 def mission_graph(params: MissionParameters, ros: RosSettings, *, recorders: int = 0,
-                  simulator: bool = True, drones: DronesFile | None = None) -> list[NodeSpec]:
+                  simulator: bool = True, drones: DronesFile | None = None,
+                  per_process: int = 1) -> list[NodeSpec]:
     """The importance node, a controller per drone and (simulated) the simulator.
 
     recorders: readers besides the graph's own that a lock-step node waits for before its
     first message (the launcher's recorder). drones: a real-drone graph's remaps and pose QoS
-    (simulator=False); then every node is on wall time."""
+    (simulator=False); then every node is on wall time. per_process > 1: the controllers of
+    that many drones share a process (controller_group), each still its own node."""
     n = params.n
+    if isinstance(per_process, bool) or not isinstance(per_process, int) or per_process < 1:
+        raise ParameterError("drones_per_process", per_process, "must be an integer >= 1")
+    if per_process > 1 and drones is not None:
+        raise ParameterError("drones_per_process", per_process, "must be 1 with a drones file "
+                             "(each real drone's controller has its own remaps)")
     if drones is not None and len(drones.drones) != n:
         raise ParameterError("drones", len(drones.drones), f"must list one entry per drone: "
                              f"team.initial_positions holds {n}")
@@ -66,14 +75,24 @@ def mission_graph(params: MissionParameters, ros: RosSettings, *, recorders: int
     out = [NodeSpec("importance_node", "importance_node",
                     parameters={"use_sim_time": sim_time, "expected_readers": n + recorders, **qos},
                     remappings=remaps)]
-    for i in range(1, n + 1):
+    if per_process > 1:
+        for first in range(1, n + 1, per_process):
+            group = tuple(range(first, min(n, first + per_process - 1) + 1))
+            name = "controllers_" + "-".join(str(i) for i in sorted({group[0], group[-1]}))
+            out.append(NodeSpec(name, "controller_group",
+                                parameters={"use_sim_time": sim_time,
+                                            "expected_readers": 1 + recorders},
+                                arguments=tuple(a for i in group
+                                                for a in ("--drone", f"{i}:{ros.namespace(i)}")),
+                                drones=group))
+    for i in range(1, n + 1) if per_process == 1 else ():
         ns = ros.namespace(i)
         own = remaps
         if drones is not None:
             own = remaps + ((ns + "/cmd_vel", drones.drones[i - 1].cmd_vel),)
         out.append(NodeSpec(f"{ns.strip('/')}/controller_node", "controller_node", ns,
                             {"drone_id": i, "use_sim_time": sim_time,
-                             "expected_readers": 1 + recorders, **qos}, own))
+                             "expected_readers": 1 + recorders, **qos}, own, drones=(i,)))
     if simulator:
         out.append(NodeSpec("simulator_node", "simulator_node",
                             parameters={"expected_readers": n + 1 + recorders}))
@@ -83,7 +102,7 @@ def mission_graph(params: MissionParameters, ros: RosSettings, *, recorders: int
 def ros_arguments(spec: NodeSpec, config: Path, overrides: list[str]) -> list[str]:
     """The node's --ros-args as `ros2 run` takes them: the parameter file, the run's
     overrides (key:=value), the node's namespace, remaps and parameters."""
-    args = ["--ros-args", "--params-file", str(config)]
+    args = [*spec.arguments, "--ros-args", "--params-file", str(config)]
     for o in overrides:
         args += ["-p", o]
     if spec.namespace:
@@ -147,6 +166,9 @@ def launch_arguments(share: Path, real: bool = False) -> list[tuple[str, str, st
              ("drone_namespace", "", "namespace of drone i with {id} (default: the file's "
                                      "ros.drone_namespace)"),
              ("rviz", "false", "also start RViz2 with rviz/mission.rviz")]
+    if not real:
+        args.append(("drones_per_process", "1", "controllers of this many drones share a "
+                                                "process (controller_group); 1: one each"))
     return args
 
 
@@ -173,4 +195,8 @@ def launch_graph(values: dict[str, str], simulated: bool = True
     if params.importance_map:       # absolute: a node cannot tell which file it came from
         overrides["target.importance_map"] = params.importance_map
     drones = None if simulated else read_drones_file(values["drones"])
-    return config, mission_graph(params, ros, simulator=simulated, drones=drones), overrides
+    per_process = values.get("drones_per_process") or "1"
+    if not per_process.isdigit():
+        raise ParameterError("drones_per_process", per_process, "must be an integer >= 1")
+    return config, mission_graph(params, ros, simulator=simulated, drones=drones,
+                                 per_process=int(per_process)), overrides

@@ -29,7 +29,7 @@ class MissionLauncher:
     def __init__(self, params: MissionParameters, ros: RosSettings, config: Path, out: Path,
                  overrides: list[str], domain_id: int, record: bool = True, timeout: float = 600.0,
                  quiet: bool = False, compare: bool = False, evaluation: str = "auto",
-                 on_node_death: str = "stop", max_restarts: int = 3,
+                 on_node_death: str = "stop", max_restarts: int = 3, per_process: int = 1,
                  live_port: int | None = None):
         self.params, self.ros, self.config, self.out = params, ros, config, out
         overrides, self.domain_id = list(overrides), domain_id
@@ -37,7 +37,7 @@ class MissionLauncher:
         if not ros.checkpoint_path:
             overrides.append(f"ros.checkpoint_path:={checkpoint.resolve()}")
         self.supervisor = Supervisor(params, ros, config, overrides, out, checkpoint, on_node_death,
-                                     max_restarts, self.say, self.clock_ns)
+                                     max_restarts, self.say, self.clock_ns, per_process)
         self.children = self.supervisor.children
         self.recording_enabled, self.timeout, self.quiet = record, timeout, quiet
         self.compare, self.evaluation = compare, evaluation
@@ -170,9 +170,9 @@ class MissionLauncher:
         # the simulator never restarts: every pose it published arrives
         if not all(rounds <= self.stamps(pose_topic(ros, i + 1)) for i in range(p.n)):
             return False
-        died = {c.name for c in self.children if c.restarts or c.abandoned}
+        died = {d for c in self.children if c.restarts or c.abandoned for d in c.drones}
         for i, name in enumerate(drone_names(ros, p.n)):
-            if f"{name}/controller_node" in died:
+            if i + 1 in died:
                 continue
             accepted = int(status.get(name, {}).get("commands_accepted", 0))
             if self.count(cmd_topic(ros, i + 1)) < accepted:

@@ -19,6 +19,7 @@ from angle_coverage_ros.paths import udp_only_profile
 NODE_DEATH_POLICIES = ("stop", "restart", "continue")
 NODE_MODULES = {"importance_node": "angle_coverage_ros.ros.importance_node",
                 "controller_node": "angle_coverage_ros.ros.controller_node",
+                "controller_group": "angle_coverage_ros.ros.controller_group",
                 "simulator_node": "angle_coverage_ros.ros.simulator_node"}
 
 
@@ -43,6 +44,7 @@ class Child:
     restarts: int = 0
     restartable: bool = True
     abandoned: bool = False     # died and left dead (--on-node-death continue)
+    drones: tuple[int, ...] = ()    # whose controllers it runs (1..n)
 
     def start(self, env: dict) -> None:
         self._log = open(self.log, "ab" if self.proc is not None else "wb")
@@ -59,12 +61,14 @@ class Child:
 
 
 def node_commands(params: MissionParameters, ros: RosSettings, config: Path,
-                  overrides: list[str], recorders: int = 1) -> list[tuple[str, list[str]]]:
+                  overrides: list[str], recorders: int = 1,
+                  per_process: int = 1) -> list[tuple[str, list[str]]]:
     """(name, argv) of every node process of the simulated graph (graph.py), as `ros2 run`
     would start them."""
     return [(spec.name, [sys.executable, "-m", NODE_MODULES[spec.executable],
                          *ros_arguments(spec, config, overrides)])
-            for spec in mission_graph(params, ros, recorders=recorders)]
+            for spec in mission_graph(params, ros, recorders=recorders,
+                                      per_process=per_process)]
 
 
 def discovery_environment(profile: str) -> dict[str, str]:
@@ -95,8 +99,9 @@ class Supervisor:
     def __init__(self, params: MissionParameters, ros: RosSettings, config: Path,
                  overrides: list[str], out: Path,
                  checkpoint: Path, on_node_death: str, max_restarts: int,
-                 say: Callable[..., None], clock_ns: Callable[[], int]):
+                 say: Callable[..., None], clock_ns: Callable[[], int], per_process: int = 1):
         self.params, self.ros, self.config = params, ros, config
+        self.per_process = per_process
         self.overrides, self.out = overrides, out
         self.checkpoint = checkpoint
         self.on_node_death, self.max_restarts = on_node_death, max_restarts
@@ -110,8 +115,12 @@ class Supervisor:
         if self.checkpoint.exists():      # from an earlier run: this one starts afresh
             self.say(f"[launch] removing the earlier run's checkpoint {self.checkpoint}")
             self.checkpoint.unlink()
-        for name, argv in node_commands(self.params, self.ros, self.config, self.overrides):
+        drones = {spec.name: spec.drones for spec in mission_graph(
+            self.params, self.ros, recorders=1, per_process=self.per_process)}
+        for name, argv in node_commands(self.params, self.ros, self.config, self.overrides,
+                                        per_process=self.per_process):
             child = Child(name, argv, logs / (name.replace("/", "_") + ".log"))
+            child.drones = drones[name]
             # the simulator is the drones themselves: restarting it would teleport them
             child.restartable = name != "simulator_node"
             child.start(env)

@@ -55,8 +55,9 @@ def missing_readers(publishers, expected: int) -> list[str]:
             for p in publishers if p.get_subscription_count() < expected]
 
 
-def run_node(factory: Callable[[], Node], name: str, args=None) -> int:
-    """rclpy.init, build the node, spin until shutdown; a bad parameter exits with 2.
+def run_node(factory: Callable[[], Node | list[Node]], name: str, args=None) -> int:
+    """rclpy.init, build the node (or several, spun by one executor), spin until shutdown; a
+    bad parameter exits with 2.
 
     SIGINT at any moment (even while the node starts) ends it with 0; once it has arrived,
     further ones are ignored so that the teardown (the importance node's shutdown
@@ -72,16 +73,19 @@ def run_node(factory: Callable[[], Node], name: str, args=None) -> int:
         raise KeyboardInterrupt
 
     signal.signal(signal.SIGINT, on_sigint)     # from here on: KeyboardInterrupt, remembered
-    node = None
+    nodes: list = []
     try:
         rclpy.init(args=args)
         try:
-            node = factory()
+            made = factory()
+            nodes = made if isinstance(made, list) else [made]
         except ParameterError as e:
             print(f"{name}: {e}", file=sys.stderr, flush=True)
             return 2
         executor = SingleThreadedExecutor()
-        executor.add_node(node)
+        for node in nodes:
+            executor.add_node(node)
+        node = nodes[0]
         profile_dir = os.environ.get("ANGLE_COVERAGE_PROFILE_DIR")
         profiler = None
         if profile_dir:  # where a node's time goes, for the launcher benchmark
@@ -106,12 +110,12 @@ def run_node(factory: Callable[[], Node], name: str, args=None) -> int:
                 profiler.disable()
                 qualified = (node.get_namespace().strip("/") + "_" + node.get_name()).strip("_")
                 profiler.dump_stats(os.path.join(profile_dir, qualified + ".prof"))
-        return getattr(node, "exit_code", 0)
+        return max(getattr(n, "exit_code", 0) for n in nodes)
     except KeyboardInterrupt:
         return 0
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
-        if node is not None:
-            node.destroy_node()
+        for n in nodes:
+            n.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()

@@ -803,17 +803,22 @@ def test_realistic_drones_free_running_keep_the_true_distance(tmp_path):
     assert len(ts) == 51 and np.all(np.diff(ts["J"]) <= 0) and ts["J"][-1] < ts["J"][0]
 
 
-def test_sums_instead_of_psi_through_the_launcher_equals_offline(tmp_path, paper):
+def test_sums_and_grouped_controllers_through_the_launcher_equal_offline(tmp_path, paper):
     """ros.controller_input sums: the importance node sends each drone its sums (3 + 4 n values
-    a round) and psi never travels; J, J_near and every position still equal the offline
-    mission's bit for bit, and the figures still show psi (decayed along the flown positions)."""
+    a round) and psi never travels; with --drones-per-process 2 drones 1 and 2 share one
+    controller process. J, J_near and every position still equal the offline mission's bit
+    for bit, and the figures still show psi (decayed along the flown positions)."""
     from mcap.reader import make_reader
     cfg = tmp_path / "sums.yaml"
     cfg.write_text(default_config().read_text().replace("controller_input: psi ",
                                                          "controller_input: sums"))
     out = tmp_path / "out"
-    proc = launch(out, "--config", str(cfg), "--duration", "3", "--evaluation", "sampled")
+    proc = launch(out, "--config", str(cfg), "--duration", "3", "--evaluation", "sampled",
+                  "--drones-per-process", "2")
     assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert sorted(p.name for p in (out / "logs").iterdir()) == [
+        "controllers_1-2.log", "controllers_3.log", "importance_node.log", "simulator_node.log"]
+    assert "[drone2.controller_node]: drone 2 of 3" in (out / "logs" / "controllers_1-2.log").read_text()
     ros = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
     offline, _ = run_mission(paper, duration=3.0)
     np.testing.assert_array_equal(ros["J"], offline.J)

@@ -1,0 +1,61 @@
+"""controller_group: several drones' controllers in one process, spun by one executor (as ROS
+composition hosts several nodes in one container). Each drone keeps its own node
+(/<namespace>/controller_node), namespace and parameters, so `ros2 node list`, remaps and
+`ros2 param` see what separate processes would show; the process holds one Python, one rclpy
+and one set of compiled kernels instead of one per drone.
+
+    controller_group --drone 1:/drone1 --drone 2:/drone2 ... --ros-args <the nodes' arguments>
+
+The arguments after --ros-args (parameter file, -p, -r) apply to every drone's node; each
+then gets its namespace and `drone_id`.
+"""
+from __future__ import annotations
+
+if __name__ == "__main__":  # before the slow imports
+    from angle_coverage_ros.ros import exit_cleanly_on_sigint_while_starting
+    exit_cleanly_on_sigint_while_starting()
+
+import argparse
+import re
+import sys
+
+USAGE = "controller_group --drone I:NAMESPACE [--drone I:NAMESPACE ...] --ros-args ..."
+
+
+def parse(argv: list[str]) -> tuple[list[tuple[int, str]], list[str]]:
+    """((drone_id, namespace) per drone, the shared ROS arguments); ValueError naming a bad
+    --drone."""
+    at = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
+    ap = argparse.ArgumentParser(prog="controller_group", usage=USAGE,
+                                 description=__doc__.splitlines()[0])
+    ap.add_argument("--drone", action="append", required=True, metavar="I:NAMESPACE",
+                    help="a drone of the group: its drone_id (1..n) and namespace")
+    opts = ap.parse_args(argv[:at])
+    drones = []
+    for text in opts.drone:
+        m = re.fullmatch(r"([0-9]+):(/[A-Za-z][A-Za-z0-9_/]*)", text)
+        if m is None:
+            raise ValueError(f"--drone {text!r}: must be I:NAMESPACE, e.g. 1:/drone1")
+        drones.append((int(m.group(1)), m.group(2)))
+    if len({i for i, _ in drones}) != len(drones):
+        raise ValueError("--drone: each drone_id once")
+    return drones, argv[at:] or ["--ros-args"]
+
+
+def main(args=None) -> int:
+    from angle_coverage_ros.ros.controller_node import ControllerNode
+    from angle_coverage_ros.ros.runtime import run_node
+    try:
+        drones, shared = parse(list(sys.argv[1:] if args is None else args))
+    except ValueError as e:
+        print(f"controller_group: {e}", file=sys.stderr)
+        return 2
+
+    def build():
+        return [ControllerNode(namespace=ns, cli_args=shared + ["-p", f"drone_id:={i}"],
+                               use_global_arguments=False) for i, ns in drones]
+    return run_node(build, "controller_group", [sys.argv[0]])
+
+
+if __name__ == "__main__":
+    sys.exit(main())
