@@ -7,7 +7,7 @@ PY     := $(VENV)/bin/python
 OUT    ?= results/paper
 STAMP  := $(VENV)/.installed
 
-.PHONY: mission sim test bench bench-ros bench-exact bench-latency compare effectiveness venv clean
+.PHONY: mission sim test bench bench-ros bench-exact bench-latency bench-scale compare effectiveness venv clean
 
 venv: $(STAMP)
 
@@ -42,6 +42,11 @@ bench-exact: $(STAMP)
 # config/realistic.yaml through the ROS graph: results/latency/. About twelve minutes.
 bench-latency: $(STAMP)
 	$(PY) benchmarks/latency.py
+
+# 3, 10, 20 and 50 drones offline and through the ROS graph (grouped and a process per drone):
+# step, whole command, real-time factor, memory, bytes per round. About eight minutes.
+bench-scale: $(STAMP)
+	$(PY) benchmarks/bench_scale.py
 
 compare: $(STAMP)
 	$(PY) benchmarks/compare_controllers.py

@@ -359,6 +359,10 @@ def coerce(spec: Spec, value: Any) -> Any:
         return value
     if not isinstance(value, (list, tuple)):
         raise ParameterError(spec.key, value, f"must be a list of numbers ({spec.description})")
+    kinds = {type(v) for v in value if not isinstance(v, bool)}
+    if int in kinds and float in kinds:     # ROS's parameter-file parser cannot read them
+        raise ParameterError(spec.key, value, "mixes integers and decimals: write every "
+                             "element with a decimal point (0.0, not 0)")
     out = tuple(number(v) for v in value)
     if spec.length is not None and len(out) != spec.length:
         raise ParameterError(spec.key, value, f"must have exactly {spec.length} elements")

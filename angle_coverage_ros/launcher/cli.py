@@ -26,6 +26,7 @@ from angle_coverage_ros.launcher.live_view import available as live_view_availab
 from angle_coverage_ros.launcher.mission import MissionLauncher
 from angle_coverage_ros.launcher.supervisor import NODE_DEATH_POLICIES
 from angle_coverage_ros.paths import default_config
+from angle_coverage_ros.ros.runtime import EXECUTOR_VARIABLE, EXECUTORS
 from angle_coverage_ros.ros.settings import TIMING_MODES, load_settings
 
 
@@ -53,6 +54,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--drones-per-process", type=int, default=1, metavar="K",
                     help="run the controllers of K drones in one process (controller_group: "
                          "each still its own node, namespace and parameters); default 1")
+    ap.add_argument("--executor", choices=EXECUTORS, default=EXECUTORS[0],
+                    help="the nodes' rclpy executor: single_threaded (default) or events "
+                         "(rclpy's experimental EventsExecutor: far less overhead per message, "
+                         "for large teams)")
     ap.add_argument("--on-node-death", choices=NODE_DEATH_POLICIES, default="stop",
                     help="a node that dies: stop the run with exit 1 (default); restart it (not "
                          "the simulator; the importance node resumes from its checkpoint); or "
@@ -136,6 +141,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"graph ({', '.join(taken)}): another run? Give another domain",
                   file=sys.stderr)
             return 2
+    os.environ[EXECUTOR_VARIABLE] = args.executor     # the nodes' processes inherit it
     launcher = MissionLauncher(params, ros, args.config.resolve(), args.out, overrides, domain,
                                record=not args.no_record, timeout=args.timeout, quiet=args.quiet,
                                compare=args.compare, evaluation=args.evaluation,

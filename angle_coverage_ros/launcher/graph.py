@@ -65,6 +65,9 @@ def mission_graph(params: MissionParameters, ros: RosSettings, *, recorders: int
         raise ParameterError("drones", len(drones.drones), f"must list one entry per drone: "
                              f"team.initial_positions holds {n}")
     sim_time = simulator
+    # who reads each pose and the importance node's message: every controller, or each
+    # group once (controller_group shares its subscriptions)
+    readers = n if per_process == 1 else -(-n // per_process)
     remaps: tuple[tuple[str, str], ...] = ()
     qos: dict[str, Any] = {}
     if drones is not None:
@@ -73,7 +76,8 @@ def mission_graph(params: MissionParameters, ros: RosSettings, *, recorders: int
             for policy, value in drones.pose_qos.items():
                 qos[f"qos_overrides.{d.pose}.subscription.{policy}"] = value
     out = [NodeSpec("importance_node", "importance_node",
-                    parameters={"use_sim_time": sim_time, "expected_readers": n + recorders, **qos},
+                    parameters={"use_sim_time": sim_time, "expected_readers": readers + recorders,
+                                **qos},
                     remappings=remaps)]
     if per_process > 1:
         for first in range(1, n + 1, per_process):
@@ -95,7 +99,7 @@ def mission_graph(params: MissionParameters, ros: RosSettings, *, recorders: int
                              "expected_readers": 1 + recorders, **qos}, own, drones=(i,)))
     if simulator:
         out.append(NodeSpec("simulator_node", "simulator_node",
-                            parameters={"expected_readers": n + 1 + recorders}))
+                            parameters={"expected_readers": readers + 1 + recorders}))
     return out
 
 

@@ -46,6 +46,7 @@ class MissionLauncher:
         self.raw: dict[str, list[tuple[bytes, float]]] = {}
         self._classes: dict[str, type] = {}
         self.stop_requested = 0      # the signal that asked the run to stop
+        self.peak_rss = 0            # the graph's resident memory, at most, sampled each second
         self.grid_view = None
         self.decoder: RunDecoder | None = None
         self._stamps: dict[str, list] = {}
@@ -312,6 +313,7 @@ class MissionLauncher:
         return 0
 
     def _progress(self) -> None:
+        self.peak_rss = max(self.peak_rss, self.supervisor.resident_bytes())
         from angle_coverage_ros.ros.interface import OBJECTIVE_TOPIC
         last = self.latest(OBJECTIVE_TOPIC)
         j = f"  J/J0 = {last.data / self.info['J0']:.4f}" if last is not None else ""
@@ -347,6 +349,14 @@ class MissionLauncher:
                                                    driver=driver))
         self.say(f"[launch] interrupted at t = {steps * p.dt:g} s: wrote summary.json and "
                  f"timeseries.csv of the {steps + 1} rounds flown to {self.out}/", err=True)
+
+    def traffic(self) -> dict:
+        """The graph's resident memory at its peak and, per topic, the bytes of one round's
+        messages (each reader gets them all) as the recorder received them."""
+        rounds = int(round(self.params.duration / self.params.dt)) + 1
+        return {"graph_peak_resident_bytes": self.peak_rss,
+                "bytes_per_round": {t: sum(len(d) for d, _ in v) / rounds
+                                    for t, v in sorted(self.raw.items())}}
 
     def free_running_ticks(self) -> int:
         from angle_coverage_ros.sim.free_running import emulator_tick
@@ -415,7 +425,8 @@ class MissionLauncher:
                   "rounds_without_psi": self.decoder.rounds_without_psi,
                   "driver": "ros2", "timing": self.ros.timing, "domain_id": self.domain_id,
                   "wall_seconds": total_wall, "mission_wall_seconds": mission_wall,
-                  "realtime_factor": p.duration / mission_wall if mission_wall else None}
+                  "realtime_factor": p.duration / mission_wall if mission_wall else None,
+                  **self.traffic()}
         if self.recorder is not None:
             driver["recording"] = "mission.mcap"
             driver["recorded_messages"] = dict(self.recorder.counts)

@@ -126,6 +126,17 @@ class Supervisor:
             child.start(env)
             self.children.append(child)
 
+    def resident_bytes(self) -> int:
+        """The resident memory of every node process now (Linux /proc; 0 elsewhere)."""
+        total = 0
+        for c in self.children:
+            try:
+                with open(f"/proc/{c.proc.pid}/statm") as f:
+                    total += int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+            except (OSError, AttributeError, ValueError, IndexError):
+                pass
+        return total
+
     def dead_child(self) -> Child | None:
         for c in self.children:
             if c.proc is not None and not c.abandoned and c.proc.poll() is not None:

@@ -7,7 +7,8 @@ and one set of compiled kernels instead of one per drone.
     controller_group --drone 1:/drone1 --drone 2:/drone2 ... --ros-args <the nodes' arguments>
 
 The arguments after --ros-args (parameter file, -p, -r) apply to every drone's node; each
-then gets its namespace and `drone_id`.
+then gets its namespace and `drone_id`. The group reads each input topic once (the poses, the
+importance node's message, /team_status) and hands every message to each of its nodes.
 """
 from __future__ import annotations
 
@@ -52,9 +53,40 @@ def main(args=None) -> int:
         return 2
 
     def build():
-        return [ControllerNode(namespace=ns, cli_args=shared + ["-p", f"drone_id:={i}"],
-                               use_global_arguments=False) for i, ns in drones]
+        nodes = [ControllerNode(subscribe=False, namespace=ns, use_global_arguments=False,
+                                cli_args=shared + ["-p", f"drone_id:={i}"]) for i, ns in drones]
+        share_inputs(nodes)
+        return nodes
     return run_node(build, "controller_group", [sys.argv[0]])
+
+
+def share_inputs(nodes: list) -> None:
+    """One subscription per input topic for the whole group, on its first node, each message
+    handed to every node: n pose deliveries a round to the process instead of n per drone."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import PoseStamped
+    from std_msgs.msg import Float64MultiArray
+
+    from angle_coverage_ros.ros.interface import (IMPORTANCE_QOS, OVERRIDABLE, STATE_QOS,
+                                                  TEAM_STATUS_TOPIC, pose_qos)
+    host, over = nodes[0], {"qos_overriding_options": OVERRIDABLE}
+
+    def each(method, *first):
+        def deliver(msg):
+            out = []
+            for node in nodes:
+                got = getattr(node, method)(*first, msg)
+                if got is not None:
+                    out.append(got)
+            return out
+        return deliver
+    host.create_subscription(DiagnosticArray, TEAM_STATUS_TOPIC, each("on_team_status"),
+                             STATE_QOS, **over)
+    host.create_subscription(Float64MultiArray, host.input_topic, each("on_importance"),
+                             IMPORTANCE_QOS, **over)
+    for k, topic in host.pose_topics.items():
+        host.create_subscription(PoseStamped, topic, each("on_pose", k), pose_qos(host.ros),
+                                 **over)
 
 
 if __name__ == "__main__":

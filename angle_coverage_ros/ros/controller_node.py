@@ -36,7 +36,9 @@ from angle_coverage_ros.ros.warnings import RateLimitedWarnings
 
 
 class ControllerNode(Node):
-    def __init__(self, **kwargs):
+    def __init__(self, subscribe: bool = True, **kwargs):
+        """subscribe=False: the node reads no topic itself; a controller_group hands it the
+        messages its one set of subscriptions takes (on_pose, on_importance, on_team_status)."""
         super().__init__("controller_node", **kwargs)
         self.params, self.ros = p, ros = declare_parameters(self, {"drone_id": "which drone, 1..n"})
         self.names = drone_names(ros, p.n)
@@ -67,17 +69,20 @@ class ControllerNode(Node):
         self.pub_health = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, STATE_QOS,
                                                 **over)
         self.pub_health.publish(controller_health_message(self.health_name, 0, "", 0))
-        self.create_subscription(DiagnosticArray, TEAM_STATUS_TOPIC, self.on_team_status,
-                                 STATE_QOS, **over)
         self.input_topic = importance_topic(p, ros)
-        self.create_subscription(Float64MultiArray, self.input_topic, self.on_importance,
-                                 IMPORTANCE_QOS, **over)
-        names = {k: ("pose" if k == self.i else pose_topic(ros, k + 1)) for k in range(p.n)}
-        subs = {k: self.create_subscription(PoseStamped, topic,
-                                            lambda msg, k=k: self.on_pose(k, msg),
-                                            pose_qos(ros), **over)
-                for k, topic in names.items()}
-        self.pose_topics = {k: s.topic_name for k, s in subs.items()}   # after remapping
+        if subscribe:
+            self.create_subscription(DiagnosticArray, TEAM_STATUS_TOPIC, self.on_team_status,
+                                     STATE_QOS, **over)
+            self.create_subscription(Float64MultiArray, self.input_topic, self.on_importance,
+                                     IMPORTANCE_QOS, **over)
+            names = {k: ("pose" if k == self.i else pose_topic(ros, k + 1)) for k in range(p.n)}
+            subs = {k: self.create_subscription(PoseStamped, topic,
+                                                lambda msg, k=k: self.on_pose(k, msg),
+                                                pose_qos(ros), **over)
+                    for k, topic in names.items()}
+            self.pose_topics = {k: s.topic_name for k, s in subs.items()}   # after remapping
+        else:
+            self.pose_topics = {k: pose_topic(ros, k + 1) for k in range(p.n)}
         self.no_clock_timer = say_if_no_clock(self)
         if ros.timing == "free_running":
             self.timer = self.create_timer(p.dt, self.on_timer)

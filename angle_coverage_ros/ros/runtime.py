@@ -55,6 +55,14 @@ def missing_readers(publishers, expected: int) -> list[str]:
             for p in publishers if p.get_subscription_count() < expected]
 
 
+# the executor a node process spins with (angle-coverage-launch --executor sets it for its
+# nodes): rclpy's SingleThreadedExecutor, or its experimental EventsExecutor, whose wait and
+# dispatch run in C++ and cost far less per message (measured: 10 drones in one process,
+# lock-step, 1.3 -> 2.0 x real time)
+EXECUTOR_VARIABLE = "ANGLE_COVERAGE_EXECUTOR"
+EXECUTORS = ("single_threaded", "events")
+
+
 def run_node(factory: Callable[[], Node | list[Node]], name: str, args=None) -> int:
     """rclpy.init, build the node (or several, spun by one executor), spin until shutdown; a
     bad parameter exits with 2.
@@ -82,7 +90,11 @@ def run_node(factory: Callable[[], Node | list[Node]], name: str, args=None) -> 
         except ParameterError as e:
             print(f"{name}: {e}", file=sys.stderr, flush=True)
             return 2
-        executor = SingleThreadedExecutor()
+        if os.environ.get(EXECUTOR_VARIABLE, EXECUTORS[0]) == "events":
+            from rclpy.experimental import EventsExecutor
+            executor = EventsExecutor()
+        else:
+            executor = SingleThreadedExecutor()
         for node in nodes:
             executor.add_node(node)
         node = nodes[0]

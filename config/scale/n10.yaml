@@ -7,7 +7,7 @@
   ros__parameters:
     team:
       # x1, y1, x2, y2, ... on the drone plane; n = len / 2
-      initial_positions: [-2, -1.25, -1, -1.25, 0, -1.25, 1, -1.25, 2, -1.25, -2, 1.25, -1, 1.25, 0, 1.25, 1, 1.25, 2, 1.25]
+      initial_positions: [-2.0, -1.25, -1.0, -1.25, 0.0, -1.25, 1.0, -1.25, 2.0, -1.25, -2.0, 1.25, -1.0, 1.25, 0.0, 1.25, 1.0, 1.25, 2.0, 1.25]
       altitude: 1.0                  # z_c, common flight height
       velocity_min: [-0.5, -0.5]     # input box U, lower corner
       velocity_max: [0.5, 0.5]       # input box U, upper corner

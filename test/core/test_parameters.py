@@ -150,3 +150,19 @@ def test_replace_validates():
     with pytest.raises(ParameterError, match="'coverage.sigma'"):
         MissionParameters().replace(sigma=-1.0)
     assert math.isclose(MissionParameters().replace(dt=0.05).dt, 0.05)
+
+
+def test_a_list_mixing_integers_and_decimals_is_refused_before_ros_chokes_on_it(tmp_path):
+    """rcl's parameter-file parser refuses [1, 0.5] ("Sequence should be of same type") and
+    the node dies with a traceback; the loader says so first, naming the key."""
+    import re
+
+    import pytest
+
+    from angle_coverage_ros.core.parameters import ParameterError, load_parameters
+    from angle_coverage_ros.paths import default_config
+    cfg = tmp_path / "mixed.yaml"
+    cfg.write_text(re.sub(r"initial_positions: \[[^\]]*\]", "initial_positions: [1, 0.2, -1.0, -0.2, 0.0, 0.5]",
+                          default_config().read_text()))
+    with pytest.raises(ParameterError, match="team.initial_positions.*mixes integers and decimals"):
+        load_parameters(cfg)

@@ -806,7 +806,7 @@ def test_realistic_drones_free_running_keep_the_true_distance(tmp_path):
 def test_sums_and_grouped_controllers_through_the_launcher_equal_offline(tmp_path, paper):
     """ros.controller_input sums: the importance node sends each drone its sums (3 + 4 n values
     a round) and psi never travels; with --drones-per-process 2 drones 1 and 2 share one
-    controller process. J, J_near and every position still equal the offline mission's bit
+    controller process; every node spins rclpy's EventsExecutor. J, J_near and every position still equal the offline mission's bit
     for bit, and the figures still show psi (decayed along the flown positions)."""
     from mcap.reader import make_reader
     cfg = tmp_path / "sums.yaml"
@@ -814,7 +814,7 @@ def test_sums_and_grouped_controllers_through_the_launcher_equal_offline(tmp_pat
                                                          "controller_input: sums"))
     out = tmp_path / "out"
     proc = launch(out, "--config", str(cfg), "--duration", "3", "--evaluation", "sampled",
-                  "--drones-per-process", "2")
+                  "--drones-per-process", "2", "--executor", "events")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert sorted(p.name for p in (out / "logs").iterdir()) == [
         "controllers_1-2.log", "controllers_3.log", "importance_node.log", "simulator_node.log"]
