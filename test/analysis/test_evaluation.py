@@ -19,7 +19,7 @@ def test_auto_keeps_the_paper_s_40_s_mission_exact_and_samples_beyond(paper):
 
 
 def test_sampled_summary_holds_the_exact_one_within_its_interval(paper):
-    short = paper.replace(duration=15.0)
+    short = paper.replace(duration=8.0)
     rec, info = run_mission(short)
     exact = trajectory_summary(short, rec, info["J0"], "exact")
     J_phi_exact = rec.J_phi.copy()

@@ -788,7 +788,7 @@ def test_realistic_drones_free_running_keep_the_true_distance(tmp_path):
     (each sampled every 20 ms for 5 s), and J of the true positions falls."""
     out = tmp_path / "out"
     proc = launch(out, "--config", str(default_config().parent / "realistic.yaml"),
-                  "--duration", "5", "--no-record", "--domain-id", "167")
+                  "--duration", "5", "--no-record", "--domain-id", "167", "--evaluation", "sampled")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "free-running, true positions" in proc.stdout
     s = json.loads((out / "summary.json").read_text())

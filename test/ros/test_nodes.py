@@ -466,6 +466,7 @@ def test_the_launcher_ends_on_the_simulators_final_status_without_a_dead_control
     from visualization_msgs.msg import Marker, MarkerArray
 
     from angle_coverage_ros.launcher import mission as L
+    from angle_coverage_ros.launcher.graph import mission_graph
     from angle_coverage_ros.launcher.supervisor import Child, node_commands
     from angle_coverage_ros.ros.interface import (MAP_TOPIC, MARKERS_TOPIC, TEAM_STATUS_TOPIC,
                                                   cmd_topic, command_class, command_message,
@@ -477,8 +478,9 @@ def test_the_launcher_ends_on_the_simulators_final_status_without_a_dead_control
     la = L.MissionLauncher(p, r, default_config(), tmp_path, [], 150, record=False)
     first, poses = la.topics()
     la._classes = dict(first + poses)
-    la.children = [Child(name, argv, tmp_path / "x.log")
-                   for name, argv in node_commands(p, r, default_config(), [])]
+    la.children = [Child(name, argv, tmp_path / "x.log", drones=spec.drones)
+                   for (name, argv), spec in zip(node_commands(p, r, default_config(), []),
+                                                 mission_graph(p, r, recorders=1))]
     assert la.children[3].name == "drone3/controller_node"
     la.children[3].abandoned = True                     # --on-node-death continue
 
