@@ -136,22 +136,23 @@ class RunDecoder:
                              commands, step_s,
                              psi_snapshots={s * 1e-9: psi for s, psi in sorted(d.snapshots.items())})
 
-    def qp_fallbacks(self) -> int:
-        """Sum over every controller of its /diagnostics count; a restarted controller counts
-        from 0 again, so each run of it adds its own last count."""
-        from rclpy.serialization import deserialize_message
-        from diagnostic_msgs.msg import DiagnosticArray
 
-        from angle_coverage_ros.ros.interface import DIAGNOSTICS_TOPIC, status_values
-        done: dict[str, int] = {}
-        last: dict[str, int] = {}
-        for data, _ in self.raw.get(DIAGNOSTICS_TOPIC, []):
-            for name, values in status_values(deserialize_message(data, DiagnosticArray)).items():
-                if "qp_fallbacks" not in values:
-                    continue
-                v = int(values["qp_fallbacks"])
-                if v < last.get(name, 0):
-                    done[name] = done.get(name, 0) + last[name]
-                last[name] = v
-        return sum(done.values()) + sum(last.values())
+def qp_fallbacks(raw: dict) -> int:
+    """Sum over every controller of its /diagnostics count in the raw messages (topic ->
+    [(bytes, wall)]); a restarted controller counts from 0 again, so each run of it adds its
+    own last count."""
+    from rclpy.serialization import deserialize_message
+    from diagnostic_msgs.msg import DiagnosticArray
 
+    from angle_coverage_ros.ros.interface import DIAGNOSTICS_TOPIC, status_values
+    done: dict[str, int] = {}
+    last: dict[str, int] = {}
+    for data, _ in raw.get(DIAGNOSTICS_TOPIC, []):
+        for name, values in status_values(deserialize_message(data, DiagnosticArray)).items():
+            if "qp_fallbacks" not in values:
+                continue
+            v = int(values["qp_fallbacks"])
+            if v < last.get(name, 0):
+                done[name] = done.get(name, 0) + last[name]
+            last[name] = v
+    return sum(done.values()) + sum(last.values())

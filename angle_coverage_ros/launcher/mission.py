@@ -14,7 +14,7 @@ from angle_coverage_ros.analysis.summary import build_summary
 from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.parameters import MissionParameters
 from angle_coverage_ros.experiments.compare import mission_report
-from angle_coverage_ros.launcher.decode import RunDecoder
+from angle_coverage_ros.launcher.decode import RunDecoder, qp_fallbacks
 from angle_coverage_ros.launcher.supervisor import Supervisor, run_environment
 from angle_coverage_ros.ros.settings import RosSettings
 
@@ -377,8 +377,7 @@ class MissionLauncher:
         rows = sorted((read_true_poses(deserialize_message(data, PoseArray))
                        for data, _ in self.raw.get(TRUE_POSES_TOPIC, [])), key=lambda r: r[1])
         ticks = np.array([pos for pos, _ in rows])[:self.free_running_ticks()]
-        self.decoder.decode(self.raw, self._classes)
-        rec, _ = record_along(p, ticks[::emulator_tick(p.dt)[1]], self.decoder.qp_fallbacks())
+        rec, _ = record_along(p, ticks[::emulator_tick(p.dt)[1]], qp_fallbacks(self.raw))
         driver = {**safety_summary(ticks, p), "positions": "true (/true_poses)",
                   "emulator": {k.split(".")[-1]: v for k, v in ros.to_dict().items()
                                if k.startswith("ros.emulator.")},
@@ -387,12 +386,7 @@ class MissionLauncher:
                   "nodes_lost": self.supervisor.lost, "driver": "ros2", "timing": ros.timing,
                   "domain_id": self.domain_id, "wall_seconds": total_wall,
                   "mission_wall_seconds": mission_wall}
-        if self.recorder is not None:
-            driver["recording"] = "mission.mcap"
-            driver["recorded_messages"] = dict(self.recorder.counts)
-        summary = build_summary(rec, self.info, p, evaluation=self.evaluation, driver=driver)
-        write_outputs(self.out, rec, summary)
-        mission_report(self.out, rec, summary, p, self.grid_view.grid, baselines=self.compare)
+        summary = self.write_record(rec, driver)
         dist = summary["min_pair_distance"]
         self.say(f"[launch] free-running, true positions: J({p.duration:g}) / J0 = "
                  f"{summary['J_final_over_J0']:.4f}, mean J / J0 = "
@@ -400,13 +394,27 @@ class MissionLauncher:
                  f"{'n/a (one drone)' if dist is None else f'{dist:.4f} m'}, furthest outside "
                  f"P {summary['max_outside_drone_field']:.4f} m; wrote {self.out}/")
 
+    def write_record(self, rec, driver: dict) -> dict:
+        """summary.json, timeseries.csv, the figures and report.md of a record; the summary."""
+        if self.recorder is not None:
+            driver["recording"] = "mission.mcap"
+            driver["recorded_messages"] = dict(self.recorder.counts)
+        summary = build_summary(rec, self.info, self.params, evaluation=self.evaluation,
+                                driver=driver)
+        write_outputs(self.out, rec, summary)
+        if self.compare:
+            self.say("[launch] flying every baseline offline for report.md (about a minute)")
+        mission_report(self.out, rec, summary, self.params, self.grid_view.grid,
+                       baselines=self.compare)
+        return summary
+
     def write_results(self, total_wall: float, mission_wall: float | None) -> None:
         p = self.params
         if self.ros.timing != "lock_step":
             return self.write_free_running(total_wall, mission_wall)
         self.decoder.decode(self.raw, self._classes)
         rec = self.decoder.mission_record()
-        rec.fallbacks = self.decoder.qp_fallbacks()     # from each controller's /diagnostics
+        rec.fallbacks = qp_fallbacks(self.raw)     # from each controller's /diagnostics
         if not rec.psi_snapshots and p.model == "compressed":
             # ros.controller_input sums: psi never travelled; decayed along the flown
             # positions as the importance node did, for the figures
@@ -427,14 +435,7 @@ class MissionLauncher:
                   "wall_seconds": total_wall, "mission_wall_seconds": mission_wall,
                   "realtime_factor": p.duration / mission_wall if mission_wall else None,
                   **self.traffic()}
-        if self.recorder is not None:
-            driver["recording"] = "mission.mcap"
-            driver["recorded_messages"] = dict(self.recorder.counts)
-        summary = build_summary(rec, self.info, p, evaluation=self.evaluation, driver=driver)
-        write_outputs(self.out, rec, summary)
-        if self.compare:
-            self.say("[launch] flying every baseline offline for report.md (about a minute)")
-        mission_report(self.out, rec, summary, p, self.grid_view.grid, baselines=self.compare)
+        summary = self.write_record(rec, driver)
         dist = summary["min_pair_distance"]
         self.say(f"[launch] J({p.duration:g}) / J0 = {summary['J_final_over_J0']:.4f}, min pair "
                  f"distance {'n/a (one drone)' if dist is None else f'{dist:.4f} m'}, "

@@ -29,7 +29,27 @@ from angle_coverage_ros.ros.interface import (coverage_sums_message, importance_
                                               sums_width)
 
 
-class PsiFeed:
+class PsiState:
+    """A feed whose state is psi (compressed model): what it checkpoints and shows."""
+
+    @property
+    def state_shape(self) -> tuple[int, ...]:
+        return self.importance.grid.shape
+
+    def state(self) -> np.ndarray:
+        return self.importance.psi
+
+    def restore(self, state: np.ndarray, t_ns: int) -> None:
+        self.importance.psi = state
+        self.t_ns = t_ns
+
+    def view(self) -> tuple[np.ndarray, float, float, float]:
+        """(map, cell, x0, y0): psi on the squares of P, for the RViz occupancy grid."""
+        g = self.importance.grid
+        return self.importance.psi, g.cell, g.x0, g.y0
+
+
+class PsiFeed(PsiState):
     """Compressed model: psi(t) and J(t) each round, decayed from the previous round."""
 
     background_checkpoints = False      # psi is small: written in the node's own thread
@@ -51,18 +71,6 @@ class PsiFeed:
         g = self.importance.grid
         return (f"psi over {g.nx} x {g.ny} squares from m = {info['m']} cells "
                 f"({info['cells_outside']} outside P)")
-
-    # -- checkpoints
-    @property
-    def state_shape(self) -> tuple[int, ...]:
-        return self.importance.grid.shape
-
-    def state(self) -> np.ndarray:
-        return self.importance.psi
-
-    def restore(self, state: np.ndarray, t_ns: int) -> None:
-        self.importance.psi = state
-        self.t_ns = t_ns
 
     # -- rounds
     def fresh_positions(self, latest: dict[int, tuple[np.ndarray, int]], now_ns: int,
@@ -87,11 +95,6 @@ class PsiFeed:
         self.t_ns, self.positions = t_ns, positions
         return [importance_message(self.importance.psi, self.importance.grid, t_ns),
                 Float64(data=self.importance.objective())]
-
-    def view(self) -> tuple[np.ndarray, float, float, float]:
-        """(map, cell, x0, y0): psi on the squares of P, for the RViz occupancy grid."""
-        g = self.importance.grid
-        return self.importance.psi, g.cell, g.x0, g.y0
 
 
 class SumsFeed:
@@ -168,7 +171,7 @@ class SumsFeed:
         return self.importance.target_map(), cell, f.xs[0] - cell / 2, f.ys[0] - cell / 2
 
 
-class GridSumsFeed(SumsFeed):
+class GridSumsFeed(PsiState, SumsFeed):
     """Compressed model, ros.controller_input sums: SumsFeed over psi. The sums are the same
     numbers each controller would compute from psi (ImportanceGrid.covering_sums), so
     lock-step still equals the offline simulator bit for bit; psi never travels."""
@@ -180,21 +183,9 @@ class GridSumsFeed(SumsFeed):
         return (f"psi over {g.nx} x {g.ny} squares from m = {info['m']} cells; each drone "
                 "gets its sums")
 
-    @property
-    def state_shape(self) -> tuple[int, ...]:
-        return self.importance.grid.shape
-
-    def state(self) -> np.ndarray:
-        return self.importance.psi
-
     def restore(self, state: np.ndarray, t_ns: int) -> None:
-        self.importance.psi = state
-        self.t_ns = t_ns
-        self.served_ns = t_ns - 1
-
-    def view(self) -> tuple[np.ndarray, float, float, float]:
-        g = self.importance.grid
-        return self.importance.psi, g.cell, g.x0, g.y0
+        PsiState.restore(self, state, t_ns)
+        self.served_ns = t_ns - 1       # rounds before psi's time were served
 
 
 def importance_feed(params: MissionParameters, ros, importance, lock_step: bool):

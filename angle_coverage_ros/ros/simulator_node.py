@@ -103,16 +103,21 @@ class SimulatorNode(Node):
             self.get_logger().info("waiting before the start: " + "; ".join(missing) + clock)
         return False
 
+    def publish_status_and_clock(self, t_ns: int) -> list:
+        """/team_status when the set of held drones changed, then /clock at t_ns."""
+        r, out = self.rounds, []
+        if self.published_held is None or not np.array_equal(r.held, self.published_held):
+            out.append(team_status_message(self.names, r.held, r.held_steps, t_ns))
+            self.pub_status.publish(out[-1])
+            self.published_held = r.held.copy()
+        out.append(Clock(clock=ns_to_time(t_ns)))
+        self.pub_clock.publish(out[-1])
+        return out
+
     def publish_state(self) -> list:
         r = self.rounds
         t = r.t_ns
-        out = []
-        if self.published_held is None or not np.array_equal(r.held, self.published_held):
-            out.append(team_status_message(self.names, r.held, r.held_steps, t))
-            self.pub_status.publish(out[0])
-            self.published_held = r.held.copy()
-        out.append(Clock(clock=ns_to_time(t)))
-        self.pub_clock.publish(out[-1])
+        out = self.publish_status_and_clock(t)
         for i, pub in enumerate(self.pub_pose):
             msg = pose_message(r.positions[i], self.params.altitude, t)
             pub.publish(msg)
@@ -227,13 +232,7 @@ class SimulatorNode(Node):
     def publish_emulated(self, now_ns: int, sample: bool) -> list:
         """/team_status when it changed, /clock, the truth, then the poses due now."""
         r, altitude = self.rounds, self.params.altitude
-        out = []
-        if self.published_held is None or not np.array_equal(r.held, self.published_held):
-            out.append(team_status_message(self.names, r.held, r.held_steps, now_ns))
-            self.pub_status.publish(out[-1])
-            self.published_held = r.held.copy()
-        out.append(Clock(clock=ns_to_time(now_ns)))
-        self.pub_clock.publish(out[-1])
+        out = self.publish_status_and_clock(now_ns)
         out.append(true_poses_message(r.positions, altitude, now_ns))
         self.pub_truth.publish(out[-1])
         now = now_ns * 1e-9
