@@ -29,3 +29,9 @@ def default_config() -> Path:
 def udp_only_profile() -> Path:
     """Fast DDS profile with UDP as the only transport (see the file for why)."""
     return share_dir() / "config" / "fastdds_udp.xml"
+
+
+def network_profile() -> Path:
+    """Fast DDS profile of a graph on several hosts: UDP on every interface, peers through
+    the discovery server (see the file)."""
+    return share_dir() / "config" / "fastdds_network.xml"

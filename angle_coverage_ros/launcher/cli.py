@@ -9,6 +9,10 @@ A node that dies is named; by default that stops the run with a non-zero exit; w
 --on-node-death restart it is started again (the importance node from its checkpoint, which
 the launcher always keeps in DIR unless ros.checkpoint_path names one); with --on-node-death
 continue a dead controller's drone is held still and the others fly on.
+
+On several hosts, each runs a launcher with --nodes (its part of the graph), the same
+--domain-id and --discovery-server; the one with the simulator records and writes the
+results (docs/launcher.md, "Several hosts").
 """
 from __future__ import annotations
 
@@ -21,6 +25,9 @@ from angle_coverage_ros.analysis.evaluation import EVALUATIONS
 from angle_coverage_ros.analysis.record import OutputFolderError, claim_output_folder
 from angle_coverage_ros.core.parameters import MODELS, ParameterError, check_memory, load_parameters
 from angle_coverage_ros.launcher.domain import free_domain, mission_nodes_on
+from angle_coverage_ros.launcher.hosts import (NODE_PARTS, HostsError, discovery_server_command,
+                                               discovery_variable,
+                                               parse_discovery_servers, parse_node_parts, part_of)
 from angle_coverage_ros.launcher.live_view import DEFAULT_PORT
 from angle_coverage_ros.launcher.live_view import available as live_view_available
 from angle_coverage_ros.launcher.mission import MissionLauncher
@@ -69,6 +76,18 @@ def main(argv: list[str] | None = None) -> int:
                     help="serve the run live to Foxglove over a WebSocket on PORT (default "
                          f"{DEFAULT_PORT}; 0: any free port); needs the foxglove-sdk wheel "
                          "(pip install '.[live]'); with --pace 1 to watch it")
+    ap.add_argument("--nodes", default="all", metavar="PARTS",
+                    help="the parts of the graph this launcher runs: all (default) or a "
+                         "comma-separated list of " + ", ".join(NODE_PARTS) + "; the others run "
+                         "on other hosts, on the same domain (--domain-id or ROS_DOMAIN_ID); the "
+                         "host with the simulator records and writes the results")
+    ap.add_argument("--discovery-server", metavar="ADDRESS[:PORT]",
+                    help="find the nodes of every host through this Fast DDS discovery server "
+                         "(several separated by ';'; port 11811 by default); default: an "
+                         "exported ROS_DISCOVERY_SERVER, else discovery on this host only")
+    ap.add_argument("--serve-discovery", action="store_true",
+                    help="also run the discovery server, on the first --discovery-server "
+                         "address (one of this host's), for as long as the run")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
     overrides = []
@@ -92,6 +111,38 @@ def main(argv: list[str] | None = None) -> int:
     except ParameterError as e:
         print(f"angle-coverage-launch: {args.config}: {e}", file=sys.stderr)
         return 2
+    try:
+        parts = parse_node_parts(args.nodes)
+    except HostsError as e:
+        print(f"angle-coverage-launch: --nodes {e}", file=sys.stderr)
+        return 2
+    discovery, source = args.discovery_server, "--discovery-server"
+    if discovery is None and os.environ.get("ROS_DISCOVERY_SERVER", "").strip():
+        discovery, source = os.environ["ROS_DISCOVERY_SERVER"].strip(), "ROS_DISCOVERY_SERVER"
+    servers = None
+    if discovery is not None:
+        try:
+            servers = parse_discovery_servers(discovery)
+        except HostsError as e:
+            print(f"angle-coverage-launch: {source} {e}", file=sys.stderr)
+            return 2
+        discovery = discovery_variable(servers)
+    if args.serve_discovery and servers is None:
+        print("angle-coverage-launch: --serve-discovery needs --discovery-server ADDRESS[:PORT] "
+              "(the address it listens on, one of this host's)", file=sys.stderr)
+        return 2
+    if args.serve_discovery:
+        try:
+            discovery_server_command(*servers[0])
+        except HostsError as e:
+            print(f"angle-coverage-launch: --serve-discovery: {e}", file=sys.stderr)
+            return 2
+    if "simulator" not in parts:
+        for flag, given in (("--foxglove", args.foxglove is not None), ("--compare", args.compare)):
+            if given:
+                print(f"angle-coverage-launch: {flag}: only on the host that runs the simulator "
+                      f"(--nodes {args.nodes} has none)", file=sys.stderr)
+                return 2
     exported = os.environ.get("ROS_DOMAIN_ID", "").strip()
     if args.domain_id is not None:
         domain, source = args.domain_id, "--domain-id"
@@ -103,6 +154,11 @@ def main(argv: list[str] | None = None) -> int:
         domain, source = int(exported), "ROS_DOMAIN_ID"
     else:
         domain, source = None, "--domain-id"
+        if parts != frozenset(NODE_PARTS):
+            print(f"angle-coverage-launch: --nodes {args.nodes}: the other parts run on other "
+                  "hosts, which must share the domain: give --domain-id (or export "
+                  "ROS_DOMAIN_ID)", file=sys.stderr)
+            return 2
     if domain is not None and not 0 <= domain <= 232:
         print(f"angle-coverage-launch: {source} {domain}: must be in 0..232", file=sys.stderr)
         return 2
@@ -129,13 +185,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f"angle-coverage-launch: --out {args.out}: {e}", file=sys.stderr)
         return 2
     if domain is None:                  # isolated: a random domain that no mission uses
-        domain = free_domain()
+        domain = free_domain(discovery=discovery)
         if domain is None:
             print("angle-coverage-launch: every domain tried in 100-199 already has a mission "
                   "graph: give --domain-id", file=sys.stderr)
             return 2
     else:
-        taken = mission_nodes_on(domain)
+        # another host's parts of this mission may be up already: only this host's clash
+        taken = [name for name in mission_nodes_on(domain, discovery=discovery)
+                 if part_of(name) in parts]
         if taken:
             print(f"angle-coverage-launch: {source} {domain}: the domain already has a mission "
                   f"graph ({', '.join(taken)}): another run? Give another domain",
@@ -147,7 +205,9 @@ def main(argv: list[str] | None = None) -> int:
                                compare=args.compare, evaluation=args.evaluation,
                                on_node_death=args.on_node_death,
                                max_restarts=args.max_restarts, live_port=args.foxglove,
-                               per_process=args.drones_per_process)
+                               per_process=args.drones_per_process, parts=parts,
+                               discovery=discovery,
+                               serve_discovery=servers[0] if args.serve_discovery else None)
     return launcher.run()
 
 

@@ -2,7 +2,6 @@
 psi and both end "successfully" with wrong numbers, so the launcher looks first."""
 from __future__ import annotations
 
-import os
 import random
 import time
 
@@ -11,17 +10,16 @@ DISCOVERY_WAIT = 2.0     # wall seconds of listening for a graph already on the 
                          # missed a running simulator one time in two on a busy machine)
 
 
-def mission_nodes_on(domain: int, wait: float = DISCOVERY_WAIT) -> list[str]:
+def mission_nodes_on(domain: int, wait: float = DISCOVERY_WAIT,
+                     discovery: str | None = None) -> list[str]:
     """The nodes of a mission graph (by this package's node names) already on `domain`,
-    heard with the launcher's own discovery settings."""
+    heard with the launcher's own discovery settings (discovery: through these servers)."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
-    from angle_coverage_ros.launcher.supervisor import run_environment
-    env = run_environment(domain)
-    os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_STATIC_PEERS",
-                                           "FASTRTPS_DEFAULT_PROFILES_FILE") if k in env})
+    from angle_coverage_ros.launcher.supervisor import adopt_environment, run_environment
+    adopt_environment(run_environment(domain, discovery))
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
     try:
@@ -41,11 +39,12 @@ def mission_nodes_on(domain: int, wait: float = DISCOVERY_WAIT) -> list[str]:
         rclpy.shutdown(context=ctx)
 
 
-def free_domain(tries: int = 10, rng: random.Random | None = None) -> int | None:
+def free_domain(tries: int = 10, rng: random.Random | None = None,
+                discovery: str | None = None) -> int | None:
     """A random domain in 100-199 with no mission graph on it (None if `tries` all had one)."""
     rng = rng or random.Random()
     for _ in range(tries):
         domain = rng.randint(100, 199)
-        if not mission_nodes_on(domain):
+        if not mission_nodes_on(domain, discovery=discovery):
             return domain
     return None

@@ -1,7 +1,6 @@
 """The mission as a ROS 2 graph of separate processes (angle-coverage-launch, launcher/cli.py)."""
 from __future__ import annotations
 
-import os
 import signal
 import sys
 import time
@@ -15,7 +14,8 @@ from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.parameters import MissionParameters
 from angle_coverage_ros.experiments.compare import mission_report
 from angle_coverage_ros.launcher.decode import RunDecoder, qp_fallbacks
-from angle_coverage_ros.launcher.supervisor import Supervisor, run_environment
+from angle_coverage_ros.launcher.hosts import NODE_PARTS
+from angle_coverage_ros.launcher.supervisor import Supervisor, adopt_environment, run_environment
 from angle_coverage_ros.ros.settings import RosSettings
 
 FINAL_DRAIN = 0.5   # wall seconds of listening once the record is complete
@@ -24,20 +24,27 @@ LOST_GRACE = 10.0   # wall seconds to wait, after the end, for what a restarted 
 
 class MissionLauncher:
     """One mission as a ROS 2 graph: the nodes (Supervisor), a recorder node that hears every
-    topic, completion, and the results (RunDecoder, build_summary, the report)."""
+    topic, completion, and the results (RunDecoder, build_summary, the report).
+
+    On several hosts (parts: the graph parts run here, discovery: ROS_DISCOVERY_SERVER's
+    value), the launcher with the simulator records and writes the results; one without it
+    runs its nodes until the simulator's host has finished the mission."""
 
     def __init__(self, params: MissionParameters, ros: RosSettings, config: Path, out: Path,
                  overrides: list[str], domain_id: int, record: bool = True, timeout: float = 600.0,
                  quiet: bool = False, compare: bool = False, evaluation: str = "auto",
                  on_node_death: str = "stop", max_restarts: int = 3, per_process: int = 1,
-                 live_port: int | None = None):
+                 live_port: int | None = None, parts: frozenset[str] = frozenset(NODE_PARTS),
+                 discovery: str | None = None, serve_discovery: tuple[str, int] | None = None):
         self.params, self.ros, self.config, self.out = params, ros, config, out
         overrides, self.domain_id = list(overrides), domain_id
+        self.parts, self.discovery = parts, discovery
         checkpoint = Path(ros.checkpoint_path or out / "importance_checkpoint.npz")
         if not ros.checkpoint_path:
             overrides.append(f"ros.checkpoint_path:={checkpoint.resolve()}")
         self.supervisor = Supervisor(params, ros, config, overrides, out, checkpoint, on_node_death,
-                                     max_restarts, self.say, self.clock_ns, per_process)
+                                     max_restarts, self.say, self.clock_ns, per_process, parts,
+                                     serve_discovery)
         self.children = self.supervisor.children
         self.recording_enabled, self.timeout, self.quiet = record, timeout, quiet
         self.compare, self.evaluation = compare, evaluation
@@ -197,11 +204,8 @@ class MissionLauncher:
         from rclpy.signals import SignalHandlerOptions
 
         self.out.mkdir(parents=True, exist_ok=True)
-        env = run_environment(self.domain_id)
-        os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE",
-                                                "ROS_STATIC_PEERS", "FASTRTPS_DEFAULT_PROFILES_FILE")
-                           if k in env})
-        os.environ.pop("ROS_LOCALHOST_ONLY", None)
+        env = run_environment(self.domain_id, self.discovery)
+        adopt_environment(env)
         self.grid_view, self.info = ImportanceGrid.from_parameters(self.params)
         self.decoder = RunDecoder(self.params, self.ros, self.grid_view, self.say)
         previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
@@ -211,6 +215,19 @@ class MissionLauncher:
         node = self._node = rclpy.create_node("mission_recorder", context=ctx)
         executor = SingleThreadedExecutor(context=ctx)
         executor.add_node(node)
+        if "simulator" not in self.parts:
+            try:
+                code = self.run_without_simulator(executor, env)
+            finally:
+                bad = self.supervisor.stop_children()
+                executor.shutdown()
+                node.destroy_node()
+                rclpy.shutdown(context=ctx)
+                for s, h in previous.items():
+                    signal.signal(s, h)
+            for name, c in bad if code == 0 else ():
+                self.say(f"[launch] {name} did not exit cleanly (exit code {c})", err=True)
+            return 1 if code == 0 and bad else code
         if self.recording_enabled:
             from angle_coverage_ros.launcher.recorder import McapRecorder
             self.recorder = McapRecorder(self.out / "mission.mcap", lambda topic: [
@@ -226,9 +243,7 @@ class MissionLauncher:
             first, poses = self.topics()
             subs = [self._subscribe(node, t, c) for t, c in first]
             self.supervisor.start_children(env)
-            self.say(f"[launch] domain {self.domain_id}: {len(self.children)} nodes, logs in "
-                     f"{self.out / 'logs'}; to look in: ROS_DOMAIN_ID={self.domain_id} ros2 "
-                     "topic list")
+            self.say_started()
             # Pose topics last: the simulator starts once they have every subscriber, and by
             # then the recorder hears every other topic, so it misses nothing.
             code = self._wait(executor, lambda: all(s.get_publisher_count() >= 1 for s in subs),
@@ -260,6 +275,47 @@ class MissionLauncher:
         self.write_results(time.perf_counter() - started, mission_wall)
         return 0
 
+    def say_started(self) -> None:
+        elsewhere = [part for part in NODE_PARTS if part not in self.parts]
+        self.say(f"[launch] domain {self.domain_id}: {len(self.children)} processes, logs in "
+                 f"{self.out / 'logs'}; to look in: ROS_DOMAIN_ID={self.domain_id} ros2 "
+                 "topic list" + (f" (with ROS_DISCOVERY_SERVER={self.discovery} "
+                                 "ROS_SUPER_CLIENT=true)" if self.discovery else ""))
+        if elsewhere:
+            self.say(f"[launch] {' and '.join(elsewhere)} on other hosts: waiting for them")
+
+    def run_without_simulator(self, executor, env: dict) -> int:
+        """This host's nodes, until the simulator says the mission is complete (what they
+        sent is then delivered before they exit: run_node waits for every reader's
+        acknowledgement), or until the simulator leaves before that (exit 1)."""
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rosgraph_msgs.msg import Clock
+
+        from angle_coverage_ros.ros.interface import CLOCK_TOPIC, TEAM_STATUS_TOPIC
+        self._subscribe(self._node, CLOCK_TOPIC, Clock)
+        self._subscribe(self._node, TEAM_STATUS_TOPIC, DiagnosticArray)
+        self.supervisor.start_children(env)
+        self.say_started()
+        seen = [False]
+
+        def over() -> bool:
+            if self.final_status() is not None:
+                return True
+            here = self._node.count_publishers(CLOCK_TOPIC) > 0
+            seen[0] = seen[0] or here
+            return seen[0] and not here
+
+        code = self._wait(executor, over, "the mission flies", progress=True)
+        if code != 0:
+            return code
+        if self.final_status() is None:
+            self.say("[launch] the simulator left the graph before the mission was complete",
+                     err=True)
+            return 1
+        self.say(f"[launch] the mission is complete; stopping this host's "
+                 f"{len(self.children)} processes (the results are on the simulator's host)")
+        return 0
+
     def _subscribe(self, node, topic, cls):
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -279,7 +335,7 @@ class MissionLauncher:
                                         self.on_message(t, data, info), qos, raw=True)
 
     def _wait(self, executor, done, what: str, progress: bool = False) -> int:
-        env = run_environment(self.domain_id)
+        env = run_environment(self.domain_id, self.discovery)
         deadline = time.monotonic() + self.timeout
         last = 0.0
         self._mission_start = time.perf_counter()
@@ -317,7 +373,9 @@ class MissionLauncher:
         from angle_coverage_ros.ros.interface import OBJECTIVE_TOPIC
         last = self.latest(OBJECTIVE_TOPIC)
         j = f"  J/J0 = {last.data / self.info['J0']:.4f}" if last is not None else ""
-        self.say(f"[launch] t = {self.clock_ns() * 1e-9:6.1f} / {self.params.duration:g} s{j}  "
+        # the duration is the simulator's: a host without it shows the clock only
+        of = f" / {self.params.duration:g}" if "simulator" in self.parts else ""
+        self.say(f"[launch] t = {self.clock_ns() * 1e-9:6.1f}{of} s{j}  "
                  f"wall {time.perf_counter() - self._mission_start:5.1f} s")
 
     def _on_signal(self, signum, frame) -> None:
@@ -396,6 +454,10 @@ class MissionLauncher:
 
     def write_record(self, rec, driver: dict) -> dict:
         """summary.json, timeseries.csv, the figures and report.md of a record; the summary."""
+        if self.parts != frozenset(NODE_PARTS):
+            driver["nodes_on_other_hosts"] = [p for p in NODE_PARTS if p not in self.parts]
+        if self.discovery:
+            driver["discovery_server"] = self.discovery
         if self.recorder is not None:
             driver["recording"] = "mission.mcap"
             driver["recorded_messages"] = dict(self.recorder.counts)

@@ -13,8 +13,10 @@ from typing import Callable
 
 from angle_coverage_ros.core.parameters import MissionParameters
 from angle_coverage_ros.launcher.graph import mission_graph, ros_arguments
+from angle_coverage_ros.launcher.hosts import (DISCOVERY_SERVER_NAME, EXECUTABLE_PART, NODE_PARTS,
+                                               discovery_server_command)
 from angle_coverage_ros.ros.settings import RosSettings
-from angle_coverage_ros.paths import udp_only_profile
+from angle_coverage_ros.paths import network_profile, udp_only_profile
 
 NODE_DEATH_POLICIES = ("stop", "restart", "continue")
 NODE_MODULES = {"importance_node": "angle_coverage_ros.ros.importance_node",
@@ -45,10 +47,11 @@ class Child:
     restartable: bool = True
     abandoned: bool = False     # died and left dead (--on-node-death continue)
     drones: tuple[int, ...] = ()    # whose controllers it runs (1..n)
+    env: dict | None = None         # added to the run's environment
 
     def start(self, env: dict) -> None:
         self._log = open(self.log, "ab" if self.proc is not None else "wb")
-        self.proc = subprocess.Popen(self.argv, env=env, stdout=self._log, stderr=subprocess.STDOUT,
+        self.proc = subprocess.Popen(self.argv, env={**env, **(self.env or {})}, stdout=self._log, stderr=subprocess.STDOUT,
                                      stdin=subprocess.DEVNULL, start_new_session=True,
                                      preexec_fn=interrupt_when_parent_dies)
 
@@ -80,17 +83,42 @@ def discovery_environment(profile: str) -> dict[str, str]:
     return {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
 
 
-def run_environment(domain_id: int) -> dict:
-    """The nodes' environment: an isolated run on its own domain, localhost-only discovery."""
+# what a node's discovery depends on: the launcher's own node takes them over too
+DISCOVERY_VARIABLES = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_STATIC_PEERS",
+                       "FASTRTPS_DEFAULT_PROFILES_FILE", "ROS_DISCOVERY_SERVER")
+
+
+def run_environment(domain_id: int, discovery: str | None = None) -> dict:
+    """The nodes' environment: a run on its own domain with localhost-only discovery, or
+    (discovery: ROS_DISCOVERY_SERVER's value) on every interface through the discovery
+    server(s), for a graph on several hosts."""
     env = dict(os.environ)
     env["ROS_DOMAIN_ID"] = str(domain_id)
     env.pop("ROS_LOCALHOST_ONLY", None)       # deprecated in Jazzy, warns
     env["PYTHONUNBUFFERED"] = "1"
     # UDP only: a node killed while it holds a Fast DDS shared-memory port can stall the
     # other readers of its topics for good (eProsima/Fast-DDS#5469)
+    if discovery:
+        profile = env.get("FASTRTPS_DEFAULT_PROFILES_FILE", "")
+        if not profile or Path(profile).resolve() == udp_only_profile().resolve():
+            env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(network_profile())
+        env.update({"ROS_DISCOVERY_SERVER": discovery, "ROS_STATIC_PEERS": "",
+                    "ROS_AUTOMATIC_DISCOVERY_RANGE": "SYSTEM_DEFAULT"})
+        return env
+    env.pop("ROS_DISCOVERY_SERVER", None)
     profile = env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(udp_only_profile()))
     env.update(discovery_environment(profile))
     return env
+
+
+def adopt_environment(env: dict) -> None:
+    """Give this process (the launcher's own nodes) the run's discovery settings."""
+    for k in DISCOVERY_VARIABLES:
+        if k in env:
+            os.environ[k] = env[k]
+        else:
+            os.environ.pop(k, None)
+    os.environ.pop("ROS_LOCALHOST_ONLY", None)
 
 
 class Supervisor:
@@ -99,9 +127,12 @@ class Supervisor:
     def __init__(self, params: MissionParameters, ros: RosSettings, config: Path,
                  overrides: list[str], out: Path,
                  checkpoint: Path, on_node_death: str, max_restarts: int,
-                 say: Callable[..., None], clock_ns: Callable[[], int], per_process: int = 1):
+                 say: Callable[..., None], clock_ns: Callable[[], int], per_process: int = 1,
+                 parts: frozenset[str] = frozenset(NODE_PARTS),
+                 serve_discovery: tuple[str, int] | None = None):
         self.params, self.ros, self.config = params, ros, config
         self.per_process = per_process
+        self.parts, self.serve_discovery = parts, serve_discovery
         self.overrides, self.out = overrides, out
         self.checkpoint = checkpoint
         self.on_node_death, self.max_restarts = on_node_death, max_restarts
@@ -115,12 +146,20 @@ class Supervisor:
         if self.checkpoint.exists():      # from an earlier run: this one starts afresh
             self.say(f"[launch] removing the earlier run's checkpoint {self.checkpoint}")
             self.checkpoint.unlink()
-        drones = {spec.name: spec.drones for spec in mission_graph(
+        if self.serve_discovery is not None:       # first: every node's discovery goes through it
+            argv, extra = discovery_server_command(*self.serve_discovery)
+            child = Child(DISCOVERY_SERVER_NAME, argv, logs / f"{DISCOVERY_SERVER_NAME}.log",
+                          env=extra)
+            child.start(env)
+            self.children.append(child)
+        specs = {spec.name: spec for spec in mission_graph(
             self.params, self.ros, recorders=1, per_process=self.per_process)}
         for name, argv in node_commands(self.params, self.ros, self.config, self.overrides,
                                         per_process=self.per_process):
+            if EXECUTABLE_PART[specs[name].executable] not in self.parts:
+                continue                        # run on another host
             child = Child(name, argv, logs / (name.replace("/", "_") + ".log"))
-            child.drones = drones[name]
+            child.drones = specs[name].drones
             # the simulator is the drones themselves: restarting it would teleport them
             child.restartable = name != "simulator_node"
             child.start(env)

@@ -63,6 +63,27 @@ EXECUTOR_VARIABLE = "ANGLE_COVERAGE_EXECUTOR"
 EXECUTORS = ("single_threaded", "events")
 
 
+DELIVERY_WAIT = 2.0     # wall seconds a stopping node waits, at most, for its readers' acks
+
+
+def delivered(nodes, wait: float = DELIVERY_WAIT) -> None:
+    """Before a node exits: wait until every reliable reader has acknowledged what its
+    publishers sent (a reader on another host may not have it yet), `wait` s at most in all."""
+    import time
+
+    from rclpy.duration import Duration
+    deadline = time.monotonic() + wait
+    for n in nodes:
+        for pub in list(n.publishers):
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return
+            try:
+                pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+            except Exception:       # the context may be shut down already: nothing to wait for
+                return
+
+
 def run_node(factory: Callable[[], Node | list[Node]], name: str, args=None) -> int:
     """rclpy.init, build the node (or several, spun by one executor), spin until shutdown; a
     bad parameter exits with 2.
@@ -127,6 +148,7 @@ def run_node(factory: Callable[[], Node | list[Node]], name: str, args=None) -> 
         return 0
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+        delivered(nodes)
         for n in nodes:
             n.destroy_node()
         if rclpy.ok():

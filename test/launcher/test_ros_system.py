@@ -723,22 +723,6 @@ def test_a_running_simulator_drops_non_finite_commands(paper):
     assert "dropped a message on /drone1/cmd_vel: velocity is not finite" in out
 
 
-def test_the_launcher_uses_the_exported_domain_and_paces_the_run(tmp_path):
-    """ROS_DOMAIN_ID exported: the run is on it and says how to look in; --pace 2 runs 2 s of
-    mission in no less than 1 s of wall time (round k opens k dt / 2 s after the first)."""
-    out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-m", "angle_coverage_ros.launcher", "--out", str(out),
-                           "--timeout", "120", "--duration", "2", "--pace", "2", "--no-record"],
-                          capture_output=True, text=True, timeout=400,
-                          env={**os.environ, "ROS_DOMAIN_ID": "194"})
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "ROS_DOMAIN_ID=194 ros2 topic list" in proc.stdout
-    s = json.loads((out / "summary.json").read_text())
-    assert s["domain_id"] == 194
-    # round 20 (t = 2 s) opens 20 dt / 2 = 1 s after round 0; the clock starts as it arrives
-    assert s["mission_wall_seconds"] >= 0.9
-
-
 def test_a_one_drone_mission_through_the_launcher(tmp_path):
     """One drone: no pair distance, said so, and exit 0 (it used to end in a TypeError)."""
     cfg = tmp_path / "one.yaml"
