@@ -1,5 +1,6 @@
 """ros2 launch angle_coverage_ros mission.launch.py [config:=FILE] [timing:=lock_step|free_running]
 [model:=compressed|exact] [drone_namespace:=drone{id}] [rviz:=true] [drones_per_process:=1]
+[nodes:=all|importance,controllers,simulator]
 
 The simulated mission: the importance node, one controller per drone of the config's team and
 the simulator, the same nodes with the same parameters and remaps as angle-coverage-launch

@@ -1,5 +1,6 @@
 """ros2 launch angle_coverage_ros real_drones.launch.py config:=FILE drones:=FILE
 [model:=compressed|exact] [drone_namespace:=drone{id}] [rviz:=true]
+[nodes:=all|importance,controllers]
 
 Real drones (docs/real_drones.md): the importance node and one controller per drone, no
 simulator, free-running on wall time (use_sim_time false). Each drone's pose and cmd_vel are

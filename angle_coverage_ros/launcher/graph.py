@@ -169,7 +169,10 @@ def launch_arguments(share: Path, real: bool = False) -> list[tuple[str, str, st
     args += [("model", "", "compressed or exact (default: the file's coverage.model)"),
              ("drone_namespace", "", "namespace of drone i with {id} (default: the file's "
                                      "ros.drone_namespace)"),
-             ("rviz", "false", "also start RViz2 with rviz/mission.rviz")]
+             ("rviz", "false", "also start RViz2 with rviz/mission.rviz"),
+             ("nodes", "all", "the parts of the graph started here: all, or a comma-separated "
+                              "list of importance, controllers" + ("" if real else ", simulator")
+              + " (the others on other hosts, found through ROS_DISCOVERY_SERVER)")]
     if not real:
         args.append(("drones_per_process", "1", "controllers of this many drones share a "
                                                 "process (controller_group); 1: one each"))
@@ -202,5 +205,11 @@ def launch_graph(values: dict[str, str], simulated: bool = True
     per_process = values.get("drones_per_process") or "1"
     if not per_process.isdigit():
         raise ParameterError("drones_per_process", per_process, "must be an integer >= 1")
-    return config, mission_graph(params, ros, simulator=simulated, drones=drones,
-                                 per_process=int(per_process)), overrides
+    from angle_coverage_ros.launcher.hosts import EXECUTABLE_PART, HostsError, parse_node_parts
+    try:
+        parts = parse_node_parts(values.get("nodes") or "all")
+    except HostsError as e:
+        raise ParameterError("nodes", values["nodes"], str(e).split(": ", 1)[1]) from None
+    specs = mission_graph(params, ros, simulator=simulated, drones=drones,
+                          per_process=int(per_process))
+    return config, [s for s in specs if EXECUTABLE_PART[s.executable] in parts], overrides

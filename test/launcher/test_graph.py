@@ -121,6 +121,18 @@ def test_launch_arguments_reach_every_node():
         launch_graph(defaults() | {"model": "5d"})
 
 
+def test_the_nodes_argument_starts_a_part_of_the_graph():
+    """nodes:= as angle-coverage-launch --nodes: the other parts run on other hosts."""
+    _, specs, _ = launch_graph(defaults() | {"nodes": "controllers"})
+    assert [s.name for s in specs] == [f"drone{i}/controller_node" for i in (1, 2, 3)]
+    _, specs, _ = launch_graph(defaults() | {"nodes": "simulator,importance"})
+    assert [s.name for s in specs] == ["importance_node", "simulator_node"]
+    _, specs, _ = launch_graph(defaults(real=True) | {"nodes": "importance"}, simulated=False)
+    assert [s.name for s in specs] == ["importance_node"]
+    with pytest.raises(ParameterError, match="'nodes'.*comma-separated list"):
+        launch_graph(defaults() | {"nodes": "drones"})
+
+
 def test_the_real_drone_graph():
     _, specs, overrides = launch_graph(defaults(real=True), simulated=False)
     assert overrides == {"ros.timing": "free_running"}
