@@ -88,6 +88,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--serve-discovery", action="store_true",
                     help="also run the discovery server, on the first --discovery-server "
                          "address (one of this host's), for as long as the run")
+    ap.add_argument("--no-report", action="store_true",
+                    help="write summary.json and timeseries.csv only: no report.md, figures or "
+                         "animation (seconds sooner; for sweeps and scripts)")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
     overrides = []
@@ -130,6 +133,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.serve_discovery and servers is None:
         print("angle-coverage-launch: --serve-discovery needs --discovery-server ADDRESS[:PORT] "
               "(the address it listens on, one of this host's)", file=sys.stderr)
+        return 2
+    if args.no_report and args.compare:
+        print("angle-coverage-launch: --compare writes its table into report.md: not with "
+              "--no-report", file=sys.stderr)
         return 2
     if args.serve_discovery:
         try:
@@ -206,6 +213,7 @@ def main(argv: list[str] | None = None) -> int:
                                on_node_death=args.on_node_death,
                                max_restarts=args.max_restarts, live_port=args.foxglove,
                                per_process=args.drones_per_process, parts=parts,
+                               report=not args.no_report,
                                discovery=discovery,
                                serve_discovery=servers[0] if args.serve_discovery else None)
     return launcher.run()

@@ -34,7 +34,8 @@ class MissionLauncher:
                  overrides: list[str], domain_id: int, record: bool = True, timeout: float = 600.0,
                  quiet: bool = False, compare: bool = False, evaluation: str = "auto",
                  on_node_death: str = "stop", max_restarts: int = 3, per_process: int = 1,
-                 live_port: int | None = None, parts: frozenset[str] = frozenset(NODE_PARTS),
+                 live_port: int | None = None, report: bool = True,
+                 parts: frozenset[str] = frozenset(NODE_PARTS),
                  discovery: str | None = None, serve_discovery: tuple[str, int] | None = None):
         self.params, self.ros, self.config, self.out = params, ros, config, out
         overrides, self.domain_id = list(overrides), domain_id
@@ -47,7 +48,7 @@ class MissionLauncher:
                                      serve_discovery)
         self.children = self.supervisor.children
         self.recording_enabled, self.timeout, self.quiet = record, timeout, quiet
-        self.compare, self.evaluation = compare, evaluation
+        self.compare, self.evaluation, self.report = compare, evaluation, report
         self.recorder = None
         self.live_port, self.live = live_port, None
         self.raw: dict[str, list[tuple[bytes, float]]] = {}
@@ -464,6 +465,8 @@ class MissionLauncher:
         summary = build_summary(rec, self.info, self.params, evaluation=self.evaluation,
                                 driver=driver)
         write_outputs(self.out, rec, summary)
+        if not self.report:
+            return summary
         if self.compare:
             self.say("[launch] flying every baseline offline for report.md (about a minute)")
         mission_report(self.out, rec, summary, self.params, self.grid_view.grid,
@@ -477,7 +480,7 @@ class MissionLauncher:
         self.decoder.decode(self.raw, self._classes)
         rec = self.decoder.mission_record()
         rec.fallbacks = qp_fallbacks(self.raw)     # from each controller's /diagnostics
-        if not rec.psi_snapshots and p.model == "compressed":
+        if not rec.psi_snapshots and p.model == "compressed" and self.report:
             # ros.controller_input sums: psi never travelled; decayed along the flown
             # positions as the importance node did, for the figures
             from angle_coverage_ros.sim.free_running import record_along

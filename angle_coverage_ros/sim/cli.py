@@ -40,8 +40,15 @@ def main(argv: list[str] | None = None) -> int:
                     help="drone I (1..n) stops at mission time T [s] and stays where it is "
                          "(repeatable); the angle-aware controllers drop it from the partition")
     ap.add_argument("--out", type=Path, default=Path("results/sim"), help="output folder")
+    ap.add_argument("--no-report", action="store_true",
+                    help="write summary.json and timeseries.csv only: no report.md, figures or "
+                         "animation (seconds sooner; for sweeps and scripts)")
     ap.add_argument("--quiet", action="store_true", help="no progress line")
     args = ap.parse_args(argv)
+    if args.no_report and args.compare:
+        print("angle-coverage-sim: --compare writes its table into report.md: not with "
+              "--no-report", file=sys.stderr)
+        return 2
     try:
         params = load_parameters(args.config)
         load_settings(args.config)      # the file's ros.* keys too: one file, one verdict
@@ -67,9 +74,10 @@ def main(argv: list[str] | None = None) -> int:
                             losses=losses)
     summary = build_summary(rec, info, params, evaluation=args.evaluation)
     write_outputs(args.out, rec, summary)
-    mission_report(args.out, rec, summary, params, SquareGrid.from_parameters(params),
-                   angle_unaware=args.controller == "proposed",
-                   baselines=args.compare and args.controller == "proposed")
+    if not args.no_report:
+        mission_report(args.out, rec, summary, params, SquareGrid.from_parameters(params),
+                       angle_unaware=args.controller == "proposed",
+                       baselines=args.compare and args.controller == "proposed")
     print(f"m = {summary['m']} cells ({summary['cells_outside']} seen only from outside P, "
           f"dropped), l = {summary['l']} squares, A = {summary['A']:.6g}")
     print(f"J(0) = {summary['J0']:.6g}, J({params.duration:g}) = {summary['J_final']:.6g} "

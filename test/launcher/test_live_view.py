@@ -19,7 +19,7 @@ def test_a_websocket_client_receives_the_map_and_the_poses(tmp_path, paper):
     import websockets
     proc = subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.launcher", "--out",
                              str(tmp_path / "out"), "--timeout", "120", "--duration", "3",
-                             "--pace", "1", "--no-record", "--foxglove", "0"],
+                             "--pace", "1", "--no-record", "--no-report", "--foxglove", "0"],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines, url = [], threading.Event()
 

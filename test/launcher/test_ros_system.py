@@ -64,7 +64,7 @@ def test_exact_model_through_the_launcher_equals_the_offline_exact_model(tmp_pat
     offline exact model's, bit for bit, and the exact pass along the trajectory agrees."""
     from mcap.reader import make_reader
     out = tmp_path / "exact"
-    proc = launch(out, "--duration", "2", "--model", "exact")
+    proc = launch(out, "--duration", "2", "--model", "exact", "--no-report")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     ros = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
     offline, _ = run_mission(paper.replace(model="exact"), duration=2.0)
@@ -91,7 +91,7 @@ def test_fast_controller_through_the_launcher_equals_offline(tmp_path, model, du
     fast = default_config().parent / "fast.yaml"
     out = tmp_path / model
     proc = launch(out, "--config", str(fast), "--duration", str(duration), "--model", model,
-                  "--no-record")
+                  "--no-record", "--no-report")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     ros = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
     params = load_parameters(fast).replace(model=model)
@@ -466,7 +466,7 @@ def launch_and_kill(out: Path, domain: int, config: Path, duration: float, polic
     proc = subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.launcher", "--out", str(out),
                              "--duration", str(duration), "--domain-id", str(domain), "--config",
                              str(config), "--on-node-death", policy, "--no-record", "--timeout", "180",
-                             "--evaluation", "sampled"],
+                             "--evaluation", "sampled", "--no-report"],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     plan, lines = list(plan), []
     # after the launcher's own timeouts, which say why: 180 s for the nodes to come up, 180 s
@@ -729,7 +729,7 @@ def test_a_one_drone_mission_through_the_launcher(tmp_path):
     cfg.write_text(re.sub(r"initial_positions: \[[^\]]*\]", "initial_positions: [0.0, 0.0]",
                           default_config().read_text()))
     out = tmp_path / "out"
-    proc = launch(out, "--config", str(cfg), "--duration", "1", "--no-record")
+    proc = launch(out, "--config", str(cfg), "--duration", "1", "--no-record", "--no-report")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "Traceback" not in proc.stderr and "min pair distance n/a (one drone)" in proc.stdout
     s = json.loads((out / "summary.json").read_text())
@@ -752,7 +752,7 @@ def test_a_domain_that_already_has_a_mission_graph_is_refused(tmp_path):
         assert "drones, dt =" in other.stdout.readline()          # it is up
         time.sleep(0.5)
         proc = launch(tmp_path / "out", "--domain-id", str(domain), "--duration", "1",
-                      "--no-record", timeout=120)
+                      "--no-record", "--no-report", timeout=120)
         if proc.returncode == 2:
             assert (f"--domain-id {domain}: the domain already has a mission graph "
                     "(/simulator_node)") in proc.stderr
@@ -772,7 +772,8 @@ def test_realistic_drones_free_running_keep_the_true_distance(tmp_path):
     (each sampled every 20 ms for 5 s), and J of the true positions falls."""
     out = tmp_path / "out"
     proc = launch(out, "--config", str(default_config().parent / "realistic.yaml"),
-                  "--duration", "5", "--no-record", "--domain-id", "167", "--evaluation", "sampled")
+                  "--duration", "5", "--no-record", "--domain-id", "167", "--evaluation", "sampled",
+                  "--no-report")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "free-running, true positions" in proc.stdout
     s = json.loads((out / "summary.json").read_text())

@@ -72,7 +72,7 @@ def test_the_mission_on_two_hosts_equals_the_offline_mission(tmp_path, paper):
         ground_run = subprocess.Popen(
             launcher(ground, tmp_path / "ground", "--nodes", "importance,simulator",
                      "--discovery-server", server, "--serve-discovery", "--duration", "2",
-                     "--evaluation", "sampled", "--pace", "2"),
+                     "--evaluation", "sampled", "--pace", "2", "--no-report"),
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
         air_run = subprocess.run(launcher(air, tmp_path / "air", "--nodes", "controllers",
                                           "--discovery-server", server),

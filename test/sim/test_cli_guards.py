@@ -70,3 +70,12 @@ def test_memory_is_checked_against_what_is_available(paper):
                          field_cell=0.025)                      # 6.4e9 squares of P
     with pytest.raises(ParameterError, match="'drone_field.cell'"):
         check_memory(wide, available=2 ** 36)
+
+
+@pytest.mark.parametrize("which", list(COMMANDS))
+def test_compare_without_a_report_is_refused(tmp_path, which):
+    proc = run(which, "--compare", "--no-report", "--out", str(tmp_path / "o"))
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == (f"angle-coverage-{which}: --compare writes its table into "
+                                   "report.md: not with --no-report")
+    assert not (tmp_path / "o").exists()

@@ -60,12 +60,15 @@ def test_crowded_start_keeps_distance():
 
 
 def test_cli_writes_summary_and_timeseries(tmp_path):
+    """--no-report: the summary and the time series, nothing else."""
     out = tmp_path / "run"
     proc = subprocess.run([sys.executable, "-m", "angle_coverage_ros.sim.cli", "--config",
                            str(default_config()), "--duration", "2", "--dt", "0.1", "--solver",
-                           "daqp", "--out", str(out)], capture_output=True, text=True, timeout=120)
+                           "daqp", "--out", str(out), "--no-report"], capture_output=True,
+                          text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert "[sim] t =" in proc.stderr           # progress line
+    assert sorted(p.name for p in out.glob("[!.]*")) == ["summary.json", "timeseries.csv"]
     s = json.loads((out / "summary.json").read_text())
     for key in ("m", "l", "A", "J0", "J_final", "duration", "dt", "n", "min_pair_distance",
                 "corr_u1_Jnear", "mean_step_ms", "solver", "t_J_0.1", "t_J_0.05", "C_final",
