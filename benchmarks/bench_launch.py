@@ -70,7 +70,7 @@ def main() -> None:
         profiled, _ = launch(args, Path(tmp) / "profiled", {"ANGLE_COVERAGE_PROFILE_DIR": str(prof)})
         nodes = {f.stem: profile_breakdown(f) for f in sorted(prof.glob("*.prof"))}
 
-    mission = s["mission_wall_seconds"]
+    mission = s["rounds_wall_seconds"]
     steps = s["steps"]
     print(f"paper's mission, {args.duration:g} s, n = {p.n}, dt = {p.dt:g} s ({steps} lock-step rounds)")
     print(f"  offline simulator    {offline_wall:7.3f} s wall   {args.duration / offline_wall:8.1f} x real time")
@@ -80,7 +80,7 @@ def main() -> None:
           f"(start-up, shutdown, figures {launch_wall - mission:.2f} s)")
     print(f"  offline / ROS rounds {s['realtime_factor'] and (args.duration / offline_wall) / s['realtime_factor']:7.1f} x")
     print(f"  J(end) ROS {s['J_final']:.12g}, offline {rec.J[-1]:.12g}")
-    print(f"where each node's time goes while it spins (profiled run: {profiled['mission_wall_seconds']:.2f} s "
+    print(f"where each node's time goes while it spins (profiled run: {profiled['rounds_wall_seconds']:.2f} s "
           "of rounds; the profiler slows Python, not waiting):")
     print(f"  {'node':24s} {'total':>7s} {'waiting':>8s} {'publish':>8s} {'take':>7s} "
           f"{'executor':>9s} {'own code':>9s}")

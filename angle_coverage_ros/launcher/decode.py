@@ -2,6 +2,7 @@
 by stamp, after the run (so that the recorder never falls behind a lock-step mission)."""
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -11,6 +12,18 @@ from angle_coverage_ros.analysis.record import MissionRecord, snapshot_steps
 from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.parameters import MissionParameters
 from angle_coverage_ros.ros.settings import RosSettings
+
+
+# message types whose CDR starts with std_msgs/Header: the stamp is the 8 bytes after the
+# 4-byte encapsulation (int32 sec, uint32 nanosec), in the byte order it names
+HEADER_FIRST = frozenset({"PoseStamped", "TwistStamped", "PoseArray", "OccupancyGrid",
+                          "DiagnosticArray"})
+
+
+def header_stamp_ns(data: bytes) -> int:
+    """header.stamp [ns] of a serialized HEADER_FIRST message, without decoding it."""
+    sec, nanosec = struct.unpack_from("<iI" if data[1] & 1 else ">iI", data, 4)
+    return sec * 1_000_000_000 + nanosec
 
 
 @dataclass

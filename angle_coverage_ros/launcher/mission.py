@@ -13,7 +13,8 @@ from angle_coverage_ros.analysis.summary import build_summary
 from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.parameters import MissionParameters
 from angle_coverage_ros.experiments.compare import mission_report
-from angle_coverage_ros.launcher.decode import RunDecoder, qp_fallbacks
+from angle_coverage_ros.launcher.decode import (HEADER_FIRST, RunDecoder, header_stamp_ns,
+                                                qp_fallbacks)
 from angle_coverage_ros.launcher.hosts import NODE_PARTS
 from angle_coverage_ros.launcher.supervisor import Supervisor, adopt_environment, run_environment
 from angle_coverage_ros.ros.settings import RosSettings
@@ -53,6 +54,8 @@ class MissionLauncher:
         self.live_port, self.live = live_port, None
         self.raw: dict[str, list[tuple[bytes, float]]] = {}
         self._classes: dict[str, type] = {}
+        self._latest: dict[str, tuple[int, object]] = {}     # topic -> (count, its last message)
+        self._status = None             # (the latest /team_status, its values)
         self.stop_requested = 0      # the signal that asked the run to stop
         self.peak_rss = 0            # the graph's resident memory, at most, sampled each second
         self.grid_view = None
@@ -105,10 +108,17 @@ class MissionLauncher:
         return len(self.raw.get(topic, []))
 
     def latest(self, topic: str):
+        """The last message received on topic, decoded once (finished() asks after every
+        message the executor hands over)."""
         from rclpy.serialization import deserialize_message
-        if not self.raw.get(topic):
+        received = self.raw.get(topic)
+        if not received:
             return None
-        return deserialize_message(self.raw[topic][-1][0], self._classes[topic])
+        cached = self._latest.get(topic)
+        if cached is None or cached[0] != len(received):
+            cached = self._latest[topic] = (len(received), deserialize_message(
+                received[-1][0], self._classes[topic]))
+        return cached[1]
 
     def clock_ns(self) -> int:
         from angle_coverage_ros.ros.interface import time_to_ns
@@ -120,7 +130,11 @@ class MissionLauncher:
         """The simulator's latest /team_status: drone -> {held_steps, mission_complete}."""
         from angle_coverage_ros.ros.interface import TEAM_STATUS_TOPIC, status_values
         msg = self.latest(TEAM_STATUS_TOPIC)
-        return {} if msg is None else status_values(msg)
+        if msg is None:
+            return {}
+        if self._status is None or self._status[0] is not msg:
+            self._status = (msg, status_values(msg))
+        return self._status[1]
 
     def held_steps(self) -> list[int]:
         status = self.team_status()
@@ -142,7 +156,11 @@ class MissionLauncher:
         from angle_coverage_ros.ros.interface import time_to_ns
         seen = self._stamps.setdefault(topic, [0, set()])
         raw = self.raw.get(topic, [])
+        stamped = self._classes[topic].__name__ in HEADER_FIRST
         for data, _ in raw[seen[0]:]:
+            if stamped:         # read in place: thousands of poses a run at n = 50
+                seen[1].add(header_stamp_ns(data))
+                continue
             msg = deserialize_message(data, self._classes[topic])
             if hasattr(msg, "header"):
                 seen[1].add(time_to_ns(msg.header.stamp))
@@ -492,18 +510,23 @@ class MissionLauncher:
         else:
             self.say(f"[launch] C(t), J_phi(t) along the flown trajectory from {SAMPLE_SIZE} of "
                      f"the {self.info['m']} cells (95 % intervals in summary.json)")
+        from angle_coverage_ros.ros.interface import CLOCK_TOPIC, TEAM_STATUS_TOPIC
+        # the graph's rounds: from the simulator's first /clock to its final status, as the
+        # recorder received them (mission_wall_seconds adds this launcher's own bookkeeping)
+        rounds = self.raw[TEAM_STATUS_TOPIC][-1][1] - self.raw[CLOCK_TOPIC][0][1]
         driver = {"restarts": sum(c.restarts for c in self.children),
                   "restarts_by_node": {c.name: c.restarts for c in self.children if c.restarts},
                   "held_steps": self.held_steps(), "nodes_lost": self.supervisor.lost,
                   "rounds_without_psi": self.decoder.rounds_without_psi,
                   "driver": "ros2", "timing": self.ros.timing, "domain_id": self.domain_id,
                   "wall_seconds": total_wall, "mission_wall_seconds": mission_wall,
-                  "realtime_factor": p.duration / mission_wall if mission_wall else None,
+                  "rounds_wall_seconds": rounds,
+                  "realtime_factor": p.duration / rounds if rounds else None,
                   **self.traffic()}
         summary = self.write_record(rec, driver)
         dist = summary["min_pair_distance"]
         self.say(f"[launch] J({p.duration:g}) / J0 = {summary['J_final_over_J0']:.4f}, min pair "
                  f"distance {'n/a (one drone)' if dist is None else f'{dist:.4f} m'}, "
-                 f"{mission_wall:.2f} s of wall time "
+                 f"{rounds:.2f} s of rounds "
                  f"for {p.duration:g} s ({summary['realtime_factor']:.1f} x real time); wrote "
                  f"{self.out}/")

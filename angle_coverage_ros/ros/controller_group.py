@@ -68,7 +68,7 @@ def share_inputs(nodes: list) -> None:
     from std_msgs.msg import Float64MultiArray
 
     from angle_coverage_ros.ros.interface import (IMPORTANCE_QOS, OVERRIDABLE, STATE_QOS,
-                                                  TEAM_STATUS_TOPIC, pose_qos)
+                                                  TEAM_STATUS_TOPIC, pose_qos, read_pose)
     host, over = nodes[0], {"qos_overriding_options": OVERRIDABLE}
 
     def each(method, *first):
@@ -80,12 +80,24 @@ def share_inputs(nodes: list) -> None:
                     out.append(got)
             return out
         return deliver
+
+    def each_pose(k):
+        def deliver(msg):           # read once: n readings a round, not n per drone
+            try:
+                pos, stamp = read_pose(msg)
+            except ValueError as e:
+                for node in nodes:
+                    node.warn(node.pose_topics[k], str(e))
+                return []
+            return [got for node in nodes
+                    if (got := node.take_pose(k, pos, stamp)) is not None]
+        return deliver
     host.create_subscription(DiagnosticArray, TEAM_STATUS_TOPIC, each("on_team_status"),
                              STATE_QOS, **over)
     host.create_subscription(Float64MultiArray, host.input_topic, each("on_importance"),
                              IMPORTANCE_QOS, **over)
     for k, topic in host.pose_topics.items():
-        host.create_subscription(PoseStamped, topic, each("on_pose", k), pose_qos(host.ros),
+        host.create_subscription(PoseStamped, topic, each_pose(k), pose_qos(host.ros),
                                  **over)
 
 

@@ -58,6 +58,7 @@ class ControllerNode(Node):
         self.ahead_ns = None if ros.timing == "lock_step" else self.input_timeout_ns
         self.psi_ns: int | None = None
         self.poses: dict[int, tuple[np.ndarray, int]] = {}
+        self.pose_stamps = np.full(p.n, -1, dtype=np.int64)      # of self.poses, for try_answer
         self.answered_ns = -1
         self.fallbacks = 0
         self.covering = np.ones(p.n, dtype=bool)
@@ -130,9 +131,14 @@ class ControllerNode(Node):
         except ValueError as e:
             self.warn(self.pose_topics[k], str(e))
             return None
+        return self.take_pose(k, pos, stamp)
+
+    def take_pose(self, k: int, pos: np.ndarray, stamp: int):
+        """A pose read from its message (a controller_group reads each message once for all
+        its nodes)."""
         last = self.poses.get(k)
-        why = stamp_problem(stamp, last and last[1], self.get_clock().now().nanoseconds,
-                            self.ahead_ns)
+        now = self.get_clock().now().nanoseconds if self.ahead_ns is not None else 0
+        why = stamp_problem(stamp, last and last[1], now, self.ahead_ns)
         if why:
             self.warn(self.pose_topics[k], why)
             return None
@@ -140,6 +146,7 @@ class ControllerNode(Node):
         if far:
             self.warn(self.pose_topics[k], far, dropped=False)
         self.poses[k] = (pos, stamp)
+        self.pose_stamps[k] = stamp
         return self.try_answer()
 
     def try_answer(self):
@@ -149,7 +156,7 @@ class ControllerNode(Node):
         t = self.psi_ns
         if t <= self.answered_ns or len(self.poses) < self.params.n:
             return None
-        if any(s != t for _, s in self.poses.values()):
+        if not (self.pose_stamps == t).all():
             return None
         if self.answered_ns < 0 and not readers_matched([self.pub], self.expected_readers):
             return None             # first command waits for every reader; the timer retries

@@ -139,8 +139,8 @@ class ImportanceNode(Node):
             self.warn(topic, str(e))
             return []
         last = self.latest.get(i)
-        why = stamp_problem(stamp, last and last[1], self.get_clock().now().nanoseconds,
-                            self.ahead_ns)
+        now = self.get_clock().now().nanoseconds if self.ahead_ns is not None else 0
+        why = stamp_problem(stamp, last and last[1], now, self.ahead_ns)
         if why:
             self.warn(topic, why)
             return []

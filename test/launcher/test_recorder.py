@@ -37,3 +37,21 @@ def test_a_cut_recording_is_refused_and_its_complete_chunks_salvaged(tmp_path):
     (channel,) = summary.channels.values()
     assert "offered_qos_profiles" in channel.metadata
     rec.close()
+
+
+def test_header_stamps_read_in_place_equal_the_decoded_ones():
+    """Every HEADER_FIRST type, serialized by rclpy, stamps from 0 to past 2^31 ns: the 8 bytes
+    after the encapsulation are header.stamp."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import PoseArray, PoseStamped, TwistStamped
+    from nav_msgs.msg import OccupancyGrid
+
+    from angle_coverage_ros.launcher.decode import HEADER_FIRST, header_stamp_ns
+    types = [PoseStamped, TwistStamped, PoseArray, OccupancyGrid, DiagnosticArray]
+    assert {t.__name__ for t in types} == HEADER_FIRST
+    for cls in types:
+        for sec, nanosec in ((0, 0), (3, 100_000_000), (40, 999_999_999), (2**31 - 1, 1)):
+            msg = cls()
+            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+            msg.header.frame_id = "world"
+            assert header_stamp_ns(serialize_message(msg)) == sec * 10**9 + nanosec
