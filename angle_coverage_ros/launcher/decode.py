@@ -60,7 +60,8 @@ class RunDecoder:
 
         from angle_coverage_ros.ros.interface import (CLOCK_TOPIC, COVERAGE_SUMS_TOPIC,
                                                       IMPORTANCE_TOPIC, OBJECTIVE_TOPIC,
-                                                      read_command,
+                                                      TEAM_POSES_TOPIC, read_command,
+                                                      read_true_poses,
                                                       read_coverage_sums, read_importance,
                                                       read_pose, sums_width, time_to_ns)
         d = self.data = Collected()
@@ -85,6 +86,10 @@ class RunDecoder:
                     _, t, J, near = read_coverage_sums(msg, self.params.n, sums_width(self.params))
                     t_ns = round(t * 1e9)
                     d.J_at[t_ns], d.j_near[t_ns] = J, near
+                elif topic == TEAM_POSES_TOPIC:     # ros.pose_topics team
+                    positions, t_ns = read_true_poses(msg)
+                    for i, pos in enumerate(positions):
+                        d.poses.setdefault(i, {})[t_ns] = pos
                 elif topic.endswith("/pose"):
                     pos, t_ns = read_pose(msg)
                     d.poses.setdefault(self._drone_of(topic), {})[t_ns] = pos

@@ -76,9 +76,9 @@ class MissionLauncher:
 
         from angle_coverage_ros.ros.interface import (CLOCK_TOPIC, DIAGNOSTICS_TOPIC, MAP_TOPIC,
                                                       MARKERS_TOPIC,
-                                                      OBJECTIVE_TOPIC, TEAM_STATUS_TOPIC,
-                                                      cmd_topic, command_class, importance_topic,
-                                                      pose_topic)
+                                                      OBJECTIVE_TOPIC, TEAM_POSES_TOPIC,
+                                                      TEAM_STATUS_TOPIC, cmd_topic, command_class,
+                                                      importance_topic, pose_topic, team_poses)
         p, ros = self.params, self.ros
         first = [(CLOCK_TOPIC, Clock), (importance_topic(p, ros), Float64MultiArray),
                  (OBJECTIVE_TOPIC, Float64), (MAP_TOPIC, OccupancyGrid),
@@ -90,6 +90,9 @@ class MissionLauncher:
 
             from angle_coverage_ros.ros.interface import TRUE_POSES_TOPIC
             first.append((TRUE_POSES_TOPIC, PoseArray))
+        if team_poses(ros):
+            from geometry_msgs.msg import PoseArray
+            return first, [(TEAM_POSES_TOPIC, PoseArray)]
         poses = [(pose_topic(ros, i + 1), PoseStamped) for i in range(p.n)]
         return first, poses
 
@@ -179,8 +182,9 @@ class MissionLauncher:
         sent but not yet delivered to the recorder (the simulator may have flown a command that
         the recorder never gets); what only such a node could have sent is not waited for:
         the record then uses the flown velocities, and says which rounds have no psi."""
-        from angle_coverage_ros.ros.interface import (MAP_TOPIC, MARKERS_TOPIC, cmd_topic,
-                                                      drone_names, importance_topic, pose_topic)
+        from angle_coverage_ros.ros.interface import (MAP_TOPIC, MARKERS_TOPIC, TEAM_POSES_TOPIC,
+                                                      cmd_topic, drone_names, importance_topic,
+                                                      pose_topic, team_poses)
         p, ros = self.params, self.ros
         if ros.timing == "free_running":
             from angle_coverage_ros.ros.interface import TRUE_POSES_TOPIC
@@ -195,7 +199,9 @@ class MissionLauncher:
         dt_ns = round(p.dt * 1e9)
         rounds = {k * dt_ns for k in range(steps + 1)}
         # the simulator never restarts: every pose it published arrives
-        if not all(rounds <= self.stamps(pose_topic(ros, i + 1)) for i in range(p.n)):
+        pose_topics = ([TEAM_POSES_TOPIC] if team_poses(ros) else
+                       [pose_topic(ros, i + 1) for i in range(p.n)])
+        if not all(rounds <= self.stamps(t) for t in pose_topics):
             return False
         died = {d for c in self.children if c.restarts or c.abandoned for d in c.drones}
         for i, name in enumerate(drone_names(ros, p.n)):

@@ -64,11 +64,12 @@ def share_inputs(nodes: list) -> None:
     """One subscription per input topic for the whole group, on its first node, each message
     handed to every node: n pose deliveries a round to the process instead of n per drone."""
     from diagnostic_msgs.msg import DiagnosticArray
-    from geometry_msgs.msg import PoseStamped
+    from geometry_msgs.msg import PoseArray, PoseStamped
     from std_msgs.msg import Float64MultiArray
 
     from angle_coverage_ros.ros.interface import (IMPORTANCE_QOS, OVERRIDABLE, STATE_QOS,
-                                                  TEAM_STATUS_TOPIC, pose_qos, read_pose)
+                                                  TEAM_POSES_TOPIC, TEAM_STATUS_TOPIC, pose_qos,
+                                                  read_pose, team_poses)
     host, over = nodes[0], {"qos_overriding_options": OVERRIDABLE}
 
     def each(method, *first):
@@ -96,6 +97,10 @@ def share_inputs(nodes: list) -> None:
                              STATE_QOS, **over)
     host.create_subscription(Float64MultiArray, host.input_topic, each("on_importance"),
                              IMPORTANCE_QOS, **over)
+    if team_poses(host.ros):
+        host.create_subscription(PoseArray, TEAM_POSES_TOPIC, each("on_team_poses"),
+                                 pose_qos(host.ros), **over)
+        return
     for k, topic in host.pose_topics.items():
         host.create_subscription(PoseStamped, topic, each_pose(k), pose_qos(host.ros),
                                  **over)

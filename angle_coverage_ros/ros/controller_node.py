@@ -15,7 +15,7 @@ if __name__ == "__main__":  # before the slow imports
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseArray, PoseStamped
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
@@ -23,7 +23,8 @@ from angle_coverage_ros.control.angle_aware import DroneController
 from angle_coverage_ros.core.parameters import ParameterError
 from angle_coverage_ros.ros.feeds import controller_input
 from angle_coverage_ros.ros.interface import (DIAGNOSTICS_TOPIC, IMPORTANCE_QOS, OVERRIDABLE,
-                                              STATE_QOS, TEAM_STATUS_TOPIC, command_class,
+                                              STATE_QOS, TEAM_POSES_TOPIC, TEAM_STATUS_TOPIC,
+                                              command_class, read_team_poses, team_poses,
                                               command_message, controller_health_message,
                                               drone_names, importance_topic, pose_qos,
                                               pose_topic, read_pose, read_team_status,
@@ -76,6 +77,12 @@ class ControllerNode(Node):
                                      STATE_QOS, **over)
             self.create_subscription(Float64MultiArray, self.input_topic, self.on_importance,
                                      IMPORTANCE_QOS, **over)
+        if team_poses(ros):
+            self.pose_topics = {k: TEAM_POSES_TOPIC for k in range(p.n)}
+            if subscribe:
+                self.create_subscription(PoseArray, TEAM_POSES_TOPIC, self.on_team_poses,
+                                         pose_qos(ros), **over)
+        elif subscribe:
             names = {k: ("pose" if k == self.i else pose_topic(ros, k + 1)) for k in range(p.n)}
             subs = {k: self.create_subscription(PoseStamped, topic,
                                                 lambda msg, k=k: self.on_pose(k, msg),
@@ -132,6 +139,29 @@ class ControllerNode(Node):
             self.warn(self.pose_topics[k], str(e))
             return None
         return self.take_pose(k, pos, stamp)
+
+    def on_team_poses(self, msg: PoseArray):
+        try:
+            positions, stamp = read_team_poses(msg, self.params.n)
+        except ValueError as e:
+            self.warn(TEAM_POSES_TOPIC, str(e))
+            return None
+        return self.take_team_poses(positions, stamp)
+
+    def take_team_poses(self, positions: np.ndarray, stamp: int):
+        """ros.pose_topics team (lock-step): a round's poses at once, answered once."""
+        if self.poses:
+            why = stamp_problem(stamp, int(self.pose_stamps.max()), 0)
+            if why:
+                self.warn(TEAM_POSES_TOPIC, why)
+                return None
+        for k in range(self.params.n):
+            far = outside_field(positions[k], self.params)
+            if far:
+                self.warn(TEAM_POSES_TOPIC, f"drone {k + 1}: {far}", dropped=False)
+            self.poses[k] = (positions[k], stamp)
+        self.pose_stamps[:] = stamp
+        return self.try_answer()
 
     def take_pose(self, k: int, pos: np.ndarray, stamp: int):
         """A pose read from its message (a controller_group reads each message once for all

@@ -19,7 +19,7 @@ import math
 from pathlib import Path
 
 import numpy as np
-from geometry_msgs.msg import Point, PoseStamped
+from geometry_msgs.msg import Point, PoseArray, PoseStamped
 from nav_msgs.msg import OccupancyGrid
 from rclpy.node import Node
 from std_msgs.msg import ColorRGBA, Float64, Float64MultiArray
@@ -36,7 +36,8 @@ from angle_coverage_ros.ros.feeds import importance_feed
 from angle_coverage_ros.ros.interface import (IMPORTANCE_QOS, MAP_TOPIC, MARKERS_TOPIC,
                                               OBJECTIVE_TOPIC, OVERRIDABLE, STATE_QOS,
                                               VOLATILE_QOS,
-                                              TEAM_STATUS_TOPIC, drone_names, importance_topic,
+                                              TEAM_POSES_TOPIC, TEAM_STATUS_TOPIC, drone_names,
+                                              importance_topic, read_team_poses, team_poses,
                                               ns_to_time, pose_qos, pose_topic, read_pose,
                                               outside_field, read_team_status, stamp_problem)
 from angle_coverage_ros.ros.parameters import (declare_parameters, expected_readers,
@@ -82,10 +83,15 @@ class ImportanceNode(Node):
         self.pub_j = self.create_publisher(Float64, OBJECTIVE_TOPIC, VOLATILE_QOS, **over)
         self.pub_map = self.create_publisher(OccupancyGrid, MAP_TOPIC, IMPORTANCE_QOS, **over)
         self.pub_markers = self.create_publisher(MarkerArray, MARKERS_TOPIC, IMPORTANCE_QOS, **over)
-        self.subs = [self.create_subscription(PoseStamped, pose_topic(ros, i + 1),
-                                              lambda msg, i=i: self.on_pose(i, msg),
-                                              pose_qos(ros), **over)
-                     for i in range(p.n)]
+        if team_poses(ros):
+            self.subs = []
+            self.create_subscription(PoseArray, TEAM_POSES_TOPIC, self.on_team_poses,
+                                     pose_qos(ros), **over)
+        else:
+            self.subs = [self.create_subscription(PoseStamped, pose_topic(ros, i + 1),
+                                                  lambda msg, i=i: self.on_pose(i, msg),
+                                                  pose_qos(ros), **over)
+                         for i in range(p.n)]
         if self.feed.takes_team_status:
             self.create_subscription(DiagnosticArray, TEAM_STATUS_TOPIC, self.on_team_status,
                                      STATE_QOS, **over)
@@ -138,6 +144,19 @@ class ImportanceNode(Node):
         except ValueError as e:
             self.warn(topic, str(e))
             return []
+        return self.take_pose(i, pos, stamp, topic)
+
+    def on_team_poses(self, msg: PoseArray) -> list:
+        """ros.pose_topics team: every drone's pose of a round in one message."""
+        try:
+            positions, stamp = read_team_poses(msg, self.params.n)
+        except ValueError as e:
+            self.warn(TEAM_POSES_TOPIC, str(e))
+            return []
+        return [m for i in range(self.params.n)
+                for m in self.take_pose(i, positions[i], stamp, TEAM_POSES_TOPIC)]
+
+    def take_pose(self, i: int, pos: np.ndarray, stamp: int, topic: str) -> list:
         last = self.latest.get(i)
         now = self.get_clock().now().nanoseconds if self.ahead_ns is not None else 0
         why = stamp_problem(stamp, last and last[1], now, self.ahead_ns)

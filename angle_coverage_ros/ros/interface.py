@@ -91,6 +91,12 @@ DIAGNOSTICS_TOPIC = "/diagnostics"
 # free-running simulator: where the emulated drones really are, every tick (their published
 # poses are late and noisy); read by the launcher to measure what the drones did
 TRUE_POSES_TOPIC = "/true_poses"
+# lock-step with ros.pose_topics team: every drone's pose at t in one message a round
+TEAM_POSES_TOPIC = "/team_poses"
+
+
+def team_poses(ros) -> bool:
+    return ros.pose_topics == "team"
 
 
 # coverage.model exact: phi (1.5e7 cells) stays in the importance node, which publishes
@@ -289,6 +295,17 @@ def true_poses_message(positions: np.ndarray, altitude: float, t_ns: int) -> Pos
         pose.orientation.w = 1.0
         msg.poses.append(pose)
     return msg
+
+
+def read_team_poses(msg: PoseArray, n: int) -> tuple[np.ndarray, int]:
+    """/team_poses (ros.pose_topics team): the n drones' positions and their stamp; a
+    ValueError if there are not n or one is not finite."""
+    if len(msg.poses) != n:
+        raise ValueError(f"holds {len(msg.poses)} poses, the team {n}")
+    positions, stamp = read_true_poses(msg)
+    if not np.isfinite(positions).all():
+        raise ValueError("a position is not finite")
+    return positions, stamp
 
 
 def read_true_poses(msg: PoseArray) -> tuple[np.ndarray, int]:

@@ -15,6 +15,7 @@ from angle_coverage_ros.core.parameters import (POSITIVE, ParameterError, Spec, 
 TIMING_MODES = ("lock_step", "free_running")
 COMMAND_TYPES = ("twist", "twist_stamped")
 CONTROLLER_INPUTS = ("psi", "sums")
+POSE_TOPICS = ("per_drone", "team")
 
 ROS_SPECS: tuple[Spec, ...] = (
     Spec("ros.timing", "timing", "str",
@@ -29,6 +30,10 @@ ROS_SPECS: tuple[Spec, ...] = (
          "(whole, to every controller; each sums its own cell) or sums (each drone's sums over "
          "its cell, seven values a drone, as the exact model always does: traffic that grows "
          "with the drones, not the field)", choices=CONTROLLER_INPUTS),
+    Spec("ros.pose_topics", "pose_topics", "str",
+         "how the lock-step simulator publishes the drones' poses: per_drone (a PoseStamped on "
+         "each drone's pose topic, as real drones do) or team (all of them in one PoseArray on "
+         "/team_poses a round: n times fewer messages, for large teams)", choices=POSE_TOPICS),
     Spec("ros.drone_namespace", "drone_namespace", "str",
          "namespace of drone i, with {id} for i = 1..n, e.g. drone{id}"),
     Spec("ros.input_timeout", "input_timeout", "float",
@@ -89,6 +94,7 @@ class RosSettings(SpecParameters):
     timing: str = "lock_step"
     command_type: str = "twist"
     controller_input: str = "psi"
+    pose_topics: str = "per_drone"
     drone_namespace: str = "drone{id}"
     input_timeout: float = 0.5
     command_timeout: float = 0.5
@@ -138,6 +144,13 @@ class RosSettings(SpecParameters):
         if self.controller_input not in CONTROLLER_INPUTS:
             raise ParameterError(_KEY["controller_input"], self.controller_input,
                                  "must be one of " + ", ".join(CONTROLLER_INPUTS))
+        if self.pose_topics not in POSE_TOPICS:
+            raise ParameterError(_KEY["pose_topics"], self.pose_topics,
+                                 "must be one of " + ", ".join(POSE_TOPICS))
+        if self.pose_topics == "team" and self.timing != "lock_step":
+            raise ParameterError(_KEY["pose_topics"], self.pose_topics,
+                                 "team needs ros.timing lock_step (free-running, each drone's "
+                                 "poses come on its own topic, late and at their own times)")
         ns = self.drone_namespace
         if "{id}" not in ns or not _NAMESPACE.fullmatch(ns.replace("{id}", "x")):
             raise ParameterError(_KEY["drone_namespace"], ns,

@@ -30,7 +30,8 @@ from rosgraph_msgs.msg import Clock
 
 from angle_coverage_ros.core.parameters import ParameterError
 from angle_coverage_ros.ros.interface import (CLOCK_TOPIC, OVERRIDABLE, STATE_QOS,
-                                              TEAM_STATUS_TOPIC, TRUE_POSES_TOPIC,
+                                              TEAM_POSES_TOPIC, TEAM_STATUS_TOPIC,
+                                              TRUE_POSES_TOPIC, team_poses,
                                               VOLATILE_QOS,
                                               cmd_topic, command_class, drone_names, ns_to_time,
                                               pose_message, pose_topic, read_command,
@@ -67,8 +68,13 @@ class SimulatorNode(Node):
         over = {"qos_overriding_options": OVERRIDABLE}
         self.pub_clock = self.create_publisher(Clock, CLOCK_TOPIC, VOLATILE_QOS, **over)
         self.pub_status = self.create_publisher(DiagnosticArray, TEAM_STATUS_TOPIC, STATE_QOS, **over)
-        self.pub_pose = [self.create_publisher(PoseStamped, pose_topic(ros, i + 1), STATE_QOS, **over)
-                         for i in range(p.n)]
+        if team_poses(ros):     # one message a round for the whole team
+            self.pub_team = self.create_publisher(PoseArray, TEAM_POSES_TOPIC, STATE_QOS, **over)
+            self.pub_pose = []
+        else:
+            self.pub_team = None
+            self.pub_pose = [self.create_publisher(PoseStamped, pose_topic(ros, i + 1),
+                                                   STATE_QOS, **over) for i in range(p.n)]
         subs = [self.create_subscription(self.cmd_cls, cmd_topic(ros, i + 1),
                                          lambda msg, i=i: self.on_command(i, msg), STATE_QOS, **over)
                 for i in range(p.n)]
@@ -90,7 +96,8 @@ class SimulatorNode(Node):
     def ready(self) -> bool:
         """Every pose topic read by the expected nodes and every controller publishing; while
         not, says every WAITING_REPORT wall seconds whom it waits for."""
-        missing = missing_readers(self.pub_pose + [self.pub_clock], self.expected_readers)
+        state = self.pub_pose + [self.pub_team] if self.pub_team else self.pub_pose
+        missing = missing_readers(state + [self.pub_clock], self.expected_readers)
         missing += [f"no publisher on {t} (drone {i + 1}'s controller)"
                     for i, t in enumerate(self.cmd_topics) if self.count_publishers(t) < 1]
         if not missing:
@@ -118,6 +125,9 @@ class SimulatorNode(Node):
         r = self.rounds
         t = r.t_ns
         out = self.publish_status_and_clock(t)
+        if self.pub_team is not None:
+            out.append(true_poses_message(r.positions, self.params.altitude, t))
+            self.pub_team.publish(out[-1])
         for i, pub in enumerate(self.pub_pose):
             msg = pose_message(r.positions[i], self.params.altitude, t)
             pub.publish(msg)

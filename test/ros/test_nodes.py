@@ -4,7 +4,7 @@ import os
 import numpy as np
 import pytest
 import rclpy
-from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
+from geometry_msgs.msg import PoseArray, PoseStamped, Twist, TwistStamped
 from std_msgs.msg import Float64, Float64MultiArray
 
 from angle_coverage_ros.core.parameters import ParameterError
@@ -40,16 +40,19 @@ def of_type(msgs, cls):
     return [m for m in msgs if isinstance(m, cls)]
 
 
-@pytest.mark.parametrize("model,transport,duration", [("compressed", "psi", 5.0),
-                                                       ("compressed", "sums", 5.0),
-                                                       ("exact", "psi", 2.0)])
+@pytest.mark.parametrize("model,transport,duration,poses", [
+    ("compressed", "psi", 5.0, "per_drone"), ("compressed", "sums", 5.0, "per_drone"),
+    ("exact", "psi", 2.0, "per_drone"), ("compressed", "sums", 3.0, "team")])
 def test_lock_step_round_trip_reproduces_the_offline_mission(ctx, paper, model, transport,
-                                                             duration):
+                                                             duration, poses):
     """Drive the three nodes' callbacks by hand: J(t) and every command equal the offline
     simulator's. Exact model, and compressed with ros.controller_input sums: the controllers
-    get their sums (3 + 4 n values a round), never psi or phi."""
+    get their sums (3 + 4 n values a round), never psi or phi. ros.pose_topics team: the
+    simulator's one PoseArray a round replaces the n poses."""
     # expected_readers:=0: publish without waiting for DDS matches (callbacks are called here)
-    m = (f"coverage.model:={model}", f"ros.controller_input:={transport}")
+    m = (f"coverage.model:={model}", f"ros.controller_input:={transport}",
+         f"ros.pose_topics:={poses}")
+    team = poses == "team"
     sim = make(SimulatorNode, ctx, "expected_readers:=0", *m)
     imp = make(ImportanceNode, ctx, "expected_readers:=0", *m)
     ctrls = [make(ControllerNode, ctx, f"drone_id:={i + 1}", "expected_readers:=0", *m)
@@ -60,8 +63,12 @@ def test_lock_step_round_trip_reproduces_the_offline_mission(ctx, paper, model, 
         out = sim.open_round()
         for k in range(len(offline.t)):
             poses = of_type(out, PoseStamped)
-            assert len(poses) == paper.n
+            assert len(poses) == (0 if team else paper.n)
             psi_msgs = []
+            if team:
+                [array] = of_type(out, PoseArray)
+                assert len(array.poses) == paper.n
+                psi_msgs += imp.on_team_poses(array)
             for i, msg in enumerate(poses):
                 psi_msgs += imp.on_pose(i, msg)
             arr = of_type(psi_msgs, Float64MultiArray)
@@ -69,6 +76,8 @@ def test_lock_step_round_trip_reproduces_the_offline_mission(ctx, paper, model, 
             J.append(of_type(psi_msgs, Float64)[0].data)
             cmds = []
             for c in ctrls:
+                if team:
+                    assert c.on_team_poses(array) is None
                 for j, msg in enumerate(poses):
                     assert c.on_pose(j, msg) is None   # psi(t) not in yet
                 cmds.append(c.on_importance(arr[0]))
@@ -122,6 +131,27 @@ def test_bad_inputs_are_dropped_and_state_kept(ctx, paper, paper_importance):
     finally:
         c.destroy_node()
         imp.destroy_node()
+
+
+def test_bad_team_poses_are_dropped_and_state_kept(ctx, paper):
+    """ros.pose_topics team: a PoseArray with a drone too few or a non-finite position
+    completes no round and changes no pose."""
+    from angle_coverage_ros.ros.interface import true_poses_message
+    team = "ros.pose_topics:=team"
+    imp = make(ImportanceNode, ctx, "expected_readers:=0", team)
+    c = make(ControllerNode, ctx, "drone_id:=1", "expected_readers:=0", team)
+    try:
+        start = paper.initial_positions_array()
+        short = true_poses_message(start[:2], paper.altitude, 0)
+        nan = true_poses_message(start * np.array([1.0, np.nan]), paper.altitude, 0)
+        for bad in (short, nan):
+            assert imp.on_team_poses(bad) == [] and c.on_team_poses(bad) is None
+        assert imp.latest == {} and c.poses == {} and c.warn.dropped == 2
+        out = imp.on_team_poses(true_poses_message(start, paper.altitude, 0))
+        assert len(of_type(out, Float64MultiArray)) == 1       # the round is complete
+    finally:
+        imp.destroy_node()
+        c.destroy_node()
 
 
 def test_bad_coverage_sums_are_dropped_and_state_kept(ctx, paper):

@@ -43,6 +43,16 @@ def test_each_bad_setting_is_refused_with_its_name(tmp_path, attr, value):
     load_parameters(path)       # the mission's loader does not judge ros.* keys
 
 
+def test_team_poses_need_lock_step(tmp_path):
+    """The free-running simulator emulates each drone's poses on its own topic, late and at its
+    own times: one team message a round is a lock-step thing."""
+    with pytest.raises(ParameterError, match="'ros.pose_topics' = 'team'.*needs ros.timing lock_step"):
+        load_settings(with_ros(tmp_path, pose_topics="team", timing="free_running"))
+    with pytest.raises(ParameterError, match="'ros.pose_topics'.*per_drone, team"):
+        load_settings(with_ros(tmp_path, pose_topics="swarm"))
+    assert load_settings(with_ros(tmp_path, pose_topics="team")).pose_topics == "team"
+
+
 def test_unknown_and_missing_settings_are_named(tmp_path):
     with pytest.raises(ParameterError, match="'ros.timeing'.*unknown"):
         load_settings(with_ros(tmp_path, timeing="lock_step"))
