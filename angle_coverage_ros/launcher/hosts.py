@@ -4,6 +4,7 @@ the nodes of every host find each other: through a Fast DDS discovery server
 from __future__ import annotations
 
 import glob
+import ipaddress
 import os
 import re
 import shutil
@@ -14,13 +15,10 @@ from pathlib import Path
 NODE_PARTS = ("importance", "controllers", "simulator")
 EXECUTABLE_PART = {"importance_node": "importance", "controller_node": "controllers",
                    "controller_group": "controllers", "simulator_node": "simulator"}
-# the nodes' names as rclpy lists them -> the part of the graph they belong to
-NODE_NAME_PART = {"importance_node": "importance", "controller_node": "controllers",
-                  "simulator_node": "simulator"}
 DISCOVERY_PORT = 11811
 DISCOVERY_SERVER_NAME = "discovery_server"
-_HOST = re.compile(r"^(\d{1,3}(\.\d{1,3}){3}|[A-Za-z0-9]([A-Za-z0-9-]*[A-Za-z0-9])?"
-                   r"(\.[A-Za-z0-9]([A-Za-z0-9-]*[A-Za-z0-9])?)*)$")
+_HOST_NAME = re.compile(r"[A-Za-z0-9]([A-Za-z0-9-]*[A-Za-z0-9])?"
+                        r"(\.[A-Za-z0-9]([A-Za-z0-9-]*[A-Za-z0-9])?)*")
 
 
 class HostsError(ValueError):
@@ -46,14 +44,24 @@ def parse_discovery_servers(text: str) -> list[tuple[str, int]]:
     for item in text.split(";"):
         item = item.strip()
         host, _, port = item.partition(":")
-        if not _HOST.match(host) or (host[0].isdigit() and host.count(".") == 3 and any(
-                int(b) > 255 for b in host.split("."))):
+        if not _valid_host(host):
             raise HostsError(f"{item!r}: must be ADDRESS[:PORT] (an IPv4 address or a host "
                              "name), several separated by ';'")
         if port and not (port.isdigit() and 1 <= int(port) <= 65535):
             raise HostsError(f"{item!r}: the port must be an integer in 1..65535")
         servers.append((host, int(port) if port else DISCOVERY_PORT))
     return servers
+
+
+def _valid_host(host: str) -> bool:
+    """An IPv4 address (when it is all digits and dots) or a host name."""
+    if re.fullmatch(r"[\d.]+", host):
+        try:
+            ipaddress.IPv4Address(host)
+        except ValueError:
+            return False
+        return True
+    return bool(_HOST_NAME.fullmatch(host))
 
 
 def discovery_variable(servers: list[tuple[str, int]]) -> str:
@@ -64,7 +72,7 @@ def discovery_variable(servers: list[tuple[str, int]]) -> str:
 def part_of(node_name: str) -> str | None:
     """The graph part of a node listed by rclpy (its name without namespace), None if it is
     not one of the mission's."""
-    return NODE_NAME_PART.get(node_name.rsplit("/", 1)[-1])
+    return EXECUTABLE_PART.get(node_name.rsplit("/", 1)[-1])
 
 
 def discovery_server_command(address: str, port: int) -> tuple[list[str], dict[str, str]]:

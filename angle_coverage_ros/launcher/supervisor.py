@@ -51,7 +51,8 @@ class Child:
 
     def start(self, env: dict) -> None:
         self._log = open(self.log, "ab" if self.proc is not None else "wb")
-        self.proc = subprocess.Popen(self.argv, env={**env, **(self.env or {})}, stdout=self._log, stderr=subprocess.STDOUT,
+        self.proc = subprocess.Popen(self.argv, env={**env, **(self.env or {})},
+                                     stdout=self._log, stderr=subprocess.STDOUT,
                                      stdin=subprocess.DEVNULL, start_new_session=True,
                                      preexec_fn=interrupt_when_parent_dies)
 

@@ -69,7 +69,7 @@ def share_inputs(nodes: list) -> None:
 
     from angle_coverage_ros.ros.interface import (IMPORTANCE_QOS, OVERRIDABLE, STATE_QOS,
                                                   TEAM_POSES_TOPIC, TEAM_STATUS_TOPIC, pose_qos,
-                                                  read_pose, team_poses)
+                                                  read_pose, read_team_poses, team_poses)
     host, over = nodes[0], {"qos_overriding_options": OVERRIDABLE}
 
     def each(method, *first):
@@ -97,8 +97,18 @@ def share_inputs(nodes: list) -> None:
                              STATE_QOS, **over)
     host.create_subscription(Float64MultiArray, host.input_topic, each("on_importance"),
                              IMPORTANCE_QOS, **over)
+    def each_team_poses(msg):       # read once for the group, as each_pose
+        try:
+            positions, stamp = read_team_poses(msg, host.params.n)
+        except ValueError as e:
+            for node in nodes:
+                node.warn(TEAM_POSES_TOPIC, str(e))
+            return []
+        return [got for node in nodes
+                if (got := node.take_team_poses(positions, stamp)) is not None]
+
     if team_poses(host.ros):
-        host.create_subscription(PoseArray, TEAM_POSES_TOPIC, each("on_team_poses"),
+        host.create_subscription(PoseArray, TEAM_POSES_TOPIC, each_team_poses,
                                  pose_qos(host.ros), **over)
         return
     for k, topic in host.pose_topics.items():
