@@ -1,6 +1,7 @@
 """The launcher's live view (--foxglove): a real WebSocket client speaking the Foxglove
 WebSocket protocol subscribes to a paced lock-step run and decodes what it receives: the
-importance map and the drones' poses, as the launcher heard them."""
+importance map and the drones' poses, as the launcher heard them; and a client that
+subscribes late gets a topic's latest message without waiting for the next."""
 import asyncio
 import json
 import re
@@ -12,7 +13,7 @@ import threading
 import pytest
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 
 
 def test_a_websocket_client_receives_the_map_and_the_poses(tmp_path, paper):
@@ -33,7 +34,12 @@ def test_a_websocket_client_receives_the_map_and_the_poses(tmp_path, paper):
     try:
         assert url.wait(120), "".join(lines)
         address = re.search(r"ws://[0-9.]+:\d+", next(l for l in lines if "ws://" in l)).group(0)
-        got = asyncio.run(receive(websockets, address, {"/importance_map", "/drone1/pose"}))
+        try:
+            got = asyncio.run(receive(websockets, address, {"/importance_map", "/drone1/pose"}))
+        except Exception as e:
+            proc.wait(300)
+            reader.join(10)
+            raise AssertionError(f"{e!r}; the launcher printed:\n{''.join(lines)}") from e
     finally:
         code = proc.wait(300)
         reader.join(10)
@@ -46,9 +52,30 @@ def test_a_websocket_client_receives_the_map_and_the_poses(tmp_path, paper):
     assert -1.5 <= pose.pose.position.x <= 1.5 and -1.5 <= pose.pose.position.y <= 1.5
 
 
-async def receive(websockets, address, topics, timeout=60.0):
+def test_a_late_subscriber_gets_the_latest_message_at_once():
+    """Two map messages are written before any client connects and none after: the client's
+    subscription alone brings it the second, with its log time."""
+    import websockets
+    from angle_coverage_ros.launcher.live_view import LiveView
+    live = LiveView(port=0)
+    try:
+        live.add_topic("/importance_map", OccupancyGrid)
+        for width in (3, 7):
+            grid = OccupancyGrid()
+            grid.info.width = width
+            live.write("/importance_map", serialize_message(grid), 1000 + width)
+        got = asyncio.run(receive(websockets, live.url, {"/importance_map"}, timeout=20.0,
+                                  log_times=True))
+    finally:
+        live.close()
+    data, log_ns = got["/importance_map"]
+    assert deserialize_message(data, OccupancyGrid).info.width == 7 and log_ns == 1007
+
+
+async def receive(websockets, address, topics, timeout=60.0, log_times=False):
     """The first message of each topic: advertise -> subscribe -> binary message data
-    (opcode 1, subscription id u32, log time u64, payload)."""
+    (opcode 1, subscription id u32, log time u64, payload); with log_times, (payload, log
+    time)."""
     got = {}
     async with websockets.connect(address, subprotocols=["foxglove.sdk.v1",
                                                          "foxglove.websocket.v1"]) as ws:
@@ -70,6 +97,6 @@ async def receive(websockets, address, topics, timeout=60.0):
             while set(got) < topics:
                 msg = await ws.recv()
                 if isinstance(msg, bytes) and msg[0] == 1:
-                    sub, _ = struct.unpack_from("<IQ", msg, 1)
-                    got.setdefault(subs[sub], msg[13:])
+                    sub, log_ns = struct.unpack_from("<IQ", msg, 1)
+                    got.setdefault(subs[sub], (msg[13:], log_ns) if log_times else msg[13:])
     return got
