@@ -135,6 +135,9 @@ class ImportanceGrid:
 
         Squares outside every window have delta dt hbar < 2^-53 (H_CUTOFF and the bound on
         delta dt), so exp(-delta dt hbar) rounds to 1.0 there and skipping them is exact.
+        Window by window, hmax (the max over every drone) is spent and zeroed: a square that a
+        later window overlaps again is multiplied by exp(-0.0) = 1.0, so each square decays
+        once, bit for bit as by one pass over the union of the windows.
         """
         if not dt >= 0:
             raise ValueError(f"dt = {dt!r}: must be >= 0 (psi never rises)")
@@ -143,50 +146,10 @@ class ImportanceGrid:
                                 np.ascontiguousarray(positions, dtype=float).reshape(-1, 2),
                                 self.sigma, self._radius)
         c = -self.delta * dt
-        for a0, a1, b0, b1 in _merge_boxes([b for b in boxes.tolist() if b[1] > b[0]]):
-            hm = self._hmax[a0:a1, b0:b1]
-            self.psi[a0:a1, b0:b1] *= np.exp(c * hm)
-            hm.fill(0.0)
-
-
-def _merge_boxes(boxes: list[list[int]]) -> list[list[int]]:
-    """Merge overlapping rectangles until none overlap, so no square is decayed twice. Which
-    merge does not matter: outside every window hmax is 0 and exp(0) = 1 leaves psi as it is,
-    so any non-overlapping cover of the windows decays psi bit for bit alike."""
-    if len(boxes) > 8:
-        return _merge_many(np.array(boxes))
-    merged = True
-    while merged and len(boxes) > 1:
-        merged = False
-        for i in range(len(boxes)):
-            for j in range(i + 1, len(boxes)):
-                a, b = boxes[i], boxes[j]
-                if a[0] < b[1] and b[0] < a[1] and a[2] < b[3] and b[2] < a[3]:
-                    boxes[i] = [min(a[0], b[0]), max(a[1], b[1]), min(a[2], b[2]), max(a[3], b[3])]
-                    del boxes[j]
-                    merged = True
-                    break
-            if merged:
-                break
-    return boxes
-
-
-def _merge_many(b: np.ndarray) -> list[list[int]]:
-    """Many drones: each group of overlapping boxes becomes its bounding box, until none
-    overlap (connected components of the overlap graph, by label propagation)."""
-    while len(b) > 1:
-        touch = ((b[:, None, 0] < b[None, :, 1]) & (b[None, :, 0] < b[:, None, 1])
-                 & (b[:, None, 2] < b[None, :, 3]) & (b[None, :, 2] < b[:, None, 3]))
-        np.fill_diagonal(touch, True)
-        if touch.sum() == len(b):
-            break
-        label = np.arange(len(b))
-        while True:
-            new = np.where(touch, label[None, :], len(b)).min(axis=1)
-            if np.array_equal(new, label):
-                break
-            label = new
-        groups = np.unique(label)
-        b = np.array([[b[label == g, 0].min(), b[label == g, 1].max(),
-                       b[label == g, 2].min(), b[label == g, 3].max()] for g in groups])
-    return b.tolist()
+        for a0, a1, b0, b1 in boxes.tolist():
+            if a1 > a0:
+                hm = self._hmax[a0:a1, b0:b1]
+                np.multiply(hm, c, out=hm)
+                np.exp(hm, out=hm)
+                self.psi[a0:a1, b0:b1] *= hm
+                hm.fill(0.0)
