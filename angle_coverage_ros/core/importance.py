@@ -8,7 +8,7 @@ import numpy as np
 from angle_coverage_ros.core.field import (SquareGrid, VirtualField, compress_importance,
                                            compress_target_map)
 from angle_coverage_ros.core.kernels import (accumulate_hmax, block_sums, cell_moments,
-                                             partition_window_sums)
+                                             partition_window_sums, scale_at, spend_windows)
 from angle_coverage_ros.core.blocks import Blocks, covering_mask, cutoff_radius
 from angle_coverage_ros.core.parameters import MissionParameters, load_importance_map
 
@@ -135,9 +135,8 @@ class ImportanceGrid:
 
         Squares outside every window have delta dt hbar < 2^-53 (H_CUTOFF and the bound on
         delta dt), so exp(-delta dt hbar) rounds to 1.0 there and skipping them is exact.
-        Window by window, hmax (the max over every drone) is spent and zeroed: a square that a
-        later window overlaps again is multiplied by exp(-0.0) = 1.0, so each square decays
-        once, bit for bit as by one pass over the union of the windows.
+        Each square of the union of the windows decays once, with hmax the max over every
+        drone; where hmax is 0, exp(-0.0) = 1.0 would leave psi as it is, so those are skipped.
         """
         if not dt >= 0:
             raise ValueError(f"dt = {dt!r}: must be >= 0 (psi never rises)")
@@ -145,11 +144,7 @@ class ImportanceGrid:
         boxes = accumulate_hmax(self._hmax, g.x0, g.y0, g.cell,
                                 np.ascontiguousarray(positions, dtype=float).reshape(-1, 2),
                                 self.sigma, self._radius)
-        c = -self.delta * dt
-        for a0, a1, b0, b1 in boxes.tolist():
-            if a1 > a0:
-                hm = self._hmax[a0:a1, b0:b1]
-                np.multiply(hm, c, out=hm)
-                np.exp(hm, out=hm)
-                self.psi[a0:a1, b0:b1] *= hm
-                hm.fill(0.0)
+        size = int(((boxes[:, 1] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 2])).sum())
+        values, index = np.empty(size), np.empty(size, dtype=np.int64)
+        k = spend_windows(self._hmax, boxes, -self.delta * dt, values, index)
+        scale_at(self.psi.reshape(-1), index[:k], np.exp(values[:k]))

@@ -170,6 +170,32 @@ def accumulate_hmax(hmax, x0, y0, cell, positions, sigma, radius):
 
 
 @njit(cache=True, nogil=True)
+def spend_windows(hmax, boxes, c, values, index):
+    """Each nonzero hmax square of the windows, once: c hmax into values and its flat index
+    into index, hmax zeroed (so an overlapping window skips it). Returns how many. The
+    exponential is left to numpy, so that psi decays bit for bit as numpy's exp says."""
+    ny = hmax.shape[1]
+    k = 0
+    for i in range(boxes.shape[0]):
+        for a in range(boxes[i, 0], boxes[i, 1]):
+            for b in range(boxes[i, 2], boxes[i, 3]):
+                h = hmax[a, b]
+                if h != 0.0:
+                    values[k] = c * h
+                    index[k] = a * ny + b
+                    hmax[a, b] = 0.0
+                    k += 1
+    return k
+
+
+@njit(cache=True, nogil=True)
+def scale_at(flat, index, factors):
+    """flat[index[k]] *= factors[k]."""
+    for k in range(index.shape[0]):
+        flat[index[k]] *= factors[k]
+
+
+@njit(cache=True, nogil=True)
 def _owner(zx, zy, positions, covering):
     """The covering drone nearest (zx, zy), ties to the lower index; -1 if none covers."""
     best = -1
