@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from angle_coverage_ros.core.coverage import CoverageTerms, coverage_terms, terms_from_sums
+from angle_coverage_ros.core.coverage import CoverageTerms, coverage_terms, team_xi, terms_from_sums
 from angle_coverage_ros.core.blocks import covering_mask
 from angle_coverage_ros.core.kernels import rich_targets
 from angle_coverage_ros.core.parameters import MissionParameters
@@ -135,10 +135,12 @@ class DroneController:
             if dt > 0:
                 importance.decay(positions, dt)
             return out
-        moments = self.nominal.moments(importance, positions) if self.nominal.active else [None] * n
-        sums = importance.team_sums(positions, dt)
-        return [self._solve(t, positions, i, moments[i])
-                for i, t in enumerate(terms_from_sums(s, importance, self.gamma, self.a) for s in sums)]
+        u_nom = None
+        if self.nominal.active:
+            moments = self.nominal.moments(importance, positions)
+            u_nom = np.array([self.nominal.velocity(moments[i], positions[i]) for i in range(n)])
+        xi1, xi2 = team_xi(importance.team_sums(positions, dt), importance, self.gamma, self.a)
+        return self.qp.solve_team(xi1, xi2, positions, u_nom)
 
     def step(self, importance, positions: np.ndarray, dt: float,
              covering: np.ndarray | None = None) -> list[QPResult]:

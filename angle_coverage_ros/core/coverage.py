@@ -44,6 +44,18 @@ def coverage_terms(importance, positions: np.ndarray, i: int, gamma: float,
     return terms_from_sums(importance.partition_sums(positions, int(i)), importance, gamma, a)
 
 
+def team_xi(sums: np.ndarray, importance, gamma: float, a: float) -> tuple[np.ndarray, np.ndarray]:
+    """terms_from_sums for every drone at once, sums (n, >= 4): xi1 (n, 2) and xi2 (n,), the
+    same arithmetic elementwise."""
+    sums = np.asarray(sums, dtype=float)
+    s0, sx, sy, s2 = sums[:, 0], sums[:, 1], sums[:, 2], sums[:, 3]
+    delta, sigma, A = importance.delta, importance.sigma, importance.cell_volume
+    k1 = delta * A / (sigma * sigma)
+    xi1 = np.stack([k1 * sx, k1 * sy], axis=1)
+    xi2 = -a * gamma + A * (a * delta * s0 - delta * delta * s2)
+    return xi1, xi2
+
+
 def terms_from_sums(sums, importance, gamma: float, a: float) -> CoverageTerms:
     """CoverageTerms from drone i's sums (h psi, dx h psi, dy h psi, h^2 psi) over its cell."""
     s0, sx, sy, s2 = (float(v) for v in sums)

@@ -148,29 +148,74 @@ class CoverageQP:
                 return self._brake("non-finite input")
             pts = arr.tolist()
             rows_G, rows_h = self._rows(pts, i, arr)
-            lo, hi = self.input_bounds(*pts[i])
-            if self.closed_form_first:
-                if u_nom is None:
-                    u0, u1 = _closed_form(x1, x2, xi2, self.epsilon)
-                else:
-                    u0, u1 = _closed_form_nominal(x1, x2, xi2, self.epsilon, n0, n1)
-                if (lo[0] <= u0 <= hi[0] and lo[1] <= u1 <= hi[1]
-                        and all(g0 * u0 + g1 * u1 <= hk for (g0, g1), hk in zip(rows_G, rows_h))):
-                    return QPResult(np.array([u0, u1]), min(0.0, x1 * u0 + x2 * u1 + xi2))
-            x = _SOLVE[self.solver](self.epsilon, (x1, x2, xi2), rows_G, rows_h, lo, hi,
-                                    (n0, n1))
-            if x is None or not all(math.isfinite(v) for v in x):
-                return self._brake(f"{self.solver}: no solution (rows infeasible)")
-            u0, u1, w = float(x[0]), float(x[1]), float(x[2])
-            tol = FEASIBILITY_TOL
-            if not (lo[0] - tol <= u0 <= hi[0] + tol and lo[1] - tol <= u1 <= hi[1] + tol):
-                return self._brake(f"{self.solver}: solution outside the input box")
-            u0, u1 = min(max(u0, lo[0]), hi[0]), min(max(u1, lo[1]), hi[1])
-            if not all(g0 * u0 + g1 * u1 <= hk + tol for (g0, g1), hk in zip(rows_G, rows_h)):
-                return self._brake(f"{self.solver}: solution violates a collision row")
-            return QPResult(np.array([u0, u1]), min(0.0, w, x1 * u0 + x2 * u1 + xi2))
+            return self._optimum(x1, x2, xi2, (n0, n1), u_nom is not None, rows_G, rows_h,
+                                 *self.input_bounds(*pts[i]))
         except Exception as e:  # a control loop must keep running whatever a solver does
             return self._brake(f"{self.solver}: {type(e).__name__}: {e}")
+
+    def solve_team(self, xi1: np.ndarray, xi2: np.ndarray, positions: np.ndarray,
+                   u_nom: np.ndarray | None = None) -> list[QPResult]:
+        """solve() for every drone i of the team, xi1 (n, 2), xi2 (n,), u_nom (n, 2) or None,
+        bit for bit the same results: the neighbours' rows come from one pass over all pairs
+        (the same arithmetic as _rows) instead of one per drone."""
+        arr = np.asarray(positions, dtype=float)
+        n = len(arr)
+        if self.collision_mode == "nearest" or not np.isfinite(arr).all():
+            return [self.solve(xi1[i], xi2[i], arr, i, None if u_nom is None else u_nom[i])
+                    for i in range(n)]
+        dx = arr[:, 0][:, None] - arr[:, 0][None, :]      # dx[i, k] = x_i - x_k
+        dy = arr[:, 1][:, None] - arr[:, 1][None, :]
+        d2 = dx * dx + dy * dy
+        near = d2 <= self.sensing_radius ** 2
+        np.fill_diagonal(near, False)
+        gx, gy = (-2.0 * dx).tolist(), (-2.0 * dy).tolist()
+        hk = (0.5 * self.barrier_gain * (d2 - self.collision_distance ** 2)).tolist()
+        neighbours = [[] for _ in range(n)]
+        for i, k in zip(*(v.tolist() for v in np.nonzero(near))):
+            neighbours[i].append(k)
+        xs = np.asarray(xi1, dtype=float).tolist()
+        x2s = np.asarray(xi2, dtype=float).tolist()
+        noms = [(0.0, 0.0)] * n if u_nom is None else np.asarray(u_nom, dtype=float).tolist()
+        out = []
+        for i, ((x1, x2), c2, (n0, n1), (px, py)) in enumerate(zip(xs, x2s, noms, arr.tolist())):
+            try:
+                if not (math.isfinite(x1) and math.isfinite(x2) and math.isfinite(c2)
+                        and math.isfinite(n0) and math.isfinite(n1)):
+                    out.append(self._brake("non-finite input"))
+                    continue
+                ks = neighbours[i]
+                rows_G = [(gx[i][k], gy[i][k]) for k in ks]
+                rows_h = [hk[i][k] for k in ks]
+                out.append(self._optimum(x1, x2, c2, (n0, n1), u_nom is not None, rows_G,
+                                         rows_h, *self.input_bounds(px, py)))
+            except Exception as e:  # as in solve(): the loop keeps running
+                out.append(self._brake(f"{self.solver}: {type(e).__name__}: {e}"))
+        return out
+
+    def _optimum(self, x1, x2, xi2, u_nom, nominal, rows_G, rows_h, lo, hi) -> QPResult:
+        """The QP's answer from finite inputs, the rows and the (fenced) box; nominal: u_nom
+        was given (else it is 0, the paper's objective)."""
+        n0, n1 = u_nom
+        if self.closed_form_first:
+            if not nominal:
+                u0, u1 = _closed_form(x1, x2, xi2, self.epsilon)
+            else:
+                u0, u1 = _closed_form_nominal(x1, x2, xi2, self.epsilon, n0, n1)
+            if (lo[0] <= u0 <= hi[0] and lo[1] <= u1 <= hi[1]
+                    and all(g0 * u0 + g1 * u1 <= hk for (g0, g1), hk in zip(rows_G, rows_h))):
+                return QPResult(np.array([u0, u1]), min(0.0, x1 * u0 + x2 * u1 + xi2))
+        x = _SOLVE[self.solver](self.epsilon, (x1, x2, xi2), rows_G, rows_h, lo, hi,
+                                (n0, n1))
+        if x is None or not all(math.isfinite(v) for v in x):
+            return self._brake(f"{self.solver}: no solution (rows infeasible)")
+        u0, u1, w = float(x[0]), float(x[1]), float(x[2])
+        tol = FEASIBILITY_TOL
+        if not (lo[0] - tol <= u0 <= hi[0] + tol and lo[1] - tol <= u1 <= hi[1] + tol):
+            return self._brake(f"{self.solver}: solution outside the input box")
+        u0, u1 = min(max(u0, lo[0]), hi[0]), min(max(u1, lo[1]), hi[1])
+        if not all(g0 * u0 + g1 * u1 <= hk + tol for (g0, g1), hk in zip(rows_G, rows_h)):
+            return self._brake(f"{self.solver}: solution violates a collision row")
+        return QPResult(np.array([u0, u1]), min(0.0, w, x1 * u0 + x2 * u1 + xi2))
 
     def __post_init__(self):
         # the box as Python floats, once: solve() compares scalars every step

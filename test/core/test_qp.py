@@ -206,3 +206,32 @@ def test_cvxopt_finds_the_optimum_of_problems_with_binding_rows(mode):
 def objective(u, xi1, xi2, eps=1e-4):
     """(8)'s objective with the best slack w for u (the paper's epsilon)."""
     return eps * float(u @ u) + min(0.0, float(xi1 @ u) + xi2) ** 2
+
+
+@pytest.mark.parametrize("closed_form_first", [True, False])
+@pytest.mark.parametrize("n", [5, 30])
+def test_a_team_solved_at_once_equals_each_drone_solved_alone(n, closed_form_first):
+    """solve_team builds every drone's rows from one pass over the pairs: the commands must be
+    those of solve() drone by drone, bit for bit, with binding rows, nominal inputs, the
+    geofence, a non-finite xi and a non-finite position among them."""
+    rng = np.random.default_rng(n)
+    qp = dataclasses.replace(qp_for("daqp", initial_positions=(0.0, 0.0), geofence_margin=0.1),
+                             closed_form_first=closed_form_first)
+    bound = 0
+    for trial in range(20):
+        pos = rng.uniform(-1.4, 1.4, (n, 2))
+        xi1 = rng.normal(0, 0.6, (n, 2))
+        xi2 = rng.uniform(-1, 0.5, n)
+        u_nom = rng.normal(0, 0.4, (n, 2)) if trial % 2 else None
+        if trial == 3:
+            xi2[1] = np.nan
+        if trial == 5:
+            pos[2] = np.inf
+        team = qp.solve_team(xi1, xi2, pos, u_nom)
+        for i in range(n):
+            alone = qp.solve(xi1[i], xi2[i], pos, i, None if u_nom is None else u_nom[i])
+            assert np.array_equal(team[i].u, alone.u) and team[i].w == alone.w, (trial, i)
+            assert (team[i].fallback, team[i].reason) == (alone.fallback, alone.reason)
+            if trial != 5:
+                bound += len(qp.safety_rows(pos, i).h) > 0 and not alone.fallback
+    assert bound > 20     # rows were present, not only lone drones
