@@ -8,7 +8,8 @@ import numpy as np
 from angle_coverage_ros.core.field import (SquareGrid, VirtualField, compress_importance,
                                            compress_target_map)
 from angle_coverage_ros.core.kernels import (accumulate_hmax, block_sums, cell_moments,
-                                             partition_window_sums, scale_at, spend_windows)
+                                             partition_window_sums, scale_at, spend_windows,
+                                             team_window_sums)
 from angle_coverage_ros.core.blocks import Blocks, covering_mask, cutoff_radius
 from angle_coverage_ros.core.parameters import MissionParameters, load_importance_map
 
@@ -98,8 +99,10 @@ class ImportanceGrid:
 
     def team_sums(self, positions: np.ndarray, dt: float = 0.0) -> np.ndarray:
         """partition_sums of every drone, (n, 4); then, with dt > 0, decay over dt."""
-        positions = np.asarray(positions, dtype=float).reshape(-1, 2)
-        sums = np.array([self.partition_sums(positions, i) for i in range(len(positions))]).reshape(-1, 4)
+        positions = np.ascontiguousarray(positions, dtype=float).reshape(-1, 2)
+        g = self.grid
+        sums = team_window_sums(self.psi, g.x0, g.y0, g.cell, positions, self.sigma, self._radius,
+                                2.0 * math.sqrt(2.0) * self._radius)
         if dt > 0:
             self.decay(positions, dt)
         return sums

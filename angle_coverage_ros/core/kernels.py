@@ -133,6 +133,21 @@ def partition_window_sums(psi, x0, y0, cell, positions, i, sigma, radius, reach)
 
 
 @njit(cache=True, nogil=True)
+def team_window_sums(psi, x0, y0, cell, positions, sigma, radius, reach):
+    """partition_window_sums of every drone, (n, 4): one call for the team."""
+    n = positions.shape[0]
+    out = np.zeros((n, 4))
+    for i in range(n):
+        s0, sx, sy, s2, _, _, _, _ = partition_window_sums(psi, x0, y0, cell, positions, i,
+                                                           sigma, radius, reach)
+        out[i, 0] = s0
+        out[i, 1] = sx
+        out[i, 2] = sy
+        out[i, 3] = s2
+    return out
+
+
+@njit(cache=True, nogil=True)
 def accumulate_hmax(hmax, x0, y0, cell, positions, sigma, radius):
     """hmax <- max(hmax, hbar(p_i, chi)) over each drone's window (squares within `radius`
     along x and y), hbar = gx gy separably. Returns each window's bounds (a0, a1, b0, b1),

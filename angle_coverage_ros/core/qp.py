@@ -168,14 +168,14 @@ class CoverageQP:
         d2 = dx * dx + dy * dy
         near = d2 <= self.sensing_radius ** 2
         np.fill_diagonal(near, False)
-        gx, gy = (-2.0 * dx).tolist(), (-2.0 * dy).tolist()
-        hk = (0.5 * self.barrier_gain * (d2 - self.collision_distance ** 2)).tolist()
-        neighbours = [[] for _ in range(n)]
-        for i, k in zip(*(v.tolist() for v in np.nonzero(near))):
-            neighbours[i].append(k)
-        xs = np.asarray(xi1, dtype=float).tolist()
-        x2s = np.asarray(xi2, dtype=float).tolist()
-        noms = [(0.0, 0.0)] * n if u_nom is None else np.asarray(u_nom, dtype=float).tolist()
+        gx, gy = -2.0 * dx, -2.0 * dy
+        hk = 0.5 * self.barrier_gain * (d2 - self.collision_distance ** 2)
+        xi1 = np.asarray(xi1, dtype=float).reshape(n, 2)
+        xi2 = np.asarray(xi2, dtype=float).reshape(n)
+        nom = np.zeros((n, 2)) if u_nom is None else np.asarray(u_nom, dtype=float).reshape(n, 2)
+        free = self._closed_form_fits(xi1, xi2, nom, u_nom is not None, arr, near,
+                                      gx, gy, hk) if self.closed_form_first else None
+        xs, x2s, noms = xi1.tolist(), xi2.tolist(), nom.tolist()
         out = []
         for i, ((x1, x2), c2, (n0, n1), (px, py)) in enumerate(zip(xs, x2s, noms, arr.tolist())):
             try:
@@ -183,14 +183,50 @@ class CoverageQP:
                         and math.isfinite(n0) and math.isfinite(n1)):
                     out.append(self._brake("non-finite input"))
                     continue
-                ks = neighbours[i]
-                rows_G = [(gx[i][k], gy[i][k]) for k in ks]
-                rows_h = [hk[i][k] for k in ks]
+                if free is not None and free[0][i]:
+                    u0, u1 = free[1][i], free[2][i]
+                    out.append(QPResult(np.array([u0, u1]), min(0.0, x1 * u0 + x2 * u1 + c2)))
+                    continue
+                ks = np.flatnonzero(near[i])
+                rows_G = list(zip(gx[i, ks].tolist(), gy[i, ks].tolist()))
+                rows_h = hk[i, ks].tolist()
                 out.append(self._optimum(x1, x2, c2, (n0, n1), u_nom is not None, rows_G,
                                          rows_h, *self.input_bounds(px, py)))
             except Exception as e:  # as in solve(): the loop keeps running
                 out.append(self._brake(f"{self.solver}: {type(e).__name__}: {e}"))
         return out
+
+    def _closed_form_fits(self, xi1, xi2, nom, nominal, arr, near, gx, gy, h):
+        """For solve_team: each drone's closed-form optimum (the arithmetic of _closed_form
+        and _closed_form_nominal, elementwise) and whether it meets its box and rows, as
+        _optimum tests it. Returns (fits, u_x, u_y) as lists."""
+        x1, x2 = xi1[:, 0], xi1[:, 1]
+        with np.errstate(all="ignore"):     # non-finite drones are refused by the caller
+            if nominal:
+                n0, n1 = nom[:, 0], nom[:, 1]
+                c = x1 * n0 + x2 * n1 + xi2
+                s = c / (self.epsilon + x1 * x1 + x2 * x2)
+                u0 = np.where(c >= 0, n0, n0 - s * x1)
+                u1 = np.where(c >= 0, n1, n1 - s * x2)
+            else:
+                s = -xi2 / (self.epsilon + x1 * x1 + x2 * x2)
+                u0 = np.where(xi2 >= 0, 0.0, s * x1)
+                u1 = np.where(xi2 >= 0, 0.0, s * x2)
+            (lo0, lo1), (hi0, hi1) = self._box
+            if self.geofence is None:
+                lx, ly, hx, hy = lo0, lo1, hi0, hi1
+            else:
+                g = self.barrier_gain
+                f_lo_x, f_hi_x, f_lo_y, f_hi_y = self.geofence
+                x, y = arr[:, 0], arr[:, 1]
+                lx = np.minimum(np.maximum(lo0, -g * (x - f_lo_x)), hi0)
+                ly = np.minimum(np.maximum(lo1, -g * (y - f_lo_y)), hi1)
+                hx = np.maximum(np.minimum(hi0, g * (f_hi_x - x)), lx)
+                hy = np.maximum(np.minimum(hi1, g * (f_hi_y - y)), ly)
+            fits = (lx <= u0) & (u0 <= hx) & (ly <= u1) & (u1 <= hy)
+            broken = near & ~(gx * u0[:, None] + gy * u1[:, None] <= h)
+        fits &= ~broken.any(axis=1)
+        return fits.tolist(), u0.tolist(), u1.tolist()
 
     def _optimum(self, x1, x2, xi2, u_nom, nominal, rows_G, rows_h, lo, hi) -> QPResult:
         """The QP's answer from finite inputs, the rows and the (fenced) box; nominal: u_nom
