@@ -8,7 +8,7 @@ import numpy as np
 from angle_coverage_ros.core.field import (SquareGrid, VirtualField, compress_importance,
                                            compress_target_map)
 from angle_coverage_ros.core.kernels import (accumulate_hmax, block_sums, cell_moments,
-                                             partition_window_sums, scale_at, spend_windows,
+                                             partition_window_sums, scale_at, spend_touched,
                                              team_window_sums)
 from angle_coverage_ros.core.blocks import Blocks, covering_mask, cutoff_radius
 from angle_coverage_ros.core.parameters import MissionParameters, load_importance_map
@@ -144,10 +144,11 @@ class ImportanceGrid:
         if not dt >= 0:
             raise ValueError(f"dt = {dt!r}: must be >= 0 (psi never rises)")
         g = self.grid
-        boxes = accumulate_hmax(self._hmax, g.x0, g.y0, g.cell,
-                                np.ascontiguousarray(positions, dtype=float).reshape(-1, 2),
-                                self.sigma, self._radius)
-        size = int(((boxes[:, 1] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 2])).sum())
-        values, index = np.empty(size), np.empty(size, dtype=np.int64)
-        k = spend_windows(self._hmax, boxes, -self.delta * dt, values, index)
-        scale_at(self.psi.reshape(-1), index[:k], np.exp(values[:k]))
+        positions = np.ascontiguousarray(positions, dtype=float).reshape(-1, 2)
+        side = 2 * int(self._radius / g.cell) + 3      # a window's squares along x or y, at most
+        touched = np.empty(len(positions) * side * side, dtype=np.int64)
+        _, k = accumulate_hmax(self._hmax, g.x0, g.y0, g.cell, positions, self.sigma,
+                               self._radius, touched)
+        index, values = touched[:k], np.empty(k)
+        spend_touched(self._hmax, index, -self.delta * dt, values)
+        scale_at(self.psi.reshape(-1), index, np.exp(values))

@@ -148,15 +148,17 @@ def team_window_sums(psi, x0, y0, cell, positions, sigma, radius, reach):
 
 
 @njit(cache=True, nogil=True)
-def accumulate_hmax(hmax, x0, y0, cell, positions, sigma, radius):
+def accumulate_hmax(hmax, x0, y0, cell, positions, sigma, radius, touched):
     """hmax <- max(hmax, hbar(p_i, chi)) over each drone's window (squares within `radius`
-    along x and y), hbar = gx gy separably. Returns each window's bounds (a0, a1, b0, b1),
-    empty for drones whose window misses the grid."""
+    along x and y), hbar = gx gy separably. The flat index of each square that leaves 0 goes
+    to touched (sized for every window's squares). Returns each window's bounds (a0, a1, b0,
+    b1), empty for drones whose window misses the grid, and how many squares were touched."""
     nx, ny = hmax.shape
     n = positions.shape[0]
     inv = 1.0 / (2.0 * sigma * sigma)
     r = radius / cell
     boxes = np.zeros((n, 4), np.int64)
+    count = 0
     for i in range(n):
         px, py = positions[i, 0], positions[i, 1]
         fx = (px - x0) / cell - 0.5
@@ -180,27 +182,21 @@ def accumulate_hmax(hmax, x0, y0, cell, positions, sigma, radius):
             for b in range(b0, b1):
                 h = gxa * gy[b - b0]
                 if h > hmax[a, b]:
+                    if hmax[a, b] == 0.0:
+                        touched[count] = a * ny + b
+                        count += 1
                     hmax[a, b] = h
-    return boxes
+    return boxes, count
 
 
 @njit(cache=True, nogil=True)
-def spend_windows(hmax, boxes, c, values, index):
-    """Each nonzero hmax square of the windows, once: c hmax into values and its flat index
-    into index, hmax zeroed (so an overlapping window skips it). Returns how many. The
-    exponential is left to numpy, so that psi decays bit for bit as numpy's exp says."""
-    ny = hmax.shape[1]
-    k = 0
-    for i in range(boxes.shape[0]):
-        for a in range(boxes[i, 0], boxes[i, 1]):
-            for b in range(boxes[i, 2], boxes[i, 3]):
-                h = hmax[a, b]
-                if h != 0.0:
-                    values[k] = c * h
-                    index[k] = a * ny + b
-                    hmax[a, b] = 0.0
-                    k += 1
-    return k
+def spend_touched(hmax, touched, c, values):
+    """values[k] = c hmax at touched[k], and hmax back to 0 there. The exponential is left to
+    numpy, so that psi decays bit for bit as numpy's exp says."""
+    flat = hmax.reshape(-1)
+    for k in range(touched.shape[0]):
+        values[k] = c * flat[touched[k]]
+        flat[touched[k]] = 0.0
 
 
 @njit(cache=True, nogil=True)
@@ -404,7 +400,11 @@ def warm_up(exact: bool = True) -> None:
     psi = np.ones((4, 4))
     pos = np.array([[0.0, 0.0], [0.05, 0.05]])
     partition_window_sums(psi, -0.1, -0.1, 0.05, pos, 0, 0.05, 0.1, 1.0)
-    accumulate_hmax(np.zeros((4, 4)), -0.1, -0.1, 0.05, pos, 0.05, 0.1)
+    hmax, touched = np.zeros((4, 4)), np.zeros(16, np.int64)
+    _, k = accumulate_hmax(hmax, -0.1, -0.1, 0.05, pos, 0.05, 0.1, touched)
+    spend_touched(hmax, touched[:k], -0.5, np.empty(k))
+    scale_at(psi.reshape(-1), touched[:k], np.ones(k))
+    team_window_sums(psi, -0.1, -0.1, 0.05, pos, 0.05, 0.1, 1.0)
     cell_moments(psi, -0.1, -0.1, 0.05, pos, np.ones(2, np.bool_))
     rich_targets(block_sums(psi, 2), np.array([-0.05, 0.05]), np.array([-0.05, 0.05]), 0.1,
                  0.05, pos, np.ones(2, np.bool_), 1.0, np.zeros((2, 3)))

@@ -106,13 +106,16 @@ def test_windows_keep_every_square_above_the_cutoff(paper, paper_importance):
     chi = g.centres()
     pos = np.array([[0.0, 0.0], [1.49, -1.49], [0.37, 0.91], [3.0, 0.0], [-9.0, 9.0]])
     hmax = np.zeros(g.shape)
-    boxes = accumulate_hmax(hmax, g.x0, g.y0, g.cell, pos, paper.sigma,
-                            paper_importance.cutoff_radius)
+    touched = np.empty(hmax.size, dtype=np.int64)
+    boxes, count = accumulate_hmax(hmax, g.x0, g.y0, g.cell, pos, paper.sigma,
+                                   paper_importance.cutoff_radius, touched)
     exact = np.exp(-((chi[None] - pos[:, None, None]) ** 2).sum(-1) / (2 * paper.sigma ** 2)).max(0)
     keep = exact >= H_CUTOFF
     np.testing.assert_allclose(hmax[keep], exact[keep], rtol=1e-12)
     assert np.all(hmax <= exact * (1 + 1e-12))
     assert boxes[4].tolist() == [0, 0, 0, 0]           # far outside: no window
+    # every square above 0 is listed once, and only those
+    assert sorted(touched[:count].tolist()) == np.flatnonzero(hmax).tolist()
 
 
 def test_objective_near(paper):
