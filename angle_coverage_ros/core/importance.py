@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -12,6 +13,17 @@ from angle_coverage_ros.core.kernels import (accumulate_hmax, block_sums, cell_m
                                              team_window_sums)
 from angle_coverage_ros.core.blocks import Blocks, covering_mask, cutoff_radius
 from angle_coverage_ros.core.parameters import MissionParameters, load_importance_map
+
+
+CONCURRENT_TEAM = 8      # from this many drones, team_sums finds sums and decay concurrently
+_WORKER: ThreadPoolExecutor | None = None
+
+
+def _worker() -> ThreadPoolExecutor:
+    global _WORKER
+    if _WORKER is None:
+        _WORKER = ThreadPoolExecutor(max_workers=1, thread_name_prefix="team-sums")
+    return _WORKER
 
 
 class ImportanceGrid:
@@ -101,10 +113,20 @@ class ImportanceGrid:
         """partition_sums of every drone, (n, 4); then, with dt > 0, decay over dt."""
         positions = np.ascontiguousarray(positions, dtype=float).reshape(-1, 2)
         g = self.grid
-        sums = team_window_sums(self.psi, g.x0, g.y0, g.cell, positions, self.sigma, self._radius,
-                                2.0 * math.sqrt(2.0) * self._radius)
-        if dt > 0:
+        args = (self.psi, g.x0, g.y0, g.cell, positions, self.sigma, self._radius,
+                2.0 * math.sqrt(2.0) * self._radius)
+        if not dt > 0:
+            return team_window_sums(*args)
+        if len(positions) < CONCURRENT_TEAM:
+            sums = team_window_sums(*args)
             self.decay(positions, dt)
+            return sums
+        # Large teams: the sums read psi while the decay's factors are found (they read only
+        # the positions), each compiled loop without the GIL; psi changes after both.
+        pending = _worker().submit(team_window_sums, *args)
+        index, factors = self._decay_factors(positions, dt)
+        sums = pending.result()
+        scale_at(self.psi.reshape(-1), index, factors)
         return sums
 
     def covering_sums(self, positions: np.ndarray, covering: np.ndarray | None, dt: float) -> np.ndarray:
@@ -143,6 +165,12 @@ class ImportanceGrid:
         """
         if not dt >= 0:
             raise ValueError(f"dt = {dt!r}: must be >= 0 (psi never rises)")
+        index, factors = self._decay_factors(positions, dt)
+        scale_at(self.psi.reshape(-1), index, factors)
+
+    def _decay_factors(self, positions: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """The flat indices of the squares decay() changes and their factors
+        exp(-delta dt hmax); psi is not touched."""
         g = self.grid
         positions = np.ascontiguousarray(positions, dtype=float).reshape(-1, 2)
         side = 2 * int(self._radius / g.cell) + 3      # a window's squares along x or y, at most
@@ -151,4 +179,4 @@ class ImportanceGrid:
                                self._radius, touched)
         index, values = touched[:k], np.empty(k)
         spend_touched(self._hmax, index, -self.delta * dt, values)
-        scale_at(self.psi.reshape(-1), index, np.exp(values))
+        return index, np.exp(values, out=values)
