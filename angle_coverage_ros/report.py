@@ -44,12 +44,15 @@ def fig2_psi(path: Path, rec, params: MissionParameters, grid: SquareGrid) -> No
         im = ax.imshow(rec.psi_snapshots[t].T, origin="lower", extent=extent, cmap="jet",
                        vmin=0.0, vmax=top, interpolation="nearest")
         k = int(np.argmin(np.abs(rec.t - t)))
+        drawn = []
         for i in range(rec.positions.shape[1]):
             trail = rec.positions[:k + 1, i]
-            ax.plot(trail[:, 0], trail[:, 1], color="white", lw=0.8, alpha=0.9)
-            ax.plot(*rec.positions[k, i], "o", color="white", mec="black", ms=5)
-            ax.add_patch(plt.Circle(rec.positions[k, i], near_radius(params.sigma), fill=False,
-                                    color="red", lw=1.4))
+            drawn += ax.plot(trail[:, 0], trail[:, 1], color="white", lw=0.8, alpha=0.9)
+            drawn += ax.plot(*rec.positions[k, i], "o", color="white", mec="black", ms=5)
+            drawn.append(ax.add_patch(plt.Circle(rec.positions[k, i], near_radius(params.sigma),
+                                                 fill=False, color="red", lw=1.4)))
+        for artist in drawn:    # clipped to the axes: the layout need not measure each one
+            artist.set_in_layout(False)
         ax.set_title(f"t = {t:g} s")
         ax.set_xlabel("x [m]")
         ax.set_xlim(grid.x0, grid.x1)
@@ -346,16 +349,20 @@ def report_text(rec, summary: dict, maps: dict | None = None, baselines: str | N
 
 
 def gif_mission(path: Path, rec, params: MissionParameters, grid: SquareGrid, steps,
-                frames: list, scale: int = 3) -> None:
+                frames: list, scale: int | None = None) -> None:
     """An animation of psi over P (jet, 0 to its initial maximum) with the drones, their
     trails and 2-sigma circles, t and J/J0 above: one frame per given step, ten a second.
     Drawn with Pillow on the colour-mapped grid, `scale` pixels a square: a few milliseconds a
-    frame, where a matplotlib figure per frame costs a good part of a second."""
+    frame, where a matplotlib figure per frame costs a good part of a second. By default 3
+    pixels a square, fewer on large fields (about 600 pixels across at most): writing a GIF
+    costs in proportion to its pixels."""
     from matplotlib import colormaps
     from PIL import Image, ImageDraw
     cmap = colormaps["jet"]
     top = float(frames[0].max()) or 1.0
     nx, ny = frames[0].shape
+    if scale is None:
+        scale = max(1, min(3, 600 // max(nx, ny)))
     width, height, bar = nx * scale, ny * scale, 16
     r = near_radius(params.sigma) / grid.cell * scale
     J0 = float(rec.J[0]) or 1.0
