@@ -259,36 +259,43 @@ class ImportanceNode(Node):
 
     def markers_message(self, t_ns: int, positions: np.ndarray) -> MarkerArray:
         """Each drone as a sphere, its 2-sigma view circle on the drone plane and its trail
-        (its positions at every view so far); a drone of unknown position is left out."""
+        (its positions at every view so far); a drone of unknown position is left out. The
+        sphere and the circle are placed by their pose (the circle's points are offsets from
+        it, the same for every drone and view), the trail in world coordinates."""
         arr = MarkerArray()
         z = self.params.altitude
-        r = near_radius(self.params.sigma)
-        circle = np.linspace(0, 2 * math.pi, 33)
+        if getattr(self, "_circle", None) is None:
+            r = near_radius(self.params.sigma)
+            self._circle = [Point(x=float(r * math.cos(a)), y=float(r * math.sin(a)), z=0.0)
+                            for a in np.linspace(0, 2 * math.pi, 33)]
+        stamp = ns_to_time(t_ns)
+        red, white = ColorRGBA(r=1.0, g=0.1, b=0.1, a=1.0), ColorRGBA(r=1.0, g=1.0, b=1.0, a=0.8)
         for i, p in enumerate(positions):
             if not np.isfinite(p).all():
                 continue
-            self.trails.setdefault(i, []).append(Point(x=float(p[0]), y=float(p[1]), z=z))
+            x, y = float(p[0]), float(p[1])
+            trail = self.trails.setdefault(i, [])
+            trail.append(Point(x=x, y=y, z=z))
             # a trail is drawn from its second point on (a line strip needs two)
-            for ns in ("drones", "view", "trails")[:3 if len(self.trails[i]) > 1 else 2]:
+            for ns in ("drones", "view", "trails")[:3 if len(trail) > 1 else 2]:
                 m = Marker()
-                m.header.stamp = ns_to_time(t_ns)
+                m.header.stamp = stamp
                 m.header.frame_id = "world"
                 m.ns, m.id, m.action = ns, i, Marker.ADD
                 m.pose.orientation.w = 1.0
-                m.color = ColorRGBA(r=1.0, g=0.1, b=0.1, a=1.0)
+                m.color = red
                 if ns == "drones":
                     m.type = Marker.SPHERE
-                    m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(p[0]),
-                                                                               float(p[1]), z)
+                    m.pose.position.x, m.pose.position.y, m.pose.position.z = x, y, z
                     m.scale.x = m.scale.y = m.scale.z = 0.08
                 elif ns == "view":
                     m.type, m.scale.x = Marker.LINE_STRIP, 0.01
-                    m.points = [Point(x=float(p[0] + r * math.cos(a)),
-                                      y=float(p[1] + r * math.sin(a)), z=z) for a in circle]
+                    m.pose.position.x, m.pose.position.y, m.pose.position.z = x, y, z
+                    m.points = self._circle
                 else:
                     m.type, m.scale.x = Marker.LINE_STRIP, 0.006
-                    m.color = ColorRGBA(r=1.0, g=1.0, b=1.0, a=0.8)
-                    m.points = list(self.trails[i])
+                    m.color = white
+                    m.points = list(trail)    # this view's, not the ones after it
                 arr.markers.append(m)
         return arr
 

@@ -593,8 +593,11 @@ def test_markers_show_each_drone_its_view_circle_and_its_trail(ctx, paper):
         assert [(q.x, q.y, q.z) for q in trail.points] == [(0.0, 0.0, 1.0), (0.1, 0.0, 1.0)]
         assert ("trails", 2) not in b and (b[("drones", 2)].pose.position.x,
                                            b[("drones", 2)].pose.position.y) == (0.0, 0.7)
-        circle = b[("view", 1)].points                     # radius 2 sigma around (0.6, 0.2)
-        assert np.allclose([np.hypot(q.x - 0.6, q.y - 0.2) for q in circle], 2 * paper.sigma)
+        view = b[("view", 1)]             # radius 2 sigma around (0.6, 0.2), on the drone plane
+        o = view.pose.position            # the strip's points are offsets from its pose
+        assert np.allclose([np.hypot(o.x + q.x - 0.6, o.y + q.y - 0.2) for q in view.points],
+                           2 * paper.sigma)
+        assert {o.z + q.z for q in view.points} == {paper.altitude}
     finally:
         imp.destroy_node()
 
