@@ -126,7 +126,7 @@ class ImportanceGrid:
         pending = _worker().submit(team_window_sums, *args)
         index, factors = self._decay_factors(positions, dt)
         sums = pending.result()
-        scale_at(self.psi.reshape(-1), index, factors)
+        scale_at(self._flat_psi(), index, factors)
         return sums
 
     def covering_sums(self, positions: np.ndarray, covering: np.ndarray | None, dt: float) -> np.ndarray:
@@ -166,7 +166,14 @@ class ImportanceGrid:
         if not dt >= 0:
             raise ValueError(f"dt = {dt!r}: must be >= 0 (psi never rises)")
         index, factors = self._decay_factors(positions, dt)
-        scale_at(self.psi.reshape(-1), index, factors)
+        scale_at(self._flat_psi(), index, factors)
+
+    def _flat_psi(self) -> np.ndarray:
+        """psi as one flat view to write through (psi made C-contiguous first if a caller
+        set it to another layout: a reshape would then copy and the decay be lost)."""
+        if not (self.psi.flags.c_contiguous and self.psi.flags.writeable):
+            self.psi = np.ascontiguousarray(self.psi, dtype=float).copy()
+        return self.psi.reshape(-1)
 
     def _decay_factors(self, positions: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """The flat indices of the squares decay() changes and their factors

@@ -231,3 +231,18 @@ def test_command_is_the_minimiser_of_the_papers_objective(paper):
         half /= 5
     np.testing.assert_allclose(r.u, best, rtol=0, atol=1e-8)
     assert 0.02 < np.linalg.norm(r.u) < 0.5 and r.u @ (chi - p) > 0      # toward the square
+
+
+def test_decay_of_a_psi_given_in_another_layout(paper, paper_importance):
+    """A caller may set psi to any array (a transposed message buffer, read-only): the decay
+    must still land in it, as the full-grid reference says."""
+    from angle_coverage_ros.analysis.reference import reference_decay
+    pos = np.array(paper.initial_positions).reshape(-1, 2)
+    expected = reference_decay(paper_importance.psi, paper_importance.grid.centres(), pos, paper, 0.1)
+    for layout in (np.asfortranarray, lambda a: np.require(a, requirements="C").copy()):
+        imp = paper_importance.copy()
+        psi = layout(imp.psi)
+        psi.flags.writeable = False
+        imp.psi = psi
+        imp.decay(pos, 0.1)
+        np.testing.assert_allclose(imp.psi, expected, rtol=1e-14, atol=0)
