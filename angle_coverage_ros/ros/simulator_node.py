@@ -112,19 +112,27 @@ class SimulatorNode(Node):
 
     def publish_status_and_clock(self, t_ns: int) -> list:
         """/team_status when the set of held drones changed, then /clock at t_ns."""
+        out = self.publish_status(t_ns)
+        out.append(Clock(clock=ns_to_time(t_ns)))
+        self.pub_clock.publish(out[-1])
+        return out
+
+    def publish_status(self, t_ns: int) -> list:
+        """/team_status, when the set of held drones changed."""
         r, out = self.rounds, []
         if self.published_held is None or not np.array_equal(r.held, self.published_held):
             out.append(team_status_message(self.names, r.held, r.held_steps, t_ns))
             self.pub_status.publish(out[-1])
             self.published_held = r.held.copy()
-        out.append(Clock(clock=ns_to_time(t_ns)))
-        self.pub_clock.publish(out[-1])
         return out
 
     def publish_state(self) -> list:
+        """A lock-step round: the held set first (it changes the partition the poses are
+        read with), the poses, then /clock, which no node of the round waits for: the poses
+        leave a publish sooner."""
         r = self.rounds
         t = r.t_ns
-        out = self.publish_status_and_clock(t)
+        out = self.publish_status(t)
         if self.pub_team is not None:
             out.append(true_poses_message(r.positions, self.params.altitude, t))
             self.pub_team.publish(out[-1])
@@ -132,6 +140,8 @@ class SimulatorNode(Node):
             msg = pose_message(r.positions[i], self.params.altitude, t)
             pub.publish(msg)
             out.append(msg)
+        out.append(Clock(clock=ns_to_time(t)))
+        self.pub_clock.publish(out[-1])
         return out
 
     # -- lock-step ------------------------------------------------------------------------
