@@ -60,7 +60,8 @@ class RunDecoder:
 
         from angle_coverage_ros.ros.interface import (CLOCK_TOPIC, COVERAGE_SUMS_TOPIC,
                                                       IMPORTANCE_TOPIC, OBJECTIVE_TOPIC,
-                                                      TEAM_POSES_TOPIC, read_command,
+                                                      TEAM_COMMANDS_TOPIC, TEAM_POSES_TOPIC,
+                                                      read_command, read_team_commands,
                                                       read_true_poses,
                                                       read_coverage_sums, read_importance,
                                                       read_pose, sums_width, time_to_ns)
@@ -93,6 +94,10 @@ class RunDecoder:
                 elif topic.endswith("/pose"):
                     pos, t_ns = read_pose(msg)
                     d.poses.setdefault(self._drone_of(topic), {})[t_ns] = pos
+                elif topic == TEAM_COMMANDS_TOPIC:  # ros.command_topics team
+                    drones, commands, _ = read_team_commands(msg, self.params.n)
+                    for i, u in zip(drones, commands):
+                        d.commands.setdefault(i, []).append(u)
                 elif topic.endswith("/cmd_vel"):
                     i = self._drone_of(topic)
                     # one command per drone and round, in order (stamped or not)

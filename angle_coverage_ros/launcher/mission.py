@@ -53,6 +53,7 @@ class MissionLauncher:
         self.recorder = None
         self.live_port, self.live = live_port, None
         self.raw: dict[str, list[tuple[bytes, float]]] = {}
+        self._team_commands_read, self._team_command_counts = 0, {}   # commands_received
         self._classes: dict[str, type] = {}
         self._latest: dict[str, tuple[int, object]] = {}     # topic -> (count, its last message)
         self._status = None             # (the latest /team_status, its values)
@@ -77,14 +78,18 @@ class MissionLauncher:
         from angle_coverage_ros.ros.interface import (CLOCK_TOPIC, DIAGNOSTICS_TOPIC, MAP_TOPIC,
                                                       MARKERS_TOPIC,
                                                       OBJECTIVE_TOPIC, TEAM_POSES_TOPIC,
-                                                      TEAM_STATUS_TOPIC, cmd_topic, command_class,
-                                                      importance_topic, pose_topic, team_poses)
+                                                      TEAM_COMMANDS_TOPIC, TEAM_STATUS_TOPIC,
+                                                      cmd_topic, command_class, importance_topic,
+                                                      pose_topic, team_commands, team_poses)
         p, ros = self.params, self.ros
         first = [(CLOCK_TOPIC, Clock), (importance_topic(p, ros), Float64MultiArray),
                  (OBJECTIVE_TOPIC, Float64), (MAP_TOPIC, OccupancyGrid),
                  (MARKERS_TOPIC, MarkerArray), (TEAM_STATUS_TOPIC, DiagnosticArray),
                  (DIAGNOSTICS_TOPIC, DiagnosticArray)]
-        first += [(cmd_topic(ros, i + 1), command_class(ros)) for i in range(p.n)]
+        if team_commands(ros):
+            first.append((TEAM_COMMANDS_TOPIC, Float64MultiArray))
+        else:
+            first += [(cmd_topic(ros, i + 1), command_class(ros)) for i in range(p.n)]
         if ros.timing == "free_running":      # the emulated drones' true positions
             from geometry_msgs.msg import PoseArray
 
@@ -106,6 +111,27 @@ class MissionLauncher:
         if self.live is not None:
             self.live.write(topic, data, info.get("received_timestamp", now) or now)
         self.raw.setdefault(topic, []).append((bytes(data), time.perf_counter()))
+
+    def commands_received(self, i: int) -> int:
+        """How many commands of drone i (0-based) the recorder holds."""
+        from angle_coverage_ros.ros.interface import (TEAM_COMMANDS_TOPIC, cmd_topic,
+                                                      read_team_commands, team_commands)
+        if not team_commands(self.ros):
+            return self.count(cmd_topic(self.ros, i + 1))
+        from rclpy.serialization import deserialize_message
+        from std_msgs.msg import Float64MultiArray
+        counts = self._team_command_counts
+        raw = self.raw.get(TEAM_COMMANDS_TOPIC, [])
+        while self._team_commands_read < len(raw):    # each message decoded once
+            msg = deserialize_message(raw[self._team_commands_read][0], Float64MultiArray)
+            self._team_commands_read += 1
+            try:
+                drones, _, _ = read_team_commands(msg, self.params.n)
+            except ValueError:
+                continue
+            for k in drones:
+                counts[k] = counts.get(k, 0) + 1
+        return counts.get(i, 0)
 
     def count(self, topic: str) -> int:
         return len(self.raw.get(topic, []))
@@ -183,8 +209,8 @@ class MissionLauncher:
         the recorder never gets); what only such a node could have sent is not waited for:
         the record then uses the flown velocities, and says which rounds have no psi."""
         from angle_coverage_ros.ros.interface import (MAP_TOPIC, MARKERS_TOPIC, TEAM_POSES_TOPIC,
-                                                      cmd_topic, drone_names, importance_topic,
-                                                      pose_topic, team_poses)
+                                                      drone_names, importance_topic, pose_topic,
+                                                      team_poses)
         p, ros = self.params, self.ros
         if ros.timing == "free_running":
             from angle_coverage_ros.ros.interface import TRUE_POSES_TOPIC
@@ -208,7 +234,7 @@ class MissionLauncher:
             if i + 1 in died:
                 continue
             accepted = int(status.get(name, {}).get("commands_accepted", 0))
-            if self.count(cmd_topic(ros, i + 1)) < accepted:
+            if self.commands_received(i) < accepted:
                 return False
         last = {max(rounds)}
         if not (rounds <= self.stamps(importance_topic(p, ros))

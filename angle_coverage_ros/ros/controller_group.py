@@ -69,7 +69,8 @@ def share_inputs(nodes: list) -> None:
 
     from angle_coverage_ros.ros.interface import (IMPORTANCE_QOS, OVERRIDABLE, STATE_QOS,
                                                   TEAM_POSES_TOPIC, TEAM_STATUS_TOPIC, pose_qos,
-                                                  read_pose, read_team_poses, team_poses)
+                                                  read_pose, read_team_poses, team_commands,
+                                                  team_poses)
     host, over = nodes[0], {"qos_overriding_options": OVERRIDABLE}
 
     def each(method, *first):
@@ -107,6 +108,8 @@ def share_inputs(nodes: list) -> None:
         return [got for node in nodes
                 if (got := node.take_team_poses(positions, stamp)) is not None]
 
+    if team_commands(host.ros):
+        gather_commands(nodes)
     if team_poses(host.ros):
         host.create_subscription(PoseArray, TEAM_POSES_TOPIC, each_team_poses,
                                  pose_qos(host.ros), **over)
@@ -114,6 +117,33 @@ def share_inputs(nodes: list) -> None:
     for k, topic in host.pose_topics.items():
         host.create_subscription(PoseStamped, topic, each_pose(k), pose_qos(host.ros),
                                  **over)
+
+
+def gather_commands(nodes: list) -> None:
+    """ros.command_topics team: the group's commands of a round go out as one /team_commands
+    message, on its first node's publisher, once every node has answered that round. A round
+    some node has not answered when a later one comes in goes out with the drones it has."""
+    import numpy as np
+
+    from angle_coverage_ros.ros.interface import team_commands_message
+    pending: dict[int, dict[int, np.ndarray]] = {}
+    pub = nodes[0].pub
+
+    def send(t_ns: int):
+        got = pending.pop(t_ns)
+        drones = sorted(got)
+        msg = team_commands_message(drones, np.array([got[i] for i in drones]), t_ns)
+        pub.publish(msg)
+        return msg
+
+    def sink(i: int, u: np.ndarray, t_ns: int):
+        for older in sorted(t for t in pending if t < t_ns):
+            send(older)
+        pending.setdefault(t_ns, {})[i] = np.asarray(u, dtype=float)
+        return send(t_ns) if len(pending[t_ns]) == len(nodes) else None
+
+    for node in nodes:
+        node.command_sink = sink
 
 
 if __name__ == "__main__":

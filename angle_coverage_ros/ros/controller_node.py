@@ -23,8 +23,9 @@ from angle_coverage_ros.control.angle_aware import DroneController
 from angle_coverage_ros.core.parameters import ParameterError
 from angle_coverage_ros.ros.feeds import controller_input
 from angle_coverage_ros.ros.interface import (DIAGNOSTICS_TOPIC, IMPORTANCE_QOS, OVERRIDABLE,
-                                              STATE_QOS, TEAM_POSES_TOPIC, TEAM_STATUS_TOPIC,
-                                              command_class, read_team_poses, team_poses,
+                                              STATE_QOS, TEAM_COMMANDS_TOPIC, TEAM_POSES_TOPIC,
+                                              TEAM_STATUS_TOPIC, command_class, read_team_poses,
+                                              team_commands, team_commands_message, team_poses,
                                               command_message, controller_health_message,
                                               drone_names, importance_topic, pose_qos,
                                               pose_topic, read_pose, read_team_status,
@@ -67,7 +68,14 @@ class ControllerNode(Node):
         self.warn = RateLimitedWarnings(self.get_logger())
         self.cmd_cls = command_class(ros)
         over = {"qos_overriding_options": OVERRIDABLE}
-        self.pub = self.create_publisher(self.cmd_cls, "cmd_vel", STATE_QOS, **over)
+        # ros.command_topics team: commands go to one /team_commands message (a group's
+        # command_sink gathers its drones'; alone, a message of this drone only)
+        self.command_sink = None
+        if team_commands(ros):
+            self.pub = self.create_publisher(Float64MultiArray, TEAM_COMMANDS_TOPIC, STATE_QOS,
+                                             **over)
+        else:
+            self.pub = self.create_publisher(self.cmd_cls, "cmd_vel", STATE_QOS, **over)
         self.pub_health = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, STATE_QOS,
                                                 **over)
         self.pub_health.publish(controller_health_message(self.health_name, 0, "", 0))
@@ -222,7 +230,12 @@ class ControllerNode(Node):
                       dropped=False)
             self.pub_health.publish(controller_health_message(self.health_name, self.fallbacks,
                                                               result.reason, t_ns))
-        msg = command_message(result.u, self.cmd_cls, t_ns)
+        if team_commands(self.ros):
+            if self.command_sink is not None:
+                return self.command_sink(self.i, result.u, t_ns)
+            msg = team_commands_message([self.i], result.u.reshape(1, 2), t_ns)
+        else:
+            msg = command_message(result.u, self.cmd_cls, t_ns)
         self.pub.publish(msg)
         return msg
 

@@ -99,6 +99,56 @@ def team_poses(ros) -> bool:
     return ros.pose_topics == "team"
 
 
+# lock-step with ros.command_topics team: the commands of a controller process's drones at t
+# in one std_msgs/Float64MultiArray a round: data = [t (s), then drone number 1..n, u_x, u_y
+# per drone]
+TEAM_COMMANDS_TOPIC = "/team_commands"
+COMMANDS_META = 1
+
+
+def team_commands(ros) -> bool:
+    return ros.command_topics == "team"
+
+
+def team_commands_message(drones, commands: np.ndarray, t_ns: int) -> Float64MultiArray:
+    """drones: 0-based indices; commands (k, 2) in the same order."""
+    msg = Float64MultiArray()
+    k = len(drones)
+    msg.layout.dim = [MultiArrayDimension(label="drone", size=k, stride=3 * k),
+                      MultiArrayDimension(label="number_ux_uy", size=3, stride=3)]
+    msg.layout.data_offset = COMMANDS_META
+    rows = np.column_stack([np.asarray(drones, dtype=float) + 1.0,
+                            np.asarray(commands, dtype=float).reshape(k, 2)])
+    buf = array.array("d")
+    buf.frombytes(np.concatenate(([t_ns * 1e-9], rows.ravel())).tobytes())
+    msg.data = buf
+    return msg
+
+
+def read_team_commands(msg: Float64MultiArray, n: int) -> tuple[list[int], np.ndarray, int]:
+    """(0-based drones, commands (k, 2), stamp [ns]) of a /team_commands message; a
+    ValueError naming what is wrong."""
+    dims = msg.layout.dim
+    if len(dims) != 2 or (dims[0].label, dims[1].label) != ("drone", "number_ux_uy") \
+            or int(dims[1].size) != 3:
+        raise ValueError("layout must have two dims labelled drone and number_ux_uy (3)")
+    k = int(dims[0].size)
+    if msg.layout.data_offset != COMMANDS_META or len(msg.data) != COMMANDS_META + 3 * k:
+        raise ValueError(f"data must hold {COMMANDS_META} header value and 3 per drone")
+    data = np.frombuffer(msg.data, dtype=float) if isinstance(msg.data, array.array) \
+        else np.asarray(msg.data, dtype=float)
+    if not np.isfinite(data).all():
+        raise ValueError("stamp and commands must be finite")
+    rows = data[COMMANDS_META:].reshape(k, 3)
+    numbers = rows[:, 0]
+    if not (np.all(numbers == np.round(numbers)) and np.all((numbers >= 1) & (numbers <= n))):
+        raise ValueError(f"drone numbers must be integers in 1..{n}")
+    drones = [int(v) - 1 for v in numbers]
+    if len(set(drones)) != k:
+        raise ValueError("each drone once")
+    return drones, rows[:, 1:].copy(), round(float(data[0]) * 1e9)
+
+
 # coverage.model exact: phi (1.5e7 cells) stays in the importance node, which publishes
 # each drone's sums of (5) instead
 COVERAGE_SUMS_TOPIC = "/coverage_sums"

@@ -16,6 +16,7 @@ TIMING_MODES = ("lock_step", "free_running")
 COMMAND_TYPES = ("twist", "twist_stamped")
 CONTROLLER_INPUTS = ("psi", "sums")
 POSE_TOPICS = ("per_drone", "team")
+COMMAND_TOPICS = ("per_drone", "team")
 
 ROS_SPECS: tuple[Spec, ...] = (
     Spec("ros.timing", "timing", "str",
@@ -34,6 +35,11 @@ ROS_SPECS: tuple[Spec, ...] = (
          "how the lock-step simulator publishes the drones' poses: per_drone (a PoseStamped on "
          "each drone's pose topic, as real drones do) or team (all of them in one PoseArray on "
          "/team_poses a round: n times fewer messages, for large teams)", choices=POSE_TOPICS),
+    Spec("ros.command_topics", "command_topics", "str",
+         "how lock-step controllers send their commands: per_drone (a TwistStamped on each "
+         "drone's cmd_vel, as real drones read them) or team (one message a round per "
+         "controller process on /team_commands, every drone of the process in it: fewer "
+         "messages for grouped controllers)", choices=COMMAND_TOPICS),
     Spec("ros.drone_namespace", "drone_namespace", "str",
          "namespace of drone i, with {id} for i = 1..n, e.g. drone{id}"),
     Spec("ros.input_timeout", "input_timeout", "float",
@@ -95,6 +101,7 @@ class RosSettings(SpecParameters):
     command_type: str = "twist"
     controller_input: str = "psi"
     pose_topics: str = "per_drone"
+    command_topics: str = "per_drone"
     drone_namespace: str = "drone{id}"
     input_timeout: float = 0.5
     command_timeout: float = 0.5
@@ -151,6 +158,13 @@ class RosSettings(SpecParameters):
             raise ParameterError(_KEY["pose_topics"], self.pose_topics,
                                  "team needs ros.timing lock_step (free-running, each drone's "
                                  "poses come on its own topic, late and at their own times)")
+        if self.command_topics not in COMMAND_TOPICS:
+            raise ParameterError(_KEY["command_topics"], self.command_topics,
+                                 "must be one of " + ", ".join(COMMAND_TOPICS))
+        if self.command_topics == "team" and self.timing != "lock_step":
+            raise ParameterError(_KEY["command_topics"], self.command_topics,
+                                 "team needs ros.timing lock_step (real drones and the "
+                                 "free-running simulator read each drone's cmd_vel)")
         ns = self.drone_namespace
         if "{id}" not in ns or not _NAMESPACE.fullmatch(ns.replace("{id}", "x")):
             raise ParameterError(_KEY["drone_namespace"], ns,

@@ -25,13 +25,15 @@ import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseArray, PoseStamped
+from std_msgs.msg import Float64MultiArray
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from angle_coverage_ros.core.parameters import ParameterError
 from angle_coverage_ros.ros.interface import (CLOCK_TOPIC, OVERRIDABLE, STATE_QOS,
-                                              TEAM_POSES_TOPIC, TEAM_STATUS_TOPIC,
-                                              TRUE_POSES_TOPIC, team_poses,
+                                              TEAM_COMMANDS_TOPIC, TEAM_POSES_TOPIC,
+                                              TEAM_STATUS_TOPIC, TRUE_POSES_TOPIC,
+                                              read_team_commands, team_commands, team_poses,
                                               VOLATILE_QOS,
                                               cmd_topic, command_class, drone_names, ns_to_time,
                                               pose_message, pose_topic, read_command,
@@ -75,10 +77,16 @@ class SimulatorNode(Node):
             self.pub_team = None
             self.pub_pose = [self.create_publisher(PoseStamped, pose_topic(ros, i + 1),
                                                    STATE_QOS, **over) for i in range(p.n)]
-        subs = [self.create_subscription(self.cmd_cls, cmd_topic(ros, i + 1),
-                                         lambda msg, i=i: self.on_command(i, msg), STATE_QOS, **over)
-                for i in range(p.n)]
-        self.cmd_topics = [s.topic_name for s in subs]    # after remapping: what logs name
+        if team_commands(ros):  # lock-step: each controller process's drones in one message
+            self.create_subscription(Float64MultiArray, TEAM_COMMANDS_TOPIC,
+                                     self.on_team_commands, STATE_QOS, **over)
+            self.cmd_topics = [f"{TEAM_COMMANDS_TOPIC} (drone {i + 1})" for i in range(p.n)]
+        else:
+            subs = [self.create_subscription(self.cmd_cls, cmd_topic(ros, i + 1),
+                                             lambda msg, i=i: self.on_command(i, msg),
+                                             STATE_QOS, **over)
+                    for i in range(p.n)]
+            self.cmd_topics = [s.topic_name for s in subs]    # after remapping: what logs name
         self.last_waiting_report = time.monotonic()
         if ros.timing == "lock_step":
             self.timer = self.create_timer(0.02, self.on_lockstep_timer)
@@ -98,8 +106,14 @@ class SimulatorNode(Node):
         not, says every WAITING_REPORT wall seconds whom it waits for."""
         state = self.pub_pose + [self.pub_team] if self.pub_team else self.pub_pose
         missing = missing_readers(state + [self.pub_clock], self.expected_readers)
-        missing += [f"no publisher on {t} (drone {i + 1}'s controller)"
-                    for i, t in enumerate(self.cmd_topics) if self.count_publishers(t) < 1]
+        if team_commands(self.ros):
+            # every controller reads the poses (expected_readers): one publisher says they
+            # are up; each drone's command is then waited for round by round
+            if self.count_publishers(TEAM_COMMANDS_TOPIC) < 1:
+                missing.append(f"no publisher on {TEAM_COMMANDS_TOPIC} (the controllers)")
+        else:
+            missing += [f"no publisher on {t} (drone {i + 1}'s controller)"
+                        for i, t in enumerate(self.cmd_topics) if self.count_publishers(t) < 1]
         if not missing:
             return True
         now = time.monotonic()
@@ -172,12 +186,31 @@ class SimulatorNode(Node):
             return None
         return self.announce(self.rounds.tick())
 
+    def on_team_commands(self, msg):
+        """ros.command_topics team: several drones' commands of a round in one message."""
+        try:
+            drones, commands, stamp = read_team_commands(msg, self.params.n)
+        except ValueError as e:
+            self.warn(TEAM_COMMANDS_TOPIC, str(e))
+            return None
+        out = []
+        for i, u in zip(drones, commands):
+            got = self.accept_command(i, u, stamp)
+            if got:
+                out += got
+        return out or None
+
     def on_command(self, i: int, msg):
         try:
             u, stamp = read_command(msg)
         except ValueError as e:
             self.warn(self.cmd_topics[i], str(e))
             return None
+        return self.accept_command(i, u, stamp)
+
+    def accept_command(self, i: int, u: np.ndarray, stamp: int | None):
+        """Drone i's command: clamped to the input box, then flown (free-running) or counted
+        toward its round (lock-step)."""
         p = self.params
         flown, clamped = limit_command(u, *self.box)
         if clamped:

@@ -54,6 +54,7 @@
       command_type: twist            # free_running cmd_vel: geometry_msgs/Twist, or twist_stamped (lock_step: always stamped)
       controller_input: sums         # psi to every controller, or sums: each drone its own (traffic grows with n, not the field)
       pose_topics: team              # lock-step poses: per_drone (one topic a drone, as real drones) or team (one PoseArray a round)
+      command_topics: team           # lock-step commands: per_drone (each drone's cmd_vel, as real drones) or team (one message a round per controller process)
       drone_namespace: drone{id}     # namespace of drone i: /drone1/pose, /drone1/cmd_vel, ...
       input_timeout: 0.5             # free_running: stale controller inputs -> zero command [s]
       command_timeout: 0.5           # free_running: simulator holds a drone without commands [s]

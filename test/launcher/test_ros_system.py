@@ -792,13 +792,16 @@ def test_sums_and_grouped_controllers_through_the_launcher_equal_offline(tmp_pat
     """ros.controller_input sums: the importance node sends each drone its sums (3 + 4 n values
     a round) and psi never travels; with --drones-per-process 2 drones 1 and 2 share one
     controller process; every node spins rclpy's EventsExecutor; ros.pose_topics team: the
-    simulator publishes the team's poses as one PoseArray a round. J, J_near and every position still equal the offline mission's bit
-    for bit, and the figures still show psi (decayed along the flown positions)."""
+    simulator publishes the team's poses as one PoseArray a round; ros.command_topics team:
+    each controller process sends its drones' commands as one message a round. J, J_near and
+    every position still equal the offline mission's bit for bit, and the figures still show
+    psi (decayed along the flown positions)."""
     from mcap.reader import make_reader
     cfg = tmp_path / "sums.yaml"
     cfg.write_text(default_config().read_text().replace(
         "controller_input: psi ", "controller_input: sums").replace(
-        "pose_topics: per_drone", "pose_topics: team     "))
+        "pose_topics: per_drone", "pose_topics: team     ").replace(
+        "command_topics: per_drone", "command_topics: team     "))
     out = tmp_path / "out"
     proc = launch(out, "--config", str(cfg), "--duration", "3", "--evaluation", "sampled",
                   "--drones-per-process", "2", "--executor", "events")
@@ -819,4 +822,6 @@ def test_sums_and_grouped_controllers_through_the_launcher_equal_offline(tmp_pat
     counts = {topics[k]: v for k, v in summary.statistics.channel_message_counts.items()}
     assert counts["/coverage_sums"] == 31 and "/importance" not in counts
     assert counts["/team_poses"] == 31 and "/drone1/pose" not in counts
+    # a message a round from each of the two controller processes, none on a drone's cmd_vel
+    assert counts["/team_commands"] == 2 * 31 and "/drone1/cmd_vel" not in counts
     assert (out / "fig2_psi.png").exists()

@@ -9,7 +9,9 @@ from std_msgs.msg import Float64, Float64MultiArray
 
 from angle_coverage_ros.core.parameters import ParameterError
 from angle_coverage_ros.ros.interface import (META, importance_message, ns_to_time, read_importance,
+                                              read_team_commands,
                                               time_to_ns)
+from angle_coverage_ros.ros.controller_group import gather_commands
 from angle_coverage_ros.ros.controller_node import ControllerNode
 from angle_coverage_ros.ros.importance_node import ImportanceNode
 from angle_coverage_ros.ros.settings import RosSettings
@@ -47,16 +49,20 @@ def test_lock_step_round_trip_reproduces_the_offline_mission(ctx, paper, model, 
                                                              duration, poses):
     """Drive the three nodes' callbacks by hand: J(t) and every command equal the offline
     simulator's. Exact model, and compressed with ros.controller_input sums: the controllers
-    get their sums (3 + 4 n values a round), never psi or phi. ros.pose_topics team: the
-    simulator's one PoseArray a round replaces the n poses."""
+    get their sums (3 + 4 n values a round), never psi or phi. ros.pose_topics and
+    ros.command_topics team: the simulator's one PoseArray a round replaces the n poses, and
+    the controllers, gathered as a controller_group gathers them, send one /team_commands
+    message a round instead of n commands."""
     # expected_readers:=0: publish without waiting for DDS matches (callbacks are called here)
     m = (f"coverage.model:={model}", f"ros.controller_input:={transport}",
-         f"ros.pose_topics:={poses}")
+         f"ros.pose_topics:={poses}", f"ros.command_topics:={poses}")
     team = poses == "team"
     sim = make(SimulatorNode, ctx, "expected_readers:=0", *m)
     imp = make(ImportanceNode, ctx, "expected_readers:=0", *m)
     ctrls = [make(ControllerNode, ctx, f"drone_id:={i + 1}", "expected_readers:=0", *m)
              for i in range(paper.n)]
+    if team:
+        gather_commands(ctrls)
     offline, _ = run_mission(paper.replace(model=model), duration=duration)
     try:
         J = []
@@ -84,6 +90,16 @@ def test_lock_step_round_trip_reproduces_the_offline_mission(ctx, paper, model, 
                 assert c.on_importance(arr[0]) is None   # answered once per time
             if model == "exact" or transport == "sums":
                 assert len(arr[0].data) == 3 + 4 * paper.n   # what travels instead of phi, psi
+            if team:                                   # the last drone's answer sends all
+                assert cmds[:-1] == [None] * (paper.n - 1)
+                drones, u, stamp = read_team_commands(cmds[-1], paper.n)
+                assert drones == list(range(paper.n)) and stamp == round(offline.t[k] * 1e9)
+                np.testing.assert_array_equal(u, offline.commands[k])
+                if k == len(offline.t) - 1:
+                    break
+                out = sim.on_team_commands(cmds[-1])
+                np.testing.assert_array_equal(sim.rounds.positions, offline.positions[k + 1])
+                continue
             np.testing.assert_array_equal([[m.twist.linear.x, m.twist.linear.y] for m in cmds],
                                           offline.commands[k])
             if k == len(offline.t) - 1:
@@ -152,6 +168,34 @@ def test_bad_team_poses_are_dropped_and_state_kept(ctx, paper):
     finally:
         imp.destroy_node()
         c.destroy_node()
+
+
+def test_team_commands_round_trip_and_bad_ones_are_refused(ctx, paper):
+    """/team_commands: drones and velocities read back as written; a message with a drone out
+    of 1..n, a drone twice, a non-finite velocity or a wrong layout is dropped by the simulator
+    with a warning, and the round waits on."""
+    from angle_coverage_ros.ros.interface import team_commands_message
+    u = np.array([[0.1, -0.2], [0.3, 0.0]])
+    good = team_commands_message([2, 0], u, 3 * 10**8)
+    assert read_team_commands(good, 3) == ([2, 0], pytest.approx(u), 3 * 10**8)
+    sim = make(SimulatorNode, ctx, "expected_readers:=0", "ros.command_topics:=team")
+    try:
+        sim.open_round()
+        bad = [team_commands_message([3], u[:1], 0),            # drone 4 of 3
+               team_commands_message([1, 1], u, 0),             # drone 2 twice
+               team_commands_message([0], u[:1] * np.nan, 0)]
+        relabelled = team_commands_message([0], u[:1], 0)
+        relabelled.layout.dim[1].label = "ux_uy"
+        for msg in bad + [relabelled]:
+            assert sim.on_team_commands(msg) is None
+        assert sim.warn.dropped == 4
+        assert sim.on_team_commands(team_commands_message([0, 1], u, 0)) is None  # drone 3 due
+        out = sim.on_team_commands(team_commands_message([2], np.zeros((1, 2)), 0))
+        assert len(of_type(out, PoseStamped)) == paper.n          # the next round opens
+        np.testing.assert_allclose(sim.rounds.positions[:2],
+                                   paper.initial_positions_array()[:2] + paper.dt * u)
+    finally:
+        sim.destroy_node()
 
 
 def test_bad_coverage_sums_are_dropped_and_state_kept(ctx, paper):

@@ -53,6 +53,16 @@ def test_team_poses_need_lock_step(tmp_path):
     assert load_settings(with_ros(tmp_path, pose_topics="team")).pose_topics == "team"
 
 
+def test_team_commands_need_lock_step(tmp_path):
+    """Real drones and the free-running simulator read each drone's cmd_vel."""
+    with pytest.raises(ParameterError,
+                       match="'ros.command_topics' = 'team'.*needs ros.timing lock_step"):
+        load_settings(with_ros(tmp_path, command_topics="team", timing="free_running"))
+    with pytest.raises(ParameterError, match="'ros.command_topics'.*per_drone, team"):
+        load_settings(with_ros(tmp_path, command_topics="each"))
+    assert load_settings(with_ros(tmp_path, command_topics="team")).command_topics == "team"
+
+
 def test_unknown_and_missing_settings_are_named(tmp_path):
     with pytest.raises(ParameterError, match="'ros.timeing'.*unknown"):
         load_settings(with_ros(tmp_path, timeing="lock_step"))
