@@ -9,8 +9,10 @@ For each case (config/paper.yaml, 40 s; config/scale/n10.yaml, n20.yaml, n50.yam
   whole `angle-coverage-sim` command (mission, evaluation, figures, report): wall time and
   peak resident memory;
 - through the ROS 2 graph in lock-step, every controller in one process (controller_group,
-  rclpy's EventsExecutor, sums to the controllers): the real-time factor of the rounds, the
-  graph's peak resident memory and the bytes a round carries from the importance node to the
+  rclpy's EventsExecutor, sums to the controllers; the scale configs with one pose and one
+  command message a round, ros.pose_topics and ros.command_topics team; the paper's case as
+  its file has it, a topic per drone, and again with both team): the real-time factor of the
+  rounds, the graph's peak resident memory and the bytes a round carries from the importance node to the
   controllers (its message times its readers), beside what psi to every controller would
   carry; and the same graph with one process per drone (up to --per-drone-max drones).
 
@@ -106,6 +108,16 @@ def main() -> None:
                     "sums_bytes_per_round": grouped["bytes_per_round"]["/coverage_sums"] * p.n,
                     "psi_bytes_per_round": psi_bytes(p) * p.n,
                     "J_equal_offline": grouped["J_final"] == float(rec.J[-1])})
+        if "pose_topics: per_drone" in config.read_text():
+            # the same mission with one pose message and one command message a round
+            team_config = work / f"{name}_team.yaml"
+            team_config.write_text(sums_config.read_text().replace(
+                "pose_topics: per_drone", "pose_topics: team     ").replace(
+                "command_topics: per_drone", "command_topics: team     "))
+            team = ros_run(team_config, duration, p.n, work / f"{name}_team")
+            row.update({"ros_team_topics_rtf": team["realtime_factor"],
+                        "J_equal_offline": row["J_equal_offline"]
+                        and team["J_final"] == float(rec.J[-1])})
         if p.n <= args.per_drone_max:
             single = ros_run(sums_config, duration, 1, work / f"{name}_per_drone")
             row.update({"ros_per_drone_rtf": single["realtime_factor"],
@@ -133,6 +145,10 @@ def main() -> None:
             got = rows[name][key]
             print(f"goal {name}: ROS lock-step >= {goal:g} x real time: {got:.2f} x -> "
                   f"{'met' if got >= goal else 'NOT met'}")
+            if "ros_team_topics_rtf" in rows[name]:
+                got = rows[name]["ros_team_topics_rtf"]
+                print(f"goal {name}, with ros.pose_topics and ros.command_topics team: "
+                      f"{got:.2f} x -> {'met' if got >= goal else 'NOT met'}")
     if "n50" in rows:
         r = rows["n50"]
         print(f"goal n50: graph <= 4 GB: {r['ros_grouped_rss'] / 1e9:.2f} GB; offline >= 20 x: "
