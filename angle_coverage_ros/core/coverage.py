@@ -57,10 +57,9 @@ def team_xi(sums: np.ndarray, importance, gamma: float, a: float) -> tuple[np.nd
 
 
 def terms_from_sums(sums, importance, gamma: float, a: float) -> CoverageTerms:
-    """CoverageTerms from drone i's sums (h psi, dx h psi, dy h psi, h^2 psi) over its cell."""
-    s0, sx, sy, s2 = (float(v) for v in sums)
-    delta, sigma, A = importance.delta, importance.sigma, importance.cell_volume
-    k1 = delta * A / (sigma * sigma)
-    xi1 = np.array([k1 * sx, k1 * sy])
-    xi2 = -a * gamma + A * (a * delta * s0 - delta * delta * s2)
-    return CoverageTerms(xi1, xi2, delta * A * s0)
+    """CoverageTerms from drone i's sums (h psi, dx h psi, dy h psi, h^2 psi) over its cell:
+    team_xi of one drone."""
+    row = np.asarray(sums, dtype=float).reshape(1, -1)
+    xi1, xi2 = team_xi(row, importance, gamma, a)
+    return CoverageTerms(xi1[0], float(xi2[0]),
+                         importance.delta * importance.cell_volume * float(row[0, 0]))

@@ -40,6 +40,7 @@ class ImportanceGrid:
         self.cell_volume, self.sigma, self.delta = cell_volume, sigma, delta
         self._radius = cutoff_radius(sigma)
         self._hmax = np.zeros(grid.shape)   # scratch for decay(), zero between calls
+        self._touched = np.empty(0, dtype=np.int64)   # scratch for decay(): lifted squares
         self._blocks: Blocks | None = None
 
     @classmethod
@@ -181,9 +182,10 @@ class ImportanceGrid:
         g = self.grid
         positions = np.ascontiguousarray(positions, dtype=float).reshape(-1, 2)
         side = 2 * int(self._radius / g.cell) + 3      # a window's squares along x or y, at most
-        touched = np.empty(len(positions) * side * side, dtype=np.int64)
+        if len(self._touched) < len(positions) * side * side:
+            self._touched = np.empty(len(positions) * side * side, dtype=np.int64)
         _, k = accumulate_hmax(self._hmax, g.x0, g.y0, g.cell, positions, self.sigma,
-                               self._radius, touched)
-        index, values = touched[:k], np.empty(k)
+                               self._radius, self._touched)
+        index, values = self._touched[:k], np.empty(k)
         spend_touched(self._hmax, index, -self.delta * dt, values)
         return index, np.exp(values, out=values)

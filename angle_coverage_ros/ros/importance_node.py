@@ -46,6 +46,9 @@ from angle_coverage_ros.ros.runtime import STEADY_CLOCK, readers_matched, say_if
 from angle_coverage_ros.ros.warnings import RateLimitedWarnings
 
 
+RED, WHITE = ColorRGBA(r=1.0, g=0.1, b=0.1, a=1.0), ColorRGBA(r=1.0, g=1.0, b=1.0, a=0.8)
+
+
 class ImportanceNode(Node):
     def __init__(self, **kwargs):
         super().__init__("importance_node", **kwargs)
@@ -70,6 +73,9 @@ class ImportanceNode(Node):
         self.latest: dict[int, tuple[np.ndarray, int]] = {}
         self.next_view_ns = 0
         self.trails: dict[int, list[Point]] = {}   # each drone's positions at every view
+        r = near_radius(p.sigma)        # every view circle: offsets from its marker's pose
+        self._circle = [Point(x=float(r * math.cos(a)), y=float(r * math.sin(a)), z=0.0)
+                        for a in np.linspace(0, 2 * math.pi, 33)]
         # lock-step: the last round always has its view, which tells a recorder that this
         # node has published everything of the mission
         self.last_round_ns = round(p.duration * 1e9) if ros.timing == "lock_step" else None
@@ -264,12 +270,7 @@ class ImportanceNode(Node):
         it, the same for every drone and view), the trail in world coordinates."""
         arr = MarkerArray()
         z = self.params.altitude
-        if getattr(self, "_circle", None) is None:
-            r = near_radius(self.params.sigma)
-            self._circle = [Point(x=float(r * math.cos(a)), y=float(r * math.sin(a)), z=0.0)
-                            for a in np.linspace(0, 2 * math.pi, 33)]
         stamp = ns_to_time(t_ns)
-        red, white = ColorRGBA(r=1.0, g=0.1, b=0.1, a=1.0), ColorRGBA(r=1.0, g=1.0, b=1.0, a=0.8)
         for i, p in enumerate(positions):
             if not np.isfinite(p).all():
                 continue
@@ -283,7 +284,7 @@ class ImportanceNode(Node):
                 m.header.frame_id = "world"
                 m.ns, m.id, m.action = ns, i, Marker.ADD
                 m.pose.orientation.w = 1.0
-                m.color = red
+                m.color = RED
                 if ns == "drones":
                     m.type = Marker.SPHERE
                     m.pose.position.x, m.pose.position.y, m.pose.position.z = x, y, z
@@ -294,7 +295,7 @@ class ImportanceNode(Node):
                     m.points = self._circle
                 else:
                     m.type, m.scale.x = Marker.LINE_STRIP, 0.006
-                    m.color = white
+                    m.color = WHITE
                     m.points = list(trail)    # this view's, not the ones after it
                 arr.markers.append(m)
         return arr

@@ -151,20 +151,17 @@ class RosSettings(SpecParameters):
         if self.controller_input not in CONTROLLER_INPUTS:
             raise ParameterError(_KEY["controller_input"], self.controller_input,
                                  "must be one of " + ", ".join(CONTROLLER_INPUTS))
-        if self.pose_topics not in POSE_TOPICS:
-            raise ParameterError(_KEY["pose_topics"], self.pose_topics,
-                                 "must be one of " + ", ".join(POSE_TOPICS))
-        if self.pose_topics == "team" and self.timing != "lock_step":
-            raise ParameterError(_KEY["pose_topics"], self.pose_topics,
-                                 "team needs ros.timing lock_step (free-running, each drone's "
-                                 "poses come on its own topic, late and at their own times)")
-        if self.command_topics not in COMMAND_TOPICS:
-            raise ParameterError(_KEY["command_topics"], self.command_topics,
-                                 "must be one of " + ", ".join(COMMAND_TOPICS))
-        if self.command_topics == "team" and self.timing != "lock_step":
-            raise ParameterError(_KEY["command_topics"], self.command_topics,
-                                 "team needs ros.timing lock_step (real drones and the "
-                                 "free-running simulator read each drone's cmd_vel)")
+        for attr, choices, free_running in (
+                ("pose_topics", POSE_TOPICS, "free-running, each drone's poses come on its own "
+                 "topic, late and at their own times"),
+                ("command_topics", COMMAND_TOPICS, "real drones and the free-running simulator "
+                 "read each drone's cmd_vel")):
+            value = getattr(self, attr)
+            if value not in choices:
+                raise ParameterError(_KEY[attr], value, "must be one of " + ", ".join(choices))
+            if value == "team" and self.timing != "lock_step":
+                raise ParameterError(_KEY[attr], value,
+                                     f"team needs ros.timing lock_step ({free_running})")
         ns = self.drone_namespace
         if "{id}" not in ns or not _NAMESPACE.fullmatch(ns.replace("{id}", "x")):
             raise ParameterError(_KEY["drone_namespace"], ns,
