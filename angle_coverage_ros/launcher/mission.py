@@ -283,15 +283,15 @@ class MissionLauncher:
             from angle_coverage_ros.launcher.recorder import McapRecorder
             self.recorder = McapRecorder(self.out / "mission.mcap", lambda topic: [
                 e.qos_profile for e in node.get_publishers_info_by_topic(topic)])
+        first, poses = self.topics()
         if self.live_port is not None:
             from angle_coverage_ros.launcher.live_view import LiveView
-            self.live = LiveView(self.live_port)
+            self.live = LiveView(first + poses, self.live_port)
             self.say(f"[launch] live view for Foxglove: open a Foxglove WebSocket connection to "
                      f"{self.live.url} (layout: rviz/foxglove_layout.json)")
         code = 1
         started = time.perf_counter()
         try:
-            first, poses = self.topics()
             subs = [self._subscribe(node, t, c) for t, c in first]
             self.supervisor.start_children(env)
             self.say_started()
@@ -379,8 +379,6 @@ class MissionLauncher:
                          else DurabilityPolicy.TRANSIENT_LOCAL)
         if self.recorder is not None:
             self.recorder.add_topic(topic, cls)
-        if self.live is not None:
-            self.live.add_topic(topic, cls)
         self._classes[topic] = cls
         return node.create_subscription(cls, topic, lambda data, info, t=topic:
                                         self.on_message(t, data, info), qos, raw=True)

@@ -57,9 +57,8 @@ def test_a_late_subscriber_gets_the_latest_message_at_once():
     subscription alone brings it the second, with its log time."""
     import websockets
     from angle_coverage_ros.launcher.live_view import LiveView
-    live = LiveView(port=0)
+    live = LiveView([("/importance_map", OccupancyGrid)], port=0)
     try:
-        live.add_topic("/importance_map", OccupancyGrid)
         for width in (3, 7):
             grid = OccupancyGrid()
             grid.info.width = width
@@ -96,7 +95,10 @@ async def receive(websockets, address, topics, timeout=60.0, log_times=False):
                 {"id": k, "channelId": channels[topic]} for k, topic in subs.items()]}))
             while set(got) < topics:
                 msg = await ws.recv()
-                if isinstance(msg, bytes) and msg[0] == 1:
+                if isinstance(msg, str):      # the server refusing a subscription says so
+                    op = json.loads(msg)
+                    assert not (op.get("op") == "status" and op.get("level") == 2), op
+                elif msg[0] == 1:
                     sub, log_ns = struct.unpack_from("<IQ", msg, 1)
                     got.setdefault(subs[sub], (msg[13:], log_ns) if log_times else msg[13:])
     return got
