@@ -5,7 +5,9 @@
 
 For each case (config/paper.yaml, 40 s; config/scale/n10.yaml, n20.yaml, n50.yaml, 10 s):
 
-- offline: the median control step of all drones and its real-time factor (dt / step), and the
+- offline: the median control step of all drones and its real-time factor (dt / step), the
+  fastest of three flights (each flight's median printed too: the machine's speed varies from
+  minute to minute, and the fastest is the one least slowed by others), and the
   whole `angle-coverage-sim` command (mission, evaluation, figures, report): wall time and
   peak resident memory;
 - through the ROS 2 graph in lock-step, every controller in one process (controller_group,
@@ -43,6 +45,7 @@ REPO = Path(__file__).resolve().parent.parent
 CASES = {"paper": REPO / "config" / "paper.yaml", "n10": REPO / "config" / "scale" / "n10.yaml",
          "n20": REPO / "config" / "scale" / "n20.yaml", "n50": REPO / "config" / "scale" / "n50.yaml"}
 DURATION = {"paper": 40.0}
+OFFLINE_FLIGHTS = 3
 GOALS = {"paper": ("ros_grouped_rtf", 10.0), "n20": ("ros_grouped_rtf", 3.0),
          "n50": ("ros_grouped_rtf", 1.0)}
 
@@ -88,14 +91,18 @@ def main() -> None:
         duration = DURATION.get(name, p.duration)
         p = p.replace(duration=duration)
         print(f"{name}: n = {p.n}, {duration:g} s ...", flush=True)
-        rec, info = run_mission(p)
-        step = float(np.median(rec.step_seconds[:-1]))
+        steps = []
+        for _ in range(OFFLINE_FLIGHTS):
+            rec, info = run_mission(p)
+            steps.append(float(np.median(rec.step_seconds[:-1])))
+        step = min(steps)
         code, wall, rss = measured([sys.executable, "-m", "angle_coverage_ros.sim.cli",
                                     "--config", str(config), "--duration", str(duration),
                                     "--out", str(work / f"{name}_sim"), "--quiet"])
         assert code == 0, f"angle-coverage-sim {name}: exit {code}"
-        row = {"n": p.n, "m": info["m"], "l": info["l"], "offline_step_ms": step * 1e3,
-               "offline_rtf": p.dt / step, "sim_command_s": wall, "sim_command_rss": rss}
+        row = {"n": p.n, "dt": p.dt, "m": info["m"], "l": info["l"], "offline_step_ms": step * 1e3,
+               "offline_rtf": p.dt / step,
+               "offline_step_ms_each_flight": [round(v * 1e3, 3) for v in steps], "sim_command_s": wall, "sim_command_rss": rss}
         # every case sends sums (the paper's file sends psi: a copy that sends sums)
         sums_config = work / f"{name}.yaml"
         sums_config.write_text(config.read_text().replace("controller_input: psi ",
@@ -151,8 +158,9 @@ def main() -> None:
                       f"{got:.2f} x -> {'met' if got >= goal else 'NOT met'}")
     if "n50" in rows:
         r = rows["n50"]
+        each = ", ".join(f"{r['dt'] / (v / 1e3):.1f}" for v in r["offline_step_ms_each_flight"])
         print(f"goal n50: graph <= 4 GB: {r['ros_grouped_rss'] / 1e9:.2f} GB; offline >= 20 x: "
-              f"{r['offline_rtf']:.1f} x; whole command <= 30 s and 2 GB: "
+              f"{r['offline_rtf']:.1f} x (flights {each} x); whole command <= 30 s and 2 GB: "
               f"{r['sim_command_s']:.1f} s, {r['sim_command_rss'] / 1e9:.2f} GB")
     print("lock-step J(end) equal to offline, bit for bit: "
           + ", ".join(f"{k} {v['J_equal_offline']}" for k, v in rows.items()))
