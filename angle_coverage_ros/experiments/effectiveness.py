@@ -32,7 +32,10 @@ from angle_coverage_ros.analysis.metrics import (first_time, pair_distances, tim
                                                  wall_distances)
 from angle_coverage_ros.sim.mission import run_mission
 
-SPACINGS = tuple(float(s) for s in np.round(np.linspace(0.10, 0.22, 5), 6))
+# Track spacings [m] up to where no setting photographs 95 % any more (the planner spreads
+# ceil(strip / spacing) tracks evenly over each drone's strip); the widest that still does
+# is the best survey for C on two of the three shipped cases, so the sweep must reach past it.
+SPACINGS = (0.10, 0.16, 0.22, 0.26, 0.30, 0.34)
 SPEEDS = (None, 0.4, 0.3)           # m/s; None: the input box's top speed (0.5 for the paper)
 QUICK_LAWNMOWER = ((0.2, None),)     # tracks 2 sigma apart at top speed
 LOSS = (1, 10.0)                     # drone 1 lost at 10 s
