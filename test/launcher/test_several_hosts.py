@@ -7,6 +7,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -100,14 +101,27 @@ def test_the_mission_on_two_hosts_equals_the_offline_mission(tmp_path, paper):
 
 
 def test_the_namespaces_are_gone_after_a_failure_inside():
-    with pytest.raises(RuntimeError):
-        with two_hosts("teardown") as hosts:
-            made = {name for name, _ in hosts}
-            assert made <= namespaces()
-            sleeper = subprocess.Popen(["ip", "netns", "exec", hosts[0][0], "sleep", "60"])
-            raise RuntimeError("a failing test")
-    assert not made & namespaces()
-    assert sleeper.wait(10) == -9
+    sleeper = None
+    try:
+        with pytest.raises(RuntimeError):
+            with two_hosts("teardown") as hosts:
+                made = {name for name, _ in hosts}
+                assert made <= namespaces()
+                sleeper = subprocess.Popen(["ip", "netns", "exec", hosts[0][0], "sleep", "60"])
+                # `ip netns exec` enters the namespace after it has started: until then the
+                # namespace lists no such process and the teardown could not find it
+                deadline = time.monotonic() + 10
+                while str(sleeper.pid) not in ip("netns", "pids", hosts[0][0]).stdout.split():
+                    assert time.monotonic() < deadline and sleeper.poll() is None, \
+                        "the sleeper never entered the namespace"
+                    time.sleep(0.01)
+                raise RuntimeError("a failing test")
+        assert not made & namespaces()
+        assert sleeper.wait(10) == -9
+    finally:
+        if sleeper is not None and sleeper.poll() is None:
+            sleeper.kill()
+            sleeper.wait()
 
 
 @pytest.mark.parametrize("value, says", [
