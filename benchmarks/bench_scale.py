@@ -77,6 +77,12 @@ def psi_bytes(params) -> int:
     return len(serialize_message(importance_message(np.zeros(grid.shape), grid, 0)))
 
 
+def _shown(v) -> str:
+    if isinstance(v, list):
+        return "[" + ", ".join(_shown(x) for x in v) + "]"
+    return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", default=",".join(CASES))
@@ -100,9 +106,9 @@ def main() -> None:
                                     "--config", str(config), "--duration", str(duration),
                                     "--out", str(work / f"{name}_sim"), "--quiet"])
         assert code == 0, f"angle-coverage-sim {name}: exit {code}"
-        row = {"n": p.n, "dt": p.dt, "m": info["m"], "l": info["l"], "offline_step_ms": step * 1e3,
-               "offline_rtf": p.dt / step,
-               "offline_step_ms_each_flight": [round(v * 1e3, 3) for v in steps], "sim_command_s": wall, "sim_command_rss": rss}
+        row = {"n": p.n, "m": info["m"], "l": info["l"], "offline_step_ms": step * 1e3,
+               "offline_rtf": p.dt / step, "offline_rtf_each_flight": [p.dt / v for v in steps],
+               "sim_command_s": wall, "sim_command_rss": rss}
         # every case sends sums (the paper's file sends psi: a copy that sends sums)
         sums_config = work / f"{name}.yaml"
         sums_config.write_text(config.read_text().replace("controller_input: psi ",
@@ -130,8 +136,7 @@ def main() -> None:
             row.update({"ros_per_drone_rtf": single["realtime_factor"],
                         "ros_per_drone_rss": single["graph_peak_resident_bytes"]})
         rows[name] = row
-        print("  " + ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
-                               for k, v in row.items()), flush=True)
+        print("  " + ", ".join(f"{k} {_shown(v)}" for k, v in row.items()), flush=True)
     print()
     print("| case | n | m cells | l squares | offline step | offline x real time | "
           "`angle-coverage-sim` | its peak memory | ROS, one process for all controllers | "
@@ -158,7 +163,7 @@ def main() -> None:
                       f"{got:.2f} x -> {'met' if got >= goal else 'NOT met'}")
     if "n50" in rows:
         r = rows["n50"]
-        each = ", ".join(f"{r['dt'] / (v / 1e3):.1f}" for v in r["offline_step_ms_each_flight"])
+        each = ", ".join(f"{v:.1f}" for v in r["offline_rtf_each_flight"])
         print(f"goal n50: graph <= 4 GB: {r['ros_grouped_rss'] / 1e9:.2f} GB; offline >= 20 x: "
               f"{r['offline_rtf']:.1f} x (flights {each} x); whole command <= 30 s and 2 GB: "
               f"{r['sim_command_s']:.1f} s, {r['sim_command_rss'] / 1e9:.2f} GB")
