@@ -370,12 +370,12 @@ class MissionLauncher:
     def _subscribe(self, node, topic, cls):
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-        from angle_coverage_ros.ros.interface import VOLATILE_TOPICS
+        from angle_coverage_ros.ros.interface import stream_topic
         # keep-all: a reader's own keep-last history would overwrite what it has not taken yet;
         # transient local where the writers keep history (a transient-local reader would not
         # match a volatile writer)
         qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE if topic in VOLATILE_TOPICS
+                         durability=DurabilityPolicy.VOLATILE if stream_topic(topic, self.ros)
                          else DurabilityPolicy.TRANSIENT_LOCAL)
         if self.recorder is not None:
             self.recorder.add_topic(topic, cls)

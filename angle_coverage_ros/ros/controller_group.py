@@ -45,6 +45,7 @@ def parse(argv: list[str]) -> tuple[list[tuple[int, str]], list[str]]:
 
 def main(args=None) -> int:
     from angle_coverage_ros.ros.controller_node import ControllerNode
+    from angle_coverage_ros.ros.parameters import refuse_unknown_qos_overrides
     from angle_coverage_ros.ros.runtime import run_node
     try:
         drones, shared = parse(list(sys.argv[1:] if args is None else args))
@@ -56,6 +57,7 @@ def main(args=None) -> int:
         nodes = [ControllerNode(subscribe=False, namespace=ns, use_global_arguments=False,
                                 cli_args=shared + ["-p", f"drone_id:={i}"]) for i, ns in drones]
         share_inputs(nodes)
+        refuse_unknown_qos_overrides(*nodes)
         return nodes
     return run_node(build, "controller_group", [sys.argv[0]])
 

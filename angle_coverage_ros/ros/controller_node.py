@@ -27,13 +27,14 @@ from angle_coverage_ros.ros.interface import (DIAGNOSTICS_TOPIC, IMPORTANCE_QOS,
                                               TEAM_STATUS_TOPIC, command_class, read_team_poses,
                                               team_commands, team_commands_message, team_poses,
                                               command_message, controller_health_message,
-                                              drone_names, importance_topic, pose_qos,
+                                              drone_names, importance_topic, pose_qos, stream_qos,
                                               pose_topic, read_pose, read_team_status,
                                               outside_field, stamp_problem)
 from angle_coverage_ros.ros.parameters import (LIVE_KEYS, LiveParameters, declare_parameters,
                                                expected_readers, finish_declaring,
-                                               node_parameter)
-from angle_coverage_ros.ros.runtime import STEADY_CLOCK, readers_matched, say_if_no_clock
+                                               node_parameter, refuse_unknown_qos_overrides)
+from angle_coverage_ros.ros.runtime import (STEADY_CLOCK, WaitingReport, missing_readers,
+                                            readers_matched, say_if_no_clock)
 from angle_coverage_ros.ros.warnings import RateLimitedWarnings
 
 
@@ -66,6 +67,7 @@ class ControllerNode(Node):
         self.covering = np.ones(p.n, dtype=bool)
         self.health_name = self.names[self.i] + "/controller_node"
         self.warn = RateLimitedWarnings(self.get_logger())
+        self.waiting = WaitingReport(self, "waiting before the first command")
         self.cmd_cls = command_class(ros)
         over = {"qos_overriding_options": OVERRIDABLE}
         # ros.command_topics team: commands go to one /team_commands message (a group's
@@ -75,21 +77,25 @@ class ControllerNode(Node):
             self.pub = self.create_publisher(Float64MultiArray, TEAM_COMMANDS_TOPIC, STATE_QOS,
                                              **over)
         else:
-            self.pub = self.create_publisher(self.cmd_cls, "cmd_vel", STATE_QOS, **over)
-        self.pub_health = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, STATE_QOS,
+            self.pub = self.create_publisher(self.cmd_cls, "cmd_vel", stream_qos(ros), **over)
+        self.pub_health = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, stream_qos(ros),
                                                 **over)
         self.pub_health.publish(controller_health_message(self.health_name, 0, "", 0))
-        self.input_topic = importance_topic(p, ros)
+        # what warnings name: the topics after remapping once this node subscribes
+        self.input_topic, self.status_topic = importance_topic(p, ros), TEAM_STATUS_TOPIC
         if subscribe:
-            self.create_subscription(DiagnosticArray, TEAM_STATUS_TOPIC, self.on_team_status,
-                                     STATE_QOS, **over)
-            self.create_subscription(Float64MultiArray, self.input_topic, self.on_importance,
-                                     IMPORTANCE_QOS, **over)
+            self.status_topic = self.create_subscription(
+                DiagnosticArray, TEAM_STATUS_TOPIC, self.on_team_status, STATE_QOS,
+                **over).topic_name
+            self.input_topic = self.create_subscription(
+                Float64MultiArray, self.input_topic, self.on_importance, IMPORTANCE_QOS,
+                **over).topic_name
         if team_poses(ros):
             self.pose_topics = {k: TEAM_POSES_TOPIC for k in range(p.n)}
             if subscribe:
-                self.create_subscription(PoseArray, TEAM_POSES_TOPIC, self.on_team_poses,
-                                         pose_qos(ros), **over)
+                team = self.create_subscription(PoseArray, TEAM_POSES_TOPIC, self.on_team_poses,
+                                                pose_qos(ros), **over)
+                self.pose_topics = {k: team.topic_name for k in range(p.n)}
         elif subscribe:
             names = {k: ("pose" if k == self.i else pose_topic(ros, k + 1)) for k in range(p.n)}
             subs = {k: self.create_subscription(PoseStamped, topic,
@@ -105,6 +111,8 @@ class ControllerNode(Node):
         else:
             # steady clock: sim time stands still until the first round completes
             self.gate_timer = self.create_timer(0.005, self.on_gate_timer, clock=STEADY_CLOCK)
+        if subscribe:       # a group's nodes are checked once the group subscribes
+            refuse_unknown_qos_overrides(self)
         self.get_logger().info(f"drone {drone_id} of {p.n}, {ros.timing}, solver {p.solver}, "
                                f"{p.model} model")
 
@@ -138,7 +146,7 @@ class ControllerNode(Node):
         try:
             self.covering = read_team_status(msg, self.names)
         except ValueError as e:
-            self.warn(TEAM_STATUS_TOPIC, str(e))
+            self.warn(self.status_topic, str(e))
 
     def on_pose(self, k: int, msg: PoseStamped):
         try:
@@ -152,7 +160,7 @@ class ControllerNode(Node):
         try:
             positions, stamp = read_team_poses(msg, self.params.n)
         except ValueError as e:
-            self.warn(TEAM_POSES_TOPIC, str(e))
+            self.warn(self.pose_topics[0], str(e))
             return None
         return self.take_team_poses(positions, stamp)
 
@@ -161,12 +169,12 @@ class ControllerNode(Node):
         if self.poses:
             why = stamp_problem(stamp, int(self.pose_stamps.max()), 0)
             if why:
-                self.warn(TEAM_POSES_TOPIC, why)
+                self.warn(self.pose_topics[0], why)
                 return None
         for k in range(self.params.n):
             far = outside_field(positions[k], self.params)
             if far:
-                self.warn(TEAM_POSES_TOPIC, f"drone {k + 1}: {far}", dropped=False)
+                self.warn(self.pose_topics[0], f"drone {k + 1}: {far}", dropped=False)
             self.poses[k] = (positions[k], stamp)
         self.pose_stamps[:] = stamp
         return self.try_answer()
@@ -205,7 +213,21 @@ class ControllerNode(Node):
         if self.answered_ns >= 0:
             self.gate_timer.cancel()
             return None
-        return self.try_answer()
+        out = self.try_answer()
+        if out is None and self.answered_ns < 0:
+            self.waiting(self.first_command_waits_for())
+        return out
+
+    def first_command_waits_for(self) -> list[str]:
+        """What the first lock-step command still waits for (topics after remapping)."""
+        if self.psi_ns is None:
+            return [f"no message yet on {self.input_topic}"]
+        missing = [self.pose_topics[k] for k in range(self.params.n)
+                   if self.pose_stamps[k] != self.psi_ns]
+        if missing:
+            return [f"no pose of round t = {self.psi_ns * 1e-9:g} s yet on "
+                    + ", ".join(dict.fromkeys(missing))]
+        return missing_readers([self.pub], self.expected_readers)
 
     def on_timer(self):
         now = self.get_clock().now().nanoseconds

@@ -41,8 +41,9 @@ from angle_coverage_ros.ros.interface import (IMPORTANCE_QOS, MAP_TOPIC, MARKERS
                                               ns_to_time, pose_qos, pose_topic, read_pose,
                                               outside_field, read_team_status, stamp_problem)
 from angle_coverage_ros.ros.parameters import (declare_parameters, expected_readers,
-                                               finish_declaring)
-from angle_coverage_ros.ros.runtime import STEADY_CLOCK, readers_matched, say_if_no_clock
+                                               finish_declaring, refuse_unknown_qos_overrides)
+from angle_coverage_ros.ros.runtime import (STEADY_CLOCK, WaitingReport, missing_readers,
+                                            say_if_no_clock)
 from angle_coverage_ros.ros.warnings import RateLimitedWarnings
 
 
@@ -91,13 +92,16 @@ class ImportanceNode(Node):
         self.pub_markers = self.create_publisher(MarkerArray, MARKERS_TOPIC, IMPORTANCE_QOS, **over)
         if team_poses(ros):
             self.subs = []
-            self.create_subscription(PoseArray, TEAM_POSES_TOPIC, self.on_team_poses,
-                                     pose_qos(ros), **over)
+            team = self.create_subscription(PoseArray, TEAM_POSES_TOPIC, self.on_team_poses,
+                                            pose_qos(ros), **over)
+            self.pose_topic_names = [team.topic_name]
         else:
             self.subs = [self.create_subscription(PoseStamped, pose_topic(ros, i + 1),
                                                   lambda msg, i=i: self.on_pose(i, msg),
                                                   pose_qos(ros), **over)
                          for i in range(p.n)]
+            self.pose_topic_names = [s.topic_name for s in self.subs]   # after remapping
+        self.waiting = WaitingReport(self, "waiting before the first psi")
         if self.feed.takes_team_status:
             self.create_subscription(DiagnosticArray, TEAM_STATUS_TOPIC, self.on_team_status,
                                      STATE_QOS, **over)
@@ -107,6 +111,7 @@ class ImportanceNode(Node):
         else:
             # steady clock: sim time stands still until the first round completes
             self.gate_timer = self.create_timer(0.005, self.on_gate_timer, clock=STEADY_CLOCK)
+        refuse_unknown_qos_overrides(self)
         self.get_logger().info(f"{self.feed.describe(self.info)}, J0 = {self.info['J0']:.6g}; {ros.timing}, {p.n} drones")
 
     # -- checkpoints ----------------------------------------------------------------------
@@ -199,11 +204,18 @@ class ImportanceNode(Node):
     def gate_open(self) -> bool:
         """psi is read by the controllers and any recorder; J and the RViz view by recorders."""
         recorders = max(0, self.expected_readers - self.params.n)
-        return (readers_matched([self.pub_psi], self.expected_readers)
-                and readers_matched([self.pub_j, self.pub_map, self.pub_markers], recorders))
+        missing = (missing_readers([self.pub_psi], self.expected_readers)
+                   + missing_readers([self.pub_j, self.pub_map, self.pub_markers], recorders))
+        self.waiting(missing, " (expected_readers sets how many)")
+        return not missing
 
     def on_gate_timer(self) -> list:
-        if self.gate_passed or not self.deferred or not self.gate_open():
+        if self.gate_passed:
+            return []
+        if not self.deferred:
+            self.waiting([f"no complete set of poses yet on {', '.join(self.pose_topic_names)}"])
+            return []
+        if not self.gate_open():
             return []
         self.gate_passed = True
         self.gate_timer.cancel()

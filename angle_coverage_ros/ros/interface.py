@@ -9,7 +9,8 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Pose, PoseArray, PoseStamped, Twist, TwistStamped
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSPolicyKind, QoSProfile,
+                       ReliabilityPolicy)
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -63,10 +64,37 @@ def pose_qos(r: RosSettings) -> QoSProfile:
     return STATE_QOS if r.timing == "lock_step" else SENSOR_POSE_QOS
 
 
+# Free-running streams (cmd_vel, /diagnostics, the emulated poses): each message is only good
+# until the next, and nothing waits for rounds, so a late joiner must not get the past: a
+# drone driver that reads cmd_vel transient-local would otherwise be handed up to 1000 old
+# velocity commands, and `ros2 topic echo --once` shows the current value.
+STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+
+
+def stream_qos(r: RosSettings) -> QoSProfile:
+    """The QoS of commands, health and the simulator's poses: every lock-step round's message
+    must arrive (STATE_QOS); free-running, only what comes next matters."""
+    return STATE_QOS if r.timing == "lock_step" else STREAM_QOS
+
+
+def stream_topic(topic: str, r: RosSettings) -> bool:
+    """Whether the writers of a topic (a name after remapping) are volatile streams."""
+    if topic in VOLATILE_TOPICS:
+        return True
+    if r.timing == "lock_step":
+        return False
+    return topic == DIAGNOSTICS_TOPIC or topic.endswith("/cmd_vel") or topic.endswith("/pose")
+
+
 # Every publisher and subscription takes qos_overrides.<topic>.<publisher|subscription>.<policy>
 # parameters (reliability, durability, history, depth) at start-up, the topic named after
-# remapping, as rclcpp's nodes do.
-OVERRIDABLE = QoSOverridingOptions.with_default_policies()
+# remapping, as rclcpp's nodes do (rclpy's default set leaves durability out).
+OVERRIDDEN_POLICIES = ("reliability", "durability", "history", "depth")
+OVERRIDABLE = QoSOverridingOptions(policy_kinds=(
+    QoSPolicyKind.RELIABILITY, QoSPolicyKind.DURABILITY, QoSPolicyKind.HISTORY,
+    QoSPolicyKind.DEPTH))
 
 
 IMPORTANCE_TOPIC = "/importance"

@@ -17,6 +17,7 @@ from rclpy.node import Node
 
 from angle_coverage_ros.core.parameters import (ROS_STANDARD_KEYS, SPEC_BY_ATTR, SPEC_BY_KEY, SPECS,
                                                 MissionParameters, ParameterError, Spec)
+from angle_coverage_ros.ros.interface import OVERRIDDEN_POLICIES
 from angle_coverage_ros.ros.settings import ROS_SPECS, RosSettings
 
 
@@ -106,18 +107,49 @@ def finish_declaring(node: Node, live: frozenset[str] = frozenset()) -> None:
                 additional_constraints="read-only: set at start"))
 
 
+
+def refuse_unknown_qos_overrides(*nodes: Node) -> None:
+    """Once every endpoint exists: a qos_overrides.* parameter that no endpoint of the nodes
+    (one node, or a controller group sharing its arguments) declared, a misspelt topic or
+    policy or a topic they do not have, raises ParameterError naming it and what they take;
+    rclpy alone would accept and ignore it."""
+    given = {k: v.value for node in nodes
+             for k, v in getattr(node, "_parameter_overrides", {}).items()
+             if k.startswith("qos_overrides.")}
+    declared = {k for node in nodes for k in node._parameters if k.startswith("qos_overrides.")}
+    for key, value in given.items():
+        if key not in declared:
+            endpoints = sorted({k[len("qos_overrides."):k.rindex(".")] for k in declared})
+            raise ParameterError(key, value, "no endpoint of this node takes it; its endpoints: "
+                                 + ", ".join(endpoints) + "; policies: "
+                                 + ", ".join(OVERRIDDEN_POLICIES))
+
 LIVE_KEYS = frozenset(s.key for s in SPECS if s.live)
 
 
 class LiveParameters:
     """`ros2 param set` of the live mission parameters: the changed parameters replace the
     current ones through MissionParameters' validation (a bad value is refused with the
-    reason, naming the parameter), then `apply` takes the new parameters."""
+    reason, naming the parameter), then `apply` takes the new parameters. The input box may
+    narrow in flight but not grow past the one the mission started with: that is what the
+    drones fly (the simulator clamps to it), and the QP must command only what is flown."""
 
     def __init__(self, node: Node, params: MissionParameters,
                  apply: Callable[[MissionParameters], None]):
         self.node, self.params, self.apply = node, params, apply
+        self.start = params
         node.add_on_set_parameters_callback(self.on_set)
+
+    def outside_start_box(self, new: MissionParameters) -> str | None:
+        lo, hi = self.start.velocity_min, self.start.velocity_max
+        for attr, sign in (("velocity_min", -1.0), ("velocity_max", 1.0)):
+            value = getattr(new, attr)
+            if any(sign * (v - s) > 0.0 for v, s in zip(value, getattr(self.start, attr))):
+                key = SPEC_BY_ATTR[attr].key
+                return (f"parameter {key!r} = {list(value)}: must lie within the input box the "
+                        f"mission started with, {list(lo)} to {list(hi)} (what the drones fly); "
+                        "a wider box needs a restart")
+        return None
 
     def on_set(self, changes: list) -> SetParametersResult:
         attrs = {}
@@ -130,6 +162,9 @@ class LiveParameters:
             new = self.params.replace(**attrs)
         except ParameterError as e:
             return SetParametersResult(successful=False, reason=str(e))
+        wider = self.outside_start_box(new)
+        if wider:
+            return SetParametersResult(successful=False, reason=wider)
         self.params = new
         self.apply(new)
         self.node.get_logger().info("in flight: " + ", ".join(

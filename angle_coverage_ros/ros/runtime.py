@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 from typing import Callable
 
 from rclpy.clock import Clock, ClockType
@@ -46,6 +47,21 @@ def say_if_no_clock(node: Node, after: float = CLOCK_SILENCE):
                 "starts it once every node is up; its log says whom it waits for")
     timer = node.create_timer(after, check, clock=STEADY_CLOCK)
     return timer
+
+
+class WaitingReport:
+    """Says what a node waits for, at most once every `every` wall seconds, beginning
+    `every` seconds after it was made: a wait that ends sooner stays silent."""
+
+    def __init__(self, node: Node, what: str, every: float = WAITING_REPORT):
+        self.node, self.what, self.every = node, what, every
+        self.last = time.monotonic()
+
+    def __call__(self, missing: list[str], hint: str = "") -> None:
+        now = time.monotonic()
+        if missing and now - self.last >= self.every:
+            self.last = now
+            self.node.get_logger().info(f"{self.what}: " + "; ".join(missing) + hint)
 
 
 def missing_readers(publishers, expected: int) -> list[str]:

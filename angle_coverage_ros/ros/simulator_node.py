@@ -34,14 +34,15 @@ from angle_coverage_ros.ros.interface import (CLOCK_TOPIC, OVERRIDABLE, STATE_QO
                                               TEAM_COMMANDS_TOPIC, TEAM_POSES_TOPIC,
                                               TEAM_STATUS_TOPIC, TRUE_POSES_TOPIC,
                                               read_team_commands, team_commands, team_poses,
-                                              VOLATILE_QOS,
+                                              VOLATILE_QOS, stream_qos,
                                               cmd_topic, command_class, drone_names, ns_to_time,
                                               pose_message, pose_topic, read_command,
                                               team_status_message, true_poses_message)
 from angle_coverage_ros.ros.lockstep import LockstepRounds, Step, limit_command
 from angle_coverage_ros.ros.parameters import (declare_parameters, expected_readers,
-                                               finish_declaring, refuse_sim_time)
-from angle_coverage_ros.ros.runtime import WAITING_REPORT, missing_readers
+                                               finish_declaring, refuse_sim_time,
+                                               refuse_unknown_qos_overrides)
+from angle_coverage_ros.ros.runtime import WaitingReport, missing_readers
 from angle_coverage_ros.ros.warnings import RateLimitedWarnings
 from angle_coverage_ros.sim.emulator import DroneEmulator
 from angle_coverage_ros.sim.free_running import emulator_tick, pose_every
@@ -76,7 +77,7 @@ class SimulatorNode(Node):
         else:
             self.pub_team = None
             self.pub_pose = [self.create_publisher(PoseStamped, pose_topic(ros, i + 1),
-                                                   STATE_QOS, **over) for i in range(p.n)]
+                                                   stream_qos(ros), **over) for i in range(p.n)]
         if team_commands(ros):  # lock-step: each controller process's drones in one message
             self.create_subscription(Float64MultiArray, TEAM_COMMANDS_TOPIC,
                                      self.on_team_commands, STATE_QOS, **over)
@@ -84,10 +85,10 @@ class SimulatorNode(Node):
         else:
             subs = [self.create_subscription(self.cmd_cls, cmd_topic(ros, i + 1),
                                              lambda msg, i=i: self.on_command(i, msg),
-                                             STATE_QOS, **over)
+                                             stream_qos(ros), **over)
                     for i in range(p.n)]
             self.cmd_topics = [s.topic_name for s in subs]    # after remapping: what logs name
-        self.last_waiting_report = time.monotonic()
+        self.waiting = WaitingReport(self, "waiting before the start")
         if ros.timing == "lock_step":
             self.timer = self.create_timer(0.02, self.on_lockstep_timer)
         else:
@@ -99,6 +100,7 @@ class SimulatorNode(Node):
             self.command_stamp = np.full(p.n, -1, dtype=np.int64)   # of the last command flown
             self.pub_truth = self.create_publisher(PoseArray, TRUE_POSES_TOPIC, STATE_QOS, **over)
             self.timer = self.create_timer(tick, self.on_free_timer)
+        refuse_unknown_qos_overrides(self)
         self.get_logger().info(f"{p.n} drones, dt = {p.dt:g} s, {p.duration:g} s, {ros.timing}")
 
     def ready(self) -> bool:
@@ -116,12 +118,8 @@ class SimulatorNode(Node):
                         for i, t in enumerate(self.cmd_topics) if self.count_publishers(t) < 1]
         if not missing:
             return True
-        now = time.monotonic()
-        if now - self.last_waiting_report >= WAITING_REPORT:
-            self.last_waiting_report = now
-            clock = ("; nodes read /clock only with use_sim_time:=true" if any(
-                m.startswith("/clock ") for m in missing) else "")
-            self.get_logger().info("waiting before the start: " + "; ".join(missing) + clock)
+        self.waiting(missing, "; nodes read /clock only with use_sim_time:=true" if any(
+            m.startswith("/clock ") for m in missing) else "")
         return False
 
     def publish_status_and_clock(self, t_ns: int) -> list:

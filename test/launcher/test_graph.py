@@ -168,24 +168,43 @@ def test_a_bad_drones_file_is_refused_with_the_key(tmp_path, doc, key):
     assert err.value.name == key
 
 
-def test_a_best_effort_pose_publisher_drives_a_real_drone_controller(tmp_path, paper):
+DRIVERS = {
+    # a mocap / PX4 / Crazyswarm2 driver: best-effort, volatile; the drones file's default
+    "sensor": ({}, dict(depth=1, reliability="BEST_EFFORT", durability="VOLATILE")),
+    # a driver publishing reliable and latched, read so by a drones file that says so
+    "reliable_latched": ({"reliability": "reliable", "durability": "transient_local", "depth": 5},
+                         dict(depth=5, reliability="RELIABLE", durability="TRANSIENT_LOCAL")),
+}
+
+
+@pytest.mark.parametrize("driver", list(DRIVERS))
+def test_a_drivers_pose_publisher_drives_a_real_drone_controller(tmp_path, paper, driver):
     """The real-drone graph's importance node and drone 1's controller, started as ros2 run
-    would; the three drones' poses come from best-effort, volatile publishers on /cfI/pose
-    (as a mocap or PX4 driver publishes them). Drone 1 then flies: non-zero commands on
-    /cf1/cmd_vel. A qos_overrides parameter changes a publisher's QoS (the /objective
-    writer becomes best-effort), as the graph introspection shows."""
+    would; the three drones' poses come from publishers on /cfI/pose with a driver's QoS,
+    and the drones file's pose_qos is what the readers get (the graph introspection shows it).
+    Drone 1 then flies: non-zero commands on /cf1/cmd_vel, from a volatile writer (no old
+    command reaches a driver that joins late). qos_overrides parameters change a
+    publisher's reliability and durability (the /objective writer becomes best-effort and
+    transient-local)."""
     import rclpy
     from geometry_msgs.msg import PoseStamped, Twist
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
     from angle_coverage_ros.launcher.supervisor import run_environment
-    from angle_coverage_ros.ros.interface import SENSOR_POSE_QOS
 
-    config, specs, overrides = launch_graph(defaults(real=True), simulated=False)
+    pose_qos, publisher = DRIVERS[driver]
+    args = defaults(real=True)
+    if pose_qos:
+        drones = yaml.safe_load(REAL.read_text())
+        drones["pose_qos"] = pose_qos
+        args["drones"] = str(tmp_path / "drones.yaml")
+        Path(args["drones"]).write_text(yaml.safe_dump(drones))
+    config, specs, overrides = launch_graph(args, simulated=False)
     domain = 121
     env = run_environment(domain)
-    extra = {"importance_node": ["qos_overrides./objective.publisher.reliability:=best_effort"]}
+    extra = {"importance_node": ["qos_overrides./objective.publisher.reliability:=best_effort",
+                                 "qos_overrides./objective.publisher.durability:=transient_local"]}
     procs = []
     for spec in specs[:2]:
         o = [f"{k}:={v}" for k, v in overrides.items()] + extra.get(spec.name, [])
@@ -197,8 +216,10 @@ def test_a_best_effort_pose_publisher_drives_a_real_drone_controller(tmp_path, p
     rclpy.init(context=ctx, domain_id=domain)
     try:
         node = rclpy.create_node("driver_probe", context=ctx)
-        pubs = [node.create_publisher(PoseStamped, f"/cf{i}/pose", SENSOR_POSE_QOS)
-                for i in (1, 2, 3)]
+        qos = QoSProfile(depth=publisher["depth"],
+                         reliability=ReliabilityPolicy[publisher["reliability"]],
+                         durability=DurabilityPolicy[publisher["durability"]])
+        pubs = [node.create_publisher(PoseStamped, f"/cf{i}/pose", qos) for i in (1, 2, 3)]
         got = []
         node.create_subscription(Twist, "/cf1/cmd_vel", got.append,
                                  QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
@@ -219,13 +240,19 @@ def test_a_best_effort_pose_publisher_drives_a_real_drone_controller(tmp_path, p
             if any(np.hypot(c.linear.x, c.linear.y) > 0.05 for c in got):
                 break
         logs = "\n".join((tmp_path / f).read_text(errors="replace")
-                         for f in sorted(os.listdir(tmp_path)))
+                         for f in sorted(os.listdir(tmp_path)) if f.endswith(".log"))
         assert any(np.hypot(c.linear.x, c.linear.y) > 0.05 for c in got), logs
         writers = node.get_publishers_info_by_topic("/objective")
-        assert [w.qos_profile.reliability for w in writers] == [ReliabilityPolicy.BEST_EFFORT]
+        assert [(w.qos_profile.reliability, w.qos_profile.durability) for w in writers] == [
+            (ReliabilityPolicy.BEST_EFFORT, DurabilityPolicy.TRANSIENT_LOCAL)]
         readers = node.get_subscriptions_info_by_topic("/cf1/pose")
-        assert len(readers) == 2 and all(r.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
-                                         for r in readers)
+        assert len(readers) == 2
+        for r in readers:
+            assert r.qos_profile.reliability == ReliabilityPolicy[publisher["reliability"]]
+            assert r.qos_profile.durability == DurabilityPolicy[publisher["durability"]]
+        # free-running commands are a stream: a driver joining late gets no old velocity
+        commands = node.get_publishers_info_by_topic("/cf1/cmd_vel")
+        assert [w.qos_profile.durability for w in commands] == [DurabilityPolicy.VOLATILE]
         node.destroy_node()
     finally:
         rclpy.shutdown(context=ctx)

@@ -723,17 +723,26 @@ def test_a_running_simulator_drops_non_finite_commands(paper):
     assert "dropped a message on /drone1/cmd_vel: velocity is not finite" in out
 
 
-def test_a_one_drone_mission_through_the_launcher(tmp_path):
-    """One drone: no pair distance, said so, and exit 0 (it used to end in a TypeError)."""
+def test_a_one_drone_mission_on_the_exported_domain(tmp_path, monkeypatch):
+    """One drone: no pair distance, said so, and exit 0 (it used to end in a TypeError). The
+    run is on the exported ROS_DOMAIN_ID, as a ROS user's own tools are, and says how to look
+    in; an exported ROS_DOMAIN_ID that is not a number is refused before anything starts."""
     cfg = tmp_path / "one.yaml"
     cfg.write_text(re.sub(r"initial_positions: \[[^\]]*\]", "initial_positions: [0.0, 0.0]",
                           default_config().read_text()))
     out = tmp_path / "out"
+    monkeypatch.setenv("ROS_DOMAIN_ID", "abc")
+    proc = launch(out, "--config", str(cfg), "--duration", "1", "--no-record", "--no-report")
+    assert proc.returncode == 2 and not out.exists()
+    assert proc.stderr.strip() == ("angle-coverage-launch: ROS_DOMAIN_ID='abc': must be an "
+                                   "integer in 0..232")
+    monkeypatch.setenv("ROS_DOMAIN_ID", "177")
     proc = launch(out, "--config", str(cfg), "--duration", "1", "--no-record", "--no-report")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "Traceback" not in proc.stderr and "min pair distance n/a (one drone)" in proc.stdout
+    assert "to look in: ROS_DOMAIN_ID=177 ros2 topic list" in proc.stdout
     s = json.loads((out / "summary.json").read_text())
-    assert s["n"] == 1 and s["min_pair_distance"] is None
+    assert s["n"] == 1 and s["min_pair_distance"] is None and s["domain_id"] == 177
 
 
 def test_a_domain_that_already_has_a_mission_graph_is_refused(tmp_path):

@@ -4,6 +4,7 @@ import os
 import numpy as np
 import pytest
 import rclpy
+from rclpy.qos import DurabilityPolicy
 from geometry_msgs.msg import PoseArray, PoseStamped, Twist, TwistStamped
 from std_msgs.msg import Float64, Float64MultiArray
 
@@ -238,6 +239,39 @@ def test_bad_parameters_stop_the_node(ctx, tmp_path):
     unknown.write_text(default_config().read_text().replace("sigma: 0.1", "sigma: 0.1\n      sigmaa: 2.0"))
     with pytest.raises(ParameterError, match="'coverage.sigmaa'.*unknown"):
         make(SimulatorNode, ctx, config=unknown)
+
+
+@pytest.mark.parametrize("module,override,says", [
+    ("controller_node", "qos_overrides./drone1/pos.subscription.depth:=5",
+     r"'qos_overrides\./drone1/pos\.subscription\.depth' = 5: no endpoint.*"
+     r"/drone1/pose\.subscription.*policies: reliability, durability, history, depth"),
+    ("importance_node", "qos_overrides./objective.publisher.durabilty:=volatile",
+     r"'qos_overrides\./objective\.publisher\.durabilty' = 'volatile': no endpoint"),
+])
+def test_a_qos_override_no_endpoint_takes_stops_the_node(module, override, says):
+    """A misspelt topic or policy in qos_overrides exits 2 naming it (rclpy alone would accept
+    and ignore it); a real process, so that the refused node's endpoints go with it."""
+    import re
+    import subprocess
+    import sys
+    args = ["-p", "drone_id:=1", "-r", "__ns:=/drone1"] if module == "controller_node" else []
+    proc = subprocess.run([sys.executable, "-m", f"angle_coverage_ros.ros.{module}", "--ros-args",
+                           "--params-file", str(default_config()), *args, "-p", override],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert re.search(says, proc.stderr), proc.stderr
+
+
+def test_a_qos_override_sets_a_subscriptions_durability(ctx):
+    """Lock-step reads poses transient-local; the override makes this reader volatile."""
+    node = make(ControllerNode, ctx, "drone_id:=1",
+                "qos_overrides./drone9/pose.subscription.durability:=volatile",
+                namespace="/drone9")
+    try:
+        reader = node.get_subscriptions_info_by_topic("/drone9/pose")
+        assert [r.qos_profile.durability for r in reader] == [DurabilityPolicy.VOLATILE]
+    finally:
+        node.destroy_node()
 
 
 def test_first_publication_waits_for_every_reader(ctx, paper):

@@ -117,6 +117,13 @@ def test_live_parameters_go_through_the_validation(graph):
     assert c.get("coverage.gamma")[0].double_value == 0.2
     r = c.set(team__velocity_min=[-0.05, -0.05], team__velocity_max=[0.05, 0.05])
     assert all(x.successful for x in r), [x.reason for x in r]
+    # back out to the start-up box +-0.5 (config/paper.yaml) is allowed, past it is not
+    (r,) = c.set(team__velocity_max=[0.5, 0.5])
+    assert r.successful, r.reason
+    (r,) = c.set(team__velocity_max=[0.6, 0.5])
+    assert not r.successful and "'team.velocity_max' = [0.6, 0.5]" in r.reason
+    assert "within the input box the mission started with, [-0.5, -0.5] to [0.5, 0.5]" in r.reason
+    assert list(c.get("team.velocity_max")[0].double_array_value) == [0.5, 0.5]
 
 
 def test_the_simulator_refuses_sim_time(graph):

@@ -60,3 +60,17 @@ def test_a_sim_time_controller_without_simulator_says_so_and_the_simulator_names
     assert "/drone1/pose has 0 of 4 readers" in line and "/clock has 0 of 4 readers" in line
     assert "no publisher on /drone3/cmd_vel (drone 3's controller)" in line
     assert "use_sim_time:=true" in line
+
+
+def test_lock_step_nodes_waiting_for_their_first_input_name_the_remapped_topics():
+    """Lock-step, no simulator: the controller waits for psi, the importance node for poses;
+    each says so naming its topics after remapping."""
+    domain = 143
+    ctrl = start("controller_node", "-r", "__ns:=/drone1", "-p", "drone_id:=1",
+                 "-r", "/importance:=/team1/importance", domain=domain)
+    imp = start("importance_node", "-r", "/drone1/pose:=/cf1/pose", domain=domain + 1)
+    c, i = output_until([ctrl, imp], ["waiting before the first command",
+                                      "waiting before the first psi"])
+    assert "waiting before the first command: no message yet on /team1/importance" in c
+    assert ("waiting before the first psi: no complete set of poses yet on /cf1/pose, "
+            "/drone2/pose, /drone3/pose") in i
