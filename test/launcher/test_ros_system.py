@@ -460,37 +460,64 @@ def test_importance_node_killed_restarts_from_its_checkpoint(tmp_path, paper, mo
 def launch_and_kill(out: Path, domain: int, config: Path, duration: float, policy: str,
                     plan: list[tuple[str, float]]):
     """Run the launcher and SIGKILL the node whose command line holds `needle` once the
-    progress line shows t >= t_kill, for each (needle, t_kill) in turn; returns (code, output)."""
+    simulator's /clock reads t >= t_kill, for each (needle, t_kill) in turn; returns (code,
+    output). The clock is read on the graph itself (a probe node on the domain): the
+    launcher's progress line, printed once a wall second, can be several mission seconds old
+    at ten times real time, so a kill planned by it could land far later than planned."""
     import signal
+    import threading
     import time
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    probe = rclpy.create_node("kill_clock_probe", context=ctx)
+    clock_ns = [0]
+
+    def on_clock(msg):
+        clock_ns[0] = max(clock_ns[0], msg.clock.sec * 10**9 + msg.clock.nanosec)
+    probe.create_subscription(Clock, "/clock", on_clock,
+                              QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(probe)
     proc = subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.launcher", "--out", str(out),
                              "--duration", str(duration), "--domain-id", str(domain), "--config",
                              str(config), "--on-node-death", policy, "--no-record", "--timeout", "180",
                              "--evaluation", "sampled", "--no-report"],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    plan, lines = list(plan), []
+    plan, lines, killed_at = list(plan), [], []
+    reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
+    reader.start()
     # after the launcher's own timeouts, which say why: 180 s for the nodes to come up, 180 s
     # for the mission, then the record (the exact pass along the trajectory: minutes on a busy
     # machine, where 240 s in all ended runs whose mission had passed every check)
     deadline = time.monotonic() + 2 * 180 + 300
     try:
-        for line in proc.stdout:
-            lines.append(line)
-            if plan and line.startswith("[launch] t =") and float(line.split()[3]) >= plan[0][1]:
+        while proc.poll() is None:
+            executor.spin_once(timeout_sec=0.005)
+            if plan and clock_ns[0] >= plan[0][1] * 1e9:
                 needle = plan.pop(0)[0]
                 victims = [pid for pid in node_processes(domain)
                            if needle.encode() in Path(f"/proc/{pid}/cmdline").read_bytes()]
                 assert len(victims) == 1, (needle, victims)
                 os.kill(victims[0], signal.SIGKILL)
+                killed_at.append(clock_ns[0] * 1e-9)
             assert time.monotonic() < deadline, "".join(lines)
         code = proc.wait(60)
+        reader.join(30)
     finally:
         if proc.poll() is None:
             proc.kill()
             for pid in node_processes(domain):       # the nodes live in their own sessions
                 os.kill(pid, signal.SIGKILL)
+        probe.destroy_node()
+        rclpy.shutdown(context=ctx)
     assert not plan, "".join(lines)                  # every kill happened
-    return code, "".join(lines)
+    return code, "".join(lines) + f"[test] killed at t = {killed_at} s\n"
 
 
 def longest_still_stretch(ts, drone: int) -> tuple[int, int]:
