@@ -98,3 +98,20 @@ def test_links_into_markdown_name_existing_headings():
                     and anchor not in anchors(target):
                 wrong.append((str(doc.relative_to(REPO)), t))
     assert not wrong, wrong
+
+
+def test_the_readme_starts_a_user_quickly_and_its_colcon_route_installs_every_dependency():
+    """A five-minute page: at most 10 kB, the quick start among its first 20 lines; the pip
+    line of the colcon route names every package setup.py requires (ROS 2 brings numpy,
+    colcon setuptools)."""
+    text = (REPO / "README.md").read_text()
+    assert len(text.encode()) <= 10_000
+    assert "## Quick start" in text.splitlines()[:20]
+    setup = (REPO / "setup.py").read_text()
+    required = re.search(r"install_requires=\[(.*?)\]", setup, flags=re.S).group(1)
+    names = {re.match(r"[A-Za-z0-9_\-]+", r).group(0)
+             for r in re.findall(r'"([^"]+)"', required)} - {"setuptools", "numpy"}
+    pip = re.search(r"^pip install (.*?)# for the Python", text, flags=re.S | re.M).group(1)
+    listed = {re.match(r"[A-Za-z0-9_\-]+", w.strip('"')).group(0)
+              for w in pip.replace("\\", " ").split()}
+    assert names <= listed, names - listed

@@ -133,3 +133,18 @@ def test_pip_install_puts_executables_where_ros2_run_looks(tmp_path):
     env = venv_env(PYTHONPATH=str(site))
     answers_on_its_topic(ros2_run([prefix], "controller_node"),
                     prefix / "share" / PACKAGE / "config" / "paper.yaml", env, 191)
+
+
+def test_package_xml_declares_every_python_dependency():
+    """rosdep installs what package.xml names: each of setup.py's requirements has its
+    exec_depend (rosdep's key: python3-<name>, or python3-<name>-pip for pip-only ones)."""
+    import re
+    setup = (REPO / "setup.py").read_text()
+    required = re.search(r"install_requires=\[(.*?)\]", setup, flags=re.S).group(1)
+    names = {re.match(r"[A-Za-z0-9_\-]+", r).group(0).lower()
+             for r in re.findall(r'"([^"]+)"', required)} - {"setuptools"}
+    keys = set(re.findall(r"<exec_depend>(.*?)</exec_depend>", (REPO / "package.xml").read_text()))
+    rosdep = {"pillow": "pil", "pyyaml": "yaml"}
+    missing = [n for n in sorted(names)
+               if not {f"python3-{rosdep.get(n, n)}", f"python3-{n}-pip"} & keys]
+    assert not missing, missing
