@@ -29,6 +29,11 @@ class ImportanceModel(Protocol):
     def team_sums(self, positions: np.ndarray, dt: float = 0.0) -> np.ndarray:
         """Every drone's sums, (n, 4); with dt > 0 then decayed over dt in the same pass."""
 
+    def covering_sums(self, positions: np.ndarray, covering: np.ndarray | None,
+                      dt: float) -> np.ndarray:
+        """Each drone's sums over its cell among the covering drones and itself, (n, 4); then
+        decayed over dt with every drone (what the importance node sends as /coverage_sums)."""
+
     def cell_moments(self, positions: np.ndarray, covering: np.ndarray | None = None) -> np.ndarray:
         """Each drone's (mass, mass x, mass y) over its cell, (n, 3)."""
 

@@ -35,7 +35,7 @@ from angle_coverage_ros.ros.checkpoint import (BackgroundCheckpoints, Checkpoint
 from angle_coverage_ros.ros.feeds import importance_feed
 from angle_coverage_ros.ros.interface import (IMPORTANCE_QOS, MAP_TOPIC, MARKERS_TOPIC,
                                               OBJECTIVE_TOPIC, OVERRIDABLE, STATE_QOS,
-                                              VOLATILE_QOS,
+                                              VOLATILE_QOS, view_due,
                                               TEAM_POSES_TOPIC, TEAM_STATUS_TOPIC, drone_names,
                                               importance_topic, read_team_poses, team_poses,
                                               ns_to_time, pose_qos, pose_topic, read_pose,
@@ -245,8 +245,7 @@ class ImportanceNode(Node):
         if self.ros.checkpoint_path and (self.last_checkpoint_ns is None or t_ns
                                             - self.last_checkpoint_ns >= round(self.ros.checkpoint_period * 1e9)):
             self.checkpoint()
-        if t_ns >= self.next_view_ns or (self.last_round_ns is not None
-                                         and t_ns >= self.last_round_ns):
+        if view_due(t_ns, self.next_view_ns, self.last_round_ns):
             self.next_view_ns = t_ns + round(self.ros.visualization_period * 1e9)
             view = [self.map_message(t_ns), self.markers_message(t_ns, positions)]
             self.pub_map.publish(view[0])

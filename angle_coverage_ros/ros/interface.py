@@ -195,15 +195,20 @@ SUMS_META = 3
 SUM_LABELS = ("h_phi", "dx_h_phi", "dy_h_phi", "h2_phi")
 
 
+def view_due(t_ns: int, next_view_ns: int, last_round_ns: int | None) -> bool:
+    """Whether the importance node publishes an RViz view (map and markers) at round t_ns:
+    at t = 0, then at the first round at least ros.visualization_period after the previous
+    view (next_view_ns), and at the last round."""
+    return t_ns >= next_view_ns or (last_round_ns is not None and t_ns >= last_round_ns)
+
+
 def view_count(p: MissionParameters, r: RosSettings) -> int:
-    """How many RViz views (map and markers) a lock-step run publishes: at t = 0, then at
-    the first step at least ros.visualization_period after the previous view, and at the
-    last step."""
+    """How many views a lock-step run publishes (view_due at every round)."""
     dt_ns, period = round(p.dt * 1e9), round(r.visualization_period * 1e9)
     count, next_ns = 0, 0
     steps = int(round(p.duration / p.dt))
     for k in range(steps + 1):
-        if k * dt_ns >= next_ns or k == steps:
+        if view_due(k * dt_ns, next_ns, steps * dt_ns):
             count, next_ns = count + 1, k * dt_ns + period
     return count
 

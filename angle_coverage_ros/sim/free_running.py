@@ -25,6 +25,7 @@ from angle_coverage_ros.analysis.metrics import near_radius, pair_distances, wal
 from angle_coverage_ros.analysis.record import MissionRecord, snapshot_steps
 from angle_coverage_ros.control.angle_aware import DroneController
 from angle_coverage_ros.core.importance import ImportanceGrid
+from angle_coverage_ros.core.model import importance_model
 from angle_coverage_ros.core.parameters import MissionParameters
 from angle_coverage_ros.sim.emulator import DroneEmulator, EmulatorSettings
 
@@ -56,9 +57,10 @@ class FreeRunningRecord:
 def record_along(params: MissionParameters, positions: np.ndarray,
                     fallbacks: int = 0) -> tuple[MissionRecord, dict]:
     """The offline simulator's record of a flight known by its true positions at t = k dt:
-    psi decayed along them as offline (held over each step), J and J_near of it, the flown
-    velocities (p(t + dt) - p(t)) / dt as commands; and the field's facts."""
-    importance, info = ImportanceGrid.from_parameters(params)
+    the importance of coverage.model (psi, or phi on every cell) decayed along them as offline
+    (held over each step), J and J_near of it, the flown velocities (p(t + dt) - p(t)) / dt as
+    commands; and the field's facts."""
+    importance, info = importance_model(params)
     steps = len(positions) - 1
     rec = MissionRecord(np.arange(steps + 1) * params.dt, np.zeros(steps + 1),
                         np.zeros(steps + 1), np.array(positions, dtype=float),

@@ -97,3 +97,17 @@ def test_realistic_config_is_the_paper_s_case_with_the_derived_barrier(paper):
     assert p.collision_margin >= collision and p.geofence_margin >= fence
     changed = {k for k, v in p.to_dict().items() if paper.to_dict()[k] != v}
     assert changed == {"safety.barrier_gain", "safety.collision_margin", "safety.geofence_margin"}
+
+
+@pytest.mark.parametrize("model", ["compressed", "exact"])
+def test_the_record_along_true_positions_is_the_offline_mission_of_its_model(paper, model):
+    """record_along (how a free-running run is measured) decays the importance of
+    coverage.model along the positions: given an offline mission's own positions it gives
+    that mission's J, step by step, in either model."""
+    from angle_coverage_ros.sim.free_running import record_along
+    from angle_coverage_ros.sim.mission import run_mission
+    p = paper.replace(model=model, duration=1.0)
+    flown, _ = run_mission(p)
+    rec, info = record_along(p, flown.positions)
+    np.testing.assert_allclose(rec.J, flown.J, rtol=1e-12)
+    np.testing.assert_allclose(rec.commands[:-1], np.diff(flown.positions, axis=0) / p.dt)
