@@ -13,14 +13,13 @@ from angle_coverage_ros.analysis.summary import build_summary
 from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.parameters import MissionParameters
 from angle_coverage_ros.experiments.compare import mission_report
+from angle_coverage_ros.launcher.completion import LockstepCompletion
 from angle_coverage_ros.launcher.decode import (HEADER_FIRST, RunDecoder, header_stamp_ns,
                                                 qp_fallbacks)
 from angle_coverage_ros.launcher.hosts import NODE_PARTS
 from angle_coverage_ros.launcher.supervisor import Supervisor, adopt_environment, run_environment
 from angle_coverage_ros.ros.settings import RosSettings
 
-FINAL_DRAIN = 0.5   # wall seconds of listening once the record is complete
-LOST_GRACE = 10.0   # wall seconds to wait, after the end, for what a restarted node may have lost
 
 
 class MissionLauncher:
@@ -62,8 +61,7 @@ class MissionLauncher:
         self.grid_view = None
         self.decoder: RunDecoder | None = None
         self._stamps: dict[str, list] = {}
-        self._complete_at: float | None = None
-        self._final_at: float | None = None
+        self.completion = LockstepCompletion(params, ros)
 
     # -- recording ------------------------------------------------------------------------
     def topics(self):
@@ -201,52 +199,19 @@ class MissionLauncher:
         return seen[1]
 
     def finished(self) -> bool:
-        """Lock-step: the simulator's final status is in, and with it all this launcher needs
-        for its record: every pose of every round and every round's psi, each drone's commands
-        as many as the simulator flew, and the importance node's view of the last round (the
-        last message it publishes). A node that was killed can take to its grave what it had
-        sent but not yet delivered to the recorder (the simulator may have flown a command that
-        the recorder never gets); what only such a node could have sent is not waited for:
-        the record then uses the flown velocities, and says which rounds have no psi."""
-        from angle_coverage_ros.ros.interface import (MAP_TOPIC, MARKERS_TOPIC, TEAM_POSES_TOPIC,
-                                                      drone_names, importance_topic, pose_topic,
-                                                      team_poses)
+        """Lock-step: LockstepCompletion over what the recorder has heard; free-running: the
+        mission's time has passed and every tick's true poses are in."""
         p, ros = self.params, self.ros
         if ros.timing == "free_running":
             from angle_coverage_ros.ros.interface import TRUE_POSES_TOPIC
             return (self.clock_ns() >= round(p.duration * 1e9)
                     and self.count(TRUE_POSES_TOPIC) >= self.free_running_ticks())
-        status = self.final_status()
-        if status is None:
-            return False
-        if self._final_at is None:
-            self._final_at = time.monotonic()
-        steps = int(round(p.duration / p.dt))
-        dt_ns = round(p.dt * 1e9)
-        rounds = {k * dt_ns for k in range(steps + 1)}
-        # the simulator never restarts: every pose it published arrives
-        pose_topics = ([TEAM_POSES_TOPIC] if team_poses(ros) else
-                       [pose_topic(ros, i + 1) for i in range(p.n)])
-        if not all(rounds <= self.stamps(t) for t in pose_topics):
-            return False
-        died = {d for c in self.children if c.restarts or c.abandoned for d in c.drones}
-        for i, name in enumerate(drone_names(ros, p.n)):
-            if i + 1 in died:
-                continue
-            accepted = int(status.get(name, {}).get("commands_accepted", 0))
-            if self.commands_received(i) < accepted:
-                return False
-        last = {max(rounds)}
-        if not (rounds <= self.stamps(importance_topic(p, ros))
-                and last <= self.stamps(MAP_TOPIC) and last <= self.stamps(MARKERS_TOPIC)):
-            # a restarted importance node publishes the last round too, but a round the killed
-            # one had sent may be lost
-            if "importance_node" not in died or time.monotonic() - self._final_at < LOST_GRACE:
-                return False
-        # a moment for what was sent before the last message of each node (J among them)
-        if self._complete_at is None:
-            self._complete_at = time.monotonic()
-        return time.monotonic() - self._complete_at >= FINAL_DRAIN
+        return self.completion.done(
+            self.final_status(), self.stamps, self.commands_received,
+            died_drones={d for c in self.children if c.restarts or c.abandoned for d in c.drones},
+            importance_died=any(c.name == "importance_node" and (c.restarts or c.abandoned)
+                                for c in self.children),
+            now=time.monotonic())
 
     # -- the run --------------------------------------------------------------------------
     def run(self) -> int:

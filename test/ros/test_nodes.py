@@ -573,6 +573,7 @@ def test_the_launcher_ends_on_the_simulators_final_status_without_a_dead_control
     from rclpy.serialization import serialize_message
     from visualization_msgs.msg import Marker, MarkerArray
 
+    from angle_coverage_ros.launcher import completion
     from angle_coverage_ros.launcher import mission as L
     from angle_coverage_ros.launcher.graph import mission_graph
     from angle_coverage_ros.launcher.supervisor import Child, node_commands
@@ -580,7 +581,7 @@ def test_the_launcher_ends_on_the_simulators_final_status_without_a_dead_control
                                                   cmd_topic, command_class, command_message,
                                                   importance_topic, pose_message, pose_topic,
                                                   team_status_message)
-    monkeypatch.setattr(L, "FINAL_DRAIN", 0.0)
+    monkeypatch.setattr(completion, "FINAL_DRAIN", 0.0)
     p = paper.replace(duration=0.3)
     r = RosSettings()
     la = L.MissionLauncher(p, r, default_config(), tmp_path, [], 150, record=False)
