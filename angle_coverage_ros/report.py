@@ -8,14 +8,13 @@ experiments/effectiveness.py compute them).
 from __future__ import annotations
 
 import math
-import statistics
 from pathlib import Path
 
 import numpy as np
 
-from angle_coverage_ros.analysis.angle_maps import FIG4_POINTS
+from angle_coverage_ros.analysis.angle_maps import FIG4_POINTS, AngleMaps
 from angle_coverage_ros.analysis.metrics import near_radius
-from angle_coverage_ros.core.field import SquareGrid, VirtualField
+from angle_coverage_ros.core.field import SquareGrid
 from angle_coverage_ros.core.parameters import MissionParameters
 
 PAPER_STEP_MS = 57.9   # the paper's compressed algorithm per time step (i7-8650U)
@@ -82,9 +81,9 @@ def fig3a_objective(path: Path, rec, J0: float) -> None:
     plt.close(fig)
 
 
-def fig_compression_error(path: Path, rec, J0: float, model: str) -> None:
+def fig_compression_error(path: Path, rec, J0: float, model: str, max_error: float) -> None:
     """J(t) of the run's model beside the exact J_phi(t) along the same trajectory, and the
-    difference over J0."""
+    difference over J0; max_error: the largest |J - J_phi| (the summary's)."""
     plt = _pyplot()
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(6.4, 5.2), sharex=True,
                                       constrained_layout=True, height_ratios=(2, 1))
@@ -101,8 +100,7 @@ def fig_compression_error(path: Path, rec, J0: float, model: str) -> None:
     bottom.set_xlabel("t [s]")
     bottom.set_xlim(rec.t[0], rec.t[-1])
     bottom.grid(alpha=0.3)
-    top.set_title(f"What the compression costs: max |J_psi - J_phi| / J0 = "
-                  f"{np.nanmax(np.abs(err)):.2e}")
+    top.set_title(f"What the compression costs: max |J_psi - J_phi| / J0 = {max_error / J0:.2e}")
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -125,25 +123,21 @@ def fig3b_speed_vs_jnear(path: Path, rec, corr) -> None:
     plt.close(fig)
 
 
-def fig4_angles(path: Path, maps: dict, params: MissionParameters, t_end: float) -> None:
+def fig4_angles(path: Path, maps: AngleMaps, params: MissionParameters, t_end: float) -> None:
     """phi over (th_h, th_v) at the three points, one row per controller."""
     plt = _pyplot()
-    field = VirtualField.from_parameters(params)
-    deg = 180.0 / np.pi
-    dh, dv = params.cell_theta_h_deg, params.cell_theta_v_deg
-    extent = (field.ths_h[0] * deg - dh / 2, field.ths_h[-1] * deg + dh / 2,
-              field.ths_v[0] * deg - dv / 2, field.ths_v[-1] * deg + dv / 2)
-    rows = list(maps)
+    extent = maps.extent_deg
+    rows = list(maps.phi)
     fig, axes = plt.subplots(len(rows), len(FIG4_POINTS), figsize=(13, 2.3 * len(rows) + 0.9),
                              constrained_layout=True, squeeze=False)
     for r, label in enumerate(rows):
         for c, point in enumerate(FIG4_POINTS):
             ax = axes[r][c]
-            phi = maps[label][c]
+            phi = maps.phi[label][c]
             im = ax.imshow(phi.T, origin="lower", extent=extent, aspect="auto", cmap="jet",
                            vmin=0.0, vmax=params.initial_importance, interpolation="nearest")
             ax.set_title(f"{label}: ({point[0]:g}, {point[1]:g}, {point[2]:g}), "
-                         f"mean phi {phi.mean():.3f}", fontsize=9)
+                         f"mean phi {maps.mean[label][c]:.3f}", fontsize=9)
             ax.set_xlabel("theta_h [deg]")
             ax.set_ylabel("theta_v [deg]")
     fig.colorbar(im, ax=axes.ravel().tolist(), shrink=0.9, label="phi")
@@ -152,17 +146,17 @@ def fig4_angles(path: Path, maps: dict, params: MissionParameters, t_end: float)
     plt.close(fig)
 
 
-def fig_ensemble_J(path: Path, case: str, dt: float, curves: dict, t_bound: float) -> None:
-    """J/J0 over time of an ensemble of starts: per controller (curves: {legend: (starts,
-    steps + 1)}) the median and the min-max band, the exposure bound marked."""
+def fig_ensemble_J(path: Path, case: str, dt: float, curves: dict, starts: int,
+                   t_bound: float) -> None:
+    """J/J0 over time of an ensemble of starts: per controller (curves: {legend: (median,
+    min, max)}, each over the steps) the median and the min-max band, the exposure bound
+    marked."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.2))
-    starts = 0
-    for name, J in curves.items():
-        starts = len(J)
-        t = np.arange(J.shape[1]) * dt
-        line, = ax.plot(t, np.median(J, axis=0), label=name)
-        ax.fill_between(t, J.min(axis=0), J.max(axis=0), color=line.get_color(), alpha=0.2)
+    for name, (median, low, high) in curves.items():
+        t = np.arange(len(median)) * dt
+        line, = ax.plot(t, median, label=name)
+        ax.fill_between(t, low, high, color=line.get_color(), alpha=0.2)
     ax.axvline(t_bound, color="k", ls="--", lw=1,
                label=f"exposure bound t(J<=0.05 J0) = {t_bound:.1f} s")
     ax.axhline(0.05, color="grey", ls=":", lw=1)
@@ -176,16 +170,14 @@ def fig_ensemble_J(path: Path, case: str, dt: float, curves: dict, t_bound: floa
     plt.close(fig)
 
 
-def fig_latency(path: Path, rows: list[dict]) -> None:
-    """The closest two true drones came against pose latency (noise fixed) and against noise
-    (latency fixed), per case, with the paper's barrier and the derived one; d_ca marked.
-    rows: experiments/latency.py's sweep."""
+def fig_latency(path: Path, rows: list[dict], noise0: float, latency0: float) -> None:
+    """The closest two true drones came against pose latency (noise fixed at noise0) and
+    against noise (latency fixed at latency0), per case, with the paper's barrier and the
+    derived one; d_ca marked. rows: experiments/latency.py's sweep."""
     plt = _pyplot()
     cases = list(dict.fromkeys(r["case"] for r in rows))
     fig, axes = plt.subplots(len(cases), 2, figsize=(10, 3.4 * len(cases)), squeeze=False)
     sweeps = [r for r in rows if r["barrier"] != "lock_step"]
-    noise0 = statistics.mode(r["noise"] for r in sweeps)
-    latency0 = statistics.mode(r["latency"] for r in sweeps)
     for row, case in zip(axes, cases):
         mine = [r for r in sweeps if r["case"] == case]
         for ax, (key, fixed, other, unit) in zip(row, (("latency", noise0, "noise", "ms"),
@@ -257,15 +249,13 @@ def _bound_lines(rec, summary: dict, bound) -> list[str]:
     """The exposure bound (docs/design.md): this run's times against the physical limit."""
     if bound is None:
         return []
-    J0 = summary["J0"]
     out = ["Exposure bound (the physical limit: every drone always where the most importance "
            f"is in view, H_max = {bound.H_max:.4g} cells): t(J <= 0.05 J0) >= "
            f"{bound.t_J(0.05):.1f} s, t(J <= 0.02 J0) >= {bound.t_J(0.02):.1f} s, "
            f"t(C >= 0.95) >= {bound.t_C(0.95):.1f} s."]
     for r in (0.05, 0.02):
-        k = np.flatnonzero(np.asarray(rec.J) <= r * J0)
-        if len(k):
-            t = float(rec.t[k[0]])
+        t = summary.get(f"t_J_{r:g}")
+        if t is not None:
             out[-1] += f" This run: J <= {r:g} J0 at {t:.1f} s ({t / bound.t_J(r):.2f} x the bound)."
     t95 = summary.get("t_C_0.95")
     if t95 is not None:
@@ -284,7 +274,7 @@ def _emulated_lines(summary: dict) -> list[str]:
             f"{summary['J_mean_over_J0']:.4f}.", ""]
 
 
-def report_text(rec, summary: dict, maps: dict | None = None, baselines: str | None = None,
+def report_text(rec, summary: dict, maps: AngleMaps | None = None, baselines: str | None = None,
                 bound=None, movie: bool = False) -> str:
     J0 = summary["J0"]
     rows = []
@@ -336,8 +326,8 @@ def report_text(rec, summary: dict, maps: dict | None = None, baselines: str | N
                   "better photographed):", "",
                   "| controller | " + " | ".join(f"({p[0]:g}, {p[1]:g}, {p[2]:g})" for p in FIG4_POINTS)
                   + " |", "|---" * (len(FIG4_POINTS) + 1) + "|"]
-        for label, per_point in maps.items():
-            lines.append(f"| {label} | " + " | ".join(f"{m.mean():.4f}" for m in per_point) + " |")
+        for label, per_point in maps.mean.items():
+            lines.append(f"| {label} | " + " | ".join(f"{m:.4f}" for m in per_point) + " |")
         lines.append("")
     if baselines:
         lines += ["## Against the baselines (offline, same case)", "",
@@ -391,7 +381,7 @@ def gif_mission(path: Path, rec, params: MissionParameters, grid: SquareGrid, st
 
 
 def write_report(out: Path, rec, summary: dict, params: MissionParameters, grid: SquareGrid,
-                 maps: dict | None = None, baselines: str | None = None, bound=None,
+                 maps: AngleMaps | None = None, baselines: str | None = None, bound=None,
                  frames: tuple | None = None) -> None:
     """DIR/fig2_psi.png, fig3a_objective.png, fig3b_speed_vs_jnear.png, fig4_angles.png (given
     maps: phi over each Fig. 4 point's angles per controller), fig_compression_error.png (when
@@ -405,8 +395,9 @@ def write_report(out: Path, rec, summary: dict, params: MissionParameters, grid:
         fig2_psi(out / FIGURES[0], rec, params, grid)
     fig3a_objective(out / FIGURES[1], rec, summary["J0"])
     fig3b_speed_vs_jnear(out / FIGURES[2], rec, summary["corr_u1_Jnear"])
-    if getattr(rec, "J_phi", None) is not None:
-        fig_compression_error(out / FIG_EXACT, rec, summary["J0"], summary.get("model", "compressed"))
+    if getattr(rec, "J_phi", None) is not None and summary.get("max_abs_J_error") is not None:
+        fig_compression_error(out / FIG_EXACT, rec, summary["J0"], summary.get("model", "compressed"),
+                              summary["max_abs_J_error"])
     if maps:
         fig4_angles(out / FIG4, maps, params, float(rec.t[-1]))
     (out / "report.md").write_text(report_text(rec, summary, maps, baselines, bound,
@@ -511,12 +502,11 @@ def _case_markdown(name: str, cs: dict) -> list[str]:
                                     else "none reached it")
             for k, v in best.items())
             + f". Other columns: the setting best for {EFFECTIVENESS_COLUMNS['t_J_0.05']}."]
-    half = {lab: ctl[lab]["C_end_half_width"] for lab in ctl}
+    widths = cs.get("lawnmower_C_end_half_width")
     lines += ["", "C's 95 % half-width at the horizon (median over starts): " + ", ".join(
-        f"{lab} {v:.4f}" for lab, v in half.items() if not lab.startswith("lawnmower ")
-    ) + (f", lawnmower settings {min(v for k, v in half.items() if k.startswith('lawnmower ')):.4f}"
-         f"-{max(v for k, v in half.items() if k.startswith('lawnmower ')):.4f}"
-         if any(k.startswith("lawnmower ") for k in half) else "") + "."]
+        f"{lab} {ctl[lab]['C_end_half_width']:.4f}" for lab in ctl
+        if not lab.startswith("lawnmower ")
+    ) + (f", lawnmower settings {widths[0]:.4f}-{widths[1]:.4f}" if widths else "") + "."]
     if cs["fast_over_best_lawnmower"]:
         lines += ["", "fast median / best lawnmower median: " + ", ".join(
             f"{EFFECTIVENESS_COLUMNS[k]} {'-' if v is None else f'{v:.2f}'}"

@@ -29,7 +29,7 @@ import time
 from pathlib import Path
 
 from angle_coverage_ros.core.parameters import load_parameters
-from angle_coverage_ros.experiments.latency import crowded, sweep
+from angle_coverage_ros.experiments.latency import REALISTIC as SWEPT_AROUND, crowded, sweep
 from angle_coverage_ros.paths import default_config
 from angle_coverage_ros.report import fig_latency, latency_markdown
 from angle_coverage_ros.sim.mission import run_mission
@@ -110,7 +110,8 @@ def main() -> None:
     print(f"   ({time.perf_counter() - t0:.0f} s)")
     table = latency_markdown(rows)
     print(table)
-    fig_latency(out / "fig_latency.png", rows)
+    # the sweep varies latency at the realistic noise and noise at the realistic latency
+    fig_latency(out / "fig_latency.png", rows, SWEPT_AROUND.noise, SWEPT_AROUND.latency)
     goal = None
     if args.ros_runs:
         print(f"2. the goal through the ROS graph: {REALISTIC.name}, {args.ros_runs} runs of 40 s",

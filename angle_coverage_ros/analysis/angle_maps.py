@@ -1,6 +1,8 @@
 """The exact importance phi of chosen 5-D cells along a recorded trajectory (Fig. 4)."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from angle_coverage_ros.core.field import VirtualField, monitoring_position
@@ -31,9 +33,18 @@ def angle_cells(point, ths_h: np.ndarray, ths_v: np.ndarray) -> np.ndarray:
     return np.stack((x, y, z, h, v), axis=-1)
 
 
-def angle_maps(records: dict, params: MissionParameters) -> dict:
-    """phi at the end of each record over every (th_h, th_v) cell of each Fig. 4 point:
-    {label: [(nh, nv) array per point]}."""
+@dataclass
+class AngleMaps:
+    """Fig. 4's data: phi at the end over every (th_h, th_v) cell of each Fig. 4 point, per
+    record ({label: [(nh, nv) array per point]}), its mean per point, and the angles the
+    cells span, (th_h first edge, last edge, th_v first, last) in degrees."""
+    phi: dict[str, list[np.ndarray]]
+    mean: dict[str, list[float]]
+    extent_deg: tuple[float, float, float, float]
+
+
+def angle_maps(records: dict, params: MissionParameters) -> AngleMaps:
+    """AngleMaps of the records ({label: MissionRecord})."""
     field = VirtualField.from_parameters(params)
     w = load_importance_map(params)
     out = {}
@@ -48,4 +59,9 @@ def angle_maps(records: dict, params: MissionParameters) -> dict:
             phi = phi_along_trajectory(q.reshape(-1, 5), rec.positions, params.dt, params.sigma,
                                        params.delta, params.altitude, phi0)
             out[label].append(phi.reshape(q.shape[:2]))
-    return out
+    deg = 180.0 / np.pi
+    dh, dv = params.cell_theta_h_deg, params.cell_theta_v_deg
+    extent = (float(field.ths_h[0] * deg - dh / 2), float(field.ths_h[-1] * deg + dh / 2),
+              float(field.ths_v[0] * deg - dv / 2), float(field.ths_v[-1] * deg + dv / 2))
+    return AngleMaps(out, {label: [float(m.mean()) for m in maps] for label, maps in out.items()},
+                     extent)

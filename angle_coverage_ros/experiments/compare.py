@@ -25,7 +25,7 @@ def controller_row(params: MissionParameters, controller: str, seed: int = 0, re
         info = {"J0": rec.J[0]}
     s = {"J_final_over_J0": rec.J[-1] / info["J0"]}
     s.update(trajectory_summary(params, rec, info["J0"]))
-    phi = [float(m.mean()) for m in angle_maps({"x": rec}, params)["x"]]
+    phi = angle_maps({"x": rec}, params).mean["x"]
     flown = distance_flown(rec.positions)
     return {"J/J0": s["J_final_over_J0"],
             "t_J0.1": time_to_fraction(rec.t, rec.J, info["J0"], 0.1),

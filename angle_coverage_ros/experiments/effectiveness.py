@@ -216,7 +216,8 @@ def main(argv: list[str] | None = None) -> dict:
         cs = _case_summary(case, meta[case.name], by_key, settings)
         summary["cases"][case.name] = cs
         fig_ensemble_J(out / f"fig_J_{case.name}.png", case.name, case.params.dt,
-                       _curves(case, cs, meta[case.name], by_key), cs["exposure_bound"]["t_J_0.05"])
+                       _curves(case, cs, meta[case.name], by_key), len(meta[case.name]["starts"]),
+                       cs["exposure_bound"]["t_J_0.05"])
 
     loss = _loss_case(cases, meta, summary, settings, args, t_start)
     summary["drone_loss"] = loss
@@ -282,20 +283,26 @@ def _case_summary(case: Case, meta: dict, by_key: dict, settings) -> dict:
         for key in TIMES:
             f, lm = ctl["fast"][key]["median"], best[key]["median"]
             ratio[key] = f / lm if math.isfinite(f) and math.isfinite(lm) else None
+    widths = [ctl[lab]["C_end_half_width"] for lab in lawn]
     return {"duration": meta["duration"], "starts": meta["starts"], "exposure_bound": bound,
-            "controllers": ctl, "best_lawnmower": best, "fast_over_best_lawnmower": ratio}
+            "controllers": ctl, "best_lawnmower": best, "fast_over_best_lawnmower": ratio,
+            "lawnmower_C_end_half_width": [min(widths), max(widths)] if widths else None}
 
 
 def _curves(case: Case, cs: dict, meta: dict, by_key: dict) -> dict:
-    """{legend: J/J0 of every start, (starts, steps + 1)} for the figure: the angle-aware
-    controllers, the angle-unaware one and the lawnmower setting best for t(J <= 0.05 J0)."""
+    """{legend: (median, min, max) of J/J0 over the starts, each (steps + 1,)} for the figure:
+    the angle-aware controllers, the angle-unaware one and the lawnmower setting best for
+    t(J <= 0.05 J0)."""
     n_starts = len(meta["starts"])
     show = {lab: lab for lab in ("paper", "fast", "angle_unaware") if lab in cs["controllers"]}
     if cs["best_lawnmower"]:
         best = cs["best_lawnmower"]["t_J_0.05"]
         show[best["label"]] = "lawnmower (" + setting_label(best["setting"]) + ")"
-    return {name: np.array([by_key[(case.name, label, k)]["J_over_J0"] for k in range(n_starts)])
-            for label, name in show.items()}
+    out = {}
+    for label, name in show.items():
+        J = np.array([by_key[(case.name, label, k)]["J_over_J0"] for k in range(n_starts)])
+        out[name] = (np.median(J, axis=0), J.min(axis=0), J.max(axis=0))
+    return out
 
 
 def _loss_case(cases, meta, summary, settings, args, t_start) -> dict:

@@ -42,6 +42,7 @@ def test_summary_of_a_hand_built_flight():
     # J = J0 exp(-t): first grid time with exp(-t) <= 0.1 (t >= ln 10 = 2.303) and <= 0.05
     # (t >= ln 20 = 2.996)
     assert s["t_J_0.1"] == pytest.approx(2.4) and s["t_J_0.05"] == pytest.approx(3.0)
+    assert s["t_J_0.02"] is None                     # ln 50 = 3.91 s: after the 3.2 s flown
     assert s["J_final_over_J0"] == pytest.approx(np.exp(-3.2), rel=1e-12)
     np.testing.assert_allclose(s["distance_flown"], [1.6, 2 * 32 * 0.3 * np.sin(np.pi / 32), 0.0],
                                rtol=1e-12, atol=1e-15)

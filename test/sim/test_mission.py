@@ -109,9 +109,11 @@ def test_fig4_claim_proposed_sees_more_angles_than_angle_unaware(paper_run, pape
     from angle_coverage_ros.analysis.angle_maps import angle_maps
     baseline, _ = run_mission(paper, controller="angle_unaware")
     maps = angle_maps({"proposed": paper_run[0], "unaware": baseline}, paper)
-    assert all(m.shape == (60, 5) for m in maps["proposed"])
-    assert sum(m.sum() for m in maps["proposed"]) < sum(m.sum() for m in maps["unaware"])
-    assert maps["proposed"][2].mean() < maps["unaware"][2].mean()
+    assert all(m.shape == (60, 5) for m in maps.phi["proposed"])
+    assert sum(m.sum() for m in maps.phi["proposed"]) < sum(m.sum() for m in maps.phi["unaware"])
+    assert maps.mean["proposed"][2] < maps.mean["unaware"][2]
+    # 60 horizontal cells of 6 degrees over -180..180, 5 vertical ones over 60..90
+    assert maps.extent_deg == pytest.approx((-180.0, 180.0, 60.0, 90.0))
 
 
 def test_angle_unaware_baseline_keeps_the_safety_rows(paper):
