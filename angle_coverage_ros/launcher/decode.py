@@ -179,3 +179,23 @@ def qp_fallbacks(raw: dict) -> int:
                 done[name] = done.get(name, 0) + last[name]
             last[name] = v
     return sum(done.values()) + sum(last.values())
+
+
+def true_positions(raw: dict, ticks: int) -> np.ndarray:
+    """The emulated drones' true positions of a free-running run, (ticks, n, 2): every
+    /true_poses message in stamp order, the first `ticks` of them."""
+    from geometry_msgs.msg import PoseArray
+    from rclpy.serialization import deserialize_message
+
+    from angle_coverage_ros.ros.interface import TRUE_POSES_TOPIC, read_true_poses
+    rows = sorted((read_true_poses(deserialize_message(data, PoseArray))
+                   for data, _ in raw.get(TRUE_POSES_TOPIC, [])), key=lambda r: r[1])
+    return np.array([pos for pos, _ in rows])[:ticks]
+
+
+def traffic(raw: dict, rounds: int, peak_rss: int) -> dict:
+    """The graph's resident memory at its peak and, per topic, the bytes of one round's
+    messages (each reader gets them all) as the recorder received them."""
+    return {"graph_peak_resident_bytes": peak_rss,
+            "bytes_per_round": {t: sum(len(d) for d, _ in v) / rounds
+                                for t, v in sorted(raw.items())}}

@@ -6,8 +6,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 from angle_coverage_ros.analysis.record import write_outputs
 from angle_coverage_ros.analysis.summary import build_summary
 from angle_coverage_ros.core.importance import ImportanceGrid
@@ -15,7 +13,7 @@ from angle_coverage_ros.core.parameters import MissionParameters
 from angle_coverage_ros.experiments.compare import mission_report
 from angle_coverage_ros.launcher.completion import LockstepCompletion
 from angle_coverage_ros.launcher.decode import (HEADER_FIRST, RunDecoder, header_stamp_ns,
-                                                qp_fallbacks)
+                                                qp_fallbacks, traffic, true_positions)
 from angle_coverage_ros.launcher.hosts import NODE_PARTS
 from angle_coverage_ros.launcher.supervisor import Supervisor, adopt_environment, run_environment
 from angle_coverage_ros.ros.settings import RosSettings
@@ -422,14 +420,6 @@ class MissionLauncher:
         self.say(f"[launch] interrupted at t = {steps * p.dt:g} s: wrote summary.json and "
                  f"timeseries.csv of the {steps + 1} rounds flown to {self.out}/", err=True)
 
-    def traffic(self) -> dict:
-        """The graph's resident memory at its peak and, per topic, the bytes of one round's
-        messages (each reader gets them all) as the recorder received them."""
-        rounds = int(round(self.params.duration / self.params.dt)) + 1
-        return {"graph_peak_resident_bytes": self.peak_rss,
-                "bytes_per_round": {t: sum(len(d) for d, _ in v) / rounds
-                                    for t, v in sorted(self.raw.items())}}
-
     def free_running_ticks(self) -> int:
         from angle_coverage_ros.sim.free_running import emulator_tick
         return int(round(self.params.duration / self.params.dt)) * emulator_tick(self.params.dt)[1] + 1
@@ -438,17 +428,11 @@ class MissionLauncher:
         """The emulated drones' truth (/true_poses, every tick) as a mission record: J of psi
         along the true positions at t = k dt, the closest approach and any excursion out of
         P over every tick; then summary.json, timeseries.csv and the figures, as lock-step."""
-        from geometry_msgs.msg import PoseArray
-        from rclpy.serialization import deserialize_message
-
-        from angle_coverage_ros.ros.interface import (TRUE_POSES_TOPIC, pose_topic,
-                                                      read_true_poses)
+        from angle_coverage_ros.ros.interface import pose_topic
         from angle_coverage_ros.sim.free_running import (emulator_tick, record_along,
                                                          safety_summary)
         p, ros = self.params, self.ros
-        rows = sorted((read_true_poses(deserialize_message(data, PoseArray))
-                       for data, _ in self.raw.get(TRUE_POSES_TOPIC, [])), key=lambda r: r[1])
-        ticks = np.array([pos for pos, _ in rows])[:self.free_running_ticks()]
+        ticks = true_positions(self.raw, self.free_running_ticks())
         rec, _ = record_along(p, ticks[::emulator_tick(p.dt)[1]], qp_fallbacks(self.raw))
         driver = {**safety_summary(ticks, p), "positions": "true (/true_poses)",
                   "emulator": {k.split(".")[-1]: v for k, v in ros.to_dict().items()
@@ -517,7 +501,7 @@ class MissionLauncher:
                   "wall_seconds": total_wall, "mission_wall_seconds": mission_wall,
                   "rounds_wall_seconds": rounds,
                   "realtime_factor": p.duration / rounds if rounds else None,
-                  **self.traffic()}
+                  **traffic(self.raw, int(round(p.duration / p.dt)) + 1, self.peak_rss)}
         summary = self.write_record(rec, driver)
         dist = summary["min_pair_distance"]
         self.say(f"[launch] J({p.duration:g}) / J0 = {summary['J_final_over_J0']:.4f}, min pair "
