@@ -225,8 +225,13 @@ class Supervisor:
             try:
                 code = c.proc.wait(max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
+                # where it is stuck, into its log (ros/runtime.py), then SIGKILL
+                os.kill(c.proc.pid, signal.SIGUSR1)
+                time.sleep(0.5)
                 os.killpg(c.proc.pid, signal.SIGKILL)
                 code = c.proc.wait()
+                self.say(f"[launch] {c.name} did not stop within {grace:g} s of SIGINT: killed; "
+                         f"its threads' stacks are at the end of {c.log}", err=True)
             if code != 0 and not c.abandoned:
                 bad.append((c.name, code))
         return bad

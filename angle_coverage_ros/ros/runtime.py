@@ -107,11 +107,15 @@ def run_node(factory: Callable[[], Node | list[Node]], name: str, args=None) -> 
     SIGINT at any moment (even while the node starts) ends it with 0; once it has arrived,
     further ones are ignored so that the teardown (the importance node's shutdown
     checkpoint) runs to the end."""
+    import faulthandler
     import signal
 
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     interrupted = []
+    # SIGUSR1 writes every thread's stack to the log: the launcher sends it to a node that
+    # does not stop in time, before it kills it, so the log says where it was stuck
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
 
     def on_sigint(signum, frame):
         interrupted.append(signum)
