@@ -17,9 +17,10 @@ def start(module, *args, domain):
                             stderr=subprocess.STDOUT)
 
 
-def output_until(procs, wanted, timeout=60.0):
+def output_until(procs, wanted, timeout=60.0, stop=True):
     """Each process's output once every one holds its wanted text (or at the timeout), after
-    SIGINT, which each must answer with exit code 0."""
+    SIGINT, which each must answer with exit code 0 (stop=False: left running, the output so
+    far)."""
     deadline = time.monotonic() + timeout
     buf = [b"" for _ in procs]
     try:
@@ -37,6 +38,8 @@ def output_until(procs, wanted, timeout=60.0):
         for p in procs:
             p.kill()
         raise
+    if not stop:
+        return [b.decode(errors="replace") for b in buf]
     texts = []
     for k, p in enumerate(procs):
         p.send_signal(signal.SIGINT)
@@ -74,3 +77,14 @@ def test_lock_step_nodes_waiting_for_their_first_input_name_the_remapped_topics(
     assert "waiting before the first command: no message yet on /team1/importance" in c
     assert ("waiting before the first psi: no complete set of poses yet on /cf1/pose, "
             "/drone2/pose, /drone3/pose") in i
+
+
+def test_sigusr1_writes_every_threads_stack_and_the_node_goes_on():
+    """What the launcher sends a node that does not stop in time, before SIGKILL: its log then
+    says where each thread was; the node itself runs on and still stops with 0 on SIGINT."""
+    proc = start("controller_node", "-r", "__ns:=/drone1", "-p", "drone_id:=1", domain=145)
+    (first,) = output_until([proc], ["drone 1 of 3"], timeout=60, stop=False)
+    proc.send_signal(signal.SIGUSR1)
+    (text,) = output_until([proc], ["most recent call first"])
+    assert "drone 1 of 3" in first + text
+    assert "Current thread" in text and "most recent call first" in text and "runtime.py" in text
