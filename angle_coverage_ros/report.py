@@ -81,9 +81,9 @@ def fig3a_objective(path: Path, rec, J0: float) -> None:
     plt.close(fig)
 
 
-def fig_compression_error(path: Path, rec, J0: float, model: str, max_error: float) -> None:
+def fig_compression_error(path: Path, rec, J0: float, model: str) -> None:
     """J(t) of the run's model beside the exact J_phi(t) along the same trajectory, and the
-    difference over J0; max_error: the largest |J - J_phi| (the summary's)."""
+    difference over J0."""
     plt = _pyplot()
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(6.4, 5.2), sharex=True,
                                       constrained_layout=True, height_ratios=(2, 1))
@@ -100,7 +100,8 @@ def fig_compression_error(path: Path, rec, J0: float, model: str, max_error: flo
     bottom.set_xlabel("t [s]")
     bottom.set_xlim(rec.t[0], rec.t[-1])
     bottom.grid(alpha=0.3)
-    top.set_title(f"What the compression costs: max |J_psi - J_phi| / J0 = {max_error / J0:.2e}")
+    top.set_title(f"What the compression costs: max |J_psi - J_phi| / J0 = "
+                  f"{np.nanmax(np.abs(err)):.2e}")
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -395,9 +396,8 @@ def write_report(out: Path, rec, summary: dict, params: MissionParameters, grid:
         fig2_psi(out / FIGURES[0], rec, params, grid)
     fig3a_objective(out / FIGURES[1], rec, summary["J0"])
     fig3b_speed_vs_jnear(out / FIGURES[2], rec, summary["corr_u1_Jnear"])
-    if getattr(rec, "J_phi", None) is not None and summary.get("max_abs_J_error") is not None:
-        fig_compression_error(out / FIG_EXACT, rec, summary["J0"], summary.get("model", "compressed"),
-                              summary["max_abs_J_error"])
+    if getattr(rec, "J_phi", None) is not None:
+        fig_compression_error(out / FIG_EXACT, rec, summary["J0"], summary.get("model", "compressed"))
     if maps:
         fig4_angles(out / FIG4, maps, params, float(rec.t[-1]))
     (out / "report.md").write_text(report_text(rec, summary, maps, baselines, bound,

@@ -16,8 +16,8 @@ from angle_coverage_ros.launcher.decode import (HEADER_FIRST, RunDecoder, header
                                                 qp_fallbacks, traffic, true_positions)
 from angle_coverage_ros.launcher.hosts import NODE_PARTS
 from angle_coverage_ros.launcher.supervisor import Supervisor, adopt_environment, run_environment
+from angle_coverage_ros.ros.interface import volatile_topics
 from angle_coverage_ros.ros.settings import RosSettings
-
 
 
 class MissionLauncher:
@@ -60,6 +60,7 @@ class MissionLauncher:
         self.decoder: RunDecoder | None = None
         self._stamps: dict[str, list] = {}
         self.completion = LockstepCompletion(params, ros)
+        self.volatile = volatile_topics(ros, params.n)    # read volatile (writers keep no past)
 
     # -- recording ------------------------------------------------------------------------
     def topics(self):
@@ -333,12 +334,11 @@ class MissionLauncher:
     def _subscribe(self, node, topic, cls):
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-        from angle_coverage_ros.ros.interface import stream_topic
         # keep-all: a reader's own keep-last history would overwrite what it has not taken yet;
         # transient local where the writers keep history (a transient-local reader would not
         # match a volatile writer)
         qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE if stream_topic(topic, self.ros)
+                         durability=DurabilityPolicy.VOLATILE if topic in self.volatile
                          else DurabilityPolicy.TRANSIENT_LOCAL)
         if self.recorder is not None:
             self.recorder.add_topic(topic, cls)

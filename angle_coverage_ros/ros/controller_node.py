@@ -215,7 +215,7 @@ class ControllerNode(Node):
             return None
         out = self.try_answer()
         if out is None and self.answered_ns < 0:
-            self.waiting(self.first_command_waits_for())
+            self.waiting(self.first_command_waits_for)
         return out
 
     def first_command_waits_for(self) -> list[str]:

@@ -43,7 +43,7 @@ from angle_coverage_ros.ros.interface import (IMPORTANCE_QOS, MAP_TOPIC, MARKERS
 from angle_coverage_ros.ros.parameters import (declare_parameters, expected_readers,
                                                finish_declaring, refuse_unknown_qos_overrides)
 from angle_coverage_ros.ros.runtime import (STEADY_CLOCK, WaitingReport, missing_readers,
-                                            say_if_no_clock)
+                                            readers_matched, say_if_no_clock)
 from angle_coverage_ros.ros.warnings import RateLimitedWarnings
 
 
@@ -204,10 +204,13 @@ class ImportanceNode(Node):
     def gate_open(self) -> bool:
         """psi is read by the controllers and any recorder; J and the RViz view by recorders."""
         recorders = max(0, self.expected_readers - self.params.n)
-        missing = (missing_readers([self.pub_psi], self.expected_readers)
-                   + missing_readers([self.pub_j, self.pub_map, self.pub_markers], recorders))
-        self.waiting(missing, " (expected_readers sets how many)")
-        return not missing
+        if (readers_matched([self.pub_psi], self.expected_readers)
+                and readers_matched([self.pub_j, self.pub_map, self.pub_markers], recorders)):
+            return True
+        self.waiting(lambda: missing_readers([self.pub_psi], self.expected_readers)
+                     + missing_readers([self.pub_j, self.pub_map, self.pub_markers], recorders),
+                     " (expected_readers sets how many)")
+        return False
 
     def on_gate_timer(self) -> list:
         if self.gate_passed:

@@ -79,13 +79,14 @@ def stream_qos(r: RosSettings) -> QoSProfile:
     return STATE_QOS if r.timing == "lock_step" else STREAM_QOS
 
 
-def stream_topic(topic: str, r: RosSettings) -> bool:
-    """Whether the writers of a topic (a name after remapping) are volatile streams."""
-    if topic in VOLATILE_TOPICS:
-        return True
+def volatile_topics(r: RosSettings, n: int) -> frozenset[str]:
+    """The topics of a mission graph whose writers are volatile: J and /clock, and in
+    free-running the streams (each drone's pose and cmd_vel, /diagnostics)."""
     if r.timing == "lock_step":
-        return False
-    return topic == DIAGNOSTICS_TOPIC or topic.endswith("/cmd_vel") or topic.endswith("/pose")
+        return frozenset(VOLATILE_TOPICS)
+    return frozenset((*VOLATILE_TOPICS, DIAGNOSTICS_TOPIC,
+                      *(pose_topic(r, i + 1) for i in range(n)),
+                      *(cmd_topic(r, i + 1) for i in range(n))))
 
 
 # Every publisher and subscription takes qos_overrides.<topic>.<publisher|subscription>.<policy>

@@ -107,7 +107,6 @@ def finish_declaring(node: Node, live: frozenset[str] = frozenset()) -> None:
                 additional_constraints="read-only: set at start"))
 
 
-
 def refuse_unknown_qos_overrides(*nodes: Node) -> None:
     """Once every endpoint exists: a qos_overrides.* parameter that no endpoint of the nodes
     (one node, or a controller group sharing its arguments) declared, a misspelt topic or
@@ -123,6 +122,7 @@ def refuse_unknown_qos_overrides(*nodes: Node) -> None:
             raise ParameterError(key, value, "no endpoint of this node takes it; its endpoints: "
                                  + ", ".join(endpoints) + "; policies: "
                                  + ", ".join(OVERRIDDEN_POLICIES))
+
 
 LIVE_KEYS = frozenset(s.key for s in SPECS if s.live)
 

@@ -51,15 +51,20 @@ def say_if_no_clock(node: Node, after: float = CLOCK_SILENCE):
 
 class WaitingReport:
     """Says what a node waits for, at most once every `every` wall seconds, beginning
-    `every` seconds after it was made: a wait that ends sooner stays silent."""
+    `every` seconds after it was made: a wait that ends sooner stays silent. `missing` is the
+    list of what is missing, or a function giving it, called only when a line is due (the
+    gates ask every few milliseconds)."""
 
     def __init__(self, node: Node, what: str, every: float = WAITING_REPORT):
         self.node, self.what, self.every = node, what, every
         self.last = time.monotonic()
 
-    def __call__(self, missing: list[str], hint: str = "") -> None:
+    def __call__(self, missing: list[str] | Callable[[], list[str]], hint: str = "") -> None:
         now = time.monotonic()
-        if missing and now - self.last >= self.every:
+        if now - self.last < self.every:
+            return
+        missing = missing() if callable(missing) else missing
+        if missing:
             self.last = now
             self.node.get_logger().info(f"{self.what}: " + "; ".join(missing) + hint)
 
