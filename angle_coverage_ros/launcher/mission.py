@@ -12,8 +12,8 @@ from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.parameters import MissionParameters
 from angle_coverage_ros.experiments.compare import mission_report
 from angle_coverage_ros.launcher.completion import LockstepCompletion
-from angle_coverage_ros.launcher.decode import (HEADER_FIRST, RunDecoder, header_stamp_ns,
-                                                qp_fallbacks, traffic, true_positions)
+from angle_coverage_ros.launcher.decode import RunDecoder, qp_fallbacks, traffic, true_positions
+from angle_coverage_ros.launcher.heard import Heard
 from angle_coverage_ros.launcher.hosts import NODE_PARTS
 from angle_coverage_ros.launcher.supervisor import Supervisor, adopt_environment, run_environment
 from angle_coverage_ros.ros.interface import volatile_topics
@@ -41,24 +41,19 @@ class MissionLauncher:
         checkpoint = Path(ros.checkpoint_path or out / "importance_checkpoint.npz")
         if not ros.checkpoint_path:
             overrides.append(f"ros.checkpoint_path:={checkpoint.resolve()}")
+        self.heard = Heard(params, ros)     # what the recorder node has received
         self.supervisor = Supervisor(params, ros, config, overrides, out, checkpoint, on_node_death,
-                                     max_restarts, self.say, self.clock_ns, per_process, parts,
-                                     serve_discovery)
+                                     max_restarts, self.say, self.heard.clock_ns, per_process,
+                                     parts, serve_discovery)
         self.children = self.supervisor.children
         self.recording_enabled, self.timeout, self.quiet = record, timeout, quiet
         self.compare, self.evaluation, self.report = compare, evaluation, report
         self.recorder = None
         self.live_port, self.live = live_port, None
-        self.raw: dict[str, list[tuple[bytes, float]]] = {}
-        self._team_commands_read, self._team_command_counts = 0, {}   # commands_received
-        self._classes: dict[str, type] = {}
-        self._latest: dict[str, tuple[int, object]] = {}     # topic -> (count, its last message)
-        self._status = None             # (the latest /team_status, its values)
         self.stop_requested = 0      # the signal that asked the run to stop
         self.peak_rss = 0            # the graph's resident memory, at most, sampled each second
         self.grid_view = None
         self.decoder: RunDecoder | None = None
-        self._stamps: dict[str, list] = {}
         self.completion = LockstepCompletion(params, ros)
         self.volatile = volatile_topics(ros, params.n)    # read volatile (writers keep no past)
 
@@ -107,95 +102,7 @@ class MissionLauncher:
                                 info.get("source_timestamp", 0))
         if self.live is not None:
             self.live.write(topic, data, info.get("received_timestamp", now) or now)
-        self.raw.setdefault(topic, []).append((bytes(data), time.perf_counter()))
-
-    def commands_received(self, i: int) -> int:
-        """How many commands of drone i (0-based) the recorder holds."""
-        from angle_coverage_ros.ros.interface import (TEAM_COMMANDS_TOPIC, cmd_topic,
-                                                      read_team_commands, team_commands)
-        if not team_commands(self.ros):
-            return self.count(cmd_topic(self.ros, i + 1))
-        from rclpy.serialization import deserialize_message
-        from std_msgs.msg import Float64MultiArray
-        counts = self._team_command_counts
-        raw = self.raw.get(TEAM_COMMANDS_TOPIC, [])
-        while self._team_commands_read < len(raw):    # each message decoded once
-            msg = deserialize_message(raw[self._team_commands_read][0], Float64MultiArray)
-            self._team_commands_read += 1
-            try:
-                drones, _, _ = read_team_commands(msg, self.params.n)
-            except ValueError:
-                continue
-            for k in drones:
-                counts[k] = counts.get(k, 0) + 1
-        return counts.get(i, 0)
-
-    def count(self, topic: str) -> int:
-        return len(self.raw.get(topic, []))
-
-    def latest(self, topic: str):
-        """The last message received on topic, decoded once (finished() asks after every
-        message the executor hands over)."""
-        from rclpy.serialization import deserialize_message
-        received = self.raw.get(topic)
-        if not received:
-            return None
-        cached = self._latest.get(topic)
-        if cached is None or cached[0] != len(received):
-            cached = self._latest[topic] = (len(received), deserialize_message(
-                received[-1][0], self._classes[topic]))
-        return cached[1]
-
-    def clock_ns(self) -> int:
-        from angle_coverage_ros.ros.interface import time_to_ns
-        from angle_coverage_ros.ros.interface import CLOCK_TOPIC
-        msg = self.latest(CLOCK_TOPIC)
-        return 0 if msg is None else time_to_ns(msg.clock)
-
-    def team_status(self) -> dict[str, dict[str, str]]:
-        """The simulator's latest /team_status: drone -> {held_steps, mission_complete}."""
-        from angle_coverage_ros.ros.interface import TEAM_STATUS_TOPIC, status_values
-        msg = self.latest(TEAM_STATUS_TOPIC)
-        if msg is None:
-            return {}
-        if self._status is None or self._status[0] is not msg:
-            self._status = (msg, status_values(msg))
-        return self._status[1]
-
-    def held_steps(self) -> list[int]:
-        status = self.team_status()
-        from angle_coverage_ros.ros.interface import drone_names
-        return [int(status.get(name, {}).get("held_steps", 0))
-                for name in drone_names(self.ros, self.params.n)]
-
-    def final_status(self) -> dict[str, dict[str, str]] | None:
-        """The simulator's last /team_status once it says the mission is complete, else None."""
-        status = self.team_status()
-        if not status or next(iter(status.values())).get("mission_complete") != "true":
-            return None
-        return status
-
-    def stamps(self, topic: str) -> set[int]:
-        """The stamps [ns] of every message received on topic (decoded once each)."""
-        from rclpy.serialization import deserialize_message
-
-        from angle_coverage_ros.ros.interface import time_to_ns
-        seen = self._stamps.setdefault(topic, [0, set()])
-        raw = self.raw.get(topic, [])
-        stamped = self._classes[topic].__name__ in HEADER_FIRST
-        for data, _ in raw[seen[0]:]:
-            if stamped:         # read in place: thousands of poses a run at n = 50
-                seen[1].add(header_stamp_ns(data))
-                continue
-            msg = deserialize_message(data, self._classes[topic])
-            if hasattr(msg, "header"):
-                seen[1].add(time_to_ns(msg.header.stamp))
-            elif hasattr(msg, "markers"):
-                seen[1].update(time_to_ns(m.header.stamp) for m in msg.markers[:1])
-            else:            # psi or the coverage sums: the stamp [s] comes first
-                seen[1].add(round(msg.data[0] * 1e9))
-        seen[0] = len(raw)
-        return seen[1]
+        self.heard.add(topic, data)
 
     def finished(self) -> bool:
         """Lock-step: LockstepCompletion over what the recorder has heard; free-running: the
@@ -203,10 +110,10 @@ class MissionLauncher:
         p, ros = self.params, self.ros
         if ros.timing == "free_running":
             from angle_coverage_ros.ros.interface import TRUE_POSES_TOPIC
-            return (self.clock_ns() >= round(p.duration * 1e9)
-                    and self.count(TRUE_POSES_TOPIC) >= self.free_running_ticks())
+            return (self.heard.clock_ns() >= round(p.duration * 1e9)
+                    and self.heard.count(TRUE_POSES_TOPIC) >= self.free_running_ticks())
         return self.completion.done(
-            self.final_status(), self.stamps, self.commands_received,
+            self.heard.final_status(), self.heard.stamps, self.heard.commands_received,
             died_drones={d for c in self.children if c.restarts or c.abandoned for d in c.drones},
             importance_died=any(c.name == "importance_node" and (c.restarts or c.abandoned)
                                 for c in self.children),
@@ -314,7 +221,7 @@ class MissionLauncher:
         seen = [False]
 
         def over() -> bool:
-            if self.final_status() is not None:
+            if self.heard.final_status() is not None:
                 return True
             here = self._node.count_publishers(CLOCK_TOPIC) > 0
             seen[0] = seen[0] or here
@@ -323,7 +230,7 @@ class MissionLauncher:
         code = self._wait(executor, over, "the mission flies", progress=True)
         if code != 0:
             return code
-        if self.final_status() is None:
+        if self.heard.final_status() is None:
             self.say("[launch] the simulator left the graph before the mission was complete",
                      err=True)
             return 1
@@ -342,7 +249,7 @@ class MissionLauncher:
                          else DurabilityPolicy.TRANSIENT_LOCAL)
         if self.recorder is not None:
             self.recorder.add_topic(topic, cls)
-        self._classes[topic] = cls
+        self.heard.classes[topic] = cls
         return node.create_subscription(cls, topic, lambda data, info, t=topic:
                                         self.on_message(t, data, info), qos, raw=True)
 
@@ -360,7 +267,7 @@ class MissionLauncher:
             if dead is not None and not self.supervisor.handle_death(dead, env, what):
                 return 1
             if time.monotonic() > deadline:
-                got = ", ".join(f"{t} {len(v)}" for t, v in sorted(self.raw.items()))
+                got = ", ".join(f"{t} {len(v)}" for t, v in sorted(self.heard.raw.items()))
                 self.say(f"[launch] timed out after {self.timeout:g} s while {what} (received: "
                          f"{got or 'nothing'})", err=True)
                 return 1
@@ -383,11 +290,11 @@ class MissionLauncher:
     def _progress(self) -> None:
         self.peak_rss = max(self.peak_rss, self.supervisor.resident_bytes())
         from angle_coverage_ros.ros.interface import OBJECTIVE_TOPIC
-        last = self.latest(OBJECTIVE_TOPIC)
+        last = self.heard.latest(OBJECTIVE_TOPIC)
         j = f"  J/J0 = {last.data / self.info['J0']:.4f}" if last is not None else ""
         # the duration is the simulator's: a host without it shows the clock only
         of = f" / {self.params.duration:g}" if "simulator" in self.parts else ""
-        self.say(f"[launch] t = {self.clock_ns() * 1e-9:6.1f}{of} s{j}  "
+        self.say(f"[launch] t = {self.heard.clock_ns() * 1e-9:6.1f}{of} s{j}  "
                  f"wall {time.perf_counter() - self._mission_start:5.1f} s")
 
     def _on_signal(self, signum, frame) -> None:
@@ -403,7 +310,7 @@ class MissionLauncher:
         marked interrupted; no figures and no after-mission pass, so the stop stays quick."""
         if self.ros.timing != "lock_step" or self.decoder is None:
             return
-        self.decoder.decode(self.raw, self._classes)
+        self.decoder.decode(self.heard.raw, self.heard.classes)
         steps = self.decoder.rounds_complete() - 1
         if steps < 1:
             self.say("[launch] interrupted before the first step was flown: no summary written",
@@ -432,12 +339,13 @@ class MissionLauncher:
         from angle_coverage_ros.sim.free_running import (emulator_tick, record_along,
                                                          safety_summary)
         p, ros = self.params, self.ros
-        ticks = true_positions(self.raw, self.free_running_ticks())
-        rec, _ = record_along(p, ticks[::emulator_tick(p.dt)[1]], qp_fallbacks(self.raw))
+        ticks = true_positions(self.heard.raw, self.free_running_ticks())
+        rec, _ = record_along(p, ticks[::emulator_tick(p.dt)[1]], qp_fallbacks(self.heard.raw))
         driver = {**safety_summary(ticks, p), "positions": "true (/true_poses)",
                   "emulator": {k.split(".")[-1]: v for k, v in ros.to_dict().items()
                                if k.startswith("ros.emulator.")},
-                  "poses_published": [self.count(pose_topic(ros, i + 1)) for i in range(p.n)],
+                  "poses_published": [self.heard.count(pose_topic(ros, i + 1))
+                                      for i in range(p.n)],
                   "restarts": sum(c.restarts for c in self.children),
                   "nodes_lost": self.supervisor.lost, "driver": "ros2", "timing": ros.timing,
                   "domain_id": self.domain_id, "wall_seconds": total_wall,
@@ -474,9 +382,9 @@ class MissionLauncher:
         p = self.params
         if self.ros.timing != "lock_step":
             return self.write_free_running(total_wall, mission_wall)
-        self.decoder.decode(self.raw, self._classes)
+        self.decoder.decode(self.heard.raw, self.heard.classes)
         rec = self.decoder.mission_record()
-        rec.fallbacks = qp_fallbacks(self.raw)     # from each controller's /diagnostics
+        rec.fallbacks = qp_fallbacks(self.heard.raw)     # from each controller's /diagnostics
         if not rec.psi_snapshots and p.model == "compressed" and self.report:
             # ros.controller_input sums: psi never travelled; decayed along the flown
             # positions as the importance node did, for the figures
@@ -492,16 +400,16 @@ class MissionLauncher:
         from angle_coverage_ros.ros.interface import CLOCK_TOPIC, TEAM_STATUS_TOPIC
         # the graph's rounds: from the simulator's first /clock to its final status, as the
         # recorder received them (mission_wall_seconds adds this launcher's own bookkeeping)
-        rounds = self.raw[TEAM_STATUS_TOPIC][-1][1] - self.raw[CLOCK_TOPIC][0][1]
+        rounds = self.heard.raw[TEAM_STATUS_TOPIC][-1][1] - self.heard.raw[CLOCK_TOPIC][0][1]
         driver = {"restarts": sum(c.restarts for c in self.children),
                   "restarts_by_node": {c.name: c.restarts for c in self.children if c.restarts},
-                  "held_steps": self.held_steps(), "nodes_lost": self.supervisor.lost,
+                  "held_steps": self.heard.held_steps(), "nodes_lost": self.supervisor.lost,
                   "rounds_without_psi": self.decoder.rounds_without_psi,
                   "driver": "ros2", "timing": self.ros.timing, "domain_id": self.domain_id,
                   "wall_seconds": total_wall, "mission_wall_seconds": mission_wall,
                   "rounds_wall_seconds": rounds,
                   "realtime_factor": p.duration / rounds if rounds else None,
-                  **traffic(self.raw, int(round(p.duration / p.dt)) + 1, self.peak_rss)}
+                  **traffic(self.heard.raw, int(round(p.duration / p.dt)) + 1, self.peak_rss)}
         summary = self.write_record(rec, driver)
         dist = summary["min_pair_distance"]
         self.say(f"[launch] J({p.duration:g}) / J0 = {summary['J_final_over_J0']:.4f}, min pair "

@@ -586,7 +586,7 @@ def test_the_launcher_ends_on_the_simulators_final_status_without_a_dead_control
     r = RosSettings()
     la = L.MissionLauncher(p, r, default_config(), tmp_path, [], 150, record=False)
     first, poses = la.topics()
-    la._classes = dict(first + poses)
+    la.heard.classes = dict(first + poses)
     la.children = [Child(name, argv, tmp_path / "x.log", drones=spec.drones)
                    for (name, argv), spec in zip(node_commands(p, r, default_config(), []),
                                                  mission_graph(p, r, recorders=1))]
@@ -594,7 +594,7 @@ def test_the_launcher_ends_on_the_simulators_final_status_without_a_dead_control
     la.children[3].abandoned = True                     # --on-node-death continue
 
     def put(topic, msg):
-        la.raw.setdefault(topic, []).append((serialize_message(msg), 0.0))
+        la.heard.add(topic, serialize_message(msg))
 
     pos, grid = p.initial_positions_array(), paper_importance.grid
     for k in range(4):
@@ -618,8 +618,8 @@ def test_the_launcher_ends_on_the_simulators_final_status_without_a_dead_control
     put(MAP_TOPIC, view_map)
     put(MARKERS_TOPIC, view_markers)
     assert la.finished()
-    assert la.held_steps() == [0, 0, 1] and la.count(cmd_topic(r, 3)) == 2
-    assert isinstance(la.latest(TEAM_STATUS_TOPIC), DiagnosticArray)
+    assert la.heard.held_steps() == [0, 0, 1] and la.heard.count(cmd_topic(r, 3)) == 2
+    assert isinstance(la.heard.latest(TEAM_STATUS_TOPIC), DiagnosticArray)
 
 
 def test_a_live_input_box_bounds_the_next_command(ctx, paper, paper_importance):

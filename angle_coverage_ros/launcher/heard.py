@@ -1,0 +1,112 @@
+"""What the launcher's recorder node has heard: every message's bytes as received, decoded
+only when asked and then once (a lock-step mission must never wait for its recorder)."""
+from __future__ import annotations
+
+import time
+
+from angle_coverage_ros.core.parameters import MissionParameters
+from angle_coverage_ros.launcher.decode import HEADER_FIRST, header_stamp_ns
+from angle_coverage_ros.ros.settings import RosSettings
+
+
+class Heard:
+    """raw: topic -> [(bytes, perf_counter at arrival)]; classes: topic -> message class."""
+
+    def __init__(self, params: MissionParameters, ros: RosSettings):
+        self.params, self.ros = params, ros
+        self.raw: dict[str, list[tuple[bytes, float]]] = {}
+        self.classes: dict[str, type] = {}
+        self._team_commands_read, self._team_command_counts = 0, {}   # commands_received
+        self._latest: dict[str, tuple[int, object]] = {}     # topic -> (count, its last message)
+        self._status = None             # (the latest /team_status, its values)
+        self._stamps: dict[str, list] = {}
+
+    def add(self, topic: str, data: bytes) -> None:
+        self.raw.setdefault(topic, []).append((bytes(data), time.perf_counter()))
+
+    def count(self, topic: str) -> int:
+        return len(self.raw.get(topic, []))
+
+    def latest(self, topic: str):
+        """The last message received on topic, decoded once (completion asks after every
+        message the executor hands over)."""
+        from rclpy.serialization import deserialize_message
+        received = self.raw.get(topic)
+        if not received:
+            return None
+        cached = self._latest.get(topic)
+        if cached is None or cached[0] != len(received):
+            cached = self._latest[topic] = (len(received), deserialize_message(
+                received[-1][0], self.classes[topic]))
+        return cached[1]
+
+    def commands_received(self, i: int) -> int:
+        """How many commands of drone i (0-based) have been heard."""
+        from angle_coverage_ros.ros.interface import (TEAM_COMMANDS_TOPIC, cmd_topic,
+                                                      read_team_commands, team_commands)
+        if not team_commands(self.ros):
+            return self.count(cmd_topic(self.ros, i + 1))
+        from rclpy.serialization import deserialize_message
+        from std_msgs.msg import Float64MultiArray
+        counts = self._team_command_counts
+        raw = self.raw.get(TEAM_COMMANDS_TOPIC, [])
+        while self._team_commands_read < len(raw):    # each message decoded once
+            msg = deserialize_message(raw[self._team_commands_read][0], Float64MultiArray)
+            self._team_commands_read += 1
+            try:
+                drones, _, _ = read_team_commands(msg, self.params.n)
+            except ValueError:
+                continue
+            for k in drones:
+                counts[k] = counts.get(k, 0) + 1
+        return counts.get(i, 0)
+
+    def clock_ns(self) -> int:
+        from angle_coverage_ros.ros.interface import CLOCK_TOPIC, time_to_ns
+        msg = self.latest(CLOCK_TOPIC)
+        return 0 if msg is None else time_to_ns(msg.clock)
+
+    def team_status(self) -> dict[str, dict[str, str]]:
+        """The simulator's latest /team_status: drone -> {held_steps, mission_complete}."""
+        from angle_coverage_ros.ros.interface import TEAM_STATUS_TOPIC, status_values
+        msg = self.latest(TEAM_STATUS_TOPIC)
+        if msg is None:
+            return {}
+        if self._status is None or self._status[0] is not msg:
+            self._status = (msg, status_values(msg))
+        return self._status[1]
+
+    def held_steps(self) -> list[int]:
+        from angle_coverage_ros.ros.interface import drone_names
+        status = self.team_status()
+        return [int(status.get(name, {}).get("held_steps", 0))
+                for name in drone_names(self.ros, self.params.n)]
+
+    def final_status(self) -> dict[str, dict[str, str]] | None:
+        """The simulator's last /team_status once it says the mission is complete, else None."""
+        status = self.team_status()
+        if not status or next(iter(status.values())).get("mission_complete") != "true":
+            return None
+        return status
+
+    def stamps(self, topic: str) -> set[int]:
+        """The stamps [ns] of every message received on topic (decoded once each)."""
+        from rclpy.serialization import deserialize_message
+
+        from angle_coverage_ros.ros.interface import time_to_ns
+        seen = self._stamps.setdefault(topic, [0, set()])
+        raw = self.raw.get(topic, [])
+        stamped = self.classes[topic].__name__ in HEADER_FIRST
+        for data, _ in raw[seen[0]:]:
+            if stamped:         # read in place: thousands of poses a run at n = 50
+                seen[1].add(header_stamp_ns(data))
+                continue
+            msg = deserialize_message(data, self.classes[topic])
+            if hasattr(msg, "header"):
+                seen[1].add(time_to_ns(msg.header.stamp))
+            elif hasattr(msg, "markers"):
+                seen[1].update(time_to_ns(m.header.stamp) for m in msg.markers[:1])
+            else:            # psi or the coverage sums: the stamp [s] comes first
+                seen[1].add(round(msg.data[0] * 1e9))
+        seen[0] = len(raw)
+        return seen[1]
