@@ -466,6 +466,13 @@ def setting_label(setting) -> str:
     return f"spacing {spacing:.2f} m, speed {'box max' if speed is None else f'{speed:g} m/s'}"
 
 
+def sweep_label(setting) -> str:
+    """A map sweep setting (track direction, spacing) in words."""
+    angle, spacing = setting
+    return (f"tracks at {angle:g} deg, spacing "
+            + ("the photographing one" if spacing is None else f"{spacing:.2f} m"))
+
+
 def _case_markdown(name: str, cs: dict) -> list[str]:
     bound = cs["exposure_bound"]
     keys = list(EFFECTIVENESS_COLUMNS)
@@ -491,21 +498,27 @@ def _case_markdown(name: str, cs: dict) -> list[str]:
     for label in ("paper", "fast", "angle_unaware"):
         if label in ctl:
             lines.append(row(label, ctl[label]))
-    best = cs["best_lawnmower"]
-    if best:
-        # safety and cost columns: the setting tuned for t(J <= 0.05 J0)
-        first = ctl[best["t_J_0.05"]["label"]]
-        lines.append(row("lawnmower (best per metric)",
-                         {k: best.get(k, first[k]) for k in keys}))
-        lines += ["", "Best lawnmower settings (by median): " + "; ".join(
-            f"{EFFECTIVENESS_COLUMNS[k]}: " + (setting_label(v["setting"]) if math.isfinite(v["median"])
-                                    else "none reached it")
+    notes = []
+    for survey, title, label, tuned_for in (
+            ("best_lawnmower", "lawnmower (best per metric)", setting_label, "t_J_0.05"),
+            ("best_map_sweep", "map sweep (best per metric; central plan, no collision rows)",
+             sweep_label, "t_C_0.95")):
+        best = cs.get(survey)
+        if not best:
+            continue
+        # safety and cost columns: the setting tuned for `tuned_for`
+        first = ctl[best[tuned_for]["label"]]
+        lines.append(row(title, {k: best.get(k, first[k]) for k in keys}))
+        notes += ["", f"Best {title.split(' (')[0]} settings (by median): " + "; ".join(
+            f"{EFFECTIVENESS_COLUMNS[k]}: " + (label(v["setting"]) if math.isfinite(v["median"])
+                                             else "none reached it")
             for k, v in best.items())
-            + f". Other columns: the setting best for {EFFECTIVENESS_COLUMNS['t_J_0.05']}."]
+            + f". Other columns: the setting best for {EFFECTIVENESS_COLUMNS[tuned_for]}."]
+    lines += notes
     widths = cs.get("lawnmower_C_end_half_width")
     lines += ["", "C's 95 % half-width at the horizon (median over starts): " + ", ".join(
         f"{lab} {ctl[lab]['C_end_half_width']:.4f}" for lab in ctl
-        if not lab.startswith("lawnmower ")
+        if not lab.startswith(("lawnmower ", "map_sweep "))
     ) + (f", lawnmower settings {widths[0]:.4f}-{widths[1]:.4f}" if widths else "") + "."]
     if cs["fast_over_best_lawnmower"]:
         lines += ["", "fast median / best lawnmower median: " + ", ".join(
@@ -521,7 +534,8 @@ def _loss_markdown(loss: dict) -> list[str]:
     lines = ["", f"## paper, drone {loss['loss'][0]} lost at {loss['loss'][1]:g} s", "",
              f"| controller | C({loss['duration']:g}) median / worst |", "|---|---|"]
     for label, s in loss["controllers"].items():
-        name = label if label != "lawnmower" else (
-            "lawnmower (" + setting_label(loss["lawnmower_setting"]) + ")")
+        name = {"lawnmower": lambda: "lawnmower (" + setting_label(loss["lawnmower_setting"]) + ")",
+                "map_sweep": lambda: "map sweep (" + sweep_label(loss["map_sweep_setting"]) + ")",
+                }.get(label, lambda: label)()
         lines.append(f"| {name} | {s['median']:.4f} / {s['worst']:.4f} |")
     return lines

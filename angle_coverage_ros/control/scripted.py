@@ -1,10 +1,12 @@
-"""Controllers that ignore importance: the survey pattern a practitioner flies (lawnmower) and
-a random walk, as baselines."""
+"""Scripted controllers, as baselines: the survey pattern a practitioner flies (lawnmower), the
+survey a planner with the importance map would fly (map sweep: a central plan made once at
+t0), and a random walk."""
 from __future__ import annotations
 
 import numpy as np
 
 from angle_coverage_ros.core.field import VirtualField
+from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.parameters import MissionParameters, load_importance_map
 from angle_coverage_ros.core.qp import QPResult
 
@@ -61,6 +63,108 @@ def lawnmower_tracks(p: MissionParameters, spacing: float | None = None) -> list
     return routes
 
 
+MAP_SWEEP_KEEP = 0.96      # of psi(t0) the map sweep covers: a margin over C >= 0.95
+
+
+def photographing_spacing(p: MissionParameters, speed: float) -> float:
+    """The widest spacing of straight passes at `speed` that photographs the line midway
+    between two neighbouring passes (docs/design.md section 7): one pass gives a point d off
+    its track delta-free exposure sqrt(2 pi) sigma / speed exp(-d^2 / (2 sigma^2)), so two
+    passes s apart give the midline 2 sqrt(2 pi) sigma / speed exp(-s^2 / (8 sigma^2)), which
+    must reach ln(10) / delta. 0.0 when even coincident passes would fall short."""
+    ratio = 2.0 * np.sqrt(2.0 * np.pi) * p.sigma * p.delta / (speed * np.log(10.0))
+    return 2.0 * p.sigma * float(np.sqrt(2.0 * np.log(ratio))) if ratio > 1.0 else 0.0
+
+
+def balanced_groups(seconds: np.ndarray, n: int) -> np.ndarray:
+    """The group (0..n-1) of each of the items, in order, so that the groups are contiguous
+    and the largest group sum is the least possible (dynamic programming over the cuts)."""
+    k = len(seconds)
+    edge = np.concatenate([[0.0], np.cumsum(seconds)])
+    worst = np.full((n + 1, k + 1), np.inf)    # worst[m, j]: items [0, j) in m groups
+    cut = np.zeros((n + 1, k + 1), dtype=int)
+    worst[0, 0] = 0.0
+    for m in range(1, n + 1):
+        for j in range(k + 1):
+            for i in range(j + 1):             # the m-th group holds items [i, j)
+                w = max(worst[m - 1, i], edge[j] - edge[i])
+                if w < worst[m, j]:
+                    worst[m, j], cut[m, j] = w, i
+    group, j = np.zeros(k, dtype=int), k
+    for m in range(n, 0, -1):
+        group[cut[m, j]:j] = m - 1
+        j = cut[m, j]
+    return group
+
+
+def map_sweep_tracks(p: MissionParameters, angle_deg: float = 90.0, spacing: float | None = None,
+                     keep: float = MAP_SWEEP_KEEP) -> list[np.ndarray]:
+    """Boustrophedon routes over the squares of P that together hold `keep` of psi(t0), the
+    densest first (the monitoring positions that matter; the sparse rest is left out), with
+    tracks along the direction angle_deg (from +x), at most `spacing` apart (default 0.96 x
+    photographing_spacing at the input box's top speed along them), the outermost a square
+    inside the region's edge, each as long as the region's part of its strip. The tracks are split into contiguous
+    groups of about equal flight time, one per drone in the order of the drones' initial
+    positions across the tracks, and each group is flown from the end nearest its drone."""
+    if not 0.0 < keep <= 1.0:
+        raise ValueError(f"map sweep keep = {keep!r}: must be in (0, 1]")
+    grid, _ = ImportanceGrid.from_parameters(p)
+    g, psi = grid.grid, grid.psi
+    a = np.radians(angle_deg)
+    along, across = np.array([np.cos(a), np.sin(a)]), np.array([np.sin(a), -np.cos(a)])
+    lo_u, hi_u = np.asarray(p.velocity_min, float), np.asarray(p.velocity_max, float)
+    v_along = float(np.linalg.norm(_top_speed_towards(along, lo_u, hi_u)))
+    v_across = float(np.linalg.norm(_top_speed_towards(across, lo_u, hi_u)))
+    if spacing is None:
+        spacing = 0.96 * photographing_spacing(p, v_along)
+    if not (spacing > 0 and v_along > 0 and v_across > 0):
+        raise ValueError(f"map sweep: no photographing spacing at {v_along:g} m/s along "
+                         f"{angle_deg:g} degrees (spacing {spacing!r})")
+    flat = np.sort(psi, axis=None)[::-1]
+    level = flat[min(flat.size - 1, int(np.searchsorted(np.cumsum(flat), keep * flat.sum())))]
+    dense = (psi >= level) & (psi > 0)
+    xs = g.x0 + g.cell * (np.arange(g.nx) + 0.5)
+    ys = g.y0 + g.cell * (np.arange(g.ny) + 0.5)
+    x, y = np.meshgrid(xs, ys, indexing="ij")
+    s_along = (x * along[0] + y * along[1])[dense]
+    s_across = (x * across[0] + y * across[1])[dense]
+    first, last = s_across.min() + g.cell, s_across.max() - g.cell
+    k = 1 if last <= first else int(np.ceil((last - first) / spacing - 1e-9)) + 1
+    offsets = np.linspace(first, last, k) if k > 1 else [0.5 * (first + last)]
+    tracks = []                                  # (offset, start, end) along the track
+    for o in offsets:
+        on = np.abs(s_across - o) <= 0.5 * spacing + g.cell     # the strip it photographs
+        if on.any():
+            tracks.append((o, s_along[on].min(), s_along[on].max()))
+    seconds = np.array([(hi - lo) / v_along + spacing / v_across for _, lo, hi in tracks])
+    group = balanced_groups(seconds, p.n)
+    starts = p.initial_positions_array()
+    owner = np.argsort(starts @ across, kind="stable")     # group rank -> drone
+    plans = []
+    # Every group is swept the same way across, so two neighbouring groups fly their common
+    # edge at different times (flown at once, (2)'s max over drones would give the strip
+    # between them only one pass); of the two ways, the one whose longest approach is shorter.
+    for way in (1, -1):
+        routes: list[np.ndarray] = [np.zeros((0, 2))] * p.n
+        for rank, drone in enumerate(owner):
+            mine = [t for t, gr in zip(tracks, group) if gr == rank][::way]
+            best = None
+            for flip in (0, 1):
+                pts = []
+                for j, (o, lo, hi) in enumerate(mine):
+                    ends = (lo, hi) if (j + flip) % 2 == 0 else (hi, lo)
+                    pts += [e * along + o * across for e in ends]
+                if pts and (best is None or np.linalg.norm(pts[0] - starts[drone]) <
+                            np.linalg.norm(best[0] - starts[drone])):
+                    best = np.array(pts)
+            if best is not None:
+                routes[drone] = best
+        approach = max((np.linalg.norm(r[0] - s) for r, s in zip(routes, starts) if len(r)),
+                       default=0.0)
+        plans.append((approach, way, routes))
+    return min(plans, key=lambda plan: plan[:2])[2]
+
+
 class ScriptedController:
     """A controller that ignores importance: a velocity per drone from its own rule."""
 
@@ -80,16 +184,15 @@ class ScriptedController:
         return out
 
 
-class LawnmowerController(ScriptedController):
-    """The survey pattern mapping software plans: each drone sweeps its strip at top speed,
-    or at most `speed` m/s (None: the fastest the input box allows)."""
+class RouteController(ScriptedController):
+    """Each drone flies its route (waypoints) at top speed, or at most `speed` m/s (None:
+    the fastest the input box allows), and then stays where it is."""
 
-    def __init__(self, p: MissionParameters, spacing: float | None = None,
-                 speed: float | None = None):
+    def __init__(self, p: MissionParameters, routes: list[np.ndarray], speed: float | None = None):
         super().__init__(p)
         if speed is not None and not speed > 0:
-            raise ValueError(f"lawnmower speed = {speed!r}: must be > 0 m/s")
-        self.routes = lawnmower_tracks(p, spacing)
+            raise ValueError(f"survey speed = {speed!r}: must be > 0 m/s")
+        self.routes = routes
         self.next = [0] * p.n
         self.speed = speed
 
@@ -112,6 +215,25 @@ class LawnmowerController(ScriptedController):
                 break
             out.append(u)
         return out
+
+
+class LawnmowerController(RouteController):
+    """The survey pattern mapping software plans: each drone sweeps its strip of the
+    monitoring box (lawnmower_tracks)."""
+
+    def __init__(self, p: MissionParameters, spacing: float | None = None,
+                 speed: float | None = None):
+        super().__init__(p, lawnmower_tracks(p, spacing), speed)
+
+
+class MapSweepController(RouteController):
+    """The survey a planner that holds the importance map would fly: map_sweep_tracks, at
+    top speed. A central plan made once at t0, without collision rows: a reference for what
+    planning buys, not a controller that adapts."""
+
+    def __init__(self, p: MissionParameters, angle_deg: float = 90.0,
+                 spacing: float | None = None):
+        super().__init__(p, map_sweep_tracks(p, angle_deg, spacing))
 
 
 class RandomWalkController(ScriptedController):

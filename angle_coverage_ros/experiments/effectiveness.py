@@ -5,7 +5,9 @@ exposure bound (analysis/sampled.py), which no controller can beat.
 The closed loop is chaotic in its start (docs/design.md section 7), so one run per controller is
 no comparison: each case is flown from its configured start and from seeded random starts.
 The lawnmower is tuned by a sweep of track spacing and speed, its best setting picked per
-metric by the median over the ensemble. C and J_phi come from the sampled estimator, the
+metric by the median over the ensemble. The map sweep (control/scripted.py: a central plan
+over the map's densest squares, without collision rows) is flown along three track
+directions, picked likewise: what planning with the map could reach, a reference, not a goal. C and J_phi come from the sampled estimator, the
 same cell sample (seed 0) for every run, so differences between controllers are not
 sampling noise of different samples.
 """
@@ -27,7 +29,8 @@ from angle_coverage_ros.core.parameters import MissionParameters, load_parameter
 from angle_coverage_ros.analysis.sampled import exposure_bound, sampled_exact_along
 from angle_coverage_ros.core.parameters import load_importance_map
 from angle_coverage_ros.experiments.compare import coverage_diff, paper_variant
-from angle_coverage_ros.report import effectiveness_markdown, fig_ensemble_J, setting_label
+from angle_coverage_ros.report import (effectiveness_markdown, fig_ensemble_J, setting_label,
+                                       sweep_label)
 from angle_coverage_ros.analysis.metrics import (first_time, pair_distances, time_to_fraction,
                                                  wall_distances)
 from angle_coverage_ros.sim.mission import run_mission
@@ -38,6 +41,8 @@ from angle_coverage_ros.sim.mission import run_mission
 SPACINGS = (0.10, 0.16, 0.22, 0.26, 0.30, 0.34)
 SPEEDS = (None, 0.4, 0.3)           # m/s; None: the input box's top speed (0.5 for the paper)
 QUICK_LAWNMOWER = ((0.2, None),)     # tracks 2 sigma apart at top speed
+MAP_SWEEP_ANGLES = ((0.0, None), (45.0, None), (90.0, None))   # track directions [deg]
+QUICK_MAP_SWEEP = ((90.0, None),)
 LOSS = (1, 10.0)                     # drone 1 lost at 10 s
 START_CLEARANCE = 0.1                # random starts at least d_ca + this apart [m]
 
@@ -46,7 +51,8 @@ METRICS = {"t_J_0.05": "min", "t_J_0.02": "min", "t_C_0.95": "min", "J_end": "mi
            "C_end": "max", "min_pair": "max", "min_wall": "max", "fallbacks": "min",
            "step_ms": "min"}
 TIMES = ("t_J_0.05", "t_J_0.02", "t_C_0.95")
-TUNED = ("t_J_0.05", "t_J_0.02", "t_C_0.95", "J_end", "C_end")   # lawnmower picked per metric
+TUNED = ("t_J_0.05", "t_J_0.02", "t_C_0.95", "J_end", "C_end")   # surveys picked per metric
+SURVEYS = ("lawnmower", "map_sweep")    # run_mission's keyword for a setting is the name
 
 
 @dataclass(frozen=True)
@@ -68,6 +74,7 @@ CONTROLLER_TABLE = (
     ControllerEntry("fast", lambda c: c.fast, "proposed"),
     ControllerEntry("angle_unaware", lambda c: c.params, "angle_unaware"),
     ControllerEntry("lawnmower", lambda c: c.params, "lawnmower"),   # swept over settings
+    ControllerEntry("map_sweep", lambda c: c.params, "map_sweep"),   # swept over directions
 )
 
 
@@ -159,7 +166,9 @@ def main(argv: list[str] | None = None) -> dict:
     args = ap.parse_args(argv)
     starts = args.starts if args.starts is not None else (2 if args.quick else 10)
     duration = args.duration if args.duration is not None else (10.0 if args.quick else None)
-    settings = QUICK_LAWNMOWER if args.quick else tuple((a, b) for a in SPACINGS for b in SPEEDS)
+    settings = {"lawnmower": QUICK_LAWNMOWER if args.quick else
+                tuple((a, b) for a in SPACINGS for b in SPEEDS),
+                "map_sweep": QUICK_MAP_SWEEP if args.quick else MAP_SWEEP_ANGLES}
     paper_path = root / "config" / "paper.yaml"
     configs = [Path(c) for c in args.configs] if args.configs else (
         [paper_path] + sorted((root / "config" / "sites").glob("*.yaml")))
@@ -197,8 +206,9 @@ def main(argv: list[str] | None = None) -> dict:
                 if p is None:
                     continue
                 p = p.replace(initial_positions=tuple(s.reshape(-1)))
-                runs = ([(entry.label, {})] if entry.controller != "lawnmower" else
-                        [(f"lawnmower {i}", {"lawnmower": st}) for i, st in enumerate(settings)])
+                runs = ([(entry.label, {})] if entry.controller not in SURVEYS else
+                        [(f"{entry.label} {i}", {entry.controller: st})
+                         for i, st in enumerate(settings[entry.controller])])
                 for label, kw in runs:
                     tasks.append({"key": (case.name, label, k), "params": p, "duration": d,
                                   "controller": entry.controller, "kwargs": kw,
@@ -209,7 +219,8 @@ def main(argv: list[str] | None = None) -> dict:
 
     summary = {"settings": {"starts": starts + 1, "seed": args.seed, "sample_size": args.sample_size,
                             "workers": args.workers,
-                            "lawnmower_settings": [list(s) for s in settings],
+                            "lawnmower_settings": [list(s) for s in settings["lawnmower"]],
+                            "map_sweep_settings": [list(s) for s in settings["map_sweep"]],
                             "fast_coverage_diff": diff, "unreached": "null in values, +inf in median/worst"},
                "notes": notes, "cases": {}}
     for case in cases:
@@ -269,24 +280,30 @@ def _case_summary(case: Case, meta: dict, by_key: dict, settings) -> dict:
         runs = [by_key[(case.name, label, k)] for k in range(n_starts)]
         ctl[label] = {key: stats([r[key] for r in runs], METRICS[key]) for key in METRICS}
         ctl[label]["C_end_half_width"] = float(np.median([r["C_end_half_width"] for r in runs]))
-    best = {}
-    lawn = [lab for lab in ctl if lab.startswith("lawnmower ")]
-    for key in TUNED:
-        if not lawn:
-            break
-        sign = 1 if METRICS[key] == "min" else -1
-        pick = min(lawn, key=lambda lab: sign * ctl[lab][key]["median"])
-        best[key] = {"label": pick, "setting": list(settings[int(pick.split()[1])]),
-                     **ctl[pick][key]}
+    best = {name: _best_setting(ctl, name, settings[name]) for name in SURVEYS}
     ratio = {}
-    if "fast" in ctl and best:
+    if "fast" in ctl and best["lawnmower"]:
         for key in TIMES:
-            f, lm = ctl["fast"][key]["median"], best[key]["median"]
+            f, lm = ctl["fast"][key]["median"], best["lawnmower"][key]["median"]
             ratio[key] = f / lm if math.isfinite(f) and math.isfinite(lm) else None
+    lawn = [lab for lab in ctl if lab.startswith("lawnmower ")]
     widths = [ctl[lab]["C_end_half_width"] for lab in lawn]
     return {"duration": meta["duration"], "starts": meta["starts"], "exposure_bound": bound,
-            "controllers": ctl, "best_lawnmower": best, "fast_over_best_lawnmower": ratio,
+            "controllers": ctl, "best_lawnmower": best["lawnmower"],
+            "best_map_sweep": best["map_sweep"], "fast_over_best_lawnmower": ratio,
             "lawnmower_C_end_half_width": [min(widths), max(widths)] if widths else None}
+
+
+def _best_setting(ctl: dict, name: str, settings) -> dict:
+    """Per tuned metric, the setting of survey `name` with the best median, and its stats."""
+    runs = [lab for lab in ctl if lab.startswith(name + " ")]
+    best = {}
+    for key in TUNED if runs else ():
+        sign = 1 if METRICS[key] == "min" else -1
+        pick = min(runs, key=lambda lab: sign * ctl[lab][key]["median"])
+        best[key] = {"label": pick, "setting": list(settings[int(pick.split()[1])]),
+                     **ctl[pick][key]}
+    return best
 
 
 def _curves(case: Case, cs: dict, meta: dict, by_key: dict) -> dict:
@@ -298,6 +315,9 @@ def _curves(case: Case, cs: dict, meta: dict, by_key: dict) -> dict:
     if cs["best_lawnmower"]:
         best = cs["best_lawnmower"]["t_J_0.05"]
         show[best["label"]] = "lawnmower (" + setting_label(best["setting"]) + ")"
+    if cs["best_map_sweep"]:
+        best = cs["best_map_sweep"]["t_C_0.95"]
+        show[best["label"]] = "map sweep (" + sweep_label(best["setting"]) + ")"
     out = {}
     for label, name in show.items():
         J = np.array([by_key[(case.name, label, k)]["J_over_J0"] for k in range(n_starts)])
@@ -307,7 +327,7 @@ def _curves(case: Case, cs: dict, meta: dict, by_key: dict) -> dict:
 
 def _loss_case(cases, meta, summary, settings, args, t_start) -> dict:
     """The paper's case with drone LOSS[0] lost at LOSS[1] s: C at the horizon of paper, fast
-    and the lawnmower setting best for C at the horizon, over the same starts."""
+    and the setting of each survey best for C at the horizon, over the same starts."""
     case = next((c for c in cases if c.name == "paper"), None)
     if case is None:
         return {"skipped": "no paper case"}
@@ -316,9 +336,10 @@ def _loss_case(cases, meta, summary, settings, args, t_start) -> dict:
     entries = [("paper", case.params, "proposed", {})]
     if case.fast is not None:
         entries.append(("fast", case.fast, "proposed", {}))
-    if cs["best_lawnmower"]:
-        st = tuple(cs["best_lawnmower"]["C_end"]["setting"])
-        entries.append(("lawnmower", case.params, "lawnmower", {"lawnmower": st}))
+    for name in SURVEYS:
+        if cs[f"best_{name}"]:
+            st = tuple(cs[f"best_{name}"]["C_end"]["setting"])
+            entries.append((name, case.params, name, {name: st}))
     tasks = []
     for k, s in enumerate(m["starts"]):
         for label, p, ctl, kw in entries:
@@ -331,8 +352,9 @@ def _loss_case(cases, meta, summary, settings, args, t_start) -> dict:
     for label, *_ in entries:
         vals = [res[("paper, drone lost", label, k)]["C_end"] for k in range(len(m["starts"]))]
         out["controllers"][label] = stats(vals, "max")
-    if cs["best_lawnmower"]:
-        out["lawnmower_setting"] = cs["best_lawnmower"]["C_end"]["setting"]
+    for name in SURVEYS:
+        if cs[f"best_{name}"]:
+            out[f"{name}_setting"] = cs[f"best_{name}"]["C_end"]["setting"]
     return out
 
 

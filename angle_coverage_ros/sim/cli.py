@@ -27,8 +27,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--solver", choices=SOLVERS, help="QP solver (default: control.solver)")
     ap.add_argument("--model", choices=MODELS, help="compressed or exact (default: coverage.model)")
     ap.add_argument("--controller", choices=CONTROLLERS, default="proposed",
-                    help="proposed (angle-aware), angle_unaware (the paper's [16]), lawnmower "
-                         "or random")
+                    help="proposed (angle-aware), angle_unaware (the paper's [16]), lawnmower, "
+                         "map_sweep (a central plan over the map's densest squares, tracks "
+                         "along y) or random")
     ap.add_argument("--seed", type=int, default=0, help="seed of the random controller")
     ap.add_argument("--compare", action="store_true",
                     help="also fly every baseline and add the comparison table to report.md")

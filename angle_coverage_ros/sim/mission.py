@@ -12,13 +12,14 @@ from angle_coverage_ros.analysis.metrics import near_radius
 from angle_coverage_ros.analysis.record import MissionRecord, snapshot_steps
 from angle_coverage_ros.control.angle_aware import DroneController
 from angle_coverage_ros.control.angle_unaware import AngleUnawareController
-from angle_coverage_ros.control.scripted import LawnmowerController, RandomWalkController
+from angle_coverage_ros.control.scripted import (LawnmowerController, MapSweepController,
+                                                 RandomWalkController)
 from angle_coverage_ros.core.model import importance_model
 from angle_coverage_ros.core.kernels import warm_up
 from angle_coverage_ros.core.parameters import MissionParameters
 
 
-CONTROLLERS = ("proposed", "angle_unaware", "lawnmower", "random")
+CONTROLLERS = ("proposed", "angle_unaware", "lawnmower", "map_sweep", "random")
 
 
 def run_mission(params: MissionParameters, duration: float | None = None, dt: float | None = None,
@@ -26,6 +27,7 @@ def run_mission(params: MissionParameters, duration: float | None = None, dt: fl
                 progress: Callable[[float, float, float], None] | None = None,
                 controller: str = "proposed", seed: int = 0,
                 lawnmower: tuple[float | None, float | None] | None = None,
+                map_sweep: tuple[float, float | None] | None = None,
                 losses: Sequence[tuple[int, float]] = ()) -> tuple[MissionRecord, dict]:
     """Fly the mission and record it; returns the record and facts about the field.
 
@@ -33,7 +35,8 @@ def run_mission(params: MissionParameters, duration: float | None = None, dt: fl
     or one with a nominal input), "angle_unaware" (the paper's [16]: the same QP on
     ground-plane importance, control/angle_unaware.py), "lawnmower" or "random" (seeded by `seed`);
     lawnmower = (spacing [m], speed [m/s]) sets the survey's track spacing and speed cap
-    (None for either: 2 sigma, the box's top speed). Whatever flies, the angle-aware psi is
+    (None for either: 2 sigma, the box's top speed); "map_sweep" (control/scripted.py) with
+    map_sweep = (track direction [deg], spacing [m] or None). Whatever flies, the angle-aware psi is
     integrated along and J, J_near are its, so every controller is measured by the same
     objective.
 
@@ -57,6 +60,10 @@ def run_mission(params: MissionParameters, duration: float | None = None, dt: fl
         controller = LawnmowerController(params, spacing, speed)
         info = {**info, "controller": "lawnmower",
                 **({"lawnmower": [spacing, speed]} if lawnmower else {})}
+    elif controller == "map_sweep":
+        angle, spacing = map_sweep or (90.0, None)
+        controller = MapSweepController(params, angle, spacing)
+        info = {**info, "controller": "map_sweep", "map_sweep": [angle, spacing]}
     elif controller == "random":
         controller = RandomWalkController(params, seed)
         info = {**info, "controller": "random", "seed": seed}

@@ -49,8 +49,9 @@ def test_quick_ensemble_writes_every_controller(tmp_path, paper):
     assert (out / "fig_J_paper.png").stat().st_size > 1000
     assert summary["settings"]["fast_coverage_diff"] == {"a": 3.0}
     case = summary["cases"]["paper"]
-    assert set(case["controllers"]) == {"paper", "fast", "angle_unaware", "lawnmower 0"}
-    for label in ("paper", "fast", "angle_unaware", "lawnmower"):
+    assert set(case["controllers"]) == {"paper", "fast", "angle_unaware", "lawnmower 0",
+                                        "map_sweep 0"}
+    for label in ("paper", "fast", "angle_unaware", "lawnmower", "map sweep"):
         assert f"| {label}" in md
     # the paper's case's exposure bound (docs/design.md section 7): 12.7 s and 9.3 s
     assert abs(case["exposure_bound"]["t_J_0.05"] - 12.7) < 0.1
@@ -62,7 +63,7 @@ def test_quick_ensemble_writes_every_controller(tmp_path, paper):
         assert 0.0 < c["C_end"]["median"] < 0.5
         assert c["t_J_0.05"]["median"] is None            # unreached: +inf, null in JSON
         assert c["min_wall"]["worst"] >= 0.0
-        if label != "lawnmower 0":
+        if label not in ("lawnmower 0", "map_sweep 0"):
             assert c["min_pair"]["worst"] >= paper.collision_distance - 1e-3
             assert c["fallbacks"]["worst"] == 0
     # a lower gain a makes a different controller: not the same runs
