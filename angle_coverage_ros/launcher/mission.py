@@ -6,15 +6,13 @@ import sys
 import time
 from pathlib import Path
 
-from angle_coverage_ros.analysis.record import write_outputs
-from angle_coverage_ros.analysis.summary import build_summary
 from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.parameters import MissionParameters
-from angle_coverage_ros.experiments.compare import mission_report
 from angle_coverage_ros.launcher.completion import LockstepCompletion
-from angle_coverage_ros.launcher.decode import RunDecoder, qp_fallbacks, traffic, true_positions
+from angle_coverage_ros.launcher.decode import RunDecoder
 from angle_coverage_ros.launcher.heard import Heard
 from angle_coverage_ros.launcher.hosts import NODE_PARTS
+from angle_coverage_ros.launcher.results import RunResults
 from angle_coverage_ros.launcher.supervisor import Supervisor, adopt_environment, run_environment
 from angle_coverage_ros.ros.interface import volatile_topics
 from angle_coverage_ros.ros.settings import RosSettings
@@ -22,7 +20,7 @@ from angle_coverage_ros.ros.settings import RosSettings
 
 class MissionLauncher:
     """One mission as a ROS 2 graph: the nodes (Supervisor), a recorder node that hears every
-    topic, completion, and the results (RunDecoder, build_summary, the report).
+    topic (Heard), completion, and then the results (RunResults).
 
     On several hosts (parts: the graph parts run here, discovery: ROS_DISCOVERY_SERVER's
     value), the launcher with the simulator records and writes the results; one without it
@@ -54,6 +52,7 @@ class MissionLauncher:
         self.peak_rss = 0            # the graph's resident memory, at most, sampled each second
         self.grid_view = None
         self.decoder: RunDecoder | None = None
+        self.results: RunResults | None = None
         self.completion = LockstepCompletion(params, ros)
         self.volatile = volatile_topics(ros, params.n)    # read volatile (writers keep no past)
 
@@ -130,6 +129,8 @@ class MissionLauncher:
         adopt_environment(env)
         self.grid_view, self.info = ImportanceGrid.from_parameters(self.params)
         self.decoder = RunDecoder(self.params, self.ros, self.grid_view, self.say)
+        self.results = RunResults(self.params, self.ros, self.out, self.info, self.grid_view,
+                                  self.say, self.evaluation, self.report, self.compare)
         previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         ctx = rclpy.Context()
         rclpy.init(context=ctx, domain_id=self.domain_id,
@@ -187,15 +188,44 @@ class MissionLauncher:
             for s, h in previous.items():
                 signal.signal(s, h)
         if code != 0:
-            if self.stop_requested:
-                self.write_interrupted(time.perf_counter() - started)
+            if self.stop_requested and self.results is not None:
+                self.results.interrupted(self.heard, self.decoder,
+                                         self.driver(time.perf_counter() - started))
             return code
         if bad:
             for name, c in bad:
                 self.say(f"[launch] {name} did not exit cleanly (exit code {c})", err=True)
             return 1
-        self.write_results(time.perf_counter() - started, mission_wall)
+        driver = {**self.driver(time.perf_counter() - started), **self.supervision(mission_wall)}
+        if self.ros.timing == "lock_step":
+            self.results.lock_step(self.heard, self.decoder, driver, self.peak_rss)
+        else:
+            self.results.free_running(self.heard, self.free_running_ticks(), driver)
         return 0
+
+    def driver(self, total_wall: float) -> dict:
+        """What summary.json says of every ROS run."""
+        return {"driver": "ros2", "timing": self.ros.timing, "domain_id": self.domain_id,
+                "wall_seconds": total_wall}
+
+    def supervision(self, mission_wall: float | None) -> dict:
+        """What summary.json says of a run flown to its end: the processes' fates, the
+        hosts, the recording."""
+        out = {"restarts": sum(c.restarts for c in self.children),
+               "restarts_by_node": {c.name: c.restarts for c in self.children if c.restarts},
+               "nodes_lost": self.supervisor.lost, "mission_wall_seconds": mission_wall}
+        if self.parts != frozenset(NODE_PARTS):
+            out["nodes_on_other_hosts"] = [p for p in NODE_PARTS if p not in self.parts]
+        if self.discovery:
+            out["discovery_server"] = self.discovery
+        if self.recorder is not None:
+            out["recording"] = "mission.mcap"
+            out["recorded_messages"] = dict(self.recorder.counts)
+        return out
+
+    def free_running_ticks(self) -> int:
+        from angle_coverage_ros.sim.free_running import emulator_tick
+        return int(round(self.params.duration / self.params.dt)) * emulator_tick(self.params.dt)[1] + 1
 
     def say_started(self) -> None:
         elsewhere = [part for part in NODE_PARTS if part not in self.parts]
@@ -303,117 +333,3 @@ class MissionLauncher:
     def say(self, text: str, err: bool = False) -> None:
         if not self.quiet or err:
             print(text, file=sys.stderr if err else sys.stdout, flush=True)
-
-    # -- results --------------------------------------------------------------------------
-    def write_interrupted(self, total_wall: float) -> None:
-        """Stopped by a signal: summary.json and timeseries.csv of the rounds flown (lock-step),
-        marked interrupted; no figures and no after-mission pass, so the stop stays quick."""
-        if self.ros.timing != "lock_step" or self.decoder is None:
-            return
-        self.decoder.decode(self.heard.raw, self.heard.classes)
-        steps = self.decoder.rounds_complete() - 1
-        if steps < 1:
-            self.say("[launch] interrupted before the first step was flown: no summary written",
-                     err=True)
-            return
-        p = self.params.replace(duration=steps * self.params.dt)
-        rec = self.decoder.mission_record(steps)
-        driver = {"interrupted": True, "rounds_flown": steps + 1,
-                  "planned_duration": self.params.duration, "driver": "ros2",
-                  "timing": self.ros.timing, "domain_id": self.domain_id,
-                  "wall_seconds": total_wall}
-        write_outputs(self.out, rec, build_summary(rec, self.info, p, evaluation=None,
-                                                   driver=driver))
-        self.say(f"[launch] interrupted at t = {steps * p.dt:g} s: wrote summary.json and "
-                 f"timeseries.csv of the {steps + 1} rounds flown to {self.out}/", err=True)
-
-    def free_running_ticks(self) -> int:
-        from angle_coverage_ros.sim.free_running import emulator_tick
-        return int(round(self.params.duration / self.params.dt)) * emulator_tick(self.params.dt)[1] + 1
-
-    def write_free_running(self, total_wall: float, mission_wall: float | None) -> None:
-        """The emulated drones' truth (/true_poses, every tick) as a mission record: J of psi
-        along the true positions at t = k dt, the closest approach and any excursion out of
-        P over every tick; then summary.json, timeseries.csv and the figures, as lock-step."""
-        from angle_coverage_ros.ros.interface import pose_topic
-        from angle_coverage_ros.sim.free_running import (emulator_tick, record_along,
-                                                         safety_summary)
-        p, ros = self.params, self.ros
-        ticks = true_positions(self.heard.raw, self.free_running_ticks())
-        rec, _ = record_along(p, ticks[::emulator_tick(p.dt)[1]], qp_fallbacks(self.heard.raw))
-        driver = {**safety_summary(ticks, p), "positions": "true (/true_poses)",
-                  "emulator": {k.split(".")[-1]: v for k, v in ros.to_dict().items()
-                               if k.startswith("ros.emulator.")},
-                  "poses_published": [self.heard.count(pose_topic(ros, i + 1))
-                                      for i in range(p.n)],
-                  "restarts": sum(c.restarts for c in self.children),
-                  "nodes_lost": self.supervisor.lost, "driver": "ros2", "timing": ros.timing,
-                  "domain_id": self.domain_id, "wall_seconds": total_wall,
-                  "mission_wall_seconds": mission_wall}
-        summary = self.write_record(rec, driver)
-        dist = summary["min_pair_distance"]
-        self.say(f"[launch] free-running, true positions: J({p.duration:g}) / J0 = "
-                 f"{summary['J_final_over_J0']:.4f}, mean J / J0 = "
-                 f"{summary['J_mean_over_J0']:.4f}, min pair distance "
-                 f"{'n/a (one drone)' if dist is None else f'{dist:.4f} m'}, furthest outside "
-                 f"P {summary['max_outside_drone_field']:.4f} m; wrote {self.out}/")
-
-    def write_record(self, rec, driver: dict) -> dict:
-        """summary.json, timeseries.csv, the figures and report.md of a record; the summary."""
-        if self.parts != frozenset(NODE_PARTS):
-            driver["nodes_on_other_hosts"] = [p for p in NODE_PARTS if p not in self.parts]
-        if self.discovery:
-            driver["discovery_server"] = self.discovery
-        if self.recorder is not None:
-            driver["recording"] = "mission.mcap"
-            driver["recorded_messages"] = dict(self.recorder.counts)
-        summary = build_summary(rec, self.info, self.params, evaluation=self.evaluation,
-                                driver=driver)
-        write_outputs(self.out, rec, summary)
-        if not self.report:
-            return summary
-        if self.compare:
-            self.say("[launch] flying every baseline offline for report.md (about a minute)")
-        mission_report(self.out, rec, summary, self.params, self.grid_view.grid,
-                       baselines=self.compare)
-        return summary
-
-    def write_results(self, total_wall: float, mission_wall: float | None) -> None:
-        p = self.params
-        if self.ros.timing != "lock_step":
-            return self.write_free_running(total_wall, mission_wall)
-        self.decoder.decode(self.heard.raw, self.heard.classes)
-        rec = self.decoder.mission_record()
-        rec.fallbacks = qp_fallbacks(self.heard.raw)     # from each controller's /diagnostics
-        if not rec.psi_snapshots and p.model == "compressed" and self.report:
-            # ros.controller_input sums: psi never travelled; decayed along the flown
-            # positions as the importance node did, for the figures
-            from angle_coverage_ros.sim.free_running import record_along
-            rec.psi_snapshots = record_along(p, rec.positions)[0].psi_snapshots
-        from angle_coverage_ros.analysis.evaluation import SAMPLE_SIZE, evaluation_for
-        if evaluation_for(p, len(rec.positions), self.evaluation) == "exact":
-            self.say(f"[launch] the exact phi of all {self.info['m']} cells along the flown "
-                     "trajectory (C(t), J_phi(t))")
-        else:
-            self.say(f"[launch] C(t), J_phi(t) along the flown trajectory from {SAMPLE_SIZE} of "
-                     f"the {self.info['m']} cells (95 % intervals in summary.json)")
-        from angle_coverage_ros.ros.interface import CLOCK_TOPIC, TEAM_STATUS_TOPIC
-        # the graph's rounds: from the simulator's first /clock to its final status, as the
-        # recorder received them (mission_wall_seconds adds this launcher's own bookkeeping)
-        rounds = self.heard.raw[TEAM_STATUS_TOPIC][-1][1] - self.heard.raw[CLOCK_TOPIC][0][1]
-        driver = {"restarts": sum(c.restarts for c in self.children),
-                  "restarts_by_node": {c.name: c.restarts for c in self.children if c.restarts},
-                  "held_steps": self.heard.held_steps(), "nodes_lost": self.supervisor.lost,
-                  "rounds_without_psi": self.decoder.rounds_without_psi,
-                  "driver": "ros2", "timing": self.ros.timing, "domain_id": self.domain_id,
-                  "wall_seconds": total_wall, "mission_wall_seconds": mission_wall,
-                  "rounds_wall_seconds": rounds,
-                  "realtime_factor": p.duration / rounds if rounds else None,
-                  **traffic(self.heard.raw, int(round(p.duration / p.dt)) + 1, self.peak_rss)}
-        summary = self.write_record(rec, driver)
-        dist = summary["min_pair_distance"]
-        self.say(f"[launch] J({p.duration:g}) / J0 = {summary['J_final_over_J0']:.4f}, min pair "
-                 f"distance {'n/a (one drone)' if dist is None else f'{dist:.4f} m'}, "
-                 f"{rounds:.2f} s of rounds "
-                 f"for {p.duration:g} s ({summary['realtime_factor']:.1f} x real time); wrote "
-                 f"{self.out}/")
