@@ -5,9 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from angle_coverage_ros.analysis.angle_maps import angle_maps
-from angle_coverage_ros.analysis.metrics import distance_flown, pair_distances, time_to_fraction
-from angle_coverage_ros.analysis.evaluation import trajectory_summary
 from angle_coverage_ros.analysis.sampled import exposure_bound
+from angle_coverage_ros.analysis.summary import build_summary
 from angle_coverage_ros.analysis.frames import psi_frames
 from angle_coverage_ros.core.parameters import SPECS, MissionParameters, load_parameters
 from angle_coverage_ros.paths import default_config
@@ -18,29 +17,28 @@ COLUMNS = ("J/J0", "t_J0.1", "t_J.05", "C_end", "t_C.9", "t_C.95", "phi(-0.5,-0.
            "phi(0,0,0)", "phi(0.7,0.7,0)", "flown [m]", "d_min [m]")
 
 
-def controller_row(params: MissionParameters, controller: str, seed: int = 0, rec=None) -> dict:
+def controller_row(params: MissionParameters, controller: str, seed: int = 0, rec=None,
+                   summary: dict | None = None) -> dict:
+    """One row of the comparison: a mission flown here, or `rec` with its summary.json."""
     if rec is None:
         rec, info = run_mission(params, controller=controller, seed=seed)
-    else:
-        info = {"J0": rec.J[0]}
-    s = {"J_final_over_J0": rec.J[-1] / info["J0"]}
-    s.update(trajectory_summary(params, rec, info["J0"]))
+        summary = build_summary(rec, info, params)
     phi = angle_maps({"x": rec}, params).mean["x"]
-    flown = distance_flown(rec.positions)
-    return {"J/J0": s["J_final_over_J0"],
-            "t_J0.1": time_to_fraction(rec.t, rec.J, info["J0"], 0.1),
-            "t_J.05": time_to_fraction(rec.t, rec.J, info["J0"], 0.05),
-            "C_end": s["C_final"], "t_C.9": s["t_C_0.9"], "t_C.95": s["t_C_0.95"],
+    return {"J/J0": summary["J_final_over_J0"],
+            "t_J0.1": summary["t_J_0.1"], "t_J.05": summary["t_J_0.05"],
+            "C_end": summary["C_final"], "t_C.9": summary["t_C_0.9"],
+            "t_C.95": summary["t_C_0.95"],
             "phi(-0.5,-0.2,0)": phi[0], "phi(0,0,0)": phi[1], "phi(0.7,0.7,0)": phi[2],
-            "flown [m]": float(flown.mean()), "d_min [m]": float(pair_distances(rec.positions).min())}
+            "flown [m]": float(np.mean(summary["distance_flown"])),
+            "d_min [m]": summary["min_pair_distance"]}
 
 
 def _mean(rows: list[dict]) -> dict:
     out = {}
     for key in COLUMNS:
         vals = [r[key] for r in rows]
-        if key == "d_min [m]":
-            out[key] = min(vals)
+        if key == "d_min [m]":          # None: one drone
+            out[key] = min((v for v in vals if v is not None), default=None)
         else:
             out[key] = None if any(v is None for v in vals) else float(np.mean(vals))
     return out
@@ -72,12 +70,15 @@ def proposed_label(params: MissionParameters) -> str:
     return "paper's (7)/(8)" if params.nominal == "none" else f"fast (nominal {params.nominal})"
 
 
-def compare(params: MissionParameters, seeds: int = 5, proposed=None) -> dict[str, dict]:
-    """{controller: row}; `proposed` may be the record of a run already flown (the ROS run).
+def compare(params: MissionParameters, seeds: int = 5, proposed=None,
+            summary: dict | None = None) -> dict[str, dict]:
+    """{controller: row}; `proposed` may be the record of a run already flown (the ROS run,
+    or the simulator's) with its summary.json.
     Beside this run's angle-aware controller flies the other one: the fast controller
     beside the paper's, or the paper's beside a nominal input."""
     this = proposed_label(params)
-    rows = {f"{this}: this run": controller_row(params, "proposed", rec=proposed)}
+    rows = {f"{this}: this run": controller_row(params, "proposed", rec=proposed,
+                                                summary=summary)}
     other = fast_variant(params) if params.nominal == "none" else paper_variant(params)
     rows[proposed_label(other)] = controller_row(other, "proposed")
     # the angle-unaware controller is the paper's QP on ground-plane importance: paper's values
@@ -98,6 +99,6 @@ def mission_report(out, rec, summary: dict, params: MissionParameters, grid,
     if angle_unaware:
         other, _ = run_mission(paper_variant(params), controller="angle_unaware")
         maps = angle_maps({"proposed": rec, "angle-unaware": other}, params)
-    table = comparison_table(compare(params, proposed=rec), COLUMNS) if baselines else None
+    table = comparison_table(compare(params, proposed=rec, summary=summary), COLUMNS) if baselines else None
     write_report(out, rec, summary, params, grid, maps, table, exposure_bound(params),
                  psi_frames(rec, params))
