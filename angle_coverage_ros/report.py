@@ -13,7 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from angle_coverage_ros.analysis.angle_maps import FIG4_POINTS, AngleMaps
-from angle_coverage_ros.analysis.metrics import near_radius
+from angle_coverage_ros.analysis.evaluation import compression_error
+from angle_coverage_ros.analysis.metrics import near_radius, speed
 from angle_coverage_ros.core.field import SquareGrid
 from angle_coverage_ros.core.parameters import MissionParameters
 
@@ -81,7 +82,7 @@ def fig3a_objective(path: Path, rec, J0: float) -> None:
     plt.close(fig)
 
 
-def fig_compression_error(path: Path, rec, J0: float, model: str) -> None:
+def fig_compression_error(path: Path, rec, J0: float, model: str, worst: float) -> None:
     """J(t) of the run's model beside the exact J_phi(t) along the same trajectory, and the
     difference over J0."""
     plt = _pyplot()
@@ -93,15 +94,14 @@ def fig_compression_error(path: Path, rec, J0: float, model: str) -> None:
     top.set_ylim(0, 1.05)
     top.grid(alpha=0.3)
     top.legend()
-    err = (rec.J - rec.J_phi) / J0
-    bottom.plot(rec.t, err * 100, color="tab:red")
+    bottom.plot(rec.t, compression_error(rec, J0) * 100, color="tab:red")
     bottom.axhline(0, color="0.5", lw=0.8)
     bottom.set_ylabel("(J_psi - J_phi) / J0 [%]")
     bottom.set_xlabel("t [s]")
     bottom.set_xlim(rec.t[0], rec.t[-1])
     bottom.grid(alpha=0.3)
-    top.set_title(f"What the compression costs: max |J_psi - J_phi| / J0 = "
-                  f"{np.nanmax(np.abs(err)):.2e}")
+    top.set_title("What the compression costs: max |J_psi - J_phi| / J0 = "
+                  + ("n/a" if worst is None else f"{worst:.2e}"))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -109,8 +109,7 @@ def fig_compression_error(path: Path, rec, J0: float, model: str) -> None:
 def fig3b_speed_vs_jnear(path: Path, rec, corr) -> None:
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 3.8), constrained_layout=True)
-    speed = np.linalg.norm(rec.commands[:, 0], axis=1)
-    ax.plot(rec.t, speed, color="tab:blue", label="|u1|")
+    ax.plot(rec.t, speed(rec.commands[:, 0]), color="tab:blue", label="|u1|")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("|u1| [m/s]", color="tab:blue")
     ax.set_xlim(rec.t[0], rec.t[-1])
@@ -246,22 +245,22 @@ def _fidelity_lines(rec, summary: dict) -> list[str]:
             f"{summary['max_abs_J_error']:.3g} = {summary['max_abs_J_error'] / J0:.2e} J0.", ""]
 
 
-def _bound_lines(rec, summary: dict, bound) -> list[str]:
+def _bound_lines(bound: dict | None) -> list[str]:
     """The exposure bound (docs/design.md): this run's times against the physical limit."""
     if bound is None:
         return []
-    out = ["Exposure bound (the physical limit: every drone always where the most importance "
-           f"is in view, H_max = {bound.H_max:.4g} cells): t(J <= 0.05 J0) >= "
-           f"{bound.t_J(0.05):.1f} s, t(J <= 0.02 J0) >= {bound.t_J(0.02):.1f} s, "
-           f"t(C >= 0.95) >= {bound.t_C(0.95):.1f} s."]
-    for r in (0.05, 0.02):
-        t = summary.get(f"t_J_{r:g}")
+    (tj5, _, _), (tj2, _, _), (tc, _, _) = (bound[k] for k in ("t_J_0.05", "t_J_0.02", "t_C_0.95"))
+    out = ("Exposure bound (the physical limit: every drone always where the most importance "
+           f"is in view, H_max = {bound['H_max']:.4g} cells): t(J <= 0.05 J0) >= {tj5:.1f} s, "
+           f"t(J <= 0.02 J0) >= {tj2:.1f} s, t(C >= 0.95) >= {tc:.1f} s.")
+    for key, what in (("t_J_0.05", "J <= 0.05 J0"), ("t_J_0.02", "J <= 0.02 J0")):
+        _, t, times = bound[key]
         if t is not None:
-            out[-1] += f" This run: J <= {r:g} J0 at {t:.1f} s ({t / bound.t_J(r):.2f} x the bound)."
-    t95 = summary.get("t_C_0.95")
-    if t95 is not None:
-        out[-1] += f" C >= 0.95 at {t95:.1f} s ({t95 / bound.t_C(0.95):.2f} x)."
-    return out + [""]
+            out += f" This run: {what} at {t:.1f} s ({times:.2f} x the bound)."
+    _, t, times = bound["t_C_0.95"]
+    if t is not None:
+        out += f" C >= 0.95 at {t:.1f} s ({times:.2f} x)."
+    return [out, ""]
 
 
 def _emulated_lines(summary: dict) -> list[str]:
@@ -311,7 +310,7 @@ def report_text(rec, summary: dict, maps: AngleMaps | None = None, baselines: st
         "![speed and J_near](fig3b_speed_vs_jnear.png)",
         "",
         *_fidelity_lines(rec, summary),
-        *_bound_lines(rec, summary, bound),
+        *_bound_lines(bound),
         "| quantity | value |",
         "|---|---|",
         f"| Pearson correlation of \\|u1\\| and J_near | {'n/a' if corr is None else f'{corr:.4f}'} |",
@@ -339,7 +338,7 @@ def report_text(rec, summary: dict, maps: AngleMaps | None = None, baselines: st
     return "\n".join(lines)
 
 
-def gif_mission(path: Path, rec, params: MissionParameters, grid: SquareGrid, steps,
+def gif_mission(path: Path, rec, params: MissionParameters, grid: SquareGrid, J0: float, steps,
                 frames: list, scale: int | None = None) -> None:
     """An animation of psi over P (jet, 0 to its initial maximum) with the drones, their
     trails and 2-sigma circles, t and J/J0 above: one frame per given step, ten a second.
@@ -356,8 +355,6 @@ def gif_mission(path: Path, rec, params: MissionParameters, grid: SquareGrid, st
         scale = max(1, min(3, 600 // max(nx, ny)))
     width, height, bar = nx * scale, ny * scale, 16
     r = near_radius(params.sigma) / grid.cell * scale
-    J0 = float(rec.J[0]) or 1.0
-
     def pixel(x, y):
         return ((x - grid.x0) / grid.cell * scale, bar + height - (y - grid.y0) / grid.cell * scale)
 
@@ -391,13 +388,15 @@ def write_report(out: Path, rec, summary: dict, params: MissionParameters, grid:
     is computed by the caller."""
     out = Path(out)
     if frames is not None:
-        gif_mission(out / MOVIE, rec, params, grid, *frames)
+        gif_mission(out / MOVIE, rec, params, grid, summary["J0"] or 1.0, *frames)
     if rec.psi_snapshots:
         fig2_psi(out / FIGURES[0], rec, params, grid)
     fig3a_objective(out / FIGURES[1], rec, summary["J0"])
     fig3b_speed_vs_jnear(out / FIGURES[2], rec, summary["corr_u1_Jnear"])
     if getattr(rec, "J_phi", None) is not None:
-        fig_compression_error(out / FIG_EXACT, rec, summary["J0"], summary.get("model", "compressed"))
+        fig_compression_error(out / FIG_EXACT, rec, summary["J0"],
+                              summary.get("model", "compressed"),
+                              summary.get("max_abs_J_error_over_J0"))
     if maps:
         fig4_angles(out / FIG4, maps, params, float(rec.t[-1]))
     (out / "report.md").write_text(report_text(rec, summary, maps, baselines, bound,

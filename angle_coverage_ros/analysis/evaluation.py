@@ -32,6 +32,12 @@ def evaluation_for(params: MissionParameters, rows: int, requested: str = "auto"
     return "exact" if 8 * m <= EXACT_MEMORY and m * rows <= EXACT_CELL_STEPS else "sampled"
 
 
+def compression_error(rec, J0: float = 1.0) -> np.ndarray:
+    """(J(t) - J_phi(t)) / J0: what the record's own objective (psi's, for the compressed
+    model) misses of the exact one along the same trajectory (rec.J_phi)."""
+    return (np.asarray(rec.J) - rec.J_phi) / J0
+
+
 def trajectory_summary(params: MissionParameters, rec, J0: float,
                        evaluation: str = "auto") -> dict:
     """C(t) and J_phi(t) along rec.positions (kept as rec.J_phi) and what they say: C_final,
@@ -50,7 +56,7 @@ def trajectory_summary(params: MissionParameters, rec, J0: float,
                       "C_final_half_width": float(s.C_half_width[-1]),
                       "J_phi_final_half_width": float(s.J_phi_half_width[-1])})
     rec.J_phi = J_phi
-    err = np.abs(np.asarray(rec.J) - J_phi)
+    err = np.abs(compression_error(rec))
     worst = float(np.nanmax(err)) if np.isfinite(err).any() else None
     return {**coverage_summary(rec.t, C), "J_phi_final": float(J_phi[-1]),
             "max_abs_J_error": worst,

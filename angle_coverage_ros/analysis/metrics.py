@@ -39,6 +39,11 @@ def distance_flown(positions: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.diff(positions, axis=0), axis=-1).sum(0)
 
 
+def speed(commands: np.ndarray) -> np.ndarray:
+    """|u| of each command row (the last axis holds u_x, u_y)."""
+    return np.linalg.norm(commands, axis=-1)
+
+
 def first_time(t: np.ndarray, reached: np.ndarray):
     """The first t where `reached` holds, or None."""
     idx = np.flatnonzero(reached)

@@ -175,6 +175,18 @@ class ExposureBound:
         return self.m * math.log(1.0 / r) / (self.delta * self.n * self.H_max)
 
 
+def bound_summary(bound: ExposureBound, summary: dict) -> dict:
+    """The bound's times and, where this run reached them, its times as multiples of them:
+    {"H_max", "t_J_0.05", "t_J_0.02", "t_C_0.95": (bound, this run's or None, multiple or
+    None)}."""
+    out: dict = {"H_max": bound.H_max}
+    for key, limit in (("t_J_0.05", bound.t_J(0.05)), ("t_J_0.02", bound.t_J(0.02)),
+                       ("t_C_0.95", bound.t_C(0.95))):
+        t = summary.get(key)
+        out[key] = (limit, t, None if t is None else t / limit)
+    return out
+
+
 def exposure_bound(params: MissionParameters, psi0: np.ndarray | None = None,
                    total: float | None = None, refine: int = 5) -> ExposureBound:
     """The exposure bound of the compressed model, H_max = max_p sum_k hbar(p, chi_k) psi_k(t0)

@@ -4,7 +4,8 @@ from __future__ import annotations
 import numpy as np
 
 from angle_coverage_ros.analysis.metrics import (distance_flown, finite_or_none, pair_distances,
-                                                 pearson, time_to_fraction, wall_distances)
+                                                 pearson, speed, time_to_fraction,
+                                                 wall_distances)
 from angle_coverage_ros.analysis.evaluation import trajectory_summary
 from angle_coverage_ros.analysis.record import MissionRecord
 from angle_coverage_ros.core.parameters import MissionParameters
@@ -29,7 +30,7 @@ def build_summary(rec: MissionRecord, info: dict, params: MissionParameters, *,
         "duration": params.duration, "dt": params.dt, "n": params.n, "steps": len(rec.t) - 1,
         "min_pair_distance": finite_or_none(pair_distances(rec.positions).min()),
         "min_wall_distance": float(wall_distances(rec.positions, params).min()),
-        "corr_u1_Jnear": pearson(np.linalg.norm(rec.commands[:, 0], axis=1), rec.J_near),
+        "corr_u1_Jnear": pearson(speed(rec.commands[:, 0]), rec.J_near),
         # a ROS round whose wall time is unknown (its /clock never arrived) is NaN
         "mean_step_ms": (float(np.nanmean(steps) * 1e3) if np.isfinite(steps).any()
                          else None),

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from angle_coverage_ros.analysis.angle_maps import angle_maps
-from angle_coverage_ros.analysis.sampled import exposure_bound
+from angle_coverage_ros.analysis.sampled import bound_summary, exposure_bound
 from angle_coverage_ros.analysis.summary import build_summary
 from angle_coverage_ros.analysis.frames import psi_frames
 from angle_coverage_ros.core.parameters import SPECS, MissionParameters, load_parameters
@@ -100,5 +100,5 @@ def mission_report(out, rec, summary: dict, params: MissionParameters, grid,
         other, _ = run_mission(paper_variant(params), controller="angle_unaware")
         maps = angle_maps({"proposed": rec, "angle-unaware": other}, params)
     table = comparison_table(compare(params, proposed=rec, summary=summary), COLUMNS) if baselines else None
-    write_report(out, rec, summary, params, grid, maps, table, exposure_bound(params),
+    write_report(out, rec, summary, params, grid, maps, table, bound_summary(exposure_bound(params), summary),
                  psi_frames(rec, params))
