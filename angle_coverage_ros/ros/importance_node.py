@@ -14,20 +14,17 @@ if __name__ == "__main__":  # before the slow imports
     from angle_coverage_ros.ros import exit_cleanly_on_sigint_while_starting
     exit_cleanly_on_sigint_while_starting()
 
-import array
-import math
 from pathlib import Path
 
 import numpy as np
-from geometry_msgs.msg import Point, PoseArray, PoseStamped
+from geometry_msgs.msg import PoseArray, PoseStamped
 from nav_msgs.msg import OccupancyGrid
 from rclpy.node import Node
-from std_msgs.msg import ColorRGBA, Float64, Float64MultiArray
-from visualization_msgs.msg import Marker, MarkerArray
+from std_msgs.msg import Float64, Float64MultiArray
+from visualization_msgs.msg import MarkerArray
 
 from diagnostic_msgs.msg import DiagnosticArray
 
-from angle_coverage_ros.analysis.metrics import near_radius
 from angle_coverage_ros.core.model import importance_model
 from angle_coverage_ros.core.parameters import ParameterError
 from angle_coverage_ros.ros.checkpoint import (BackgroundCheckpoints, CheckpointError,
@@ -38,16 +35,14 @@ from angle_coverage_ros.ros.interface import (IMPORTANCE_QOS, MAP_TOPIC, MARKERS
                                               VOLATILE_QOS, view_due,
                                               TEAM_POSES_TOPIC, TEAM_STATUS_TOPIC, drone_names,
                                               importance_topic, read_team_poses, team_poses,
-                                              ns_to_time, pose_qos, pose_topic, read_pose,
+                                              pose_qos, pose_topic, read_pose,
                                               outside_field, read_team_status, stamp_problem)
 from angle_coverage_ros.ros.parameters import (declare_parameters, expected_readers,
                                                finish_declaring, refuse_unknown_qos_overrides)
 from angle_coverage_ros.ros.runtime import (STEADY_CLOCK, WaitingReport, missing_readers,
                                             readers_matched, say_if_no_clock)
+from angle_coverage_ros.ros.views import RvizViews
 from angle_coverage_ros.ros.warnings import RateLimitedWarnings
-
-
-RED, WHITE = ColorRGBA(r=1.0, g=0.1, b=0.1, a=1.0), ColorRGBA(r=1.0, g=1.0, b=1.0, a=0.8)
 
 
 class ImportanceNode(Node):
@@ -73,10 +68,7 @@ class ImportanceNode(Node):
         self.pending: dict[int, dict[int, np.ndarray]] = {}
         self.latest: dict[int, tuple[np.ndarray, int]] = {}
         self.next_view_ns = 0
-        self.trails: dict[int, list[Point]] = {}   # each drone's positions at every view
-        r = near_radius(p.sigma)        # every view circle: offsets from its marker's pose
-        self._circle = [Point(x=float(r * math.cos(a)), y=float(r * math.sin(a)), z=0.0)
-                        for a in np.linspace(0, 2 * math.pi, 33)]
+        self.views = RvizViews(p.sigma, p.altitude)
         # lock-step: the last round always has its view, which tells a recorder that this
         # node has published everything of the mission
         self.last_round_ns = round(p.duration * 1e9) if ros.timing == "lock_step" else None
@@ -250,69 +242,13 @@ class ImportanceNode(Node):
             self.checkpoint()
         if view_due(t_ns, self.next_view_ns, self.last_round_ns):
             self.next_view_ns = t_ns + round(self.ros.visualization_period * 1e9)
-            view = [self.map_message(t_ns), self.markers_message(t_ns, positions)]
+            # psi on the squares (exact model: phi summed over each point's viewing angles)
+            view = [self.views.map_message(t_ns, *self.feed.view()),
+                    self.views.markers_message(t_ns, positions)]
             self.pub_map.publish(view[0])
             self.pub_markers.publish(view[1])
             out += view
         return out
-
-    # -- RViz -----------------------------------------------------------------------------
-    def map_message(self, t_ns: int) -> OccupancyGrid:
-        """psi as an occupancy grid, 0..100 relative to the initial maximum (exact model:
-        phi summed over the viewing angles of each target point)."""
-        psi, cell, x0, y0 = self.feed.view()
-        msg = OccupancyGrid()
-        msg.header.stamp = ns_to_time(t_ns)
-        msg.header.frame_id = "world"
-        msg.info.resolution = float(cell)
-        msg.info.width, msg.info.height = psi.shape
-        msg.info.origin.position.x, msg.info.origin.position.y = float(x0), float(y0)
-        msg.info.origin.orientation.w = 1.0
-        top = getattr(self, "_psi_top", None) or float(psi.max()) or 1.0
-        self._psi_top = top
-        # OccupancyGrid is row-major in y (rows) then x (columns)
-        cells = np.clip(np.rint(100.0 * psi.T / top), 0, 100).astype(np.int8)
-        buf = array.array("b")
-        buf.frombytes(cells.tobytes())
-        msg.data = buf
-        return msg
-
-    def markers_message(self, t_ns: int, positions: np.ndarray) -> MarkerArray:
-        """Each drone as a sphere, its 2-sigma view circle on the drone plane and its trail
-        (its positions at every view so far); a drone of unknown position is left out. The
-        sphere and the circle are placed by their pose (the circle's points are offsets from
-        it, the same for every drone and view), the trail in world coordinates."""
-        arr = MarkerArray()
-        z = self.params.altitude
-        stamp = ns_to_time(t_ns)
-        for i, p in enumerate(positions):
-            if not np.isfinite(p).all():
-                continue
-            x, y = float(p[0]), float(p[1])
-            trail = self.trails.setdefault(i, [])
-            trail.append(Point(x=x, y=y, z=z))
-            # a trail is drawn from its second point on (a line strip needs two)
-            for ns in ("drones", "view", "trails")[:3 if len(trail) > 1 else 2]:
-                m = Marker()
-                m.header.stamp = stamp
-                m.header.frame_id = "world"
-                m.ns, m.id, m.action = ns, i, Marker.ADD
-                m.pose.orientation.w = 1.0
-                m.color = RED
-                if ns == "drones":
-                    m.type = Marker.SPHERE
-                    m.pose.position.x, m.pose.position.y, m.pose.position.z = x, y, z
-                    m.scale.x = m.scale.y = m.scale.z = 0.08
-                elif ns == "view":
-                    m.type, m.scale.x = Marker.LINE_STRIP, 0.01
-                    m.pose.position.x, m.pose.position.y, m.pose.position.z = x, y, z
-                    m.points = self._circle
-                else:
-                    m.type, m.scale.x = Marker.LINE_STRIP, 0.006
-                    m.color = WHITE
-                    m.points = list(trail)    # this view's, not the ones after it
-                arr.markers.append(m)
-        return arr
 
 
 def main(args=None) -> int:

@@ -662,11 +662,11 @@ def test_markers_show_each_drone_its_view_circle_and_its_trail(ctx, paper):
     imp = make(ImportanceNode, ctx, "expected_readers:=0")
     try:
         first = np.array([[0.0, 0.0], [0.6, 0.0], [np.nan, np.nan]])     # drone 3 unknown
-        a = imp.markers_message(0, first)
+        a = imp.views.markers_message(0, first)
         assert sorted((m.ns, m.id) for m in a.markers) == [("drones", 0), ("drones", 1),
                                                           ("view", 0), ("view", 1)]
         second = np.array([[0.1, 0.0], [0.6, 0.2], [0.0, 0.7]])
-        b = {(m.ns, m.id): m for m in imp.markers_message(500_000_000, second).markers}
+        b = {(m.ns, m.id): m for m in imp.views.markers_message(500_000_000, second).markers}
         trail = b[("trails", 0)]
         assert trail.type == Marker.LINE_STRIP and trail.header.frame_id == "world"
         assert [(q.x, q.y, q.z) for q in trail.points] == [(0.0, 0.0, 1.0), (0.1, 0.0, 1.0)]
