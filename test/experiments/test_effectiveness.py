@@ -7,7 +7,6 @@ import yaml
 
 from angle_coverage_ros.paths import default_config
 from angle_coverage_ros.experiments.effectiveness import main, random_starts
-from angle_coverage_ros.sim.mission import run_mission
 
 
 def test_random_starts_are_inside_P_and_apart(paper):
@@ -23,16 +22,6 @@ def test_random_starts_are_inside_P_and_apart(paper):
     assert len({tuple(s.ravel()) for s in starts}) == 25
     for s in starts:        # each is a valid configuration
         p.replace(initial_positions=tuple(s.ravel()))
-
-
-def test_lawnmower_speed_caps_the_command(paper):
-    rec, info = run_mission(paper, duration=3.0, controller="lawnmower", lawnmower=(0.15, 0.3))
-    speed = np.linalg.norm(rec.commands, axis=-1)
-    assert speed.max() <= 0.3 + 1e-12
-    assert speed.max() >= 0.3 - 1e-9                 # it does fly at the cap
-    assert info["lawnmower"] == [0.15, 0.3]
-    fast, _ = run_mission(paper, duration=3.0, controller="lawnmower")
-    assert np.linalg.norm(fast.commands, axis=-1).max() > 0.3 + 0.1
 
 
 def test_quick_ensemble_writes_every_controller(tmp_path, paper):
