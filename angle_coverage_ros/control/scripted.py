@@ -103,9 +103,9 @@ def map_sweep_tracks(p: MissionParameters, angle_deg: float = 90.0, spacing: flo
     densest first (the monitoring positions that matter; the sparse rest is left out), with
     tracks along the direction angle_deg (from +x), at most `spacing` apart (default 0.96 x
     photographing_spacing at the input box's top speed along them), the outermost a square
-    inside the region's edge, each as long as the region's part of its strip. The tracks are split into contiguous
-    groups of about equal flight time, one per drone in the order of the drones' initial
-    positions across the tracks, and each group is flown from the end nearest its drone."""
+    inside the region's edge, each as long as the region's part of its strip. The tracks are
+    split into contiguous groups whose longest flight time is the least possible, one per
+    drone in the order of the drones' initial positions across the tracks (sweep_routes)."""
     if not 0.0 < keep <= 1.0:
         raise ValueError(f"map sweep keep = {keep!r}: must be in (0, 1]")
     grid, _ = ImportanceGrid.from_parameters(p)
@@ -137,15 +137,21 @@ def map_sweep_tracks(p: MissionParameters, angle_deg: float = 90.0, spacing: flo
         if on.any():
             tracks.append((o, s_along[on].min(), s_along[on].max()))
     seconds = np.array([(hi - lo) / v_along + spacing / v_across for _, lo, hi in tracks])
-    group = balanced_groups(seconds, p.n)
-    starts = p.initial_positions_array()
+    return sweep_routes(tracks, balanced_groups(seconds, p.n), along, across,
+                        p.initial_positions_array())
+
+
+def sweep_routes(tracks: list, group: np.ndarray, along: np.ndarray, across: np.ndarray,
+                 starts: np.ndarray) -> list[np.ndarray]:
+    """Boustrophedon waypoints per drone: group g's tracks (offset, start, end) go to the
+    drone of rank g across, each group flown from the end nearest its drone. Every group is
+    swept the same way across, so two neighbouring groups fly their common edge at different
+    times (flown at once, (2)'s max over drones would give the strip between them only one
+    pass); of the two ways, the one whose longest approach is shorter."""
     owner = np.argsort(starts @ across, kind="stable")     # group rank -> drone
     plans = []
-    # Every group is swept the same way across, so two neighbouring groups fly their common
-    # edge at different times (flown at once, (2)'s max over drones would give the strip
-    # between them only one pass); of the two ways, the one whose longest approach is shorter.
     for way in (1, -1):
-        routes: list[np.ndarray] = [np.zeros((0, 2))] * p.n
+        routes: list[np.ndarray] = [np.zeros((0, 2))] * len(starts)
         for rank, drone in enumerate(owner):
             mine = [t for t, gr in zip(tracks, group) if gr == rank][::way]
             best = None

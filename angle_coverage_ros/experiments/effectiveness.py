@@ -7,9 +7,9 @@ no comparison: each case is flown from its configured start and from seeded rand
 The lawnmower is tuned by a sweep of track spacing and speed, its best setting picked per
 metric by the median over the ensemble. The map sweep (control/scripted.py: a central plan
 over the map's densest squares, without collision rows) is flown along three track
-directions, picked likewise: what planning with the map could reach, a reference, not a goal. C and J_phi come from the sampled estimator, the
-same cell sample (seed 0) for every run, so differences between controllers are not
-sampling noise of different samples.
+directions, picked likewise: what planning with the map could reach, a reference, not a
+goal. C and J_phi come from the sampled estimator, the same cell sample (seed 0) for every
+run, so differences between controllers are not sampling noise of different samples.
 """
 from __future__ import annotations
 
