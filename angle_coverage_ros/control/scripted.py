@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from angle_coverage_ros.core.field import VirtualField
+from angle_coverage_ros.core.field import SquareGrid, VirtualField
 from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.parameters import MissionParameters, load_importance_map
 from angle_coverage_ros.core.qp import QPResult
@@ -97,19 +97,10 @@ def balanced_groups(seconds: np.ndarray, n: int) -> np.ndarray:
     return group
 
 
-def map_sweep_tracks(p: MissionParameters, angle_deg: float = 90.0, spacing: float | None = None,
-                     keep: float = MAP_SWEEP_KEEP) -> list[np.ndarray]:
-    """Boustrophedon routes over the squares of P that together hold `keep` of psi(t0), the
-    densest first (the monitoring positions that matter; the sparse rest is left out), with
-    tracks along the direction angle_deg (from +x), at most `spacing` apart (default 0.96 x
-    photographing_spacing at the input box's top speed along them), the outermost a square
-    inside the region's edge, each as long as the region's part of its strip. The tracks are
-    split into contiguous groups whose longest flight time is the least possible, one per
-    drone in the order of the drones' initial positions across the tracks (sweep_routes)."""
-    if not 0.0 < keep <= 1.0:
-        raise ValueError(f"map sweep keep = {keep!r}: must be in (0, 1]")
-    grid, _ = ImportanceGrid.from_parameters(p)
-    g, psi = grid.grid, grid.psi
+def sweep_axes(p: MissionParameters, angle_deg: float, spacing: float | None):
+    """(along, across, top speed along, top speed across, spacing) of tracks along angle_deg
+    (from +x); spacing None: 0.96 x photographing_spacing at the top speed along. ValueError
+    when no spacing photographs at that speed."""
     a = np.radians(angle_deg)
     along, across = np.array([np.cos(a), np.sin(a)]), np.array([np.sin(a), -np.cos(a)])
     lo_u, hi_u = np.asarray(p.velocity_min, float), np.asarray(p.velocity_max, float)
@@ -120,6 +111,25 @@ def map_sweep_tracks(p: MissionParameters, angle_deg: float = 90.0, spacing: flo
     if not (spacing > 0 and v_along > 0 and v_across > 0):
         raise ValueError(f"map sweep: no photographing spacing at {v_along:g} m/s along "
                          f"{angle_deg:g} degrees (spacing {spacing!r})")
+    return along, across, v_along, v_across, spacing
+
+
+def map_sweep_tracks(p: MissionParameters, angle_deg: float = 90.0, spacing: float | None = None,
+                     keep: float = MAP_SWEEP_KEEP,
+                     psi0: np.ndarray | None = None) -> list[np.ndarray]:
+    """Boustrophedon routes over the squares of P that together hold `keep` of psi(t0), the
+    densest first (the monitoring positions that matter; the sparse rest is left out), with
+    tracks along the direction angle_deg (from +x), at most `spacing` apart (default 0.96 x
+    photographing_spacing at the input box's top speed along them), the outermost a square
+    inside the region's edge, each as long as the region's part of its strip. The tracks are
+    split into contiguous groups whose longest flight time is the least possible, one per
+    drone in the order of the drones' initial positions across the tracks (sweep_routes).
+    psi0: psi(t0) on the squares of P, if the caller holds it (else compressed here)."""
+    if not 0.0 < keep <= 1.0:
+        raise ValueError(f"map sweep keep = {keep!r}: must be in (0, 1]")
+    along, across, v_along, v_across, spacing = sweep_axes(p, angle_deg, spacing)
+    g = SquareGrid.from_parameters(p)
+    psi = ImportanceGrid.from_parameters(p)[0].psi if psi0 is None else psi0
     flat = np.sort(psi, axis=None)[::-1]
     level = flat[min(flat.size - 1, int(np.searchsorted(np.cumsum(flat), keep * flat.sum())))]
     dense = (psi >= level) & (psi > 0)
@@ -234,12 +244,21 @@ class LawnmowerController(RouteController):
 
 class MapSweepController(RouteController):
     """The survey a planner that holds the importance map would fly: map_sweep_tracks, at
-    top speed. A central plan made once at t0, without collision rows: a reference for what
-    planning buys, not a controller that adapts."""
+    top speed. A central plan made once, at the first step from the mission's psi(t0),
+    without collision rows: a reference for what planning buys, not a controller that
+    adapts."""
 
     def __init__(self, p: MissionParameters, angle_deg: float = 90.0,
                  spacing: float | None = None):
-        super().__init__(p, map_sweep_tracks(p, angle_deg, spacing))
+        sweep_axes(p, angle_deg, spacing)           # a bad setting is refused now
+        super().__init__(p, [], None)
+        self.p, self.angle_deg, self.spacing = p, angle_deg, spacing
+
+    def team_commands(self, importance, positions) -> list:
+        if not self.routes:
+            self.routes = map_sweep_tracks(self.p, self.angle_deg, self.spacing,
+                                           psi0=importance.per_square())
+        return super().team_commands(importance, positions)
 
 
 class RandomWalkController(ScriptedController):

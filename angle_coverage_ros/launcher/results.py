@@ -61,12 +61,11 @@ class RunResults:
                   "poses_published": [heard.count(pose_topic(ros, i + 1)) for i in range(p.n)],
                   **driver}
         summary = self.write(rec, driver)
-        dist = summary["min_pair_distance"]
         self.say(f"[launch] free-running, true positions: J({p.duration:g}) / J0 = "
                  f"{summary['J_final_over_J0']:.4f}, mean J / J0 = "
-                 f"{summary['J_mean_over_J0']:.4f}, min pair distance "
-                 f"{'n/a (one drone)' if dist is None else f'{dist:.4f} m'}, furthest outside "
-                 f"P {summary['max_outside_drone_field']:.4f} m; wrote {self.out}/")
+                 f"{summary['J_mean_over_J0']:.4f}, min pair distance {_pair(summary)}, "
+                 f"furthest outside P {summary['max_outside_drone_field']:.4f} m; wrote "
+                 f"{self.out}/")
 
     def lock_step(self, heard: Heard, decoder: RunDecoder, driver: dict, peak_rss: int) -> None:
         from angle_coverage_ros.analysis.evaluation import SAMPLE_SIZE, evaluation_for
@@ -95,10 +94,8 @@ class RunResults:
                   "realtime_factor": p.duration / rounds if rounds else None,
                   **traffic(heard.raw, int(round(p.duration / p.dt)) + 1, peak_rss)}
         summary = self.write(rec, driver)
-        dist = summary["min_pair_distance"]
         self.say(f"[launch] J({p.duration:g}) / J0 = {summary['J_final_over_J0']:.4f}, min pair "
-                 f"distance {'n/a (one drone)' if dist is None else f'{dist:.4f} m'}, "
-                 f"{rounds:.2f} s of rounds "
+                 f"distance {_pair(summary)}, {rounds:.2f} s of rounds "
                  f"for {p.duration:g} s ({summary['realtime_factor']:.1f} x real time); wrote "
                  f"{self.out}/")
 
@@ -114,3 +111,8 @@ class RunResults:
         mission_report(self.out, rec, summary, self.params, self.grid_view.grid,
                        baselines=self.compare)
         return summary
+
+
+def _pair(summary: dict) -> str:
+    dist = summary["min_pair_distance"]
+    return "n/a (one drone)" if dist is None else f"{dist:.4f} m"
