@@ -1,9 +1,9 @@
 # The paper's case (Section VI) flown by the fast controller: the paper's QP (7)/(8) with every
 # row, box and geofence kept, and a nominal input in its objective, eps |u - u_nom|^2 + w^2,
 # toward the place of the drone's own cell where its decay rate would be highest soonest
-# (docs/design.md section 7). Only coverage.epsilon and the coverage.nominal* keys differ
-# from paper.yaml; a copy with other team.initial_positions or a target.importance_map flies
-# it there.
+# (docs/design.md section 7), its QP solved by the compiled active-set enumeration. Only
+# coverage.epsilon, the coverage.nominal* keys and control.solver differ from paper.yaml; a
+# copy with other team.initial_positions or a target.importance_map flies it there.
 # ROS 2 parameter-file format: "/**" applies the parameters to every node of the mission.
 # Angles are in degrees (YAML has no pi); lengths in metres, speeds in m/s, time in seconds.
 /**:
@@ -51,7 +51,7 @@
     control:
       dt: 0.1                        # control and integration period
       duration: 40.0                 # mission length
-      solver: daqp                   # daqp | quadprog | cvxopt | osqp
+      solver: active_set             # daqp | quadprog | cvxopt | osqp | active_set (compiled: the fastest)
     ros:                             # the ROS 2 graph (the offline simulator only checks them)
       timing: lock_step              # or free_running (real drones: timers on the latest inputs)
       command_type: twist            # free_running cmd_vel: geometry_msgs/Twist, or twist_stamped (lock_step: always stamped)

@@ -46,7 +46,7 @@
     control:
       dt: 0.1                        # control and integration period
       duration: 40.0                 # mission length
-      solver: daqp                   # daqp | quadprog | cvxopt | osqp
+      solver: daqp                   # daqp | quadprog | cvxopt | osqp | active_set
     ros:                             # the ROS 2 graph (the offline simulator only checks them)
       timing: lock_step              # or free_running (real drones: timers on the latest inputs)
       command_type: twist            # free_running cmd_vel: geometry_msgs/Twist, or twist_stamped (lock_step: always stamped)

@@ -15,6 +15,9 @@ from angle_coverage_ros.core.blocks import Blocks, covering_mask, cutoff_radius
 from angle_coverage_ros.core.parameters import MissionParameters, load_importance_map
 
 
+# exp(-x) rounds to 1.0 for 0 <= x <= 2^-54 (half an ulp below 1.0); half of that leaves
+# room for the rounding of the threshold h <= UNIT_ROUNDING / (delta dt) itself
+UNIT_ROUNDING = 2.0 ** -55
 CONCURRENT_TEAM = 8      # from this many drones, team_sums finds sums and decay concurrently
 _WORKER: ThreadPoolExecutor | None = None
 
@@ -159,10 +162,11 @@ class ImportanceGrid:
         """psi_k <- psi_k exp(-delta dt max_i hbar(p_i, chi_k)): (2) integrated exactly with
         the drones held at `positions` over dt. Drones with non-finite positions are ignored.
 
-        Squares outside every window have delta dt hbar < 2^-53 (H_CUTOFF and the bound on
+        Squares outside every window have delta dt hbar < 2^-54 (H_CUTOFF and the bound on
         delta dt), so exp(-delta dt hbar) rounds to 1.0 there and skipping them is exact.
-        Each square of the union of the windows decays once, with hmax the max over every
-        drone; where hmax is 0, exp(-0.0) = 1.0 would leave psi as it is, so those are skipped.
+        For the same reason the squares of a window where delta dt hbar <= 2^-55 (its corners
+        and rim) are skipped too. Each square of the union of the windows decays once, with
+        hmax the max over every drone.
         """
         if not dt >= 0:
             raise ValueError(f"dt = {dt!r}: must be >= 0 (psi never rises)")
@@ -184,8 +188,10 @@ class ImportanceGrid:
         side = 2 * int(self._radius / g.cell) + 3      # a window's squares along x or y, at most
         if len(self._touched) < len(positions) * side * side:
             self._touched = np.empty(len(positions) * side * side, dtype=np.int64)
+        rate = self.delta * dt
         _, k = accumulate_hmax(self._hmax, g.x0, g.y0, g.cell, positions, self.sigma,
-                               self._radius, self._touched)
+                               self._radius, self._touched,
+                               UNIT_ROUNDING / rate if rate > 0 else math.inf)
         index, values = self._touched[:k], np.empty(k)
         spend_touched(self._hmax, index, -self.delta * dt, values)
         return index, np.exp(values, out=values)

@@ -148,11 +148,12 @@ def team_window_sums(psi, x0, y0, cell, positions, sigma, radius, reach):
 
 
 @njit(cache=True, nogil=True)
-def accumulate_hmax(hmax, x0, y0, cell, positions, sigma, radius, touched):
+def accumulate_hmax(hmax, x0, y0, cell, positions, sigma, radius, touched, h_min=0.0):
     """hmax <- max(hmax, hbar(p_i, chi)) over each drone's window (squares within `radius`
-    along x and y), hbar = gx gy separably. The flat index of each square that leaves 0 goes
-    to touched (sized for every window's squares). Returns each window's bounds (a0, a1, b0,
-    b1), empty for drones whose window misses the grid, and how many squares were touched."""
+    along x and y), hbar = gx gy separably, where hbar > h_min (the rest are left as they
+    are). The flat index of each square that leaves 0 goes to touched (sized for every
+    window's squares). Returns each window's bounds (a0, a1, b0, b1), empty for drones whose
+    window misses the grid, and how many squares were touched."""
     nx, ny = hmax.shape
     n = positions.shape[0]
     inv = 1.0 / (2.0 * sigma * sigma)
@@ -181,7 +182,7 @@ def accumulate_hmax(hmax, x0, y0, cell, positions, sigma, radius, touched):
             gxa = math.exp(-inv * d * d)
             for b in range(b0, b1):
                 h = gxa * gy[b - b0]
-                if h > hmax[a, b]:
+                if h > hmax[a, b] and h > h_min:
                     if hmax[a, b] == 0.0:
                         touched[count] = a * ny + b
                         count += 1
@@ -408,6 +409,8 @@ def warm_up(exact: bool = True) -> None:
     cell_moments(psi, -0.1, -0.1, 0.05, pos, np.ones(2, np.bool_))
     rich_targets(block_sums(psi, 2), np.array([-0.05, 0.05]), np.array([-0.05, 0.05]), 0.1,
                  0.05, pos, np.ones(2, np.bool_), 1.0, np.zeros((2, 3)))
+    from angle_coverage_ros.core import active_set
+    active_set.warm_up()
     if not exact:
         return
     phi, off = np.ones((2, 4, 4)), np.zeros((2, 2))

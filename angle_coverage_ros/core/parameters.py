@@ -19,7 +19,7 @@ import yaml
 
 from angle_coverage_ros.core.sites import MapError, read_importance_map
 
-SOLVERS = ("daqp", "quadprog", "cvxopt", "osqp")
+SOLVERS = ("daqp", "quadprog", "cvxopt", "osqp", "active_set")
 COLLISION_MODES = ("all_within_radius", "nearest")
 MODELS = ("compressed", "exact")
 NOMINALS = ("none", "centroid", "rich")

@@ -12,9 +12,11 @@ adding rows; inside the fence the tightened box still holds u = 0, so it is neve
 With barrier_gain * dt <= 1 a drone inside the fence stays inside after the step, exactly:
 x_lo <= x + dt u_x because x + dt u_x - x_lo >= (1 - barrier_gain dt)(x - x_lo) >= 0.
 
-When the rows cannot all hold (only possible once some b_ij < 0, since u = 0 meets every
-row with b_ij >= 0), or a solver fails, the drone brakes to u = 0 (hover): it never moves
-toward anyone, and the result says so. No exception leaves solve(), no NaN is returned.
+When a back end returns no answer, or one that misses a row or the box by more than
+FEASIBILITY_TOL, the exact enumeration of core/active_set.py decides instead. When the rows
+cannot all hold (only possible once some b_ij < 0, since u = 0 meets every row with
+b_ij >= 0), or a solver raises, the drone brakes to u = 0 (hover): it never moves toward
+anyone, and the result says so. No exception leaves solve(), no NaN is returned.
 
 u_nom is the nominal input (docs/design.md, "A nominal input"): 0 is the paper's (8); a
 nonzero u_nom only adds the linear term -2 eps u_nom . u to the objective, so every row and
@@ -28,9 +30,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from angle_coverage_ros.core import active_set
 from angle_coverage_ros.core.parameters import SOLVERS, MissionParameters
 
-FEASIBILITY_TOL = 1e-7  # rows may be violated by this much before a solution is refused
+FEASIBILITY_TOL = active_set.FEASIBILITY_TOL  # rows may be violated by this much before a solution is refused
 
 
 @dataclass(frozen=True)
@@ -146,6 +149,8 @@ class CoverageQP:
             if not (math.isfinite(x1) and math.isfinite(x2) and math.isfinite(xi2)
                     and math.isfinite(n0) and math.isfinite(n1) and np.isfinite(arr).all()):
                 return self._brake("non-finite input")
+            if self.solver == "active_set":
+                return self._compiled_one(x1, x2, xi2, n0, n1, arr, i)
             pts = arr.tolist()
             rows_G, rows_h = self._rows(pts, i, arr)
             return self._optimum(x1, x2, xi2, (n0, n1), u_nom is not None, rows_G, rows_h,
@@ -160,6 +165,9 @@ class CoverageQP:
         (the same arithmetic as _rows) instead of one per drone."""
         arr = np.asarray(positions, dtype=float)
         n = len(arr)
+        if self.solver == "active_set" and self.collision_mode != "nearest" and np.isfinite(arr).all():
+            nom = np.zeros((n, 2)) if u_nom is None else u_nom
+            return self._compiled(xi1, xi2, nom, arr, -1)
         if self.collision_mode == "nearest" or not np.isfinite(arr).all():
             return [self.solve(xi1[i], xi2[i], arr, i, None if u_nom is None else u_nom[i])
                     for i in range(n)]
@@ -242,20 +250,76 @@ class CoverageQP:
                 return QPResult(np.array([u0, u1]), min(0.0, x1 * u0 + x2 * u1 + xi2))
         x = _SOLVE[self.solver](self.epsilon, (x1, x2, xi2), rows_G, rows_h, lo, hi,
                                 (n0, n1))
+        if not self._meets(x, rows_G, rows_h, lo, hi):
+            # The back end found no answer, or one outside the rows by more than the
+            # tolerance (DAQP's own tolerance is looser, in crowded teams): the exact
+            # enumeration decides whether the rows can hold, and where.
+            x = np.zeros(3)
+            if not active_set.enumerate_qp(self.epsilon, x1, x2, xi2, n0, n1,
+                                           np.array(rows_G, dtype=float).reshape(-1, 2),
+                                           np.array(rows_h, dtype=float), lo[0], lo[1], hi[0],
+                                           hi[1], x):
+                return self._brake(f"{self.solver}: no solution (rows infeasible)")
+            if not self._meets(x, rows_G, rows_h, lo, hi):
+                return self._brake(f"{self.solver}: solution violates a collision row or the box")
+        u0 = min(max(float(x[0]), lo[0]), hi[0])
+        u1 = min(max(float(x[1]), lo[1]), hi[1])
+        return QPResult(np.array([u0, u1]), min(0.0, float(x[2]), x1 * u0 + x2 * u1 + xi2))
+
+    @staticmethod
+    def _meets(x, rows_G, rows_h, lo, hi) -> bool:
+        """x = (u, w) is finite and meets the box and every collision row within
+        FEASIBILITY_TOL, u clamped to the box first (as the command will be)."""
         if x is None or not all(math.isfinite(v) for v in x):
-            return self._brake(f"{self.solver}: no solution (rows infeasible)")
-        u0, u1, w = float(x[0]), float(x[1]), float(x[2])
-        tol = FEASIBILITY_TOL
+            return False
+        u0, u1, tol = float(x[0]), float(x[1]), FEASIBILITY_TOL
         if not (lo[0] - tol <= u0 <= hi[0] + tol and lo[1] - tol <= u1 <= hi[1] + tol):
-            return self._brake(f"{self.solver}: solution outside the input box")
+            return False
         u0, u1 = min(max(u0, lo[0]), hi[0]), min(max(u1, lo[1]), hi[1])
-        if not all(g0 * u0 + g1 * u1 <= hk + tol for (g0, g1), hk in zip(rows_G, rows_h)):
-            return self._brake(f"{self.solver}: solution violates a collision row")
-        return QPResult(np.array([u0, u1]), min(0.0, w, x1 * u0 + x2 * u1 + xi2))
+        return all(g0 * u0 + g1 * u1 <= hk + tol for (g0, g1), hk in zip(rows_G, rows_h))
+
+    def _compiled_one(self, x1, x2, xi2, n0, n1, arr, i) -> QPResult:
+        """solve() with the active_set solver, finite inputs: one drone's share of
+        _compiled (collision_mode nearest: its one row, built here)."""
+        if self.collision_mode != "nearest":
+            n = len(arr)
+            xi1, xi2s, nom = np.zeros((n, 2)), np.zeros(n), np.zeros((n, 2))
+            xi1[i], xi2s[i], nom[i] = (x1, x2), xi2, (n0, n1)
+            return self._compiled(xi1, xi2s, nom, arr, i)[i]
+        G, h = self._rows(arr.tolist(), i, arr)
+        (lo0, lo1), (hi0, hi1) = self.input_bounds(*arr[i].tolist())
+        x = np.zeros(3)
+        status = active_set.rows_qp(self.epsilon, x1, x2, xi2, n0, n1,
+                                    np.array(G, dtype=float).reshape(-1, 2),
+                                    np.array(h, dtype=float), lo0, lo1, hi0, hi1,
+                                    self.closed_form_first, x)
+        return self._result(status, x[0], x[1], x[2])
+
+    def _compiled(self, xi1, xi2, nom, arr, only) -> list[QPResult]:
+        """Every drone's (only < 0) or drone `only`'s answer from active_set.team_qp: the
+        rows, the fenced box, the closed form and the solver in one compiled call."""
+        n = len(arr)
+        u, w, status = np.zeros((n, 2)), np.zeros(n), np.zeros(n, np.int64)
+        active_set.team_qp(self.epsilon, np.ascontiguousarray(xi1, dtype=float).reshape(n, 2),
+                           np.ascontiguousarray(xi2, dtype=float).reshape(n),
+                           np.ascontiguousarray(nom, dtype=float).reshape(n, 2), arr, only,
+                           self.sensing_radius ** 2, 0.5 * self.barrier_gain,
+                           self.collision_distance ** 2, self._box_array, self._fence_array,
+                           self.barrier_gain, self.closed_form_first, u, w, status)
+        return [self._result(int(status[i]), u[i, 0], u[i, 1], w[i]) if only < 0 or i == only
+                else None for i in range(n)]
+
+    def _result(self, status: int, u0, u1, w) -> QPResult:
+        if status == active_set.OK:
+            return QPResult(np.array([float(u0), float(u1)]), float(w))
+        return self._brake(_COMPILED_FAILURES[status])
 
     def __post_init__(self):
         # the box as Python floats, once: solve() compares scalars every step
         object.__setattr__(self, "_box", (self.u_min.tolist(), self.u_max.tolist()))
+        object.__setattr__(self, "_box_array", np.concatenate([self.u_min, self.u_max]).astype(float))
+        object.__setattr__(self, "_fence_array", np.full(4, np.nan) if self.geofence is None
+                           else np.asarray(self.geofence, dtype=float))
 
     def _brake(self, reason: str) -> QPResult:
         return QPResult(np.zeros(2), 0.0, True, reason)
@@ -433,6 +497,10 @@ def _osqp(eps, xi, G, h, lo, hi, u_nom=(0.0, 0.0)):
 
 
 _SOLVE = {"quadprog": _quadprog, "daqp": _daqp, "cvxopt": _cvxopt, "osqp": _osqp}
+_COMPILED_FAILURES = {active_set.NON_FINITE: "non-finite input",
+                      active_set.INFEASIBLE: "active_set: no solution (rows infeasible)",
+                      active_set.OUTSIDE_BOX: "active_set: solution outside the input box",
+                      active_set.VIOLATES_ROW: "active_set: solution violates a collision row"}
 
 
 # -- late and noisy poses (docs/design.md section 4) ----------------------------------------

@@ -44,24 +44,26 @@ def _mean(rows: list[dict]) -> dict:
     return out
 
 
-def coverage_diff(base: MissionParameters, other: MissionParameters) -> dict:
-    """{attribute: other's value} for the coverage.* parameters where other differs."""
+def controller_diff(base: MissionParameters, other: MissionParameters) -> dict:
+    """{attribute: other's value} for the controller's parameters (coverage.* and
+    control.solver) where other differs."""
     return {s.attr: getattr(other, s.attr) for s in SPECS
-            if s.key.startswith("coverage.") and getattr(other, s.attr) != getattr(base, s.attr)}
+            if (s.key.startswith("coverage.") or s.key == "control.solver")
+            and getattr(other, s.attr) != getattr(base, s.attr)}
 
 
 def fast_variant(params: MissionParameters) -> MissionParameters:
-    """params flown by the fast controller: the coverage.* values in which the shipped
+    """params flown by the fast controller: the controller's values in which the shipped
     config/fast.yaml differs from config/paper.yaml (the same case otherwise)."""
     paper = default_config()
-    return params.replace(**coverage_diff(load_parameters(paper),
+    return params.replace(**controller_diff(load_parameters(paper),
                                           load_parameters(paper.parent / "fast.yaml")))
 
 
 def paper_variant(params: MissionParameters) -> MissionParameters:
-    """params flown by the paper's controller: config/paper.yaml's coverage.* values (nominal
-    none, the paper's epsilon, ...) on the same case, in the same model."""
-    diff = coverage_diff(params, load_parameters(default_config()))
+    """params flown by the paper's controller: config/paper.yaml's controller values (nominal
+    none, the paper's epsilon and solver, ...) on the same case, in the same model."""
+    diff = controller_diff(params, load_parameters(default_config()))
     diff.pop("model", None)
     return params.replace(**diff)
 

@@ -28,7 +28,7 @@ import numpy as np
 from angle_coverage_ros.core.parameters import MissionParameters, load_parameters
 from angle_coverage_ros.analysis.sampled import exposure_bound, sampled_exact_along
 from angle_coverage_ros.core.parameters import load_importance_map
-from angle_coverage_ros.experiments.compare import coverage_diff, paper_variant
+from angle_coverage_ros.experiments.compare import controller_diff, paper_variant
 from angle_coverage_ros.report import (effectiveness_markdown, fig_ensemble_J, setting_label,
                                        sweep_label)
 from angle_coverage_ros.analysis.metrics import (first_time, pair_distances, time_to_fraction,
@@ -182,7 +182,7 @@ def main(argv: list[str] | None = None) -> dict:
 
     diff = None
     if Path(args.fast_config).exists():
-        diff = coverage_diff(load_parameters(paper_path), load_parameters(args.fast_config))
+        diff = controller_diff(load_parameters(paper_path), load_parameters(args.fast_config))
         print(f"fast: config/paper.yaml with {diff} (from {args.fast_config})")
     else:
         note(f"{args.fast_config} does not exist: the 'fast' controller is skipped")
@@ -221,7 +221,7 @@ def main(argv: list[str] | None = None) -> dict:
                             "workers": args.workers,
                             "lawnmower_settings": [list(s) for s in settings["lawnmower"]],
                             "map_sweep_settings": [list(s) for s in settings["map_sweep"]],
-                            "fast_coverage_diff": diff, "unreached": "null in values, +inf in median/worst"},
+                            "fast_controller_diff": diff, "unreached": "null in values, +inf in median/worst"},
                "notes": notes, "cases": {}}
     for case in cases:
         cs = _case_summary(case, meta[case.name], by_key, settings)

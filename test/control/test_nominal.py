@@ -193,13 +193,15 @@ def test_bad_nominal_parameters_are_refused_naming_them(paper):
 
 
 def test_fast_config_is_the_paper_case_with_a_nominal_input(paper):
-    """fast.yaml is the paper's case; only the nominal input and its weight eps differ."""
+    """fast.yaml is the paper's case; only the nominal input, its weight eps and the QP
+    solver differ."""
     fast = load_parameters(FAST)
-    assert fast.nominal == "rich" and fast.epsilon == 0.03
+    assert fast.nominal == "rich" and fast.epsilon == 0.03 and fast.solver == "active_set"
 
     def case(p):
         return {k: v for k, v in p.to_dict().items()
-                if not k.startswith("coverage.nominal") and k != "coverage.epsilon"}
+                if not k.startswith("coverage.nominal") and k not in ("coverage.epsilon",
+                                                                      "control.solver")}
     assert case(fast) == case(paper)
 
 

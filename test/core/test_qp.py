@@ -170,28 +170,30 @@ def crowded_problem(rng):
     return xi1, float(rng.uniform(-2, 0.5)), np.array(pts)
 
 
+@pytest.mark.parametrize("solver", ["cvxopt", "active_set"])
 @pytest.mark.parametrize("mode", ["all_within_radius", "nearest"])
-def test_cvxopt_finds_the_optimum_of_problems_with_binding_rows(mode):
-    """On 300 seeded crowded problems CVXOPT's command is quadprog's and DAQP's to 1e-9
-    m/s, and each meets the optimality conditions: no feasible point nearby does better.
-    (Before polishing, CVXOPT stopped up to 0.49 m/s off along a flat direction.)"""
+def test_solver_finds_the_optimum_of_problems_with_binding_rows(mode, solver):
+    """On 300 seeded crowded problems the command of CVXOPT (polished) and of the active-set
+    enumeration is quadprog's and DAQP's to 1e-9 m/s, and each meets the optimality
+    conditions: no feasible point nearby does better. (Before polishing, CVXOPT stopped up
+    to 0.49 m/s off along a flat direction.)"""
     rng = np.random.default_rng(7)
     qps = {s: qp_for(s, collision_mode=mode, initial_positions=(0.0, 0.0))
-           for s in ("cvxopt", "quadprog", "daqp")}
+           for s in (solver, "quadprog", "daqp")}
     binding = solved = 0
     for _ in range(300):
         xi1, xi2, pos = crowded_problem(rng)
         r = {s: qp.solve(xi1, xi2, pos, 0) for s, qp in qps.items()}
         if r["quadprog"].fallback:          # rows infeasible: every solver brakes
-            assert r["cvxopt"].fallback and r["daqp"].fallback
+            assert r[solver].fallback and r["daqp"].fallback
             continue
         solved += 1
-        assert not r["cvxopt"].fallback, r["cvxopt"].reason
-        np.testing.assert_allclose(r["cvxopt"].u, r["quadprog"].u, rtol=0, atol=1e-9)
-        np.testing.assert_allclose(r["cvxopt"].u, r["daqp"].u, rtol=0, atol=1e-9)
-        rows = qps["cvxopt"].safety_rows(pos, 0)
-        lo, hi = qps["cvxopt"].input_bounds(*pos[0])
-        u = r["cvxopt"].u
+        assert not r[solver].fallback, r[solver].reason
+        np.testing.assert_allclose(r[solver].u, r["quadprog"].u, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(r[solver].u, r["daqp"].u, rtol=0, atol=1e-9)
+        rows = qps[solver].safety_rows(pos, 0)
+        lo, hi = qps[solver].input_bounds(*pos[0])
+        u = r[solver].u
         slack = np.concatenate([rows.h - rows.G @ u, u - lo, np.asarray(hi) - u])
         assert slack.min() >= -1e-9
         binding += slack.min() <= 1e-9
@@ -208,14 +210,15 @@ def objective(u, xi1, xi2, eps=1e-4):
     return eps * float(u @ u) + min(0.0, float(xi1 @ u) + xi2) ** 2
 
 
+@pytest.mark.parametrize("solver", ["daqp", "active_set"])
 @pytest.mark.parametrize("closed_form_first", [True, False])
 @pytest.mark.parametrize("n", [5, 30])
-def test_a_team_solved_at_once_equals_each_drone_solved_alone(n, closed_form_first):
+def test_a_team_solved_at_once_equals_each_drone_solved_alone(n, closed_form_first, solver):
     """solve_team builds every drone's rows from one pass over the pairs: the commands must be
     those of solve() drone by drone, bit for bit, with binding rows, nominal inputs, the
     geofence, a non-finite xi and a non-finite position among them."""
     rng = np.random.default_rng(n)
-    qp = dataclasses.replace(qp_for("daqp", initial_positions=(0.0, 0.0), geofence_margin=0.1),
+    qp = dataclasses.replace(qp_for(solver, initial_positions=(0.0, 0.0), geofence_margin=0.1),
                              closed_form_first=closed_form_first)
     bound = 0
     for trial in range(20):
@@ -235,3 +238,17 @@ def test_a_team_solved_at_once_equals_each_drone_solved_alone(n, closed_form_fir
             if trial != 5:
                 bound += len(qp.safety_rows(pos, i).h) > 0 and not alone.fallback
     assert bound > 20     # rows were present, not only lone drones
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_three_rows_bind_at_the_corner_of_the_box(solver):
+    """eps = 1, u_nom = (1, 1), xi1 = (1, 0), xi2 = -1, box [-0.5, 0.5]^2, one drone: the
+    objective (u_x - 1)^2 + (u_y - 1)^2 + w^2 with w <= u_x - 1 is least at the box's
+    corner u = (0.5, 0.5) with w = -0.5, where the coverage row and two faces of the box are
+    active (by hand: for u_x <= 0.5 the best w is u_x - 1, and every term falls as u grows)."""
+    qp = dataclasses.replace(qp_for(solver, initial_positions=(0.0, 0.0)), epsilon=1.0,
+                             closed_form_first=False)
+    r = qp.solve(np.array([1.0, 0.0]), -1.0, np.array([[0.0, 0.0]]), 0, (1.0, 1.0))
+    assert not r.fallback, r.reason
+    np.testing.assert_allclose(r.u, [0.5, 0.5], atol=1e-7)
+    assert r.w == pytest.approx(-0.5, abs=1e-7)

@@ -36,7 +36,7 @@ def test_quick_ensemble_writes_every_controller(tmp_path, paper):
     md = (out / "effectiveness.md").read_text()
     summary = json.loads((out / "summary.json").read_text())
     assert (out / "fig_J_paper.png").stat().st_size > 1000
-    assert summary["settings"]["fast_coverage_diff"] == {"a": 3.0}
+    assert summary["settings"]["fast_controller_diff"] == {"a": 3.0}
     case = summary["cases"]["paper"]
     assert set(case["controllers"]) == {"paper", "fast", "angle_unaware", "lawnmower 0",
                                         "map_sweep 0"}

@@ -1,0 +1,248 @@
+"""The QP (8) solved exactly by enumerating active sets, compiled (control.solver active_set).
+
+The problem has three variables x = (u_x, u_y, w) and a diagonal Hessian, so its optimum is
+the minimiser of eps |u - u_nom|^2 + w^2 on the affine set of at most three linearly
+independent active rows (Caratheodory; the objective is strictly convex, so the optimum is
+unique). Every set of at most three rows is tried: its equality-constrained minimiser
+x = x0 - D^-1 A' lam, (A D^-1 A') lam = A x0 - b, with D = diag(eps, eps, 1) and
+x0 = (u_nom, 0). Among the minimisers that meet every row, the one with lam >= 0 (the KKT
+point) is the optimum; every other feasible one costs at least as much. No feasible
+minimiser at all means the rows cannot all hold. A team of n drones has 1 + (n - 1) + 4 rows
+per drone at most, so n = 3 tries 64 sets: a few microseconds, against the tens that a call
+into a general solver costs from Python.
+
+team_qp builds each drone's rows exactly as CoverageQP._rows and input_bounds do (the same
+arithmetic in the same order), so one drone solved alone and the whole team solved at once
+give the same bits.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+OK, NON_FINITE, INFEASIBLE, OUTSIDE_BOX, VIOLATES_ROW = 0, 1, 2, 3, 4
+FEASIBILITY_TOL = 1e-7   # rows may be violated by this much before a solution is refused
+_ROW_TOL = 1e-10         # a candidate meets a (unit) row within this, relative to max(1, |c|)
+_SINGULAR = 1e-12        # unit rows whose determinant is below this are dependent
+
+
+@njit(cache=True, nogil=True)
+def _candidate(A, c, z0, s0, s1, s2, size, z):
+    """The point of the affine set of rows (s0, s1, s2)[:size] nearest z0, into z (scaled
+    coordinates, unit rows); returns (found, the smallest multiplier). Three rows fix z by
+    themselves (solved directly: better conditioned than through the Gram matrix)."""
+    idx = (s0, s1, s2)
+    if size == 3:
+        a, b, d = A[s0], A[s1], A[s2]
+        det = (a[0] * (b[1] * d[2] - b[2] * d[1]) - a[1] * (b[0] * d[2] - b[2] * d[0])
+               + a[2] * (b[0] * d[1] - b[1] * d[0]))
+        if not abs(det) > _SINGULAR:
+            return False, 0.0
+        r0, r1, r2 = c[s0], c[s1], c[s2]
+        z[0] = (r0 * (b[1] * d[2] - b[2] * d[1]) - a[1] * (r1 * d[2] - b[2] * r2)
+                + a[2] * (r1 * d[1] - b[1] * r2)) / det
+        z[1] = (a[0] * (r1 * d[2] - b[2] * r2) - r0 * (b[0] * d[2] - b[2] * d[0])
+                + a[2] * (b[0] * r2 - r1 * d[0])) / det
+        z[2] = (a[0] * (b[1] * r2 - r1 * d[1]) - a[1] * (b[0] * r2 - r1 * d[0])
+                + r0 * (b[0] * d[1] - b[1] * d[0])) / det
+        # multipliers: z0 - z = A_S' lam, solved with the transposed rows
+        e0, e1, e2 = z0[0] - z[0], z0[1] - z[1], z0[2] - z[2]
+        l0 = (e0 * (b[1] * d[2] - b[2] * d[1]) - e1 * (b[0] * d[2] - b[2] * d[0])
+              + e2 * (b[0] * d[1] - b[1] * d[0])) / det
+        l1 = (a[0] * (e1 * d[2] - e2 * d[1]) - a[1] * (e0 * d[2] - e2 * d[0])
+              + a[2] * (e0 * d[1] - e1 * d[0])) / det
+        l2 = (a[0] * (b[1] * e2 - b[2] * e1) - a[1] * (b[0] * e2 - b[2] * e0)
+              + a[2] * (b[0] * e1 - b[1] * e0)) / det
+        return True, min(l0, min(l1, l2))
+    M = np.zeros((2, 2))
+    r = np.zeros(2)
+    for p in range(size):
+        a = idx[p]
+        r[p] = A[a, 0] * z0[0] + A[a, 1] * z0[1] + A[a, 2] * z0[2] - c[a]
+        for q in range(size):
+            M[p, q] = A[a, 0] * A[idx[q], 0] + A[a, 1] * A[idx[q], 1] + A[a, 2] * A[idx[q], 2]
+    lam = np.zeros(2)
+    if size == 1:
+        lam[0] = r[0]                   # unit row
+    else:
+        det = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
+        if not det > _SINGULAR:
+            return False, 0.0
+        lam[0] = (r[0] * M[1, 1] - M[0, 1] * r[1]) / det
+        lam[1] = (M[0, 0] * r[1] - M[1, 0] * r[0]) / det
+    for v in range(3):
+        z[v] = z0[v]
+    low = math.inf
+    for p in range(size):
+        low = min(low, lam[p])
+        for v in range(3):
+            z[v] -= A[idx[p], v] * lam[p]
+    return True, low
+
+
+@njit(cache=True, nogil=True)
+def _feasible(A, c, m, z):
+    for a in range(m):
+        if A[a, 0] * z[0] + A[a, 1] * z[1] + A[a, 2] * z[2] > c[a] + _ROW_TOL * max(1.0, abs(c[a])):
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _try(A, c, z0, m, s0, s1, s2, size, z, best, kkt_z, any_z):
+    """Keep the candidate on rows (s0, s1, s2)[:size] if it meets every row and is nearer z0
+    than the best so far: best[0] and kkt_z among those with lam >= 0, best[1] and any_z
+    among the others."""
+    ok, low = _candidate(A, c, z0, s0, s1, s2, size, z)
+    if not ok or not _feasible(A, c, m, z):
+        return
+    cost = (z[0] - z0[0]) ** 2 + (z[1] - z0[1]) ** 2 + (z[2] - z0[2]) ** 2
+    slot, keep = (0, kkt_z) if low >= -_ROW_TOL else (1, any_z)
+    if cost < best[slot]:
+        best[slot] = cost
+        for v in range(3):
+            keep[v] = z[v]
+
+
+@njit(cache=True, nogil=True)
+def enumerate_qp(eps, x1, x2, xi2, n0, n1, G, h, lo0, lo1, hi0, hi1, out):
+    """min eps |u - (n0, n1)|^2 + w^2 s.t. xi1 . u + xi2 >= w, G u <= h, lo <= u <= hi:
+    x = (u_x, u_y, w) into out; False if the rows cannot all hold. Solved in z = (sqrt(eps)
+    u, w), where the objective is |z - z0|^2, with every row scaled to unit length."""
+    k = G.shape[0]
+    m = 5 + k
+    A = np.zeros((m, 3))
+    c = np.empty(m)
+    A[0, 0], A[0, 1], A[0, 2], c[0] = -x1, -x2, 1.0, xi2
+    for j in range(k):
+        A[1 + j, 0], A[1 + j, 1], c[1 + j] = G[j, 0], G[j, 1], h[j]
+    A[1 + k, 0], c[1 + k] = 1.0, hi0
+    A[2 + k, 1], c[2 + k] = 1.0, hi1
+    A[3 + k, 0], c[3 + k] = -1.0, -lo0
+    A[4 + k, 1], c[4 + k] = -1.0, -lo1
+    root = math.sqrt(eps)
+    for a in range(m):
+        A[a, 0] /= root
+        A[a, 1] /= root
+        norm = math.sqrt(A[a, 0] ** 2 + A[a, 1] ** 2 + A[a, 2] ** 2)
+        if norm > 0.0:
+            for v in range(3):
+                A[a, v] /= norm
+            c[a] /= norm
+    z0 = np.array([root * n0, root * n1, 0.0])
+    z, kkt_z, any_z = np.empty(3), np.empty(3), np.empty(3)
+    if _feasible(A, c, m, z0):          # no row active
+        keep = z0
+    else:
+        best = np.array([math.inf, math.inf])
+        for s0 in range(m):
+            _try(A, c, z0, m, s0, 0, 0, 1, z, best, kkt_z, any_z)
+            for s1 in range(s0 + 1, m):
+                _try(A, c, z0, m, s0, s1, 0, 2, z, best, kkt_z, any_z)
+                for s2 in range(s1 + 1, m):
+                    _try(A, c, z0, m, s0, s1, s2, 3, z, best, kkt_z, any_z)
+        if best[0] < math.inf:
+            keep = kkt_z
+        elif best[1] < math.inf:
+            keep = any_z
+        else:
+            return False
+    out[0], out[1], out[2] = keep[0] / root, keep[1] / root, keep[2]
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _drone(eps, x1, x2, c2, n0, n1, G, h, lo0, lo1, hi0, hi1, closed_form_first, out):
+    """One drone's answer as CoverageQP._optimum gives it: (u_x, u_y, w) into out and a
+    status (OK or why the drone brakes)."""
+    if closed_form_first:
+        c = x1 * n0 + x2 * n1 + c2
+        if c >= 0:
+            u0, u1 = n0, n1
+        else:
+            s = c / (eps + x1 * x1 + x2 * x2)
+            u0, u1 = n0 - s * x1, n1 - s * x2
+        fits = lo0 <= u0 <= hi0 and lo1 <= u1 <= hi1
+        for j in range(G.shape[0]):
+            if not G[j, 0] * u0 + G[j, 1] * u1 <= h[j]:
+                fits = False
+        if fits:
+            out[0], out[1], out[2] = u0, u1, min(0.0, x1 * u0 + x2 * u1 + c2)
+            return OK
+    x = np.empty(3)
+    if not enumerate_qp(eps, x1, x2, c2, n0, n1, G, h, lo0, lo1, hi0, hi1, x):
+        return INFEASIBLE
+    u0, u1, w = x[0], x[1], x[2]
+    tol = FEASIBILITY_TOL
+    if not (lo0 - tol <= u0 <= hi0 + tol and lo1 - tol <= u1 <= hi1 + tol):
+        return OUTSIDE_BOX
+    u0, u1 = min(max(u0, lo0), hi0), min(max(u1, lo1), hi1)
+    for j in range(G.shape[0]):
+        if not G[j, 0] * u0 + G[j, 1] * u1 <= h[j] + tol:
+            return VIOLATES_ROW
+    out[0], out[1], out[2] = u0, u1, min(min(0.0, w), x1 * u0 + x2 * u1 + c2)
+    return OK
+
+
+@njit(cache=True, nogil=True)
+def rows_qp(eps, x1, x2, c2, n0, n1, G, h, lo0, lo1, hi0, hi1, closed_form_first, out):
+    """_drone for rows built elsewhere (collision_mode nearest); NON_FINITE for non-finite
+    coefficients."""
+    if not (math.isfinite(x1) and math.isfinite(x2) and math.isfinite(c2)
+            and math.isfinite(n0) and math.isfinite(n1)):
+        return NON_FINITE
+    return _drone(eps, x1, x2, c2, n0, n1, G, h, lo0, lo1, hi0, hi1, closed_form_first, out)
+
+
+@njit(cache=True, nogil=True)
+def team_qp(eps, xi1, xi2, nom, positions, only, r2, half_gain, d2ca, box, fence, gain,
+            closed_form_first, u, w, status):
+    """Every drone's QP (or only drone `only`, if >= 0), its rows one per neighbour within
+    sqrt(r2), G = -2 (p_i - p_k), h = half_gain (d^2 - d2ca), and its box (lo0, lo1, hi0,
+    hi1) tightened by the geofence (x_lo, x_hi, y_lo, y_hi; NaN for none) with the wall
+    barriers' gain. Writes u (n, 2), w (n,) and status (n,)."""
+    n = positions.shape[0]
+    G = np.empty((max(n - 1, 1), 2))
+    h = np.empty(max(n - 1, 1))
+    x = np.empty(3)
+    for i in range(n):
+        if only >= 0 and i != only:
+            continue
+        u[i, 0] = u[i, 1] = w[i] = 0.0
+        x1, x2, c2, n0, n1 = xi1[i, 0], xi1[i, 1], xi2[i], nom[i, 0], nom[i, 1]
+        if not (math.isfinite(x1) and math.isfinite(x2) and math.isfinite(c2)
+                and math.isfinite(n0) and math.isfinite(n1)):
+            status[i] = NON_FINITE
+            continue
+        xi, yi = positions[i, 0], positions[i, 1]
+        k = 0
+        for j in range(n):
+            if j != i:
+                dx, dy = xi - positions[j, 0], yi - positions[j, 1]
+                d2 = dx * dx + dy * dy
+                if d2 <= r2:
+                    G[k, 0], G[k, 1] = -2.0 * dx, -2.0 * dy
+                    h[k] = half_gain * (d2 - d2ca)
+                    k += 1
+        lo0, lo1, hi0, hi1 = box[0], box[1], box[2], box[3]
+        if not math.isnan(fence[0]):
+            lo0 = min(max(box[0], -gain * (xi - fence[0])), box[2])
+            lo1 = min(max(box[1], -gain * (yi - fence[2])), box[3])
+            hi0 = max(min(box[2], gain * (fence[1] - xi)), lo0)
+            hi1 = max(min(box[3], gain * (fence[3] - yi)), lo1)
+        status[i] = _drone(eps, x1, x2, c2, n0, n1, G[:k], h[:k], lo0, lo1, hi0, hi1,
+                           closed_form_first, x)
+        if status[i] == OK:
+            u[i, 0], u[i, 1], w[i] = x[0], x[1], x[2]
+
+
+def warm_up() -> None:
+    """Load (or compile) the solver now, so that the first control step is not slowed."""
+    pos = np.array([[0.0, 0.0], [0.3, 0.0]])
+    team_qp(0.1, np.ones((2, 2)), -np.ones(2), np.zeros((2, 2)), pos, -1, 1.0, 2.5, 0.25,
+            np.array([-0.5, -0.5, 0.5, 0.5]), np.array([-1.0, 1.0, -1.0, 1.0]), 5.0, True,
+            np.zeros((2, 2)), np.zeros(2), np.zeros(2, np.int64))
+    rows_qp(0.1, 1.0, 1.0, -1.0, 0.0, 0.0, np.zeros((1, 2)), np.ones(1), -0.5, -0.5, 0.5, 0.5,
+            True, np.zeros(3))
