@@ -69,7 +69,7 @@ def share_inputs(nodes: list) -> None:
     from geometry_msgs.msg import PoseArray, PoseStamped
     from std_msgs.msg import Float64MultiArray
 
-    from angle_coverage_ros.ros.interface import (IMPORTANCE_QOS, OVERRIDABLE, STATE_QOS,
+    from angle_coverage_ros.ros.interface import (IMPORTANCE_QOS, OVERRIDABLE, own, STATE_QOS,
                                                   TEAM_POSES_TOPIC, TEAM_STATUS_TOPIC, pose_qos,
                                                   read_pose, read_team_poses, team_commands,
                                                   team_poses)
@@ -97,9 +97,9 @@ def share_inputs(nodes: list) -> None:
                     if (got := node.take_pose(k, pos, stamp)) is not None]
         return deliver
     host.create_subscription(DiagnosticArray, TEAM_STATUS_TOPIC, each("on_team_status"),
-                             STATE_QOS, **over)
+                             own(STATE_QOS), **over)
     host.create_subscription(Float64MultiArray, host.input_topic, each("on_importance"),
-                             IMPORTANCE_QOS, **over)
+                             own(IMPORTANCE_QOS), **over)
     def each_team_poses(msg):       # read once for the group, as each_pose
         try:
             positions, stamp = read_team_poses(msg, host.params.n)
@@ -114,10 +114,10 @@ def share_inputs(nodes: list) -> None:
         gather_commands(nodes)
     if team_poses(host.ros):
         host.create_subscription(PoseArray, TEAM_POSES_TOPIC, each_team_poses,
-                                 pose_qos(host.ros), **over)
+                                 own(pose_qos(host.ros)), **over)
         return
     for k, topic in host.pose_topics.items():
-        host.create_subscription(PoseStamped, topic, each_pose(k), pose_qos(host.ros),
+        host.create_subscription(PoseStamped, topic, each_pose(k), own(pose_qos(host.ros)),
                                  **over)
 
 

@@ -22,7 +22,7 @@ from std_msgs.msg import Float64MultiArray
 from angle_coverage_ros.control.angle_aware import DroneController
 from angle_coverage_ros.core.parameters import ParameterError
 from angle_coverage_ros.ros.feeds import controller_input
-from angle_coverage_ros.ros.interface import (DIAGNOSTICS_TOPIC, IMPORTANCE_QOS, OVERRIDABLE,
+from angle_coverage_ros.ros.interface import (DIAGNOSTICS_TOPIC, IMPORTANCE_QOS, OVERRIDABLE, own,
                                               STATE_QOS, TEAM_COMMANDS_TOPIC, TEAM_POSES_TOPIC,
                                               TEAM_STATUS_TOPIC, command_class, read_team_poses,
                                               team_commands, team_commands_message, team_poses,
@@ -74,33 +74,33 @@ class ControllerNode(Node):
         # command_sink gathers its drones'; alone, a message of this drone only)
         self.command_sink = None
         if team_commands(ros):
-            self.pub = self.create_publisher(Float64MultiArray, TEAM_COMMANDS_TOPIC, STATE_QOS,
+            self.pub = self.create_publisher(Float64MultiArray, TEAM_COMMANDS_TOPIC, own(STATE_QOS),
                                              **over)
         else:
-            self.pub = self.create_publisher(self.cmd_cls, "cmd_vel", stream_qos(ros), **over)
-        self.pub_health = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, stream_qos(ros),
+            self.pub = self.create_publisher(self.cmd_cls, "cmd_vel", own(stream_qos(ros)), **over)
+        self.pub_health = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, own(stream_qos(ros)),
                                                 **over)
         self.pub_health.publish(controller_health_message(self.health_name, 0, "", 0))
         # what warnings name: the topics after remapping once this node subscribes
         self.input_topic, self.status_topic = importance_topic(p, ros), TEAM_STATUS_TOPIC
         if subscribe:
             self.status_topic = self.create_subscription(
-                DiagnosticArray, TEAM_STATUS_TOPIC, self.on_team_status, STATE_QOS,
+                DiagnosticArray, TEAM_STATUS_TOPIC, self.on_team_status, own(STATE_QOS),
                 **over).topic_name
             self.input_topic = self.create_subscription(
-                Float64MultiArray, self.input_topic, self.on_importance, IMPORTANCE_QOS,
+                Float64MultiArray, self.input_topic, self.on_importance, own(IMPORTANCE_QOS),
                 **over).topic_name
         if team_poses(ros):
             self.pose_topics = {k: TEAM_POSES_TOPIC for k in range(p.n)}
             if subscribe:
                 team = self.create_subscription(PoseArray, TEAM_POSES_TOPIC, self.on_team_poses,
-                                                pose_qos(ros), **over)
+                                                own(pose_qos(ros)), **over)
                 self.pose_topics = {k: team.topic_name for k in range(p.n)}
         elif subscribe:
             names = {k: ("pose" if k == self.i else pose_topic(ros, k + 1)) for k in range(p.n)}
             subs = {k: self.create_subscription(PoseStamped, topic,
                                                 lambda msg, k=k: self.on_pose(k, msg),
-                                                pose_qos(ros), **over)
+                                                own(pose_qos(ros)), **over)
                     for k, topic in names.items()}
             self.pose_topics = {k: s.topic_name for k, s in subs.items()}   # after remapping
         else:

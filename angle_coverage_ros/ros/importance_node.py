@@ -31,7 +31,7 @@ from angle_coverage_ros.ros.checkpoint import (BackgroundCheckpoints, Checkpoint
                                                load_checkpoint, save_checkpoint)
 from angle_coverage_ros.ros.feeds import importance_feed
 from angle_coverage_ros.ros.interface import (IMPORTANCE_QOS, MAP_TOPIC, MARKERS_TOPIC,
-                                              OBJECTIVE_TOPIC, OVERRIDABLE, STATE_QOS,
+                                              OBJECTIVE_TOPIC, OVERRIDABLE, own, STATE_QOS,
                                               VOLATILE_QOS, view_due,
                                               TEAM_POSES_TOPIC, TEAM_STATUS_TOPIC, drone_names,
                                               importance_topic, read_team_poses, team_poses,
@@ -77,26 +77,26 @@ class ImportanceNode(Node):
             self.restore(ros.checkpoint_path)
         self.warn = RateLimitedWarnings(self.get_logger())
         over = {"qos_overriding_options": OVERRIDABLE}
-        self.pub_psi = self.create_publisher(Float64MultiArray, importance_topic(p, ros), IMPORTANCE_QOS,
+        self.pub_psi = self.create_publisher(Float64MultiArray, importance_topic(p, ros), own(IMPORTANCE_QOS),
                                              **over)
-        self.pub_j = self.create_publisher(Float64, OBJECTIVE_TOPIC, VOLATILE_QOS, **over)
-        self.pub_map = self.create_publisher(OccupancyGrid, MAP_TOPIC, IMPORTANCE_QOS, **over)
-        self.pub_markers = self.create_publisher(MarkerArray, MARKERS_TOPIC, IMPORTANCE_QOS, **over)
+        self.pub_j = self.create_publisher(Float64, OBJECTIVE_TOPIC, own(VOLATILE_QOS), **over)
+        self.pub_map = self.create_publisher(OccupancyGrid, MAP_TOPIC, own(IMPORTANCE_QOS), **over)
+        self.pub_markers = self.create_publisher(MarkerArray, MARKERS_TOPIC, own(IMPORTANCE_QOS), **over)
         if team_poses(ros):
             self.subs = []
             team = self.create_subscription(PoseArray, TEAM_POSES_TOPIC, self.on_team_poses,
-                                            pose_qos(ros), **over)
+                                            own(pose_qos(ros)), **over)
             self.pose_topic_names = [team.topic_name]
         else:
             self.subs = [self.create_subscription(PoseStamped, pose_topic(ros, i + 1),
                                                   lambda msg, i=i: self.on_pose(i, msg),
-                                                  pose_qos(ros), **over)
+                                                  own(pose_qos(ros)), **over)
                          for i in range(p.n)]
             self.pose_topic_names = [s.topic_name for s in self.subs]   # after remapping
         self.waiting = WaitingReport(self, "waiting before the first psi")
         if self.feed.takes_team_status:
             self.create_subscription(DiagnosticArray, TEAM_STATUS_TOPIC, self.on_team_status,
-                                     STATE_QOS, **over)
+                                     own(STATE_QOS), **over)
         self.no_clock_timer = say_if_no_clock(self)
         if ros.timing == "free_running":
             self.timer = self.create_timer(p.dt, self.on_timer)

@@ -3,6 +3,7 @@ between messages and arrays that every node and the launcher use."""
 from __future__ import annotations
 
 import array
+import copy
 import math
 
 import numpy as np
@@ -96,6 +97,13 @@ OVERRIDDEN_POLICIES = ("reliability", "durability", "history", "depth")
 OVERRIDABLE = QoSOverridingOptions(policy_kinds=(
     QoSPolicyKind.RELIABILITY, QoSPolicyKind.DURABILITY, QoSPolicyKind.HISTORY,
     QoSPolicyKind.DEPTH))
+
+
+def own(qos: QoSProfile) -> QoSProfile:
+    """A copy of a shared profile for one endpoint that takes qos_overrides: rclpy writes the
+    overrides into the profile it is handed, and on a shared one they would reach every later
+    endpoint of the process (a group's other controllers, a test's probe)."""
+    return copy.copy(qos)
 
 
 IMPORTANCE_TOPIC = "/importance"

@@ -30,7 +30,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from angle_coverage_ros.core.parameters import ParameterError
-from angle_coverage_ros.ros.interface import (CLOCK_TOPIC, OVERRIDABLE, STATE_QOS,
+from angle_coverage_ros.ros.interface import (CLOCK_TOPIC, OVERRIDABLE, own, STATE_QOS,
                                               TEAM_COMMANDS_TOPIC, TEAM_POSES_TOPIC,
                                               TEAM_STATUS_TOPIC, TRUE_POSES_TOPIC,
                                               read_team_commands, team_commands, team_poses,
@@ -69,23 +69,23 @@ class SimulatorNode(Node):
         self.cmd_cls = command_class(ros)
         # /clock reliable and volatile (ros/interface.py): rclpy's time sources read it best-effort
         over = {"qos_overriding_options": OVERRIDABLE}
-        self.pub_clock = self.create_publisher(Clock, CLOCK_TOPIC, VOLATILE_QOS, **over)
-        self.pub_status = self.create_publisher(DiagnosticArray, TEAM_STATUS_TOPIC, STATE_QOS, **over)
+        self.pub_clock = self.create_publisher(Clock, CLOCK_TOPIC, own(VOLATILE_QOS), **over)
+        self.pub_status = self.create_publisher(DiagnosticArray, TEAM_STATUS_TOPIC, own(STATE_QOS), **over)
         if team_poses(ros):     # one message a round for the whole team
-            self.pub_team = self.create_publisher(PoseArray, TEAM_POSES_TOPIC, STATE_QOS, **over)
+            self.pub_team = self.create_publisher(PoseArray, TEAM_POSES_TOPIC, own(STATE_QOS), **over)
             self.pub_pose = []
         else:
             self.pub_team = None
             self.pub_pose = [self.create_publisher(PoseStamped, pose_topic(ros, i + 1),
-                                                   stream_qos(ros), **over) for i in range(p.n)]
+                                                   own(stream_qos(ros)), **over) for i in range(p.n)]
         if team_commands(ros):  # lock-step: each controller process's drones in one message
             self.create_subscription(Float64MultiArray, TEAM_COMMANDS_TOPIC,
-                                     self.on_team_commands, STATE_QOS, **over)
+                                     self.on_team_commands, own(STATE_QOS), **over)
             self.cmd_topics = [f"{TEAM_COMMANDS_TOPIC} (drone {i + 1})" for i in range(p.n)]
         else:
             subs = [self.create_subscription(self.cmd_cls, cmd_topic(ros, i + 1),
                                              lambda msg, i=i: self.on_command(i, msg),
-                                             stream_qos(ros), **over)
+                                             own(stream_qos(ros)), **over)
                     for i in range(p.n)]
             self.cmd_topics = [s.topic_name for s in subs]    # after remapping: what logs name
         self.waiting = WaitingReport(self, "waiting before the start")
@@ -98,7 +98,7 @@ class SimulatorNode(Node):
             self.drones = DroneEmulator(p.initial_positions_array(), ros.emulator())
             self.ticks = 0
             self.command_stamp = np.full(p.n, -1, dtype=np.int64)   # of the last command flown
-            self.pub_truth = self.create_publisher(PoseArray, TRUE_POSES_TOPIC, STATE_QOS, **over)
+            self.pub_truth = self.create_publisher(PoseArray, TRUE_POSES_TOPIC, own(STATE_QOS), **over)
             self.timer = self.create_timer(tick, self.on_free_timer)
         refuse_unknown_qos_overrides(self)
         self.get_logger().info(f"{p.n} drones, dt = {p.dt:g} s, {p.duration:g} s, {ros.timing}")

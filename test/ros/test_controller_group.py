@@ -13,14 +13,14 @@ from rcl_interfaces.srv import GetParameters
 from angle_coverage_ros.paths import default_config
 
 
-def test_a_group_shows_each_drone_s_node_with_its_own_parameters():
+def test_a_group_shows_each_drone_s_node_with_its_own_parameters(monkeypatch):
     domain = 173
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     proc = subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.ros.controller_group",
                              "--drone", "1:/drone1", "--drone", "3:/drone3", "--ros-args",
                              "--params-file", str(default_config())],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")   # for this test only
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)
     probe = rclpy.create_node("probe", context=ctx)

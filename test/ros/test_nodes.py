@@ -25,11 +25,15 @@ NAMES = ["drone1", "drone2", "drone3"]      # the paper's team in /team_status
 
 @pytest.fixture(scope="module")
 def ctx():
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=(os.getpid() % 50) + 151)
-    yield context
-    rclpy.shutdown(context=context)
+    # the discovery range only for this module's participants: set for the whole process it
+    # would reach the later tests' probes, which must discover nodes started UDP only
+    with pytest.MonkeyPatch.context() as mp:
+        if "ROS_AUTOMATIC_DISCOVERY_RANGE" not in os.environ:
+            mp.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        context = rclpy.Context()
+        rclpy.init(context=context, domain_id=(os.getpid() % 50) + 151)
+        yield context
+        rclpy.shutdown(context=context)
 
 
 def make(cls, ctx, *params, config=None, namespace=None):
@@ -272,6 +276,21 @@ def test_a_qos_override_sets_a_subscriptions_durability(ctx):
         assert [r.qos_profile.durability for r in reader] == [DurabilityPolicy.VOLATILE]
     finally:
         node.destroy_node()
+
+
+def test_a_qos_override_stays_with_its_own_node(ctx):
+    """rclpy writes an endpoint's overrides into the profile it is handed: one node's override
+    must not reach the next node of the same process (a controller group's drones)."""
+    first = make(ControllerNode, ctx, "drone_id:=1",
+                 "qos_overrides./drone8/pose.subscription.durability:=volatile",
+                 namespace="/drone8")
+    second = make(ControllerNode, ctx, "drone_id:=1", namespace="/drone7")
+    try:
+        reader = second.get_subscriptions_info_by_topic("/drone7/pose")
+        assert [r.qos_profile.durability for r in reader] == [DurabilityPolicy.TRANSIENT_LOCAL]
+    finally:
+        first.destroy_node()
+        second.destroy_node()
 
 
 def test_first_publication_waits_for_every_reader(ctx, paper):

@@ -7,8 +7,9 @@ from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import Float64
 
 
-def test_rclpy_talks_over_a_real_topic():
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+def test_rclpy_talks_over_a_real_topic(monkeypatch):
+    if "ROS_AUTOMATIC_DISCOVERY_RANGE" not in os.environ:    # for this test only
+        monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=(os.getpid() % 100) + 101)
     try:
