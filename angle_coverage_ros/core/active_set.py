@@ -3,17 +3,18 @@
 The problem has three variables x = (u_x, u_y, w) and a diagonal Hessian, so its optimum is
 the minimiser of eps |u - u_nom|^2 + w^2 on the affine set of at most three linearly
 independent active rows (Caratheodory; the objective is strictly convex, so the optimum is
-unique). Every set of at most three rows is tried: its equality-constrained minimiser
-x = x0 - D^-1 A' lam, (A D^-1 A') lam = A x0 - b, with D = diag(eps, eps, 1) and
-x0 = (u_nom, 0). Among the minimisers that meet every row, the one with lam >= 0 (the KKT
-point) is the optimum; every other feasible one costs at least as much. No feasible
-minimiser at all means the rows cannot all hold. A team of n drones has 1 + (n - 1) + 4 rows
-per drone at most, so n = 3 tries 64 sets: a few microseconds, against the tens that a call
-into a general solver costs from Python.
+unique). In z = (sqrt(eps) u, w) the objective is |z - z0|^2, z0 = (sqrt(eps) u_nom, 0), and
+with every row scaled to unit length each set S of at most three rows is tried: its candidate
+is the projection of z0 onto the affine set of S, z = z0 - A_S' lam (three rows: the point
+they fix). Among the candidates that meet every row, the one with lam >= 0 (the KKT point)
+is the optimum; every other feasible one costs at least as much. No feasible candidate at
+all means the rows cannot all hold. A drone of a team of n has at most 1 + (n - 1) + 4 rows,
+so n = 3 tries at most 64 sets: a few microseconds, against the tens that a call into a
+general solver costs from Python.
 
 team_qp builds each drone's rows exactly as CoverageQP._rows and input_bounds do (the same
-arithmetic in the same order), so one drone solved alone and the whole team solved at once
-give the same bits.
+arithmetic in the same order); CoverageQP.solve() of one drone calls it for that drone only,
+so a drone solved alone and the whole team solved at once give the same bits.
 """
 from __future__ import annotations
 
