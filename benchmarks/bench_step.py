@@ -100,12 +100,12 @@ def main() -> None:
     print("QP back ends on this step's problems (solver always called, no closed-form shortcut):")
     terms = [coverage_terms(state, pos, i, p.gamma, p.a) for i in range(p.n)]
     base = None
-    for name in SOLVERS:
+    for name in sorted(SOLVERS, key=lambda s: s != "quadprog"):     # quadprog first: the baseline
         qp = dataclasses.replace(controller.qp, solver=name, closed_form_first=False)
         us = np.array([qp.solve(t.xi1, t.xi2, pos, i).u for i, t in enumerate(terms)])
         base = us if base is None else base
         sec = per_call(lambda: [qp.solve(t.xi1, t.xi2, pos, i) for i, t in enumerate(terms)],
-                       200 if name in ("quadprog", "daqp") else 20)
+                       200 if name in ("quadprog", "daqp", "active_set") else 20)
         print(f"  {name:9s} {sec / p.n * 1e6:9.1f} us per QP   max |u - u_quadprog| = "
               f"{np.abs(us - base).max():.1e}")
 

@@ -16,7 +16,7 @@ import rclpy
 from geometry_msgs.msg import Twist
 from rclpy.executors import SingleThreadedExecutor
 
-from angle_coverage_ros.ros.interface import STATE_QOS
+from angle_coverage_ros.ros.interface import STREAM_QOS
 from support import REPO
 
 PACKAGE = "angle_coverage_ros"
@@ -77,7 +77,7 @@ def answers_on_its_topic(exe: Path, config: Path, env: dict, domain: int) -> Non
     try:
         node = rclpy.create_node("layout_probe", context=ctx)
         got = []
-        node.create_subscription(Twist, "/drone1/cmd_vel", got.append, STATE_QOS)
+        node.create_subscription(Twist, "/drone1/cmd_vel", got.append, STREAM_QOS)   # free-running cmd_vel
         ex = SingleThreadedExecutor(context=ctx)
         ex.add_node(node)
         deadline = time.monotonic() + 60

@@ -6,9 +6,10 @@ independent active rows (Caratheodory; the objective is strictly convex, so the 
 unique). In z = (sqrt(eps) u, w) the objective is |z - z0|^2, z0 = (sqrt(eps) u_nom, 0), and
 with every row scaled to unit length each set S of at most three rows is tried: its candidate
 is the projection of z0 onto the affine set of S, z = z0 - A_S' lam (three rows: the point
-they fix). Among the candidates that meet every row, the one with lam >= 0 (the KKT point)
-is the optimum; every other feasible one costs at least as much. No feasible candidate at
-all means the rows cannot all hold. A drone of a team of n has at most 1 + (n - 1) + 4 rows,
+they fix). The first candidate that meets every row with lam >= 0 (the KKT point) is the
+optimum, so the sets are tried by size and the search stops there; should rounding leave no
+such candidate, the feasible one nearest z0 is taken. No feasible candidate at all means the
+rows cannot all hold. A drone of a team of n has at most 1 + (n - 1) + 4 rows,
 so n = 3 tries at most 64 sets: a few microseconds, against the tens that a call into a
 general solver costs from Python.
 
@@ -25,7 +26,7 @@ from numba import njit
 
 OK, NON_FINITE, INFEASIBLE, OUTSIDE_BOX, VIOLATES_ROW = 0, 1, 2, 3, 4
 FEASIBILITY_TOL = 1e-7   # rows may be violated by this much before a solution is refused
-_ROW_TOL = 1e-10         # a candidate meets a (unit) row within this, relative to max(1, |c|)
+_ROW_TOL = 1e-10         # a candidate meets a unit row within this, relative to max(1, |c|)
 _SINGULAR = 1e-12        # unit rows whose determinant is below this are dependent
 
 
@@ -84,27 +85,51 @@ def _candidate(A, c, z0, s0, s1, s2, size, z):
 
 
 @njit(cache=True, nogil=True)
-def _feasible(A, c, m, z):
+def _feasible(A, c, tol, m, z):
     for a in range(m):
-        if A[a, 0] * z[0] + A[a, 1] * z[1] + A[a, 2] * z[2] > c[a] + _ROW_TOL * max(1.0, abs(c[a])):
+        if A[a, 0] * z[0] + A[a, 1] * z[1] + A[a, 2] * z[2] > c[a] + tol[a]:
             return False
     return True
 
 
 @njit(cache=True, nogil=True)
-def _try(A, c, z0, m, s0, s1, s2, size, z, best, kkt_z, any_z):
-    """Keep the candidate on rows (s0, s1, s2)[:size] if it meets every row and is nearer z0
-    than the best so far: best[0] and kkt_z among those with lam >= 0, best[1] and any_z
-    among the others."""
+def _try(A, c, tol, z0, m, s0, s1, s2, size, z, best, kkt_z, any_z):
+    """Keep the candidate on rows (s0, s1, s2)[:size] if it meets every row: into kkt_z if
+    lam >= 0 (then it is the optimum: True), else into any_z if it is nearer z0 than the
+    best such so far (best[0])."""
     ok, low = _candidate(A, c, z0, s0, s1, s2, size, z)
-    if not ok or not _feasible(A, c, m, z):
-        return
-    cost = (z[0] - z0[0]) ** 2 + (z[1] - z0[1]) ** 2 + (z[2] - z0[2]) ** 2
-    slot, keep = (0, kkt_z) if low >= -_ROW_TOL else (1, any_z)
-    if cost < best[slot]:
-        best[slot] = cost
+    if not ok or not _feasible(A, c, tol, m, z):
+        return False
+    if low >= -_ROW_TOL:
         for v in range(3):
-            keep[v] = z[v]
+            kkt_z[v] = z[v]
+        return True
+    cost = (z[0] - z0[0]) ** 2 + (z[1] - z0[1]) ** 2 + (z[2] - z0[2]) ** 2
+    if cost < best[0]:
+        best[0] = cost
+        for v in range(3):
+            any_z[v] = z[v]
+    return False
+
+
+@njit(cache=True, nogil=True)
+def _search(A, c, tol, z0, m, kkt_z, any_z, best):
+    """The sets of one row, then of two, then of three, until the KKT point: True if found
+    (in kkt_z); otherwise the nearest feasible candidate, if any, is in any_z (best[0] < inf)."""
+    z = np.empty(3)
+    for s0 in range(m):
+        if _try(A, c, tol, z0, m, s0, 0, 0, 1, z, best, kkt_z, any_z):
+            return True
+    for s0 in range(m):
+        for s1 in range(s0 + 1, m):
+            if _try(A, c, tol, z0, m, s0, s1, 0, 2, z, best, kkt_z, any_z):
+                return True
+    for s0 in range(m):
+        for s1 in range(s0 + 1, m):
+            for s2 in range(s1 + 1, m):
+                if _try(A, c, tol, z0, m, s0, s1, s2, 3, z, best, kkt_z, any_z):
+                    return True
+    return False
 
 
 @njit(cache=True, nogil=True)
@@ -124,32 +149,30 @@ def enumerate_qp(eps, x1, x2, xi2, n0, n1, G, h, lo0, lo1, hi0, hi1, out):
     A[3 + k, 0], c[3 + k] = -1.0, -lo0
     A[4 + k, 1], c[4 + k] = -1.0, -lo1
     root = math.sqrt(eps)
+    tol = np.empty(m)
     for a in range(m):
         A[a, 0] /= root
         A[a, 1] /= root
         norm = math.sqrt(A[a, 0] ** 2 + A[a, 1] ** 2 + A[a, 2] ** 2)
+        tol[a] = 0.0
         if norm > 0.0:
             for v in range(3):
                 A[a, v] /= norm
             c[a] /= norm
+            # relative on the unit row, but never more than a tenth of FEASIBILITY_TOL on the
+            # row as given (a unit row's violation is the given row's over its norm)
+            tol[a] = min(_ROW_TOL * max(1.0, abs(c[a])), 0.1 * FEASIBILITY_TOL / norm)
     z0 = np.array([root * n0, root * n1, 0.0])
-    z, kkt_z, any_z = np.empty(3), np.empty(3), np.empty(3)
-    if _feasible(A, c, m, z0):          # no row active
+    kkt_z, any_z = np.empty(3), np.empty(3)
+    best = np.array([math.inf])
+    if _feasible(A, c, tol, m, z0):          # no row active
         keep = z0
+    elif _search(A, c, tol, z0, m, kkt_z, any_z, best):
+        keep = kkt_z
+    elif best[0] < math.inf:
+        keep = any_z
     else:
-        best = np.array([math.inf, math.inf])
-        for s0 in range(m):
-            _try(A, c, z0, m, s0, 0, 0, 1, z, best, kkt_z, any_z)
-            for s1 in range(s0 + 1, m):
-                _try(A, c, z0, m, s0, s1, 0, 2, z, best, kkt_z, any_z)
-                for s2 in range(s1 + 1, m):
-                    _try(A, c, z0, m, s0, s1, s2, 3, z, best, kkt_z, any_z)
-        if best[0] < math.inf:
-            keep = kkt_z
-        elif best[1] < math.inf:
-            keep = any_z
-        else:
-            return False
+        return False
     out[0], out[1], out[2] = keep[0] / root, keep[1] / root, keep[2]
     return True
 

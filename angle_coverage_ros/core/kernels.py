@@ -148,7 +148,7 @@ def team_window_sums(psi, x0, y0, cell, positions, sigma, radius, reach):
 
 
 @njit(cache=True, nogil=True)
-def accumulate_hmax(hmax, x0, y0, cell, positions, sigma, radius, touched, h_min=0.0):
+def accumulate_hmax(hmax, x0, y0, cell, positions, sigma, radius, touched, h_min):
     """hmax <- max(hmax, hbar(p_i, chi)) over each drone's window (squares within `radius`
     along x and y), hbar = gx gy separably, where hbar > h_min (the rest are left as they
     are). The flat index of each square that leaves 0 goes to touched (sized for every
@@ -402,7 +402,7 @@ def warm_up(exact: bool = True) -> None:
     pos = np.array([[0.0, 0.0], [0.05, 0.05]])
     partition_window_sums(psi, -0.1, -0.1, 0.05, pos, 0, 0.05, 0.1, 1.0)
     hmax, touched = np.zeros((4, 4)), np.zeros(16, np.int64)
-    _, k = accumulate_hmax(hmax, -0.1, -0.1, 0.05, pos, 0.05, 0.1, touched)
+    _, k = accumulate_hmax(hmax, -0.1, -0.1, 0.05, pos, 0.05, 0.1, touched, 0.0)
     spend_touched(hmax, touched[:k], -0.5, np.empty(k))
     scale_at(psi.reshape(-1), touched[:k], np.ones(k))
     team_window_sums(psi, -0.1, -0.1, 0.05, pos, 0.05, 0.1, 1.0)

@@ -33,7 +33,7 @@ import numpy as np
 from angle_coverage_ros.core import active_set
 from angle_coverage_ros.core.parameters import SOLVERS, MissionParameters
 
-FEASIBILITY_TOL = active_set.FEASIBILITY_TOL  # rows may be violated by this much before a solution is refused
+FEASIBILITY_TOL = active_set.FEASIBILITY_TOL  # rows may be violated by this much
 
 
 @dataclass(frozen=True)
@@ -300,12 +300,17 @@ class CoverageQP:
         rows, the fenced box, the closed form and the solver in one compiled call."""
         n = len(arr)
         u, w, status = np.zeros((n, 2)), np.zeros(n), np.zeros(n, np.int64)
-        active_set.team_qp(self.epsilon, np.ascontiguousarray(xi1, dtype=float).reshape(n, 2),
-                           np.ascontiguousarray(xi2, dtype=float).reshape(n),
-                           np.ascontiguousarray(nom, dtype=float).reshape(n, 2), arr, only,
-                           self.sensing_radius ** 2, 0.5 * self.barrier_gain,
-                           self.collision_distance ** 2, self._box_array, self._fence_array,
-                           self.barrier_gain, self.closed_form_first, u, w, status)
+        try:
+            active_set.team_qp(
+                self.epsilon, np.ascontiguousarray(xi1, dtype=float).reshape(n, 2),
+                np.ascontiguousarray(xi2, dtype=float).reshape(n),
+                np.ascontiguousarray(nom, dtype=float).reshape(n, 2),
+                np.ascontiguousarray(arr, dtype=float).reshape(n, 2), only,
+                self.sensing_radius ** 2, 0.5 * self.barrier_gain, self.collision_distance ** 2,
+                self._box_array, self._fence_array, self.barrier_gain, self.closed_form_first,
+                u, w, status)
+        except Exception as e:  # as in solve(): the loop keeps running
+            return [self._brake(f"{self.solver}: {type(e).__name__}: {e}")] * n
         return [self._result(int(status[i]), u[i, 0], u[i, 1], w[i]) if only < 0 or i == only
                 else None for i in range(n)]
 

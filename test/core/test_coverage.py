@@ -108,7 +108,7 @@ def test_windows_keep_every_square_above_the_cutoff(paper, paper_importance):
     hmax = np.zeros(g.shape)
     touched = np.empty(hmax.size, dtype=np.int64)
     boxes, count = accumulate_hmax(hmax, g.x0, g.y0, g.cell, pos, paper.sigma,
-                                   paper_importance.cutoff_radius, touched)
+                                   paper_importance.cutoff_radius, touched, 0.0)
     exact = np.exp(-((chi[None] - pos[:, None, None]) ** 2).sum(-1) / (2 * paper.sigma ** 2)).max(0)
     keep = exact >= H_CUTOFF
     np.testing.assert_allclose(hmax[keep], exact[keep], rtol=1e-12)
@@ -116,6 +116,27 @@ def test_windows_keep_every_square_above_the_cutoff(paper, paper_importance):
     assert boxes[4].tolist() == [0, 0, 0, 0]           # far outside: no window
     # every square above 0 is listed once, and only those
     assert sorted(touched[:count].tolist()) == np.flatnonzero(hmax).tolist()
+
+
+@pytest.mark.parametrize("delta_dt", [0.5, 50.0])       # the paper's, and the largest allowed
+def test_the_decay_skips_only_squares_whose_factor_is_exactly_one(paper_importance, delta_dt):
+    """decay() leaves out the squares of the windows where delta dt hbar <= 2^-55, since
+    exp(-x) rounds to 1.0 there: psi must be bit for bit that of the decay of every square
+    of the windows, and some squares must have been left out."""
+    imp = paper_importance.copy()
+    g, dt = imp.grid, delta_dt / imp.delta
+    pos = np.array([[0.0, 0.0], [1.2, -0.4], [0.37, 0.91]])
+    hmax = np.zeros(g.shape)
+    touched = np.empty(hmax.size, dtype=np.int64)
+    _, k = accumulate_hmax(hmax, g.x0, g.y0, g.cell, pos, imp.sigma, imp.cutoff_radius,
+                           touched, 0.0)
+    every = imp.psi.copy()
+    index = touched[:k]
+    every.reshape(-1)[index] *= np.exp(-delta_dt * hmax.reshape(-1)[index])
+    skipped = np.count_nonzero((hmax > 0) & (delta_dt * hmax <= 2.0 ** -55))
+    imp.decay(pos, dt)
+    assert skipped > 100
+    assert np.array_equal(imp.psi, every)
 
 
 def test_objective_near(paper):

@@ -82,8 +82,9 @@ def test_rows_per_mode():
     assert nearest.h[0] == pytest.approx(5.0 * (0.36 - 0.25))
 
 
-def test_infeasible_rows_brake_safely():
-    qp = CoverageQP.from_parameters(MissionParameters())
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_infeasible_rows_brake_safely(solver):
+    qp = CoverageQP.from_parameters(MissionParameters(), solver)
     # drone 0 squeezed between two drones already inside d_ca: no u in the box separates both
     pos = np.array([[0.0, 0.0], [0.3, 0.0], [-0.3, 0.0]])
     r = qp.solve(np.array([1.0, 0.0]), -1.0, pos, 0)
@@ -170,13 +171,12 @@ def crowded_problem(rng):
     return xi1, float(rng.uniform(-2, 0.5)), np.array(pts)
 
 
-@pytest.mark.parametrize("solver", ["cvxopt", "active_set"])
 @pytest.mark.parametrize("mode", ["all_within_radius", "nearest"])
-def test_solver_finds_the_optimum_of_problems_with_binding_rows(mode, solver):
-    """On 300 seeded crowded problems the command of CVXOPT (polished) and of the active-set
-    enumeration is quadprog's and DAQP's to 1e-9 m/s, and each meets the optimality
-    conditions: no feasible point nearby does better. (Before polishing, CVXOPT stopped up
-    to 0.49 m/s off along a flat direction.)"""
+def test_cvxopt_finds_the_optimum_of_problems_with_binding_rows(mode):
+    """On 300 seeded crowded problems CVXOPT's command is quadprog's and DAQP's to 1e-9
+    m/s, and each meets the optimality conditions: no feasible point nearby does better.
+    (Before polishing, CVXOPT stopped up to 0.49 m/s off along a flat direction.)"""
+    solver = "cvxopt"
     rng = np.random.default_rng(7)
     qps = {s: qp_for(s, collision_mode=mode, initial_positions=(0.0, 0.0))
            for s in (solver, "quadprog", "daqp")}
@@ -252,3 +252,60 @@ def test_three_rows_bind_at_the_corner_of_the_box(solver):
     assert not r.fallback, r.reason
     np.testing.assert_allclose(r.u, [0.5, 0.5], atol=1e-7)
     assert r.w == pytest.approx(-0.5, abs=1e-7)
+
+
+def _raw_quadprog(qp, xi1, xi2, pos, u_nom=(0.0, 0.0)):
+    """quadprog's own answer u (or None), called directly: no closed form, no referee."""
+    from angle_coverage_ros.core.qp import _quadprog
+    rows = qp.safety_rows(pos, 0)
+    lo, hi = qp.input_bounds(*pos[0])
+    x = _quadprog(qp.epsilon, (float(xi1[0]), float(xi1[1]), float(xi2)), rows.G.tolist(),
+                  rows.h.tolist(), lo, hi, u_nom)
+    return None if x is None else np.asarray(x[:2])
+
+
+@pytest.mark.parametrize("mode", ["all_within_radius", "nearest"])
+def test_active_set_is_quadprogs_optimum_on_crowded_problems(mode):
+    """On 300 seeded crowded problems, half with a nominal input, the enumeration's command is
+    quadprog's own answer to 1e-9 m/s (every one of them can be solved: drones >= d_ca apart)."""
+    rng = np.random.default_rng(8)
+    qp = qp_for("active_set", collision_mode=mode, initial_positions=(0.0, 0.0))
+    binding = 0
+    for k in range(300):
+        xi1, xi2, pos = crowded_problem(rng)
+        u_nom = tuple(rng.normal(0, 0.4, 2)) if k % 2 else (0.0, 0.0)
+        ref = _raw_quadprog(qp, xi1, xi2, pos, u_nom)
+        r = qp.solve(xi1, xi2, pos, 0, u_nom if k % 2 else None)
+        assert ref is not None and not r.fallback, r.reason
+        np.testing.assert_allclose(r.u, ref, rtol=0, atol=1e-9)
+        rows = qp.safety_rows(pos, 0)
+        binding += bool(len(rows.h)) and (rows.h - rows.G @ ref).min() <= 1e-9
+    assert binding >= 50
+
+
+def test_a_back_end_that_fails_is_decided_by_the_enumeration(monkeypatch):
+    """DAQP returning nothing, or an answer 1e-3 outside a collision row, no longer brakes the
+    drone when the rows can hold: the command is then quadprog's optimum; where they cannot
+    hold (drone 0 squeezed between two drones inside d_ca), it still brakes."""
+    from angle_coverage_ros.core import qp as qp_module
+    real = qp_module._SOLVE["daqp"]
+    qp = dataclasses.replace(qp_for("daqp", initial_positions=(0.0, 0.0)), closed_form_first=False)
+    pos = np.array([[0.0, 0.0], [0.55, 0.0], [0.0, -0.56]])
+    xi1, xi2 = np.array([3.0, -2.0]), -1.0          # the coverage row pulls toward +x: rows bind
+    ref = _raw_quadprog(qp, xi1, xi2, pos)
+    rows = qp.safety_rows(pos, 0)
+    assert ref is not None and np.abs(rows.h - rows.G @ ref).max() < 1e-9   # both rows bind
+
+    def shifted(*args):
+        x = np.array(real(*args), dtype=float)
+        x[0] += 1e-3                                # beyond FEASIBILITY_TOL toward drone 1
+        return x
+    for fake in (lambda *args: None, shifted):
+        monkeypatch.setitem(qp_module._SOLVE, "daqp", fake)
+        r = qp.solve(xi1, xi2, pos, 0)
+        assert not r.fallback, r.reason
+        np.testing.assert_allclose(r.u, ref, rtol=0, atol=1e-9)
+    squeezed = np.array([[0.0, 0.0], [0.3, 0.0], [-0.3, 0.0]])
+    monkeypatch.setitem(qp_module._SOLVE, "daqp", lambda *args: None)
+    r = qp.solve(np.array([1.0, 0.0]), -1.0, squeezed, 0)
+    assert r.fallback and "infeasible" in r.reason
