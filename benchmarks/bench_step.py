@@ -40,6 +40,21 @@ def per_call(fn, reps: int, rounds: int = 5) -> float:
     return statistics.median(out)
 
 
+def paired(fns, reps: int, rounds: int = 15) -> list[float]:
+    """per_call of each of fns, their rounds interleaved, so that a change in the machine's
+    speed during the run reaches all of them alike (this machine's varies minute to minute)."""
+    for fn in fns:
+        fn()
+    out = [[] for _ in fns]
+    for _ in range(rounds):
+        for k, fn in enumerate(fns):
+            t0 = time.perf_counter()
+            for _ in range(reps):
+                fn()
+            out[k].append((time.perf_counter() - t0) / reps)
+    return [statistics.median(o) for o in out]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default=str(default_config()))
@@ -79,9 +94,17 @@ def main() -> None:
         fast_controller.team_commands(work, pos)
         work.decay(pos, p.dt)
 
-    t_restore = per_call(restore, 2000)
-    t_prod = per_call(product_step, 2000) - t_restore
-    t_fast = per_call(fast_step, 2000) - t_restore
+    # the same controller with its QPs in DAQP, drone by drone: what the compiled QP saves
+    daqp_controller = DroneController.from_parameters(fast_params, "daqp")
+
+    def fast_daqp_step():
+        restore()
+        daqp_controller.team_commands(work, pos)
+        work.decay(pos, p.dt)
+
+    t_restore, t_prod, t_fast, t_fast_daqp = paired(
+        [restore, product_step, fast_step, fast_daqp_step], 300)
+    t_prod, t_fast, t_fast_daqp = t_prod - t_restore, t_fast - t_restore, t_fast_daqp - t_restore
     t_ref = per_call(reference, 40)
     full, _ = run_mission(p)
     print(f"paper's case, n = {p.n}, l = {state.grid.l}, state at t = {args.at:g} s")
@@ -92,8 +115,11 @@ def main() -> None:
     print(f"  mean over the {p.duration:g} s mission: {full.step_seconds[:-1].mean() * 1e3:.4f} ms per "
           f"step, {full.step_seconds.sum():.3f} s in all")
     fast_run, _ = run_mission(fast_params)
-    print(f"  fast controller step {t_fast * 1e3:8.4f} ms   (nominal {fast_params.nominal}, same state; "
-          f"{t_fast / t_prod:.2f} x the paper controller's; goal <= 0.3 ms)")
+    print(f"  fast controller step {t_fast * 1e3:8.4f} ms   (nominal {fast_params.nominal}, "
+          f"solver {fast_params.solver}, same state; {t_fast / t_prod:.2f} x the paper "
+          f"controller's; goal <= 0.3 ms)")
+    print(f"  the same with daqp  {t_fast_daqp * 1e3:9.4f} ms   ({t_fast_daqp / t_prod:.2f} x the "
+          f"paper controller's)")
     print(f"  fast mission mean   {fast_run.step_seconds[:-1].mean() * 1e3:9.4f} ms per step over "
           f"{fast_params.duration:g} s")
 
