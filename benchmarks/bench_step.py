@@ -28,21 +28,10 @@ from angle_coverage_ros.paths import default_config
 from angle_coverage_ros.sim.mission import run_mission
 
 
-def per_call(fn, reps: int, rounds: int = 5) -> float:
-    """Median over rounds of the mean seconds per call."""
-    fn()
-    out = []
-    for _ in range(rounds):
-        t0 = time.perf_counter()
-        for _ in range(reps):
-            fn()
-        out.append((time.perf_counter() - t0) / reps)
-    return statistics.median(out)
-
-
 def paired(fns, reps: int, rounds: int = 15) -> list[float]:
-    """per_call of each of fns, their rounds interleaved, so that a change in the machine's
-    speed during the run reaches all of them alike (this machine's varies minute to minute)."""
+    """For each of fns, the median over rounds of the mean seconds per call, their rounds
+    interleaved, so that a change in the machine's speed during the run reaches all of them
+    alike (this machine's varies minute to minute)."""
     for fn in fns:
         fn()
     out = [[] for _ in fns]
@@ -53,6 +42,11 @@ def paired(fns, reps: int, rounds: int = 15) -> list[float]:
                 fn()
             out[k].append((time.perf_counter() - t0) / reps)
     return [statistics.median(o) for o in out]
+
+
+def per_call(fn, reps: int, rounds: int = 5) -> float:
+    """paired() of one function."""
+    return paired([fn], reps, rounds)[0]
 
 
 def main() -> None:

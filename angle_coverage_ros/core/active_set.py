@@ -31,57 +31,47 @@ _SINGULAR = 1e-12        # unit rows whose determinant is below this are depende
 
 
 @njit(cache=True, nogil=True)
+def _cross(p, q):
+    return p[1] * q[2] - p[2] * q[1], p[2] * q[0] - p[0] * q[2], p[0] * q[1] - p[1] * q[0]
+
+
+@njit(cache=True, nogil=True)
+def _dot(p, q):
+    return p[0] * q[0] + p[1] * q[1] + p[2] * q[2]
+
+
+@njit(cache=True, nogil=True)
 def _candidate(A, c, z0, s0, s1, s2, size, z):
-    """The point of the affine set of rows (s0, s1, s2)[:size] nearest z0, into z (scaled
-    coordinates, unit rows); returns (found, the smallest multiplier). Three rows fix z by
-    themselves (solved directly: better conditioned than through the Gram matrix)."""
-    idx = (s0, s1, s2)
-    if size == 3:
-        a, b, d = A[s0], A[s1], A[s2]
-        det = (a[0] * (b[1] * d[2] - b[2] * d[1]) - a[1] * (b[0] * d[2] - b[2] * d[0])
-               + a[2] * (b[0] * d[1] - b[1] * d[0]))
-        if not abs(det) > _SINGULAR:
-            return False, 0.0
-        r0, r1, r2 = c[s0], c[s1], c[s2]
-        z[0] = (r0 * (b[1] * d[2] - b[2] * d[1]) - a[1] * (r1 * d[2] - b[2] * r2)
-                + a[2] * (r1 * d[1] - b[1] * r2)) / det
-        z[1] = (a[0] * (r1 * d[2] - b[2] * r2) - r0 * (b[0] * d[2] - b[2] * d[0])
-                + a[2] * (b[0] * r2 - r1 * d[0])) / det
-        z[2] = (a[0] * (b[1] * r2 - r1 * d[1]) - a[1] * (b[0] * r2 - r1 * d[0])
-                + r0 * (b[0] * d[1] - b[1] * d[0])) / det
-        # multipliers: z0 - z = A_S' lam, solved with the transposed rows
-        e0, e1, e2 = z0[0] - z[0], z0[1] - z[1], z0[2] - z[2]
-        l0 = (e0 * (b[1] * d[2] - b[2] * d[1]) - e1 * (b[0] * d[2] - b[2] * d[0])
-              + e2 * (b[0] * d[1] - b[1] * d[0])) / det
-        l1 = (a[0] * (e1 * d[2] - e2 * d[1]) - a[1] * (e0 * d[2] - e2 * d[0])
-              + a[2] * (e0 * d[1] - e1 * d[0])) / det
-        l2 = (a[0] * (b[1] * e2 - b[2] * e1) - a[1] * (b[0] * e2 - b[2] * e0)
-              + a[2] * (b[0] * e1 - b[1] * e0)) / det
-        return True, min(l0, min(l1, l2))
-    M = np.zeros((2, 2))
-    r = np.zeros(2)
-    for p in range(size):
-        a = idx[p]
-        r[p] = A[a, 0] * z0[0] + A[a, 1] * z0[1] + A[a, 2] * z0[2] - c[a]
-        for q in range(size):
-            M[p, q] = A[a, 0] * A[idx[q], 0] + A[a, 1] * A[idx[q], 1] + A[a, 2] * A[idx[q], 2]
-    lam = np.zeros(2)
+    """The point of the affine set of the unit rows (s0, s1, s2)[:size] nearest z0, into z;
+    returns (found, the smallest multiplier lam of z0 - z = A_S' lam)."""
+    a = A[s0]
     if size == 1:
-        lam[0] = r[0]                   # unit row
-    else:
-        det = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
+        lam = _dot(a, z0) - c[s0]
+        for v in range(3):
+            z[v] = z0[v] - a[v] * lam
+        return True, lam
+    b = A[s1]
+    if size == 2:                        # the Gram matrix of two unit rows: [[1, g], [g, 1]]
+        g = _dot(a, b)
+        det = 1.0 - g * g
         if not det > _SINGULAR:
             return False, 0.0
-        lam[0] = (r[0] * M[1, 1] - M[0, 1] * r[1]) / det
-        lam[1] = (M[0, 0] * r[1] - M[1, 0] * r[0]) / det
-    for v in range(3):
-        z[v] = z0[v]
-    low = math.inf
-    for p in range(size):
-        low = min(low, lam[p])
+        ra, rb = _dot(a, z0) - c[s0], _dot(b, z0) - c[s1]
+        la, lb = (ra - g * rb) / det, (rb - g * ra) / det
         for v in range(3):
-            z[v] -= A[idx[p], v] * lam[p]
-    return True, low
+            z[v] = z0[v] - a[v] * la - b[v] * lb
+        return True, min(la, lb)
+    # three rows fix z by themselves: the inverse of the matrix of rows a, b, d has the
+    # columns b x d, d x a, a x b over det
+    d = A[s2]
+    bd, da, ab = _cross(b, d), _cross(d, a), _cross(a, b)
+    det = _dot(a, bd)
+    if not abs(det) > _SINGULAR:
+        return False, 0.0
+    for v in range(3):
+        z[v] = (c[s0] * bd[v] + c[s1] * da[v] + c[s2] * ab[v]) / det
+    e = (z0[0] - z[0], z0[1] - z[1], z0[2] - z[2])
+    return True, min(_dot(e, bd) / det, min(_dot(e, da) / det, _dot(e, ab) / det))
 
 
 @njit(cache=True, nogil=True)

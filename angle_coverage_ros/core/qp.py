@@ -165,7 +165,8 @@ class CoverageQP:
         (the same arithmetic as _rows) instead of one per drone."""
         arr = np.asarray(positions, dtype=float)
         n = len(arr)
-        if self.solver == "active_set" and self.collision_mode != "nearest" and np.isfinite(arr).all():
+        if (self.solver == "active_set" and self.collision_mode != "nearest"
+                and np.isfinite(arr).all()):
             nom = np.zeros((n, 2)) if u_nom is None else u_nom
             return self._compiled(xi1, xi2, nom, arr, -1)
         if self.collision_mode == "nearest" or not np.isfinite(arr).all():
@@ -322,7 +323,8 @@ class CoverageQP:
     def __post_init__(self):
         # the box as Python floats, once: solve() compares scalars every step
         object.__setattr__(self, "_box", (self.u_min.tolist(), self.u_max.tolist()))
-        object.__setattr__(self, "_box_array", np.concatenate([self.u_min, self.u_max]).astype(float))
+        object.__setattr__(self, "_box_array",
+                           np.concatenate([self.u_min, self.u_max]).astype(float))
         object.__setattr__(self, "_fence_array", np.full(4, np.nan) if self.geofence is None
                            else np.asarray(self.geofence, dtype=float))
 
