@@ -128,6 +128,7 @@ def run_node(factory: Callable[[], Node | list[Node]], name: str, args=None) -> 
 
     signal.signal(signal.SIGINT, on_sigint)     # from here on: KeyboardInterrupt, remembered
     nodes: list = []
+    executor = None
     try:
         rclpy.init(args=args)
         try:
@@ -174,6 +175,12 @@ def run_node(factory: Callable[[], Node | list[Node]], name: str, args=None) -> 
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         delivered(nodes)
+        if executor is not None:
+            # spin_once keeps its wait generator, which holds every entity it waits on; shut
+            # down here it lets go of them while they live. Left to the garbage collector
+            # after destroy_node and rclpy.shutdown, it can hang on a destroyed event handler
+            # (a simulator stuck 10 s after SIGINT, its stack in rclpy's event_handler.__exit__)
+            executor.shutdown(timeout_sec=0)
         for n in nodes:
             n.destroy_node()
         if rclpy.ok():
