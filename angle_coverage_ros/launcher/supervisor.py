@@ -15,6 +15,7 @@ from angle_coverage_ros.core.parameters import MissionParameters
 from angle_coverage_ros.launcher.graph import mission_graph, ros_arguments
 from angle_coverage_ros.launcher.hosts import (DISCOVERY_SERVER_NAME, EXECUTABLE_PART, NODE_PARTS,
                                                discovery_server_command)
+from angle_coverage_ros.ros.runtime import announced_result
 from angle_coverage_ros.ros.settings import RosSettings
 from angle_coverage_ros.paths import network_profile, udp_only_profile
 
@@ -37,6 +38,26 @@ def interrupt_when_parent_dies() -> None:
         pass
 
 
+def native_stacks(pid: int, log: Path, timeout: float = 30.0) -> None:
+    """Append every native thread's stack of process `pid` to `log`, when gdb is on PATH:
+    a hang inside the middleware's C++ shows there, not in Python's stacks."""
+    import shutil
+    gdb = shutil.which("gdb")
+    if gdb is None:
+        return
+    try:
+        with open(log, "ab") as f:
+            f.write(b"\nnative stacks (gdb):\n")
+            f.flush()
+            subprocess.run([gdb, "-p", str(pid), "-batch", "-nx",
+                            "-iex", "set auto-load python-scripts off",
+                            "-iex", "set print thread-events off", "-ex", "thread apply all bt"],
+                           stdout=f, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                           timeout=timeout)
+    except (OSError, subprocess.SubprocessError):
+        pass
+
+
 @dataclass
 class Child:
     name: str
@@ -51,10 +72,21 @@ class Child:
 
     def start(self, env: dict) -> None:
         self._log = open(self.log, "ab" if self.proc is not None else "wb")
+        self._log_start = self._log.tell()      # where this start's lines begin
         self.proc = subprocess.Popen(self.argv, env={**env, **(self.env or {})},
                                      stdout=self._log, stderr=subprocess.STDOUT,
                                      stdin=subprocess.DEVNULL, start_new_session=True,
                                      preexec_fn=interrupt_when_parent_dies)
+
+    def announced(self) -> int | None:
+        """The exit code the running process's result line gave before its middleware
+        teardown (ros/runtime.stop_nodes), or None."""
+        try:
+            with open(self.log, "rb") as f:
+                f.seek(self._log_start)
+                return announced_result(f.read().decode(errors="replace"))
+        except (OSError, AttributeError):
+            return None
 
     def tail(self, lines: int = 6) -> str:
         try:
@@ -225,13 +257,21 @@ class Supervisor:
             try:
                 code = c.proc.wait(max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
-                # where it is stuck, into its log (ros/runtime.py), then SIGKILL
+                # where it is stuck, into its log (ros/runtime.py; native threads too where
+                # gdb is installed), then SIGKILL
                 os.kill(c.proc.pid, signal.SIGUSR1)
                 time.sleep(0.5)
+                native_stacks(c.proc.pid, c.log)
                 os.killpg(c.proc.pid, signal.SIGKILL)
                 code = c.proc.wait()
                 self.say(f"[launch] {c.name} did not stop within {grace:g} s of SIGINT: killed; "
                          f"its threads' stacks are at the end of {c.log}", err=True)
+            said = c.announced()
+            if said is not None and code != said:
+                self.say(f"[launch] {c.name}: its work ended with exit code {said}, then the "
+                         f"middleware's teardown did not finish (exit code {code}); counted as "
+                         f"{said}, its threads' stacks are in {c.log}", err=True)
+                code = said
             if code != 0 and not c.abandoned:
                 bad.append((c.name, code))
         return bad

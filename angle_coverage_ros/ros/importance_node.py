@@ -63,6 +63,7 @@ class ImportanceNode(Node):
         # free-running: how far ahead of this node's clock a pose stamp may be (lock-step
         # stamps are rounds, not clocks)
         self.ahead_ns = None if ros.timing == "lock_step" else self.input_timeout_ns
+        self.last_work_done = False
         self.writer = (BackgroundCheckpoints(ros.checkpoint_path, p)
                        if self.feed.background_checkpoints and ros.checkpoint_path else None)
         self.pending: dict[int, dict[int, np.ndarray]] = {}
@@ -132,9 +133,16 @@ class ImportanceNode(Node):
             return                     # the last write is still running: next round
         self.last_checkpoint_ns = t_ns
 
+    def last_work(self) -> None:
+        """The node's last work, before the middleware goes (ros/runtime.stop_nodes): the
+        shutdown checkpoint, so that a clean restart loses nothing. Once."""
+        if not self.last_work_done:
+            self.last_work_done = True
+            self.checkpoint(final=True)
+
     def destroy_node(self):
         try:
-            self.checkpoint(final=True)   # on shutdown, so a clean restart loses nothing
+            self.last_work()
         finally:
             super().destroy_node()
 

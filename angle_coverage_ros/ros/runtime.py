@@ -109,9 +109,10 @@ def run_node(factory: Callable[[], Node | list[Node]], name: str, args=None) -> 
     """rclpy.init, build the node (or several, spun by one executor), spin until shutdown; a
     bad parameter exits with 2.
 
-    SIGINT at any moment (even while the node starts) ends it with 0; once it has arrived,
-    further ones are ignored so that the teardown (the importance node's shutdown
-    checkpoint) runs to the end."""
+    SIGINT at any moment (even while the node starts) ends it with 0; further ones are
+    ignored, so that the node's last work (last_work(): the importance node's shutdown
+    checkpoint) runs to the end. Then the process says its result and tears the middleware
+    down (stop_nodes)."""
     import faulthandler
     import signal
 
@@ -123,20 +124,23 @@ def run_node(factory: Callable[[], Node | list[Node]], name: str, args=None) -> 
     faulthandler.register(signal.SIGUSR1, all_threads=True)
 
     def on_sigint(signum, frame):
-        interrupted.append(signum)
-        raise KeyboardInterrupt
+        if not interrupted:
+            interrupted.append(signum)
+            raise KeyboardInterrupt
 
-    signal.signal(signal.SIGINT, on_sigint)     # from here on: KeyboardInterrupt, remembered
+    signal.signal(signal.SIGINT, on_sigint)     # from here on: KeyboardInterrupt, once
     nodes: list = []
     executor = None
-    try:
+
+    def serve() -> int:
+        nonlocal executor
         rclpy.init(args=args)
         try:
             made = factory()
-            nodes = made if isinstance(made, list) else [made]
         except ParameterError as e:
             print(f"{name}: {e}", file=sys.stderr, flush=True)
             return 2
+        nodes.extend(made if isinstance(made, list) else [made])
         if os.environ.get(EXECUTOR_VARIABLE, EXECUTORS[0]) == "events":
             from rclpy.experimental import EventsExecutor
             executor = EventsExecutor()
@@ -170,18 +174,72 @@ def run_node(factory: Callable[[], Node | list[Node]], name: str, args=None) -> 
                 qualified = (node.get_namespace().strip("/") + "_" + node.get_name()).strip("_")
                 profiler.dump_stats(os.path.join(profile_dir, qualified + ".prof"))
         return max(getattr(n, "exit_code", 0) for n in nodes)
+
+    error = None
+    try:
+        code = serve()
     except KeyboardInterrupt:
-        return 0
+        code = 0
+    except Exception as e:          # raised again after the teardown
+        code, error = 1, e
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
-        delivered(nodes)
-        if executor is not None:
-            # spin_once keeps its wait generator, which holds every entity it waits on; shut
-            # down here it lets go of them while they live. Left to the garbage collector
-            # after destroy_node and rclpy.shutdown, it can hang on a destroyed event handler
-            # (a simulator stuck 10 s after SIGINT, its stack in rclpy's event_handler.__exit__)
-            executor.shutdown(timeout_sec=0)
-        for n in nodes:
-            n.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    code = stop_nodes(nodes, executor, name, code)
+    if error is not None:
+        raise error
+    return code
+
+
+# wall seconds the middleware's teardown (destroy_node, rclpy.shutdown) may take. Rarely it
+# does not return: blocked in Fast DDS's C++ teardown while holding the GIL, where no Python
+# thread can act. faulthandler's watchdog, a C thread, then writes every stack and ends the
+# process with exit code 1; the result line written before says what the node's work ended
+# with, and the launcher counts that (launcher/supervisor.py)
+TEARDOWN_LIMIT = 5.0
+STOPPED = "stopped with exit code"
+
+
+def stop_nodes(nodes, executor, name: str, code: int) -> int:
+    """The nodes' last work (last_work()), their readers' acks, the result line
+    "<name>: stopped with exit code K", then the middleware's teardown, bounded by
+    TEARDOWN_LIMIT. Returns K; a last_work() that raises makes K 1 and raises after the
+    teardown."""
+    import faulthandler
+
+    import rclpy
+    error = None
+    for n in nodes:
+        try:
+            getattr(n, "last_work", lambda: None)()
+        except Exception as e:
+            error = error or e
+    if error is not None:
+        code = 1
+    delivered(nodes)
+    if nodes:
+        print(f"{name}: {STOPPED} {code}; shutting down the middleware", flush=True)
+        sys.stderr.flush()
+        faulthandler.dump_traceback_later(TEARDOWN_LIMIT, exit=True)
+    if executor is not None:
+        # spin_once keeps its wait generator, which holds every entity it waits on; shut
+        # down here it lets go of them while they live (left to the garbage collector after
+        # destroy_node, it hung on a destroyed event handler)
+        executor.shutdown(timeout_sec=0)
+    for n in nodes:
+        n.destroy_node()
+    if rclpy.ok():
+        rclpy.shutdown()
+    faulthandler.cancel_dump_traceback_later()
+    if error is not None:
+        raise error
+    return code
+
+
+def announced_result(log_text: str) -> int | None:
+    """The exit code of the last result line in a node process's log, or None."""
+    mark = f": {STOPPED} "
+    at = log_text.rfind(mark)
+    if at < 0:
+        return None
+    word = log_text[at + len(mark):].split(";", 1)[0].strip()
+    return int(word) if word.lstrip("-").isdigit() else None

@@ -1,0 +1,92 @@
+"""A node whose middleware teardown never returns still ends, by itself, and the launcher
+counts the result its work ended with; one stuck before that is killed, its stacks kept."""
+import shutil
+import sys
+import time
+
+from angle_coverage_ros.launcher.supervisor import Child, Supervisor, run_environment
+from angle_coverage_ros.paths import default_config
+from angle_coverage_ros.ros.runtime import announced_result
+from angle_coverage_ros.ros.settings import RosSettings
+
+# destroy_node deadlocks on a mutex in a C call that keeps the GIL (ctypes.PyDLL does not
+# release it), as the rare hang inside Fast DDS's teardown does: no signal ends the wait and
+# no Python thread can act
+STUCK_NODE = """
+import ctypes, sys
+from rclpy.node import Node
+from angle_coverage_ros.ros.runtime import run_node
+
+def deadlock():
+    libc, mutex = ctypes.PyDLL(None), ctypes.create_string_buffer(64)   # zeros: unlocked
+    libc.pthread_mutex_lock(mutex)
+    libc.pthread_mutex_lock(mutex)
+
+class Stuck(Node):
+    def __init__(self):
+        super().__init__("stuck")
+        self.get_logger().info("spinning")
+
+    def destroy_node(self):
+        deadlock()
+
+sys.exit(run_node(Stuck, "stuck_node"))
+"""
+
+# deadlocked in a callback the same way: SIGINT's Python handler never runs
+STUCK_CALLBACK = STUCK_NODE.replace(
+    'self.get_logger().info("spinning")',
+    'self.get_logger().info("spinning")\n        self.create_timer(0.1, deadlock)')
+
+
+def test_the_result_line_is_read_back_last_one_first():
+    log = ("[INFO] spinning\nx_node: stopped with exit code 3; shutting down the middleware\n"
+           "restarted\nx_node: stopped with exit code 0; shutting down the middleware\n"
+           "Timeout (0:00:05)!\n")
+    assert announced_result(log) == 0
+    assert announced_result(log.split("restarted")[0]) == 3
+    assert announced_result("[INFO] spinning\n") is None
+    assert announced_result("x: stopped with exit code ?; shutting down") is None
+
+
+def spinning(tmp_path, paper, script, domain):
+    """A Supervisor with one running child of `script`, and the lines it says."""
+    said = []
+    sup = Supervisor(paper, RosSettings(), default_config(), [], tmp_path, tmp_path / "c.npz",
+                     "stop", 0, lambda text, err=False: said.append(text), lambda: 0)
+    child = Child("stuck_node", [sys.executable, "-c", script], tmp_path / "stuck.log")
+    child.start(run_environment(domain))
+    sup.children.append(child)
+    deadline = time.monotonic() + 60
+    while "spinning" not in child.log.read_text() and time.monotonic() < deadline:
+        assert child.proc.poll() is None, child.log.read_text()
+        time.sleep(0.2)
+    return sup, child, said
+
+
+def test_a_teardown_that_never_returns_ends_the_node_and_its_work_counts(tmp_path, paper):
+    sup, child, said = spinning(tmp_path, paper, STUCK_NODE, 147)
+    # a grace far beyond the teardown limit: the process must end itself, not be killed
+    bad = sup.stop_children(grace=120)
+    log = child.log.read_text()
+    assert bad == [], (said, log)
+    assert child.proc.returncode == 1, log               # faulthandler's exit, not SIGKILL
+    assert "stuck_node: stopped with exit code 0; shutting down the middleware" in log
+    assert "Timeout (0:00:05)!" in log and "destroy_node" in log      # where it was stuck
+    (line,) = said
+    assert "stuck_node: its work ended with exit code 0" in line and "exit code 1)" in line
+
+
+def test_a_node_stuck_before_its_result_is_killed_with_its_stacks_in_its_log(tmp_path, paper):
+    sup, child, said = spinning(tmp_path, paper, STUCK_CALLBACK, 149)
+    time.sleep(0.5)                                     # inside the stuck callback
+    bad = sup.stop_children(grace=3)
+    log = child.log.read_text()
+    assert bad == [("stuck_node", -9)], (said, log)
+    (line,) = said
+    assert "stuck_node did not stop within 3 s of SIGINT: killed" in line
+    assert "stopped with exit code" not in log
+    assert "most recent call first" in log and "in deadlock" in log    # SIGUSR1: Python's
+    if shutil.which("gdb"):                                           # and the native stacks
+        assert "native stacks (gdb):" in log
+        assert "pthread_mutex_lock" in log.split("native stacks")[1]
