@@ -175,18 +175,14 @@ def run_node(factory: Callable[[], Node | list[Node]], name: str, args=None) -> 
                 profiler.dump_stats(os.path.join(profile_dir, qualified + ".prof"))
         return max(getattr(n, "exit_code", 0) for n in nodes)
 
-    error = None
+    code = 1                        # an exception from serve() is raised after the teardown
     try:
         code = serve()
     except KeyboardInterrupt:
         code = 0
-    except Exception as e:          # raised again after the teardown
-        code, error = 1, e
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
-    code = stop_nodes(nodes, executor, name, code)
-    if error is not None:
-        raise error
+        code = stop_nodes(nodes, executor, name, code)
     return code
 
 
@@ -207,31 +203,28 @@ def stop_nodes(nodes, executor, name: str, code: int) -> int:
     import faulthandler
 
     import rclpy
-    error = None
-    for n in nodes:
-        try:
+    try:
+        for n in nodes:
             getattr(n, "last_work", lambda: None)()
-        except Exception as e:
-            error = error or e
-    if error is not None:
+    except Exception:
         code = 1
-    delivered(nodes)
-    if nodes:
-        print(f"{name}: {STOPPED} {code}; shutting down the middleware", flush=True)
-        sys.stderr.flush()
-        faulthandler.dump_traceback_later(TEARDOWN_LIMIT, exit=True)
-    if executor is not None:
-        # spin_once keeps its wait generator, which holds every entity it waits on; shut
-        # down here it lets go of them while they live (left to the garbage collector after
-        # destroy_node, it hung on a destroyed event handler)
-        executor.shutdown(timeout_sec=0)
-    for n in nodes:
-        n.destroy_node()
-    if rclpy.ok():
-        rclpy.shutdown()
-    faulthandler.cancel_dump_traceback_later()
-    if error is not None:
-        raise error
+        raise
+    finally:
+        delivered(nodes)
+        if nodes:
+            print(f"{name}: {STOPPED} {code}; shutting down the middleware", flush=True)
+            sys.stderr.flush()
+            faulthandler.dump_traceback_later(TEARDOWN_LIMIT, exit=True)
+        if executor is not None:
+            # spin_once keeps its wait generator, which holds every entity it waits on; shut
+            # down here it lets go of them while they live (left to the garbage collector
+            # after destroy_node, it hung on a destroyed event handler)
+            executor.shutdown(timeout_sec=0)
+        for n in nodes:
+            n.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+        faulthandler.cancel_dump_traceback_later()
     return code
 
 
