@@ -147,20 +147,25 @@ def fig4_angles(path: Path, maps: AngleMaps, params: MissionParameters, t_end: f
 
 
 def fig_ensemble_J(path: Path, case: str, dt: float, curves: dict, starts: int,
-                   t_bound: float) -> None:
+                   t_bound: float, floor: np.ndarray) -> None:
     """J/J0 over time of an ensemble of starts: per controller (curves: {legend: (median,
-    min, max)}, each over the steps) the median and the min-max band, the exposure bound
-    marked."""
+    min, max)}, each over the steps) the median and the min-max band, and the exposure
+    bound's floor (the least J/J0 any team can reach by t, over the same steps) with the
+    region below it shaded."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for name, (median, low, high) in curves.items():
         t = np.arange(len(median)) * dt
         line, = ax.plot(t, median, label=name)
         ax.fill_between(t, low, high, color=line.get_color(), alpha=0.2)
-    ax.axvline(t_bound, color="k", ls="--", lw=1,
-               label=f"exposure bound t(J<=0.05 J0) = {t_bound:.1f} s")
+    t = np.arange(len(floor)) * dt
+    ax.plot(t, floor, color="k", ls="--", lw=1,
+            label=f"exposure bound: no team below (t(J<=0.05 J0) >= {t_bound:.1f} s)")
+    ax.fill_between(t, 1e-9, floor, color="k", alpha=0.08, lw=0)
     ax.axhline(0.05, color="grey", ls=":", lw=1)
     ax.set_yscale("log")
+    lowest = min([float(np.min(low)) for _, low, _ in curves.values()] + [float(floor[-1])])
+    ax.set_ylim(max(0.5 * lowest, 1e-6), 1.2)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("J / J0")
     ax.set_title(f"{case}: median and min-max over {starts} starts")
@@ -250,8 +255,10 @@ def _bound_lines(bound: dict | None) -> list[str]:
     if bound is None:
         return []
     (tj5, _, _), (tj2, _, _), (tc, _, _) = (bound[k] for k in ("t_J_0.05", "t_J_0.02", "t_C_0.95"))
-    out = ("Exposure bound (the physical limit: every drone always where the most importance "
-           f"is in view, H_max = {bound['H_max']:.4g} cells): t(J <= 0.05 J0) >= {tj5:.1f} s, "
+    out = ("Exposure bound (the physical limit: every drone's whole footprint always on "
+           f"importance, at most S_max = {bound['S_max']:.4g} squares' or H_max = "
+           f"{bound['H_max']:.4g} cells' worth of exposure a second, and each square exposed "
+           f"in the cheapest way): t(J <= 0.05 J0) >= {tj5:.1f} s, "
            f"t(J <= 0.02 J0) >= {tj2:.1f} s, t(C >= 0.95) >= {tc:.1f} s.")
     for key, what in (("t_J_0.05", "J <= 0.05 J0"), ("t_J_0.02", "J <= 0.02 J0")):
         _, t, times = bound[key]
@@ -477,7 +484,8 @@ def _case_markdown(name: str, cs: dict) -> list[str]:
     keys = list(EFFECTIVENESS_COLUMNS)
     head = "| controller | " + " | ".join(EFFECTIVENESS_COLUMNS[k] for k in keys) + " |"
     lines = [f"## {name} ({len(cs['starts'])} starts, {cs['duration']:g} s)", "",
-             f"Exposure bound: H_max = {bound['H_max']:.4g} cells at ({bound['at'][0]:.3f}, "
+             f"Exposure bound: S_max = {bound['S_max']:.4g} squares, H_max = "
+             f"{bound['H_max']:.4g} cells at ({bound['at'][0]:.3f}, "
              f"{bound['at'][1]:.3f}); t(J<=0.05 J0) >= {bound['t_J_0.05']:.1f} s, "
              f"t(J<=0.02 J0) >= {bound['t_J_0.02']:.1f} s, t(C>=0.95) >= {bound['t_C_0.95']:.1f} s.",
              "", head, "|---" * (len(keys) + 1) + "|"]

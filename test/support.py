@@ -35,5 +35,5 @@ def assert_report(out, summary):
     assert f"{summary['min_pair_distance']:.6f} m" in text
     assert f"{summary['mean_step_ms']:.3f} ms" in text
     assert f"{summary['J_final'] / summary['J0']:.4f} |" in text
-    # the paper's case's exposure bound (docs/design.md): 12.7 s and 9.3 s
-    assert "t(J <= 0.05 J0) >= 12.7 s" in text and "t(C >= 0.95) >= 9.3 s" in text
+    # the paper's case's exposure bound (docs/design.md): 19.6 s and 12.1 s
+    assert "t(J <= 0.05 J0) >= 19.6 s" in text and "t(C >= 0.95) >= 12.1 s" in text

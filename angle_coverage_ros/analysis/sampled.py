@@ -26,7 +26,7 @@ every weight map and the uniform case keeps its textbook interval.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field as dataclass_field
 
 import numpy as np
 from numba import njit
@@ -155,31 +155,84 @@ def sampled_exact_along(params: MissionParameters, positions: np.ndarray,
 
 @dataclass(frozen=True)
 class ExposureBound:
-    """Lower bounds on the time any team of n drones needs (docs/design.md section 7).
+    """Lower bounds on the time any team of n drones needs (docs/design.md section 7), from
+    two budgets of exposure that hold at once (exposure_bound derives them):
 
-    H_max: the most exposure one drone delivers per second, in cells of mean initial
-    importance; at: where (the drone position p maximising it)."""
+    H_max: the most importance-weighted exposure one drone delivers per second, in cells of
+    mean initial importance; at: where (the drone position p maximising it).
+    S_max: the most squares' worth of exposure one drone delivers per second, counting the
+    squares of positive psi(t0) only (2 pi sigma^2 / cell^2 inside a large one).
+    psi0: the positive psi_k(t0), largest first; total: Phi0, the importance of every cell
+    (psi0.sum() unless cells fall outside P).
+
+    Each time is the larger of the two budgets' times."""
 
     H_max: float
     at: tuple[float, float]
     m: int
     n: int
     delta: float
+    S_max: float
+    psi0: np.ndarray = dataclass_field(repr=False, compare=False)
+    total: float
+
+    @property
+    def _photographing(self) -> float:
+        """The exposure that photographs a cell, ln(1 / PHOTOGRAPHED) / delta [s]."""
+        return math.log(1.0 / PHOTOGRAPHED) / self.delta
 
     def t_C(self, c: float) -> float:
-        """t(C >= c) >= c m ln(1 / PHOTOGRAPHED) / (delta n H_max)."""
-        return c * self.m * math.log(1.0 / PHOTOGRAPHED) / (self.delta * self.n * self.H_max)
+        """t(C >= c) >= max(c m E / (n H_max), K_c E / (n S_max)), E the photographing
+        exposure and K_c the fewest squares that hold c of Phi0 (the densest first, the last
+        one in part; cells outside P counted as photographed for free)."""
+        by_mass = c * self.m * self._photographing / (self.n * self.H_max)
+        need = c * self.total - (self.total - float(self.psi0.sum()))
+        if need <= 0:
+            return by_mass
+        cum = np.cumsum(self.psi0)
+        k = min(int(np.searchsorted(cum, need)), len(cum) - 1)
+        squares = k + (need - (cum[k - 1] if k else 0.0)) / self.psi0[k]
+        return max(by_mass, squares * self._photographing / (self.n * self.S_max))
 
     def t_J(self, r: float) -> float:
-        """t(J <= r J0) >= m ln(1 / r) / (delta n H_max)."""
-        return self.m * math.log(1.0 / r) / (self.delta * self.n * self.H_max)
+        """t(J <= r J0) >= max(m ln(1/r) / (delta n H_max), B_r / (n S_max)), B_r the least
+        total exposure of the squares that brings sum_k psi_k(t0) exp(-delta e_k) to r Phi0:
+        water-filling, every square above a level L brought down to it."""
+        by_mass = self.m * math.log(1.0 / r) / (self.delta * self.n * self.H_max)
+        q, target = self.psi0, r * self.total
+        tail = float(q.sum()) - np.cumsum(q)                   # sum of q_k beyond the K largest
+        K = np.arange(1, len(q) + 1)
+        at_level = K * q + tail                                # sum_k min(q_k, q_K)
+        if target >= at_level[0]:
+            return by_mass
+        k = int(np.searchsorted(-at_level, -target, side="right"))   # at_level[k] < target
+        top = k                                                 # the squares above the level
+        level = (target - tail[top - 1]) / top
+        budget = float(np.log(q[:top] / level).sum()) / self.delta
+        return max(by_mass, budget / (self.n * self.S_max))
+
+    def J_floor(self, t) -> np.ndarray:
+        """The least J / J0 any team can reach by time t (an array for an array of t): the
+        larger of exp(-delta n H_max t / m) (Jensen) and the water-filling minimum of
+        sum_k psi_k(t0) exp(-delta e_k) / Phi0 with sum_k e_k = n S_max t."""
+        t = np.asarray(t, dtype=float)
+        jensen = np.exp(-self.delta * self.n * self.H_max * t / self.m)
+        q, budget = self.psi0, self.delta * self.n * self.S_max * t    # delta sum_k e_k
+        logs = np.cumsum(np.log(q))
+        K = np.arange(1, len(q) + 1)
+        needed = logs - K * np.log(q)            # delta * budget that brings the top K to q_K
+        top = np.searchsorted(needed, budget, side="right")    # squares above the level
+        level = np.exp((logs[top - 1] - budget) / top)
+        tail = float(q.sum()) - np.cumsum(q)
+        floor = (top * level + tail[top - 1]) / self.total
+        return np.maximum(jensen, floor)
 
 
 def bound_summary(bound: ExposureBound, summary: dict) -> dict:
     """The bound's times and, where this run reached them, its times as multiples of them:
-    {"H_max", "t_J_0.05", "t_J_0.02", "t_C_0.95": (bound, this run's or None, multiple or
-    None)}."""
-    out: dict = {"H_max": bound.H_max}
+    {"H_max", "S_max", "t_J_0.05", "t_J_0.02", "t_C_0.95": (bound, this run's or None,
+    multiple or None)}."""
+    out: dict = {"H_max": bound.H_max, "S_max": bound.S_max}
     for key, limit in (("t_J_0.05", bound.t_J(0.05)), ("t_J_0.02", bound.t_J(0.02)),
                        ("t_C_0.95", bound.t_C(0.95))):
         t = summary.get(key)
@@ -189,62 +242,76 @@ def bound_summary(bound: ExposureBound, summary: dict) -> dict:
 
 def exposure_bound(params: MissionParameters, psi0: np.ndarray | None = None,
                    total: float | None = None, refine: int = 5) -> ExposureBound:
-    """The exposure bound of the compressed model, H_max = max_p sum_k hbar(p, chi_k) psi_k(t0)
-    / phi0_mean.
+    """The exposure bound of the compressed model.
 
     Derivation (any phi_j(t0) >= 0, mass Phi0 = sum_j phi_j(t0), phi0_mean = Phi0 / m). Let
-    e_j(t) = integral of max_i h(p_i, q_j), so phi_j(t) = phi_j(t0) exp(-delta e_j). Since
-    max_i h <= sum_i h, the weighted exposure obeys
-        d/dt sum_j phi_j(t0) e_j <= sum_i sum_j h(p_i, q_j) phi_j(t0) <= n H_w,
-        H_w = max_p sum_j h(p, q_j) phi_j(t0),
-    so sum_j phi_j(t0) e_j(t) <= n H_w t. A cell is photographed when delta e_j >= ln 10, so
-    the photographed mass C Phi0 <= sum_j phi_j(t0) delta e_j / ln 10 <= delta n H_w t / ln 10:
-    C >= c needs t >= c Phi0 ln 10 / (delta n H_w). By Jensen (exp convex, weights
-    phi_j(t0) / Phi0), J / J0 = sum_j (phi_j(t0) / Phi0) exp(-delta e_j) >=
-    exp(-delta n H_w t / Phi0), so J <= r J0 needs t >= Phi0 ln(1/r) / (delta n H_w).
-    Writing H_max = H_w / phi0_mean (exposure in cells of mean importance) gives the uniform
-    formulas of ExposureBound, t_C = c m ln 10 / (delta n H_max), t_J = m ln(1/r) /
-    (delta n H_max), for weighted sites too. The compressed model puts each cell at its
-    square's centre (h -> hbar, phi -> psi).
+    e_j(t) = integral of max_i h(p_i, q_j), so phi_j(t) = phi_j(t0) exp(-delta e_j); a cell
+    is photographed when delta e_j >= ln 10. Since max_i h <= sum_i h, for any weights
+    lambda_j >= 0
+        sum_j lambda_j e_j(t) <= n t max_p sum_j lambda_j h(p, q_j).
+    Two weightings give two budgets that hold at once:
+    - lambda_j = phi_j(t0): sum_j phi_j(t0) e_j <= n H_w t, H_w = max_p sum_j h(p, q_j)
+      phi_j(t0). The photographed mass C Phi0 <= delta n H_w t / ln 10, so C >= c needs
+      t >= c Phi0 ln 10 / (delta n H_w); by Jensen (exp convex, weights phi_j(t0) / Phi0),
+      J / J0 >= exp(-delta n H_w t / Phi0). With H_max = H_w / phi0_mean (cells of mean
+      importance): t_C = c m ln 10 / (delta n H_max), t_J = m ln(1/r) / (delta n H_max).
+    - lambda_j = 1 for the cells of square k: sum_k e_k <= n S_max t, S_max = max_p
+      sum_k hbar(p, chi_k) over the squares of positive psi_k(t0) (each cell at its square's
+      centre, as the compressed model puts it). Each square must get its own exposure, so
+      photographing c of Phi0 takes at least E on each of the fewest squares that hold it
+      (E = ln 10 / delta), and the least J with sum_k e_k = B is the water-filling minimum of
+      sum_k psi_k(t0) exp(-delta e_k): the squares above a level L brought down to it
+      (KKT of a convex problem). This budget is the tighter one wherever psi(t0) is not
+      uniform: sparse squares need as much exposure as dense ones.
+    For a uniform psi(t0) the two coincide.
 
     psi0: psi_k(t0) on the squares of P (default: the parameters' own compression, with its
-    J0 = A Phi0 giving phi0_mean); total:
-    Phi0, the importance of every cell (default: psi0.sum(), the cells whose zeta falls in P;
-    pass it when cells fall outside). The maximum is searched over every square centre
-    (separable Gaussian products, exact sums over the whole grid) and then refined by a local
-    search from the best `refine` centres.
+    J0 = A Phi0 giving phi0_mean); total: Phi0, the importance of every cell (default:
+    psi0.sum(), the cells whose zeta falls in P; pass it when cells fall outside). Each
+    maximum is searched over every square centre (separable Gaussian products, exact sums
+    over the whole grid) and then refined by a local search from the best `refine` centres.
     """
-    from scipy.optimize import minimize
-
     from angle_coverage_ros.core.importance import ImportanceGrid
 
     field, grid = VirtualField.from_parameters(params), SquareGrid.from_parameters(params)
     if psi0 is None:
         model, info = ImportanceGrid.from_parameters(params)
         psi0 = model.psi
-        phi0_mean = info["J0"] / (info["A"] * info["m"])    # J0 = A Phi0, for any phi(t0)
+        total = info["J0"] / info["A"]                   # J0 = A Phi0, for any phi(t0)
     else:
         psi0 = np.asarray(psi0, dtype=float)
-        phi0_mean = (float(psi0.sum()) if total is None else float(total)) / field.m
+        total = float(psi0.sum()) if total is None else float(total)
     if psi0.shape != grid.shape:
         raise ValueError(f"psi0 has shape {psi0.shape}, the grid {grid.shape}")
-    if not phi0_mean > 0:
+    if not total > 0:
         raise ValueError("the initial importance is zero everywhere: no bound")
+    H_w, at = _peak_rate(params, grid, psi0, refine)
+    S_max, _ = _peak_rate(params, grid, (psi0 > 0).astype(float), refine)
+    positive = np.sort(psi0[psi0 > 0])[::-1]
+    return ExposureBound(H_w / (total / field.m), at, field.m, params.n, params.delta,
+                         S_max, positive, total)
+
+
+def _peak_rate(params: MissionParameters, grid: SquareGrid, weights: np.ndarray,
+               refine: int) -> tuple[float, tuple[float, float]]:
+    """max over p in P of sum_k hbar(p, chi_k) weights_k, and where."""
+    from scipy.optimize import minimize
+
     inv = 1.0 / (2.0 * params.sigma ** 2)
     cx, cy = grid.cx, grid.cy
     gx = np.exp(-inv * (cx[:, None] - cx[None, :]) ** 2)          # hbar along x between centres
     gy = np.exp(-inv * (cy[:, None] - cy[None, :]) ** 2)
-    rate = gx @ psi0 @ gy.T                                        # at every square centre
+    rate = gx @ weights @ gy.T                                     # at every square centre
 
     def neg_rate(p):
-        return -float(np.exp(-inv * (cx - p[0]) ** 2) @ psi0 @ np.exp(-inv * (cy - p[1]) ** 2))
+        return -float(np.exp(-inv * (cx - p[0]) ** 2) @ weights @ np.exp(-inv * (cy - p[1]) ** 2))
 
-    best_val, best_at = float(rate.max()), tuple(grid.centres()[np.unravel_index(rate.argmax(), rate.shape)])
+    best_val = float(rate.max())
+    best_at = tuple(grid.centres()[np.unravel_index(rate.argmax(), rate.shape)])
     for flat in np.argsort(rate, axis=None)[::-1][:max(0, refine)]:
         a, b = np.unravel_index(flat, rate.shape)
         res = minimize(neg_rate, np.array([cx[a], cy[b]]), method="Nelder-Mead",
                        options={"xatol": 1e-6, "fatol": 1e-9 * best_val})
         if -res.fun > best_val and grid.contains(res.x):
             best_val, best_at = -float(res.fun), (float(res.x[0]), float(res.x[1]))
-    return ExposureBound(best_val / phi0_mean, (float(best_at[0]), float(best_at[1])),
-                         field.m, params.n, params.delta)
+    return best_val, (float(best_at[0]), float(best_at[1]))

@@ -226,9 +226,11 @@ def main(argv: list[str] | None = None) -> dict:
     for case in cases:
         cs = _case_summary(case, meta[case.name], by_key, settings)
         summary["cases"][case.name] = cs
-        fig_ensemble_J(out / f"fig_J_{case.name}.png", case.name, case.params.dt,
-                       _curves(case, cs, meta[case.name], by_key), len(meta[case.name]["starts"]),
-                       cs["exposure_bound"]["t_J_0.05"])
+        curves = _curves(case, cs, meta[case.name], by_key)
+        steps = len(next(iter(curves.values()))[0])
+        fig_ensemble_J(out / f"fig_J_{case.name}.png", case.name, case.params.dt, curves,
+                       len(meta[case.name]["starts"]), cs["exposure_bound"]["t_J_0.05"],
+                       meta[case.name]["bound"].J_floor(np.arange(steps) * case.params.dt))
 
     loss = _loss_case(cases, meta, summary, settings, args, t_start)
     summary["drone_loss"] = loss
@@ -273,8 +275,8 @@ def _labels(case_name: str, by_key: dict) -> list[str]:
 def _case_summary(case: Case, meta: dict, by_key: dict, settings) -> dict:
     b = meta["bound"]
     n_starts = len(meta["starts"])
-    bound = {"H_max": b.H_max, "at": list(b.at), "t_J_0.05": b.t_J(0.05), "t_J_0.02": b.t_J(0.02),
-             "t_C_0.95": b.t_C(0.95)}
+    bound = {"H_max": b.H_max, "at": list(b.at), "S_max": b.S_max, "t_J_0.05": b.t_J(0.05),
+             "t_J_0.02": b.t_J(0.02), "t_C_0.95": b.t_C(0.95)}
     ctl = {}
     for label in _labels(case.name, by_key):
         runs = [by_key[(case.name, label, k)] for k in range(n_starts)]

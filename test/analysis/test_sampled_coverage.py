@@ -114,9 +114,71 @@ def test_weighted_census_gives_the_brute_force_values():
 def test_paper_exposure_bound(paper):
     b = exposure_bound(paper)
     assert b.H_max == pytest.approx(2.36e5, rel=5e-3)
-    assert abs(b.t_J(0.05) - 12.7) <= 0.1
-    assert abs(b.t_C(0.95) - 9.3) <= 0.1
     assert math.hypot(*b.at) < 0.1                   # at the centre
+    # the importance-weighted budget alone gives 12.7 s and 9.3 s; the squares' budget is
+    # the tighter one on this case, whose sparse rim needs as much exposure as its middle
+    E = math.log(10) / paper.delta
+    assert paper.n * 12.7 < b.m * math.log(20) / (paper.delta * b.H_max) < paper.n * 12.8
+    assert 9.28 < 0.95 * b.m * E / (paper.n * b.H_max) < 9.29
+    assert abs(b.t_J(0.05) - 19.6) <= 0.05
+    assert abs(b.t_J(0.02) - 27.2) <= 0.05
+    assert abs(b.t_C(0.95) - 12.1) <= 0.05
+
+
+SQUARES = 2 * math.pi * 0.1 ** 2 / 0.03 ** 2     # 2 pi sigma^2 / cell^2 of the paper's grid
+
+
+def test_uniform_squares_give_the_same_bound_from_both_budgets(paper):
+    # A lattice of Gaussians sums to its integral over the lattice's cell up to terms of
+    # exp(-2 pi^2 sigma^2 / cell^2) = exp(-219) (Poisson summation), anywhere 15 sigma
+    # inside P: S_max = 2 pi sigma^2 / cell^2. With every square alike, the fewest squares
+    # holding c of the mass are c l, and water-filling brings all to r.
+    b = exposure_bound(paper, np.ones((100, 100)))
+    E, n = math.log(10) / paper.delta, paper.n
+    assert b.S_max == pytest.approx(SQUARES, rel=1e-12)
+    assert b.t_C(0.95) == pytest.approx(0.95 * 1e4 * E / (n * SQUARES), rel=1e-9)
+    assert b.t_J(0.05) == pytest.approx(1e4 * math.log(20) / (paper.delta * n * SQUARES), rel=1e-9)
+    assert b.J_floor(3.0) == pytest.approx(math.exp(-paper.delta * n * SQUARES * 3.0 / 1e4), rel=1e-9)
+
+
+def test_two_levels_of_importance_by_hand(paper):
+    # The left half of the squares at 1, the right half at 1/4: Phi0 = 5000 + 1250.
+    psi0 = np.ones((100, 100))
+    psi0[50:] = 0.25
+    b = exposure_bound(paper, psi0)
+    delta, n, E = paper.delta, paper.n, math.log(10) / paper.delta
+    # C >= 0.95 needs 5937.5 of mass: all 5000 dense squares and 937.5 / 0.25 sparse ones
+    assert b.t_C(0.95) == pytest.approx(8750 * E / (n * SQUARES), rel=1e-9)
+    # the weighted budget would allow 5937.5 squares' worth: 1.47 times sooner
+    assert 0.95 * b.m * E / (n * b.H_max) == pytest.approx(5937.5 * E / (n * SQUARES), rel=1e-6)
+    # J <= 0.1 J0: every square brought down to L = 625 / 10000
+    L = 0.1 * 6250 / 1e4
+    B = (5000 * math.log(1 / L) + 5000 * math.log(0.25 / L)) / delta
+    assert b.t_J(0.1) == pytest.approx(B / (n * SQUARES), rel=1e-9)
+    # J <= 0.5 J0: only the dense half exposed, to L = (3125 - 1250) / 5000 = 0.375 > 1/4
+    assert b.t_J(0.5) == pytest.approx(5000 * math.log(1 / 0.375) / (delta * n * SQUARES), rel=1e-9)
+    # the floor at the budget that brings the dense half to 1/4: J = 2500 / 6250
+    t = 5000 * math.log(4) / (delta * n * SQUARES)
+    assert b.J_floor(t) == pytest.approx(2500 / 6250, rel=1e-9)
+    assert b.J_floor(b.t_J(0.1)) == pytest.approx(0.1, rel=1e-9)
+
+
+def test_one_square_one_drone_the_bound_is_a_hover(paper):
+    # One square of importance and one drone: S_max = 1 at its centre, so the bound says
+    # exp(-delta t), which a drone hovering there reaches exactly.
+    p = paper.replace(initial_positions=(-1.485 + 0.03 * 60, -1.485 + 0.03 * 40))
+    psi0 = np.zeros((100, 100))
+    psi0[60, 40] = 2.0
+    b = exposure_bound(p, psi0)
+    assert b.S_max == pytest.approx(1.0, rel=1e-9)
+    assert b.t_C(1.0) == pytest.approx(math.log(10) / p.delta, rel=1e-9)
+    assert b.t_J(0.05) == pytest.approx(math.log(20) / p.delta, rel=1e-9)
+    hover = ImportanceGrid(ImportanceGrid.from_parameters(p)[0].grid, psi0.copy(), 1.0,
+                           p.sigma, p.delta)
+    steps = round(b.t_J(0.05) / p.dt)
+    for _ in range(steps):
+        hover.decay(np.array([p.initial_positions[:2]]), p.dt)
+    assert hover.psi.sum() / 2.0 == pytest.approx(b.J_floor(steps * p.dt), rel=1e-12)
 
 
 def test_exposure_bound_is_the_gaussian_integral_over_the_cell_density(paper):

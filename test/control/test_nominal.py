@@ -10,7 +10,7 @@ from angle_coverage_ros.control.angle_aware import DroneController, NominalInput
 from angle_coverage_ros.core.exact import ExactImportance
 from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.parameters import (SOLVERS, MissionParameters, ParameterError,
-                                                load_parameters)
+                                                load_importance_map, load_parameters)
 from angle_coverage_ros.core.qp import closed_form_nominal
 from angle_coverage_ros.paths import share_dir
 from angle_coverage_ros.sim.cli import main as sim_main
@@ -260,3 +260,21 @@ def test_cli_lose_drone_records_the_loss_and_refuses_bad_ones(tmp_path, capsys):
         err = capsys.readouterr().err
         assert says in err and err.count("\n") == 1
     assert not (tmp_path / "bad").exists()
+
+
+@pytest.mark.parametrize("config", [FAST, share_dir() / "config" / "sites" / "building_pair.yaml"])
+def test_fast_controller_never_beats_the_exposure_bound(config):
+    """The fast controller comes within 20 % of the bound's times, so it is the flight most
+    likely to expose a wrong bound: at every step J / J0 stays above the floor, and C >= 0.95
+    comes no sooner than t_C (docs/design.md section 7)."""
+    from angle_coverage_ros.analysis.sampled import exposure_bound, sampled_exact_along
+    from angle_coverage_ros.experiments.compare import fast_variant
+    p = fast_variant(load_parameters(config))
+    rec, info = run_mission(p, duration=30.0)
+    b = exposure_bound(p)
+    J = rec.J / info["J0"]
+    assert np.all(J >= b.J_floor(rec.t) * (1 - 1e-12))    # (psi0 sums to J0 / A to rounding)
+    assert rec.t[np.argmax(J <= 0.05)] < 1.5 * b.t_J(0.05)       # reached, near the bound
+    s = sampled_exact_along(p, rec.positions, sample_size=20000, seed=0,
+                            weights=load_importance_map(p))
+    assert np.all(s.C_lower[rec.t < b.t_C(0.95)] < 0.95)

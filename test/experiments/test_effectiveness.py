@@ -42,9 +42,9 @@ def test_quick_ensemble_writes_every_controller(tmp_path, paper):
                                         "map_sweep 0"}
     for label in ("paper", "fast", "angle_unaware", "lawnmower", "map sweep"):
         assert f"| {label}" in md
-    # the paper's case's exposure bound (docs/design.md section 7): 12.7 s and 9.3 s
-    assert abs(case["exposure_bound"]["t_J_0.05"] - 12.7) < 0.1
-    assert abs(case["exposure_bound"]["t_C_0.95"] - 9.3) < 0.1
+    # the paper's case's exposure bound (docs/design.md section 7): 19.6 s and 12.1 s
+    assert abs(case["exposure_bound"]["t_J_0.05"] - 19.6) < 0.1
+    assert abs(case["exposure_bound"]["t_C_0.95"] - 12.1) < 0.1
     for label, c in case["controllers"].items():
         assert len(c["J_end"]["values"]) == 3
         # 4 s of flight: J falls, but nowhere near 5 % of J0, and C is between 0 and 1

@@ -133,6 +133,7 @@ def test_angle_coverage_and_compression_error_of_the_paper_mission(paper_run, pa
     bound = exposure_bound(paper)
     reached = np.flatnonzero(J_phi <= 0.1 * info["J0"])
     assert len(reached) and rec.t[reached[0]] >= bound.t_J(0.1)
+    assert np.all(rec.J / info["J0"] >= bound.J_floor(rec.t) * (1 - 1e-12))   # at every step
     assert s["t_C_0.9"] is None or s["t_C_0.9"] >= bound.t_C(0.9)
 
 
