@@ -1,6 +1,6 @@
 # The paper's case (Section VI) flown by the fast controller: the paper's QP (7)/(8) with every
 # row, box and geofence kept, and a nominal input in its objective, eps |u - u_nom|^2 + w^2,
-# toward the place of the drone's own cell where its decay rate would be highest soonest
+# along the heading whose path ahead in the drone's own cell passes the most importance
 # (docs/design.md section 7), its QP solved by the compiled active-set enumeration. Only
 # coverage.epsilon, the coverage.nominal* keys and control.solver differ from paper.yaml; a
 # copy with other team.initial_positions or a target.importance_map flies it there.
@@ -37,10 +37,10 @@
       a: 5.0                         # gain of alpha(b) = a b
       epsilon: 0.03                  # input penalty in the QP (7); here the weight of u_nom against the row
       model: compressed              # or "exact": phi on all 1.5e7 cells, controller (5)
-      nominal: rich                  # u_nom toward where the drone's decay rate is highest soonest
+      nominal: ahead                 # u_nom along the heading whose path ahead passes the most importance
       nominal_gain: 10.0             # u_nom = gain (target - p) [1/s]
       nominal_speed: 0.7             # cap on |u_nom| [m/s]; the box still bounds u
-      nominal_horizon: 1.0           # importance d away counts exp(-d / (speed horizon)) [s]
+      nominal_horizon: 1.0           # looks speed * horizon ahead; importance d away counts exp(-d / (speed horizon)) [s]
     safety:
       collision_distance: 0.5        # d_ca
       collision_margin: 0.0          # the barrier keeps d_ca + this (late, noisy poses: docs/design.md section 4)

@@ -32,10 +32,10 @@
       a: 5.0                         # gain of alpha(b) = a b
       epsilon: 0.0001                # input penalty in the QP (7)
       model: compressed              # or "exact": phi on all 1.5e7 cells, controller (5)
-      nominal: none                  # the paper's controller (u_nom = 0); centroid | rich: see config/fast.yaml
+      nominal: none                  # the paper's controller (u_nom = 0); centroid | rich | ahead: see config/fast.yaml
       nominal_gain: 5.0              # u_nom = gain (target - p), when nominal is not none
       nominal_speed: 0.7             # cap on |u_nom| [m/s]
-      nominal_horizon: 1.0           # rich: importance d away counts exp(-d / (speed horizon)) [s]
+      nominal_horizon: 1.0           # rich, ahead: importance d away counts exp(-d / (speed horizon)) [s]
     safety:
       collision_distance: 0.5        # d_ca
       collision_margin: 0.0          # the barrier keeps d_ca + this (late, noisy poses: docs/design.md section 4)

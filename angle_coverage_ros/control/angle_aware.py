@@ -8,9 +8,12 @@ import numpy as np
 
 from angle_coverage_ros.core.coverage import CoverageTerms, coverage_terms, team_xi, terms_from_sums
 from angle_coverage_ros.core.blocks import covering_mask
-from angle_coverage_ros.core.kernels import rich_targets
+from angle_coverage_ros.core.kernels import ahead_targets, rich_targets
 from angle_coverage_ros.core.parameters import MissionParameters
 from angle_coverage_ros.core.qp import CoverageQP, QPResult
+
+
+AHEAD_HEADINGS = 16      # nominal "ahead": headings tried, 22.5 degrees apart
 
 
 @dataclass(frozen=True)
@@ -24,7 +27,11 @@ class NominalInput:
     maximises the blurred importance R(c) times exp(-|c - p_i| / (speed horizon)), so a
     depleted neighbourhood sends the drone to the nearest rich region. The coverage row
     still decides when the drone must stay: u_nom only says where to go when the row
-    leaves it free."""
+    leaves it free. "ahead" (config/fast.yaml): along the heading whose next speed x horizon
+    metres in the drone's own cell pass the most blurred importance (R, nearer counting
+    more), at `speed`; where no heading finds any, toward the rich target. It values what the
+    drone photographs on the way, not only where it arrives, and turns it away from the
+    strips it has just flown."""
 
     mode: str = "none"
     gain: float = 5.0
@@ -46,9 +53,11 @@ class NominalInput:
         if self.mode == "centroid":
             return importance.cell_moments(positions, covering)
         blocks, mass = importance.block_mass()
-        return rich_targets(mass, blocks.cx, blocks.cy, blocks.cell, importance.sigma, positions,
-                            covering_mask(covering, len(positions)), self.speed * self.horizon,
-                            np.zeros((len(positions), 3)))
+        args = (mass, blocks.cx, blocks.cy, blocks.cell, importance.sigma, positions,
+                covering_mask(covering, len(positions)), self.speed * self.horizon)
+        if self.mode == "ahead":
+            return ahead_targets(*args, AHEAD_HEADINGS, np.zeros((len(positions), 3)))
+        return rich_targets(*args, np.zeros((len(positions), 3)))
 
     def velocity(self, moments, p) -> tuple[float, float]:
         """u_nom from the drone's cell moments (mass, mass x, mass y) and its position."""

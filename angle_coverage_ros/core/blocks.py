@@ -1,5 +1,5 @@
 """What both importance models (core/importance.py, core/exact.py) share about the drone
-field: blocks of squares about sigma wide (where coverage.nominal "rich" looks), the radius
+field: blocks of squares about sigma wide (where coverage.nominal "rich" and "ahead" look), the radius
 beyond which h is negligible, and which drones take part in the partition."""
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ def cutoff_radius(sigma: float, h_min: float = H_CUTOFF) -> float:
 @dataclass(frozen=True)
 class Blocks:
     """The squares of P grouped size x size (about sigma wide): where coverage.nominal
-    "rich" looks for importance. cx, cy: the blocks' centres; the last row and column of
+    "rich" and "ahead" look for importance. cx, cy: the blocks' centres; the last row and column of
     blocks may hold fewer squares."""
 
     cx: np.ndarray

@@ -288,15 +288,10 @@ def block_sums(psi, size):
 
 
 @njit(cache=True, nogil=True)
-def rich_targets(mass, cxs, cys, bcell, sigma, positions, covering, reach, out):
-    """For each covering drone, the block centre c of its own cell of the partition (the
-    block centres nearest it among the covering drones) that maximises
-    R(c) exp(-|c - p_i| / reach), R being the blocks' mass blurred by hbar (the decay rate
-    a drone at c would give, up to the constant delta A): richest soonest. Writes
-    (1, c_x, c_y) to out[i], or zeros when the cell holds no importance. cxs, cys: the
-    blocks' centres, bcell their (nominal) side."""
+def blurred_rate(mass, bcell, sigma):
+    """R: the blocks' mass blurred by hbar (the decay rate a drone at a block centre would
+    give, up to the constant delta A), the kernel cut where hbar < 3e-4."""
     nbx, nby = mass.shape
-    n = positions.shape[0]
     inv = bcell * bcell / (2.0 * sigma * sigma)
     t = int(math.ceil(4.0 * sigma / bcell))        # hbar >= 3e-4 within the kernel
     g = np.empty(2 * t + 1)
@@ -315,14 +310,20 @@ def rich_targets(mass, cxs, cys, bcell, sigma, positions, covering, reach, out):
             w = g[d + t]
             for b in range(max(0, -d), min(nby, nby - d)):
                 rate[a, b] += w * tmp[a, b + d]
+    return rate
+
+
+@njit(cache=True, nogil=True)
+def _rich_from_rate(rate, cxs, cys, positions, covering, reach, out):
+    n = positions.shape[0]
     best = np.full(n, -1.0)
     for i in range(n):
         out[i, 0] = 0.0
         out[i, 1] = 0.0
         out[i, 2] = 0.0
-    for a in range(nbx):
+    for a in range(rate.shape[0]):
         cx = cxs[a]
-        for b in range(nby):
+        for b in range(rate.shape[1]):
             r = rate[a, b]
             if r <= 0.0:
                 continue
@@ -338,6 +339,62 @@ def rich_targets(mass, cxs, cys, bcell, sigma, positions, covering, reach, out):
                 out[i, 0] = 1.0
                 out[i, 1] = cx
                 out[i, 2] = cy
+    return out
+
+
+@njit(cache=True, nogil=True)
+def rich_targets(mass, cxs, cys, bcell, sigma, positions, covering, reach, out):
+    """For each covering drone, the block centre c of its own cell of the partition (the
+    block centres nearest it among the covering drones) that maximises
+    R(c) exp(-|c - p_i| / reach), R = blurred_rate: richest soonest. Writes (1, c_x, c_y)
+    to out[i], or zeros when the cell holds no importance. cxs, cys: the blocks' centres,
+    bcell their (nominal) side."""
+    return _rich_from_rate(blurred_rate(mass, bcell, sigma), cxs, cys, positions, covering,
+                           reach, out)
+
+
+@njit(cache=True, nogil=True)
+def ahead_targets(mass, cxs, cys, bcell, sigma, positions, covering, reach, headings, out):
+    """For each covering drone, the heading (one of `headings` evenly spaced) whose path
+    ahead passes the most importance: the score of a heading sums R = blurred_rate at the
+    points j bcell ahead, j = 1 .. round(reach / bcell), each weighted exp(-j bcell /
+    reach), counting only points inside P and in the drone's own cell. Writes
+    (1, p + reach heading) to out[i]; where no heading scores anything, the rich target
+    (rich_targets) instead, so a depleted neighbourhood still sends the drone to the nearest
+    rich region."""
+    rate = blurred_rate(mass, bcell, sigma)
+    _rich_from_rate(rate, cxs, cys, positions, covering, reach, out)
+    nbx, nby = rate.shape
+    x_lo, y_lo = cxs[0] - 0.5 * bcell, cys[0] - 0.5 * bcell
+    # the last block may hold fewer squares: it ends as far past its centre as it starts before
+    x_hi = 2.0 * cxs[nbx - 1] - (x_lo + (nbx - 1) * bcell)
+    y_hi = 2.0 * cys[nby - 1] - (y_lo + (nby - 1) * bcell)
+    steps = max(1, int(round(reach / bcell)))
+    for i in range(positions.shape[0]):
+        if not covering[i]:
+            continue
+        best, bx, by = 0.0, 0.0, 0.0
+        for h in range(headings):
+            ux = math.cos(2.0 * math.pi * h / headings)
+            uy = math.sin(2.0 * math.pi * h / headings)
+            score = 0.0
+            for j in range(1, steps + 1):
+                d = j * bcell
+                px = positions[i, 0] + d * ux
+                py = positions[i, 1] + d * uy
+                if not (x_lo <= px < x_hi and y_lo <= py < y_hi):
+                    continue
+                if _owner(px, py, positions, covering) != i:
+                    continue
+                a = min(nbx - 1, int((px - x_lo) / bcell))
+                b = min(nby - 1, int((py - y_lo) / bcell))
+                score += rate[a, b] * math.exp(-d / reach)
+            if score > best:
+                best, bx, by = score, ux, uy
+        if best > 0.0:
+            out[i, 0] = 1.0
+            out[i, 1] = positions[i, 0] + reach * bx
+            out[i, 2] = positions[i, 1] + reach * by
     return out
 
 
@@ -409,6 +466,8 @@ def warm_up(exact: bool = True) -> None:
     cell_moments(psi, -0.1, -0.1, 0.05, pos, np.ones(2, np.bool_))
     rich_targets(block_sums(psi, 2), np.array([-0.05, 0.05]), np.array([-0.05, 0.05]), 0.1,
                  0.05, pos, np.ones(2, np.bool_), 1.0, np.zeros((2, 3)))
+    ahead_targets(block_sums(psi, 2), np.array([-0.05, 0.05]), np.array([-0.05, 0.05]), 0.1,
+                  0.05, pos, np.ones(2, np.bool_), 1.0, 16, np.zeros((2, 3)))
     from angle_coverage_ros.core import active_set
     active_set.warm_up()
     if not exact:

@@ -22,7 +22,7 @@ from angle_coverage_ros.core.sites import MapError, read_importance_map
 SOLVERS = ("daqp", "quadprog", "cvxopt", "osqp", "active_set")
 COLLISION_MODES = ("all_within_radius", "nearest")
 MODELS = ("compressed", "exact")
-NOMINALS = ("none", "centroid", "rich")
+NOMINALS = ("none", "centroid", "rich", "ahead")
 
 # Terms with h below this are dropped (see importance.py for why this is exact for psi).
 H_CUTOFF = 1e-18
@@ -99,14 +99,16 @@ SPECS: tuple[Spec, ...] = (
     Spec("coverage.nominal", "nominal", "str",
          "nominal input u_nom of the QP objective eps |u - u_nom|^2 + w^2: none (the paper's "
          "u_nom = 0), centroid (toward the importance-weighted centroid of the drone's whole "
-         "cell) or rich (toward where its cell's importance is richest, nearest first)",
+         "cell), rich (toward where its cell's importance is richest, nearest first) or ahead "
+         "(along the heading whose path ahead in its cell passes the most importance)",
          choices=NOMINALS),
     Spec("coverage.nominal_gain", "nominal_gain", "float",
          "u_nom = nominal_gain * (target - p_i) before the speed cap [1/s]", bounds=POSITIVE),
     Spec("coverage.nominal_speed", "nominal_speed", "float",
          "cap on |u_nom| [m/s]; the input box still bounds u", bounds=POSITIVE),
     Spec("coverage.nominal_horizon", "nominal_horizon", "float",
-         "rich: importance at distance d counts exp(-d / (nominal_speed * horizon)) [s]",
+         "rich, ahead: importance at distance d counts exp(-d / (nominal_speed * horizon)); "
+         "ahead looks that far [s]",
          bounds=POSITIVE),
     Spec("safety.collision_distance", "collision_distance", "float",
          "minimum distance d_ca between drones [m]", bounds=POSITIVE),

@@ -37,10 +37,10 @@
       a: 5.0                         # gain of alpha(b) = a b
       epsilon: 0.03                  # input penalty in the QP (7); here the weight of u_nom against the row
       model: compressed              # or "exact": phi on all 1.5e7 cells, controller (5)
-      nominal: rich                  # u_nom toward where the drone's decay rate is highest soonest
+      nominal: ahead                 # u_nom along the heading whose path ahead passes the most importance
       nominal_gain: 10.0             # u_nom = gain (target - p) [1/s]
       nominal_speed: 0.7             # cap on |u_nom| [m/s]; the box still bounds u
-      nominal_horizon: 1.0           # importance d away counts exp(-d / (speed horizon)) [s]
+      nominal_horizon: 1.0           # looks speed * horizon ahead; importance d away counts exp(-d / (speed horizon)) [s]
     safety:
       collision_distance: 0.5        # d_ca
       collision_margin: 0.0          # the barrier keeps d_ca + this (late, noisy poses: docs/design.md section 4)

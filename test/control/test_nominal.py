@@ -148,6 +148,20 @@ def test_exact_block_mass_is_the_compression_of_phi_summed_per_block():
     np.testing.assert_allclose(mass, want, rtol=1e-12)
 
 
+def blurred_brute_force(mass, bcell, sigma):
+    """R(c) = sum_b hbar(c, c_b) mass_b over blocks on a regular lattice of side bcell, one
+    block at a time (kernel cut where hbar < 3e-4, as documented)."""
+    k = np.arange(-50, 51)
+    g = np.exp(-(k * bcell) ** 2 / (2 * sigma ** 2))
+    g[np.abs(k) > np.ceil(4 * sigma / bcell)] = 0
+    R = np.zeros_like(mass)
+    nbx, nby = mass.shape
+    for a in range(nbx):
+        for b in range(nby):
+            R += mass[a, b] * np.outer(g[50 - a:50 - a + nbx], g[50 - b:50 - b + nby])
+    return R
+
+
 def test_rich_target_maximises_the_discounted_blurred_importance_over_the_own_cell(paper_importance):
     imp = paper_importance
     nom = NominalInput("rich", gain=10.0, speed=0.7, horizon=1.0)
@@ -155,16 +169,7 @@ def test_rich_target_maximises_the_discounted_blurred_importance_over_the_own_ce
     got = nom.moments(imp, pos)
     blocks, mass = imp.block_mass()
     centres = np.stack(np.meshgrid(blocks.cx, blocks.cy, indexing="ij"), -1).reshape(-1, 2)
-    # brute force: the blurred importance R(c) = sum_b hbar(c, c_b) mass_b over blocks on a
-    # regular lattice of side blocks.cell (kernel cut where hbar < 3e-4, as documented)
-    k = np.arange(-50, 51)
-    g = np.exp(-(k * blocks.cell) ** 2 / (2 * imp.sigma ** 2))
-    g[np.abs(k) > np.ceil(4 * imp.sigma / blocks.cell)] = 0
-    R = np.zeros_like(mass)
-    nbx, nby = mass.shape
-    for a in range(nbx):
-        for b in range(nby):
-            R += mass[a, b] * np.outer(g[50 - a:50 - a + nbx], g[50 - b:50 - b + nby])
+    R = blurred_brute_force(mass, blocks.cell, imp.sigma)
     own = owner_brute_force(centres, pos, np.ones(3, bool))
     for i in range(3):
         d = np.linalg.norm(centres - pos[i], axis=1)
@@ -172,6 +177,64 @@ def test_rich_target_maximises_the_discounted_blurred_importance_over_the_own_ce
         j = int(np.argmax(score))
         assert got[i, 0] == 1.0
         np.testing.assert_allclose(got[i, 1:], centres[j], atol=1e-12)
+
+
+def test_ahead_takes_the_heading_whose_path_in_the_own_cell_passes_the_most_importance(paper_importance):
+    imp = paper_importance
+    nom = NominalInput("ahead", gain=10.0, speed=0.7, horizon=1.0)
+    pos = POSITIONS[:3]
+    got = nom.moments(imp, pos)
+    blocks, mass = imp.block_mass()
+    R = blurred_brute_force(mass, blocks.cell, imp.sigma)
+    reach, steps = 0.7, round(0.7 / blocks.cell)
+    d = blocks.cell * np.arange(1, steps + 1)
+    for i in range(3):
+        scores = []
+        for h in range(16):
+            heading = np.array([np.cos(np.pi * h / 8), np.sin(np.pi * h / 8)])
+            pts = pos[i] + d[:, None] * heading
+            inside = np.all((pts >= -1.5) & (pts < 1.5), axis=1)      # P of the paper's case
+            mine = owner_brute_force(pts, pos, np.ones(3, bool)) == i
+            a = np.clip(((pts[:, 0] + 1.5) // blocks.cell).astype(int), 0, R.shape[0] - 1)
+            b = np.clip(((pts[:, 1] + 1.5) // blocks.cell).astype(int), 0, R.shape[1] - 1)
+            scores.append(float(np.sum(np.where(inside & mine, R[a, b] * np.exp(-d / reach), 0))))
+        h = int(np.argmax(scores))
+        assert sorted(scores)[-1] > 1.0001 * sorted(scores)[-2]        # no near tie
+        heading = np.array([np.cos(np.pi * h / 8), np.sin(np.pi * h / 8)])
+        assert got[i, 0] == 1.0
+        np.testing.assert_allclose(got[i, 1:], pos[i] + reach * heading, atol=1e-12)
+
+
+def one_patch(paper, at):
+    """Importance on the one square holding `at`, psi = 1 there and 0 elsewhere."""
+    imp, _ = ImportanceGrid.from_parameters(paper)
+    imp.psi[:] = 0.0
+    g = imp.grid
+    imp.psi[int((at[0] - g.x0) / g.cell), int((at[1] - g.y0) / g.cell)] = 1.0
+    return imp
+
+
+def test_ahead_heads_for_importance_in_reach_and_falls_back_to_the_rich_target(paper):
+    nom = NominalInput("ahead", gain=10.0, speed=0.7, horizon=1.0)
+    pos = np.array([[0.0, 0.0], [-1.2, -1.2]])
+    # a patch 0.4 m straight up: heading 90 degrees, u_nom at full speed along it
+    got = nom.moments(one_patch(paper, (0.0, 0.4)), pos)
+    np.testing.assert_allclose(got[0], [1.0, 0.0, 0.7], atol=1e-12)
+    assert nom.velocity(got[0], pos[0]) == pytest.approx((0.0, 0.7), abs=1e-12)
+    # beyond reach (1.2 m away, blurred importance there is 0 within 0.7 m): the rich target,
+    # the patch's block
+    far = one_patch(paper, (1.2, 0.0))
+    rich = NominalInput("rich", gain=10.0, speed=0.7, horizon=1.0).moments(far, pos)
+    np.testing.assert_array_equal(nom.moments(far, pos), rich)
+    assert rich[0, 0] == 1.0 and abs(rich[0, 1] - 1.2) < 0.09 and abs(rich[0, 2]) < 0.09
+    # in the other drone's cell only, its blur too (cut 5 blocks = 0.45 m away along x and y,
+    # so it reaches (-0.8, -0.8) at most, short of the cells' border x + y = -1.45): drone 1
+    # finds nothing in its cell, drone 2 goes
+    pos = np.array([[0.0, 0.0], [-1.45, -1.45]])
+    theirs = nom.moments(one_patch(paper, (-1.25, -1.25)), pos)
+    assert theirs[0, 0] == 0.0 and nom.velocity(theirs[0], pos[0]) == (0.0, 0.0)
+    np.testing.assert_allclose(theirs[1, 1:], pos[1] + 0.7 * np.array([1, 1]) / np.sqrt(2),
+                               atol=1e-12)
 
 
 def test_nominal_none_is_the_paper_controller_bit_for_bit(paper, paper_importance):
@@ -196,7 +259,7 @@ def test_fast_config_is_the_paper_case_with_a_nominal_input(paper):
     """fast.yaml is the paper's case; only the nominal input, its weight eps and the QP
     solver differ."""
     fast = load_parameters(FAST)
-    assert fast.nominal == "rich" and fast.epsilon == 0.03 and fast.solver == "active_set"
+    assert fast.nominal == "ahead" and fast.epsilon == 0.03 and fast.solver == "active_set"
 
     def case(p):
         return {k: v for k, v in p.to_dict().items()
@@ -251,7 +314,7 @@ def test_cli_lose_drone_records_the_loss_and_refuses_bad_ones(tmp_path, capsys):
     assert sim_main(["--config", str(FAST), "--duration", "2", "--lose-drone", "3@1.0",
                      "--out", str(out), "--quiet"]) == 0
     s = json.loads((out / "summary.json").read_text())
-    assert s["losses"] == [{"drone": 3, "t": 1.0}] and s["nominal"] == "rich"
+    assert s["losses"] == [{"drone": 3, "t": 1.0}] and s["nominal"] == "ahead"
     capsys.readouterr()
     for bad, says in (("4@1", "drone 4 does not exist"), ("2", "must be I@T"),
                       ("1@50", "must lie within the mission")):

@@ -96,7 +96,7 @@ def test_fast_controller_through_the_launcher_equals_offline(tmp_path, model, du
     ros = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
     params = load_parameters(fast).replace(model=model)
     offline, _ = run_mission(params, duration=duration)
-    assert params.nominal == "rich" and len(ros) == len(offline.t)
+    assert params.nominal == "ahead" and len(ros) == len(offline.t)
     np.testing.assert_array_equal(ros["J"], offline.J)
     for i in range(params.n):
         for axis, c in enumerate("xy"):

@@ -159,13 +159,13 @@ def test_comparison_table_has_every_controller(paper):
     from angle_coverage_ros.report import comparison_table
     short = paper.replace(duration=5.0)
     rows = compare(short, seeds=2)
-    assert list(rows) == ["paper's (7)/(8): this run", "fast (nominal rich)", "angle_unaware",
+    assert list(rows) == ["paper's (7)/(8): this run", "fast (nominal ahead)", "angle_unaware",
                           "lawnmower", "random (mean of 2 seeds)"]
     proposed, _ = run_mission(short)
     assert rows["paper's (7)/(8): this run"]["J/J0"] == pytest.approx(proposed.J[-1] / proposed.J[0], rel=1e-12)
     from angle_coverage_ros.core.parameters import load_parameters
     fast, _ = run_mission(load_parameters(default_config().parent / "fast.yaml"), duration=5.0)
-    assert rows["fast (nominal rich)"]["J/J0"] == pytest.approx(fast.J[-1] / fast.J[0], rel=1e-12)
+    assert rows["fast (nominal ahead)"]["J/J0"] == pytest.approx(fast.J[-1] / fast.J[0], rel=1e-12)
     table = comparison_table(rows, COLUMNS)
     assert table.count("\n") == 1 + len(rows) and all(c in table for c in COLUMNS)
 
