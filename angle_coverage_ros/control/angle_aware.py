@@ -25,13 +25,14 @@ class NominalInput:
     "centroid": the importance-weighted centroid of the whole cell; "rich": the place
     where the drone's decay rate would be highest soonest, the block of the cell that
     maximises the blurred importance R(c) times exp(-|c - p_i| / (speed horizon)), so a
-    depleted neighbourhood sends the drone to the nearest rich region. The coverage row
-    still decides when the drone must stay: u_nom only says where to go when the row
-    leaves it free. "ahead" (config/fast.yaml): along the heading whose next speed x horizon
+    depleted neighbourhood sends the drone to the nearest rich region. "ahead"
+    (config/fast.yaml): c_i = p_i + speed horizon h, h the heading whose next speed x horizon
     metres in the drone's own cell pass the most blurred importance (R, nearer counting
-    more), at `speed`; where no heading finds any, toward the rich target. It values what the
-    drone photographs on the way, not only where it arrives, and turns it away from the
-    strips it has just flown."""
+    more), so u_nom is `speed` along h when gain horizon >= 1; where no heading finds any,
+    the rich target. It values what the drone photographs on the way, not only where it
+    arrives, and turns it away from the strips it has just flown. The coverage row still
+    decides when the drone must stay: u_nom only says where to go when the row leaves it
+    free."""
 
     mode: str = "none"
     gain: float = 5.0
