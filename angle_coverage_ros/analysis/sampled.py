@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field as dataclass_field
+from functools import cached_property
 
 import numpy as np
 from numba import njit
@@ -176,6 +177,11 @@ class ExposureBound:
     psi0: np.ndarray = dataclass_field(repr=False, compare=False)
     total: float
 
+    @cached_property
+    def _cumulative(self) -> np.ndarray:
+        """psi0 summed over the K largest squares, K = 1 .. l."""
+        return np.cumsum(self.psi0)
+
     @property
     def _photographing(self) -> float:
         """The exposure that photographs a cell, ln(1 / PHOTOGRAPHED) / delta [s]."""
@@ -189,7 +195,7 @@ class ExposureBound:
         need = c * self.total - (self.total - float(self.psi0.sum()))
         if need <= 0:
             return by_mass
-        cum = np.cumsum(self.psi0)
+        cum = self._cumulative
         k = min(int(np.searchsorted(cum, need)), len(cum) - 1)
         squares = k + (need - (cum[k - 1] if k else 0.0)) / self.psi0[k]
         return max(by_mass, squares * self._photographing / (self.n * self.S_max))
@@ -200,13 +206,12 @@ class ExposureBound:
         water-filling, every square above a level L brought down to it."""
         by_mass = self.m * math.log(1.0 / r) / (self.delta * self.n * self.H_max)
         q, target = self.psi0, r * self.total
-        tail = float(q.sum()) - np.cumsum(q)                   # sum of q_k beyond the K largest
-        K = np.arange(1, len(q) + 1)
-        at_level = K * q + tail                                # sum_k min(q_k, q_K)
+        tail = self._cumulative[-1] - self._cumulative          # sum of q_k beyond the K largest
+        at_level = np.arange(1, len(q) + 1) * q + tail          # sum_k min(q_k, q_K), falling
         if target >= at_level[0]:
             return by_mass
-        k = int(np.searchsorted(-at_level, -target, side="right"))   # at_level[k] < target
-        top = k                                                 # the squares above the level
+        # the squares above the level: at_level[top - 1] >= target > at_level[top]
+        top = int(np.searchsorted(-at_level, -target, side="right"))
         level = (target - tail[top - 1]) / top
         budget = float(np.log(q[:top] / level).sum()) / self.delta
         return max(by_mass, budget / (self.n * self.S_max))
@@ -223,7 +228,7 @@ class ExposureBound:
         needed = logs - K * np.log(q)            # delta * budget that brings the top K to q_K
         top = np.searchsorted(needed, budget, side="right")    # squares above the level
         level = np.exp((logs[top - 1] - budget) / top)
-        tail = float(q.sum()) - np.cumsum(q)
+        tail = self._cumulative[-1] - self._cumulative
         floor = (top * level + tail[top - 1]) / self.total
         return np.maximum(jensen, floor)
 

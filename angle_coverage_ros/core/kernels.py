@@ -363,14 +363,18 @@ def ahead_targets(mass, cxs, cys, bcell, sigma, positions, covering, reach, head
     (rich_targets) instead, so a depleted neighbourhood still sends the drone to the nearest
     rich region."""
     rate = blurred_rate(mass, bcell, sigma)
-    _rich_from_rate(rate, cxs, cys, positions, covering, reach, out)
     nbx, nby = rate.shape
     x_lo, y_lo = cxs[0] - 0.5 * bcell, cys[0] - 0.5 * bcell
     # the last block may hold fewer squares: it ends as far past its centre as it starts before
     x_hi = 2.0 * cxs[nbx - 1] - (x_lo + (nbx - 1) * bcell)
     y_hi = 2.0 * cys[nby - 1] - (y_lo + (nby - 1) * bcell)
     steps = max(1, int(round(reach / bcell)))
-    for i in range(positions.shape[0]):
+    n = positions.shape[0]
+    found = np.zeros(n, np.bool_)
+    for i in range(n):
+        out[i, 0] = 0.0
+        out[i, 1] = 0.0
+        out[i, 2] = 0.0
         if not covering[i]:
             continue
         best, bx, by = 0.0, 0.0, 0.0
@@ -392,9 +396,20 @@ def ahead_targets(mass, cxs, cys, bcell, sigma, positions, covering, reach, head
             if score > best:
                 best, bx, by = score, ux, uy
         if best > 0.0:
+            found[i] = True
             out[i, 0] = 1.0
             out[i, 1] = positions[i, 0] + reach * bx
             out[i, 2] = positions[i, 1] + reach * by
+    missing = False
+    for i in range(n):
+        missing = missing or (covering[i] and not found[i])
+    if missing:                  # the rich search only for a drone no heading served
+        rich = _rich_from_rate(rate, cxs, cys, positions, covering, reach, np.zeros((n, 3)))
+        for i in range(n):
+            if covering[i] and not found[i]:
+                out[i, 0] = rich[i, 0]
+                out[i, 1] = rich[i, 1]
+                out[i, 2] = rich[i, 2]
     return out
 
 

@@ -162,14 +162,17 @@ def blurred_brute_force(mass, bcell, sigma):
     return R
 
 
-def test_rich_target_maximises_the_discounted_blurred_importance_over_the_own_cell(paper_importance):
-    imp = paper_importance
-    nom = NominalInput("rich", gain=10.0, speed=0.7, horizon=1.0)
+def targets_and_brute_force_rate(imp, mode):
+    """The first three POSITIONS, their targets under `mode`, the blocks and R by brute force."""
     pos = POSITIONS[:3]
-    got = nom.moments(imp, pos)
+    got = NominalInput(mode, gain=10.0, speed=0.7, horizon=1.0).moments(imp, pos)
     blocks, mass = imp.block_mass()
+    return pos, got, blocks, blurred_brute_force(mass, blocks.cell, imp.sigma)
+
+
+def test_rich_target_maximises_the_discounted_blurred_importance_over_the_own_cell(paper_importance):
+    pos, got, blocks, R = targets_and_brute_force_rate(paper_importance, "rich")
     centres = np.stack(np.meshgrid(blocks.cx, blocks.cy, indexing="ij"), -1).reshape(-1, 2)
-    R = blurred_brute_force(mass, blocks.cell, imp.sigma)
     own = owner_brute_force(centres, pos, np.ones(3, bool))
     for i in range(3):
         d = np.linalg.norm(centres - pos[i], axis=1)
@@ -180,12 +183,7 @@ def test_rich_target_maximises_the_discounted_blurred_importance_over_the_own_ce
 
 
 def test_ahead_takes_the_heading_whose_path_in_the_own_cell_passes_the_most_importance(paper_importance):
-    imp = paper_importance
-    nom = NominalInput("ahead", gain=10.0, speed=0.7, horizon=1.0)
-    pos = POSITIONS[:3]
-    got = nom.moments(imp, pos)
-    blocks, mass = imp.block_mass()
-    R = blurred_brute_force(mass, blocks.cell, imp.sigma)
+    pos, got, blocks, R = targets_and_brute_force_rate(paper_importance, "ahead")
     reach, steps = 0.7, round(0.7 / blocks.cell)
     d = blocks.cell * np.arange(1, steps + 1)
     for i in range(3):
