@@ -37,3 +37,15 @@ def assert_report(out, summary):
     assert f"{summary['J_final'] / summary['J0']:.4f} |" in text
     # the paper's case's exposure bound (docs/design.md): 19.6 s and 12.1 s
     assert "t(J <= 0.05 J0) >= 19.6 s" in text and "t(C >= 0.95) >= 12.1 s" in text
+
+
+def node_result(code: int, log_text: str) -> int:
+    """A node process's result as the launcher counts it (launcher/supervisor.py): its exit
+    code, unless the node announced its result and the middleware's teardown then outlived
+    ros/runtime.py's TEARDOWN_LIMIT, which faulthandler ends with exit code 1 after writing
+    "Timeout" and every stack: then the announced code."""
+    from angle_coverage_ros.ros.runtime import STOPPED, announced_result
+    after = log_text[log_text.rfind(STOPPED):] if STOPPED in log_text else ""
+    if code == 1 and "Timeout (" in after:
+        return announced_result(log_text)
+    return code

@@ -17,7 +17,7 @@ from geometry_msgs.msg import Twist
 from rclpy.executors import SingleThreadedExecutor
 
 from angle_coverage_ros.ros.interface import STREAM_QOS
-from support import REPO
+from support import REPO, node_result
 
 PACKAGE = "angle_coverage_ros"
 NODES = ("importance_node", "controller_node", "simulator_node")
@@ -90,7 +90,8 @@ def answers_on_its_topic(exe: Path, config: Path, env: dict, domain: int) -> Non
         rclpy.shutdown(context=ctx)
         if proc.poll() is None:
             proc.send_signal(signal.SIGINT)
-        assert proc.wait(20) == 0
+        out, _ = proc.communicate(timeout=20)
+        assert node_result(proc.returncode, out.decode(errors="replace")) == 0
 
 
 def test_colcon_build_installs_executables_and_marker(tmp_path):

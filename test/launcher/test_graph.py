@@ -25,7 +25,7 @@ from angle_coverage_ros.launcher.graph import launch_arguments, launch_graph, ro
 from angle_coverage_ros.launcher.supervisor import NODE_MODULES, node_commands
 from angle_coverage_ros.paths import default_config
 from angle_coverage_ros.ros.settings import RosSettings
-from support import REPO
+from support import REPO, node_result
 
 SHARE = REPO            # the source tree is laid out like share/angle_coverage_ros
 REAL = REPO / "config" / "real_drones.yaml"
@@ -205,12 +205,13 @@ def test_a_drivers_pose_publisher_drives_a_real_drone_controller(tmp_path, paper
     env = run_environment(domain)
     extra = {"importance_node": ["qos_overrides./objective.publisher.reliability:=best_effort",
                                  "qos_overrides./objective.publisher.durability:=transient_local"]}
-    procs = []
+    procs, logs_of = [], []
     for spec in specs[:2]:
         o = [f"{k}:={v}" for k, v in overrides.items()] + extra.get(spec.name, [])
         argv = [sys.executable, "-m", NODE_MODULES[spec.executable],
                 *ros_arguments(spec, config, o)]
-        log = open(tmp_path / (spec.name.replace("/", "_") + ".log"), "wb")
+        logs_of.append(tmp_path / (spec.name.replace("/", "_") + ".log"))
+        log = open(logs_of[-1], "wb")
         procs.append(subprocess.Popen(argv, env=env, stdout=log, stderr=subprocess.STDOUT))
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)
@@ -259,5 +260,6 @@ def test_a_drivers_pose_publisher_drives_a_real_drone_controller(tmp_path, paper
         for p in procs:
             if p.poll() is None:
                 p.send_signal(signal.SIGINT)
-        for p in procs:
-            assert p.wait(30) == 0
+        for p, log_path in zip(procs, logs_of):
+            code = p.wait(30)
+            assert node_result(code, log_path.read_text(errors="replace")) == 0, log_path

@@ -11,6 +11,7 @@ import rclpy
 from rcl_interfaces.srv import GetParameters
 
 from angle_coverage_ros.paths import default_config
+from support import node_result
 
 
 def test_a_group_shows_each_drone_s_node_with_its_own_parameters(monkeypatch):
@@ -42,7 +43,8 @@ def test_a_group_shows_each_drone_s_node_with_its_own_parameters(monkeypatch):
             ex.spin_until_future_complete(future, timeout_sec=20)
             assert future.result().values[0].integer_value == drone_id
         proc.send_signal(signal.SIGINT)
-        assert proc.wait(30) == 0
+        out, _ = proc.communicate(timeout=30)
+        assert node_result(proc.returncode, out) == 0, out
     finally:
         if proc.poll() is None:
             proc.kill()

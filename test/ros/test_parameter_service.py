@@ -13,6 +13,7 @@ from rcl_interfaces.srv import DescribeParameters, GetParameters, SetParameters
 
 from angle_coverage_ros.launcher.supervisor import run_environment
 from angle_coverage_ros.paths import default_config
+from support import node_result
 
 CONTROLLER = "/drone1/controller_node"
 
@@ -54,17 +55,17 @@ class ParamClient:
 
 
 @pytest.fixture(scope="module")
-def graph():
+def graph(tmp_path_factory):
     """drone 1's controller and the simulator, free-running, as ros2 run starts them."""
     domain = 131
     env = run_environment(domain)
     base = ["--ros-args", "--params-file", str(default_config()), "-p", "ros.timing:=free_running"]
-    procs = [subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.ros.controller_node",
-                               *base, "-r", "__ns:=/drone1", "-p", "drone_id:=1"], env=env,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL),
-             subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.ros.simulator_node",
-                               *base], env=env, stdout=subprocess.DEVNULL,
-                              stderr=subprocess.DEVNULL)]
+    logs = tmp_path_factory.mktemp("graph")
+    runs = ((logs / "controller.log", ["angle_coverage_ros.ros.controller_node", *base, "-r",
+                                       "__ns:=/drone1", "-p", "drone_id:=1"]),
+            (logs / "simulator.log", ["angle_coverage_ros.ros.simulator_node", *base]))
+    procs = [subprocess.Popen([sys.executable, "-m", *argv], env=env, stdout=open(log, "wb"),
+                              stderr=subprocess.STDOUT) for log, argv in runs]
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)
     node = rclpy.create_node("param_client", context=ctx)
@@ -75,8 +76,9 @@ def graph():
     rclpy.shutdown(context=ctx)
     for p in procs:
         p.send_signal(signal.SIGINT)
-    for p in procs:
-        assert p.wait(30) == 0
+    for p, (log, _) in zip(procs, runs):
+        code = p.wait(30)
+        assert node_result(code, log.read_text(errors="replace")) == 0, log
 
 
 def test_describe_shows_ranges_choices_and_what_is_read_only(graph):

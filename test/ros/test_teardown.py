@@ -49,6 +49,16 @@ def test_the_result_line_is_read_back_last_one_first():
     assert announced_result("x: stopped with exit code ?; shutting down") is None
 
 
+def test_a_direct_run_counts_like_the_launcher():
+    from support import node_result
+    done = "x_node: stopped with exit code 0; shutting down the middleware\n"
+    assert node_result(1, done + "Timeout (0:00:05)!\nThread 0x...\n") == 0
+    assert node_result(1, done) == 1                       # a failure of its own
+    assert node_result(1, "Timeout (0:00:05)!\n" + done) == 1   # stuck before it announced
+    assert node_result(-9, done + "Timeout (0:00:05)!\n") == -9
+    assert node_result(0, "") == 0
+
+
 def spinning(tmp_path, paper, script, domain):
     """A Supervisor with one running child of `script`, and the lines it says."""
     said = []

@@ -8,6 +8,7 @@ import time
 
 from angle_coverage_ros.launcher.supervisor import run_environment
 from angle_coverage_ros.paths import default_config
+from support import node_result
 
 
 def start(module, *args, domain):
@@ -46,7 +47,7 @@ def output_until(procs, wanted, timeout=60.0, stop=True):
         os.set_blocking(p.stdout.fileno(), True)
         rest, _ = p.communicate(timeout=30)
         texts.append((buf[k] + (rest or b"")).decode(errors="replace"))
-        assert p.returncode == 0, texts[-1]
+        assert node_result(p.returncode, texts[-1]) == 0, texts[-1]
     return texts
 
 
