@@ -487,7 +487,10 @@ def _case_markdown(name: str, cs: dict) -> list[str]:
              f"Exposure bound: S_max = {bound['S_max']:.4g} squares, H_max = "
              f"{bound['H_max']:.4g} cells at ({bound['at'][0]:.3f}, "
              f"{bound['at'][1]:.3f}); t(J<=0.05 J0) >= {bound['t_J_0.05']:.1f} s, "
-             f"t(J<=0.02 J0) >= {bound['t_J_0.02']:.1f} s, t(C>=0.95) >= {bound['t_C_0.95']:.1f} s.",
+             f"t(J<=0.02 J0) >= {bound['t_J_0.02']:.1f} s, t(C>=0.95) >= {bound['t_C_0.95']:.1f} s. "
+             f"Holding J at that floor photographs C>=0.95 only at "
+             f"{bound['t_C_0.95_on_floor']:.1f} s: C sooner needs the densest squares "
+             "photographed before J is brought down.",
              "", head, "|---" * (len(keys) + 1) + "|"]
 
     def row(name, per_key):

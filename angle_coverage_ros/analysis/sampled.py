@@ -216,6 +216,23 @@ class ExposureBound:
         budget = float(np.log(q[:top] / level).sum()) / self.delta
         return max(by_mass, budget / (self.n * self.S_max))
 
+    def t_C_on_floor(self, c: float) -> float:
+        """When the exposure that attains the per-square J floor (the water-filling of J_floor
+        with the whole budget n S_max t) first photographs c of Phi0: not a bound for every
+        team, but the C a team that keeps J at its floor reaches. That exposure brings every
+        square above a level L down to L, so it photographs exactly the squares with
+        psi_k(t0) >= 10 L; C >= c once L <= q_K / 10, q_K the K-th densest square and K the
+        fewest (whole) squares that hold c of Phi0, which takes the budget
+        sum over q_k > q_K / 10 of ln(10 q_k / q_K) / delta."""
+        need = c * self.total - (self.total - float(self.psi0.sum()))
+        if need <= 0:
+            return 0.0
+        cum = self._cumulative
+        k = min(int(np.searchsorted(cum, need)), len(cum) - 1)
+        level = PHOTOGRAPHED * self.psi0[k]
+        above = self.psi0[self.psi0 > level]
+        return float(np.log(above / level).sum()) / (self.delta * self.n * self.S_max)
+
     def J_floor(self, t) -> np.ndarray:
         """The least J / J0 any team can reach by time t (an array for an array of t): the
         larger of exp(-delta n H_max t / m) (Jensen) and the water-filling minimum of

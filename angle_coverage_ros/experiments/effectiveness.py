@@ -276,7 +276,8 @@ def _case_summary(case: Case, meta: dict, by_key: dict, settings) -> dict:
     b = meta["bound"]
     n_starts = len(meta["starts"])
     bound = {"H_max": b.H_max, "at": list(b.at), "S_max": b.S_max, "t_J_0.05": b.t_J(0.05),
-             "t_J_0.02": b.t_J(0.02), "t_C_0.95": b.t_C(0.95)}
+             "t_J_0.02": b.t_J(0.02), "t_C_0.95": b.t_C(0.95),
+             "t_C_0.95_on_floor": b.t_C_on_floor(0.95)}
     ctl = {}
     for label in _labels(case.name, by_key):
         runs = [by_key[(case.name, label, k)] for k in range(n_starts)]

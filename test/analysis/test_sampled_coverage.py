@@ -161,6 +161,39 @@ def test_two_levels_of_importance_by_hand(paper):
     t = 5000 * math.log(4) / (delta * n * SQUARES)
     assert b.J_floor(t) == pytest.approx(2500 / 6250, rel=1e-9)
     assert b.J_floor(b.t_J(0.1)) == pytest.approx(0.1, rel=1e-9)
+    # The exposure at the floor photographs the squares 10 times above its level. C >= 0.95
+    # needs a sparse one, so the level must fall to 0.025 and the dense half is exposed to
+    # ln(40) / delta meanwhile: 1.49 times the bound's time.
+    assert b.t_C_on_floor(0.95) == pytest.approx(
+        5000 * (math.log(40) + math.log(10)) / (delta * n * SQUARES), rel=1e-9)
+    # C >= 0.7 needs dense squares only (level 0.1), yet the sparse ones, above it, get some
+    assert b.t_C_on_floor(0.7) == pytest.approx(
+        5000 * (math.log(10) + math.log(2.5)) / (delta * n * SQUARES), rel=1e-9)
+
+
+def test_the_floors_exposure_photographs_c_when_a_general_solver_says_so(paper):
+    # The least J for a given total exposure, found by SLSQP on 12 squares of random
+    # importance, photographs C >= c just after t_C_on_floor(c) and not just before.
+    from scipy.optimize import minimize
+
+    rng = np.random.default_rng(3)
+    psi0 = np.zeros((100, 100))
+    psi0[40:43, 40:44] = rng.uniform(0.05, 1.0, (3, 4))
+    b = exposure_bound(paper, psi0)
+    q, delta, E = psi0[psi0 > 0], paper.delta, math.log(10) / paper.delta
+
+    def photographed(t):
+        budget = paper.n * b.S_max * t
+        res = minimize(lambda e: float(q @ np.exp(-delta * e)), np.full(q.size, budget / q.size),
+                       jac=lambda e: -delta * q * np.exp(-delta * e), method="SLSQP",
+                       bounds=[(0.0, None)] * q.size, options={"ftol": 1e-15, "maxiter": 500},
+                       constraints=[{"type": "eq", "fun": lambda e: e.sum() - budget}])
+        assert res.success
+        return q[res.x >= E].sum() / q.sum()
+
+    for c in (0.5, 0.8, 0.95):
+        t = b.t_C_on_floor(c)
+        assert photographed(1.01 * t) >= c > photographed(0.99 * t)
 
 
 def test_one_square_one_drone_the_bound_is_a_hover(paper):
