@@ -175,6 +175,26 @@ def fig_ensemble_J(path: Path, case: str, dt: float, curves: dict, starts: int,
     plt.close(fig)
 
 
+def fig_exposure(path: Path, case: str, t: float, panels: list, extent: tuple) -> None:
+    """Where the exposure went by time t, one panel per run: (title, exposure / E per square,
+    NaN where psi(t0) = 0, and the drones' trails (steps, n, 2)). Red is still to photograph,
+    yellow just photographed, green exposure spent past photographing (E = ln(10) / delta)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.3 * len(panels), 4.9), squeeze=False)
+    for ax, (title, ratio, trails) in zip(axes[0], panels):
+        im = ax.imshow(np.minimum(ratio, 2.0).T, origin="lower", extent=extent, cmap="RdYlGn",
+                       vmin=0.0, vmax=2.0)
+        for d in range(trails.shape[1]):
+            ax.plot(trails[:, d, 0], trails[:, d, 1], color="k", lw=0.6)
+        ax.set_title(title, fontsize=8)
+        ax.set_xlabel("x [m]")
+    axes[0][0].set_ylabel("y [m]")
+    fig.colorbar(im, ax=axes[0].tolist(), shrink=0.85, label="exposure / E (>= 1: photographed)")
+    fig.suptitle(f"{case}: each square's exposure at t = {t:.1f} s, from the configured start")
+    fig.savefig(path, dpi=100, bbox_inches="tight")
+    plt.close(fig)
+
+
 def fig_latency(path: Path, rows: list[dict], noise0: float, latency0: float) -> None:
     """The closest two true drones came against pose latency (noise fixed at noise0) and
     against noise (latency fixed at latency0), per case, with the paper's barrier and the
@@ -535,6 +555,14 @@ def _case_markdown(name: str, cs: dict) -> list[str]:
             f"{EFFECTIVENESS_COLUMNS[k]} {'-' if v is None else f'{v:.2f}'}"
             for k, v in cs["fast_over_best_lawnmower"].items()) + "."]
     lines += ["", f"![J/J0 over time, {name}](fig_J_{name}.png)", ""]
+    fig = cs.get("exposure_figure")
+    if fig:
+        lines += [f"Where the exposure went by t = {fig['t']:.1f} s (the fast controller's "
+                  "t(C>=0.95) from the configured start): " + "; ".join(
+                      f"{r['name']}: {r['photographed']:.1%} of psi(t0) on squares exposed to E, "
+                      f"{r['spent']:.0%} of the exposure past E or off the site"
+                      for r in fig["runs"]) + ".", "",
+                  f"![exposure at t = {fig['t']:.1f} s, {name}]({fig['file']})", ""]
     return lines
 
 

@@ -152,6 +152,25 @@ def sampled_exact_along(params: MissionParameters, positions: np.ndarray,
     return SampledCoverage(t, J, hw_J, C, hw_C, N, None if census else seed, census)
 
 
+def square_exposure(params: MissionParameters, positions: np.ndarray, steps: int) -> np.ndarray:
+    """e_k = sum over the first `steps` steps l of dt max_i hbar(p_i(t_l), chi_k): the exposure
+    of each square of P, (nx, ny), the drones held at positions[l] over step l as the
+    simulator holds them, so the compressed model's psi_k(t) = psi_k(t0) exp(-delta e_k).
+    A square is photographed once e_k >= ln(10) / delta. Non-finite positions count nothing."""
+    grid = SquareGrid.from_parameters(params)
+    inv = 1.0 / (2.0 * params.sigma ** 2)
+    cx, cy = grid.cx, grid.cy
+    e = np.zeros(grid.shape)
+    for row in np.asarray(positions, dtype=float)[:steps]:
+        h = np.zeros(grid.shape)
+        for px, py in row.reshape(-1, 2):
+            if math.isfinite(px) and math.isfinite(py):
+                np.maximum(h, np.outer(np.exp(-inv * (cx - px) ** 2), np.exp(-inv * (cy - py) ** 2)),
+                           out=h)
+        e += params.dt * h
+    return e
+
+
 # -- the exposure bound ------------------------------------------------------------------------
 
 @dataclass(frozen=True)

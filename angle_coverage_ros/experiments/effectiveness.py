@@ -26,11 +26,14 @@ from typing import Callable
 import numpy as np
 
 from angle_coverage_ros.core.parameters import MissionParameters, load_parameters
-from angle_coverage_ros.analysis.sampled import exposure_bound, sampled_exact_along
+from angle_coverage_ros.analysis.photographed import PHOTOGRAPHED
+from angle_coverage_ros.analysis.sampled import exposure_bound, sampled_exact_along, square_exposure
+from angle_coverage_ros.core.field import SquareGrid
+from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.parameters import load_importance_map
 from angle_coverage_ros.experiments.compare import controller_diff, paper_variant
-from angle_coverage_ros.report import (effectiveness_markdown, fig_ensemble_J, setting_label,
-                                       sweep_label)
+from angle_coverage_ros.report import (effectiveness_markdown, fig_ensemble_J, fig_exposure,
+                                       setting_label, sweep_label)
 from angle_coverage_ros.analysis.metrics import (first_time, pair_distances, time_to_fraction,
                                                  wall_distances)
 from angle_coverage_ros.sim.mission import run_mission
@@ -127,6 +130,7 @@ def fly(task: dict) -> dict:
         "fallbacks": int(rec.fallbacks),
         "step_ms": float(steps.mean() * 1e3),
         "J_over_J0": (rec.J / J0).tolist(),
+        **({"positions": rec.positions} if task.get("keep_positions") else {}),
     }
 
 
@@ -212,7 +216,7 @@ def main(argv: list[str] | None = None) -> dict:
                 for label, kw in runs:
                     tasks.append({"key": (case.name, label, k), "params": p, "duration": d,
                                   "controller": entry.controller, "kwargs": kw,
-                                  "sample_size": args.sample_size})
+                                  "sample_size": args.sample_size, "keep_positions": k == 0})
     t_start = time.perf_counter()
     results = _run_all(tasks, args.workers, t_start, starts + 1)
     by_key = {r["key"]: r for r in results}
@@ -231,6 +235,7 @@ def main(argv: list[str] | None = None) -> dict:
         fig_ensemble_J(out / f"fig_J_{case.name}.png", case.name, case.params.dt, curves,
                        len(meta[case.name]["starts"]), cs["exposure_bound"]["t_J_0.05"],
                        meta[case.name]["bound"].J_floor(np.arange(steps) * case.params.dt))
+        cs["exposure_figure"] = _exposure_figure(out, case, cs, by_key, meta[case.name]["duration"])
 
     loss = _loss_case(cases, meta, summary, settings, args, t_start)
     summary["drone_loss"] = loss
@@ -326,6 +331,42 @@ def _curves(case: Case, cs: dict, meta: dict, by_key: dict) -> dict:
         J = np.array([by_key[(case.name, label, k)]["J_over_J0"] for k in range(n_starts)])
         out[name] = (np.median(J, axis=0), J.min(axis=0), J.max(axis=0))
     return out
+
+
+def _exposure_figure(out: Path, case: Case, cs: dict, by_key: dict, duration: float) -> dict | None:
+    """fig_exposure_<case>.png from the configured start at the fast controller's t(C >= 0.95)
+    there (the horizon if unreached): the fast controller, the lawnmower and the map sweep
+    settings best for t(C >= 0.95); and per run the share of psi(t0) photographed and of the
+    exposure spent past E or on squares without importance."""
+    if "fast" not in cs["controllers"]:
+        return None
+    p = case.params
+    t = by_key[(case.name, "fast", 0)]["t_C_0.95"]
+    t = duration if t is None else t
+    steps = int(round(t / p.dt))
+    runs = [("fast", "fast", "config/fast.yaml")]
+    for survey, title, label in (("best_lawnmower", "lawnmower", setting_label),
+                                 ("best_map_sweep", "map sweep", sweep_label)):
+        if cs[survey]:
+            best = cs[survey]["t_C_0.95"]
+            runs.append((best["label"], title, label(best["setting"])))
+    psi0 = ImportanceGrid.from_parameters(p)[0].psi
+    site, E = psi0 > 0, math.log(1.0 / PHOTOGRAPHED) / p.delta
+    panels, rows = [], []
+    for key, name, setting in runs:
+        positions = by_key[(case.name, key, 0)]["positions"]
+        e = square_exposure(p, positions, steps)
+        spent = (np.maximum(e - E, 0.0)[site].sum() + e[~site].sum()) / max(e.sum(), 1e-300)
+        rows.append({"name": f"{name} ({setting})", "photographed":
+                     float(psi0[e >= E].sum() / psi0.sum()), "spent": float(spent)})
+        panels.append((f"{name}\n{setting}\n{rows[-1]['photographed']:.1%} photographed, "
+                       f"{spent:.0%} spent past E", np.where(site, e / E, np.nan),
+                       positions[:steps + 1]))
+    grid = SquareGrid.from_parameters(p)
+    extent = (grid.x0, grid.x0 + grid.nx * grid.cell, grid.y0, grid.y0 + grid.ny * grid.cell)
+    name = f"fig_exposure_{case.name}.png"
+    fig_exposure(out / name, case.name, t, panels, extent)
+    return {"t": t, "file": name, "runs": rows}
 
 
 def _loss_case(cases, meta, summary, settings, args, t_start) -> dict:

@@ -7,7 +7,7 @@ from angle_coverage_ros.analysis.photographed import exact_along
 from angle_coverage_ros.core.field import VirtualField, monitoring_position, performance
 from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.parameters import MissionParameters
-from angle_coverage_ros.analysis.sampled import exposure_bound, sampled_exact_along
+from angle_coverage_ros.analysis.sampled import exposure_bound, sampled_exact_along, square_exposure
 from angle_coverage_ros.sim.mission import run_mission
 
 
@@ -237,3 +237,27 @@ def test_weighted_intervals_hold_the_census_value_95_times_in_100():
     in_J = np.mean([abs(s.J_phi[k] - full.J_phi[k]) <= s.J_phi_half_width[k] for s in runs])
     # 400 draws of a 95 % event: 0.95 +- 2.3 standard errors (0.011)
     assert 0.925 <= in_C <= 0.975 and 0.925 <= in_J <= 0.975
+
+
+def test_square_exposure_of_a_hover_and_of_two_drones_by_hand(paper):
+    # Square (60, 40) has its centre at (0.315, -0.285); one drone hovers there for 7 steps
+    # and a second one, 0.09 m away along x, joins for the last 3 (max over drones, not sum).
+    c = (-1.485 + 0.03 * 60, -1.485 + 0.03 * 40)
+    far = (c[0] + 0.09, c[1])
+    rows = [[*c, 9.0, 9.0]] * 4 + [[*c, *far]] * 3 + [[*far, *far]] * 5
+    e = square_exposure(paper, np.array(rows), 7)
+    dt, g = paper.dt, math.exp(-0.09 ** 2 / (2 * 0.1 ** 2))
+    assert e[60, 40] == pytest.approx(7 * dt, rel=1e-12)
+    assert e[63, 40] == pytest.approx(4 * dt * g + 3 * dt, rel=1e-12)     # under the second
+    assert e[57, 40] == pytest.approx(7 * dt * g, rel=1e-12)              # away from both
+    assert e[60, 43] == pytest.approx(7 * dt * g, rel=1e-12)
+    assert square_exposure(paper, np.array(rows), 0).max() == 0.0
+
+
+def test_square_exposure_gives_the_compressed_models_psi(paper, paper_flight):
+    rec, _ = paper_flight
+    steps = len(rec.positions) - 1
+    psi0 = ImportanceGrid.from_parameters(paper)[0].psi
+    e = square_exposure(paper, rec.positions, steps)
+    psi = rec.psi_snapshots[max(rec.psi_snapshots)]             # at t = 10 s, after every step
+    assert psi == pytest.approx(psi0 * np.exp(-paper.delta * e), rel=1e-12, abs=0)

@@ -36,6 +36,11 @@ def test_quick_ensemble_writes_every_controller(tmp_path, paper):
     md = (out / "effectiveness.md").read_text()
     summary = json.loads((out / "summary.json").read_text())
     assert (out / "fig_J_paper.png").stat().st_size > 1000
+    # unreached in 4 s, so the exposure is drawn at the horizon; 4 s cannot photograph 95 %
+    assert (out / "fig_exposure_paper.png").stat().st_size > 1000
+    assert "![exposure at t = 4.0 s, paper](fig_exposure_paper.png)" in md
+    for run in summary["cases"]["paper"]["exposure_figure"]["runs"]:
+        assert 0.0 <= run["photographed"] < 0.5 and 0.0 <= run["spent"] < 1.0
     assert summary["settings"]["fast_controller_diff"] == {"a": 3.0}
     case = summary["cases"]["paper"]
     assert set(case["controllers"]) == {"paper", "fast", "angle_unaware", "lawnmower 0",
