@@ -557,8 +557,9 @@ def _case_markdown(name: str, cs: dict) -> list[str]:
     lines += ["", f"![J/J0 over time, {name}](fig_J_{name}.png)", ""]
     fig = cs.get("exposure_figure")
     if fig:
-        lines += [f"Where the exposure went by t = {fig['t']:.1f} s (the fast controller's "
-                  "t(C>=0.95) from the configured start): " + "; ".join(
+        when = ("the fast controller's t(C>=0.95) from the configured start" if fig["reached"]
+                else "the horizon: the fast controller did not reach C>=0.95 from the configured start")
+        lines += [f"Where the exposure went by t = {fig['t']:.1f} s ({when}): " + "; ".join(
                       f"{r['name']}: {r['photographed']:.1%} of psi(t0) on squares exposed to E, "
                       f"{r['spent']:.0%} of the exposure past E or off the site"
                       for r in fig["runs"]) + ".", "",

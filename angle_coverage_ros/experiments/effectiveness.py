@@ -235,7 +235,8 @@ def main(argv: list[str] | None = None) -> dict:
         fig_ensemble_J(out / f"fig_J_{case.name}.png", case.name, case.params.dt, curves,
                        len(meta[case.name]["starts"]), cs["exposure_bound"]["t_J_0.05"],
                        meta[case.name]["bound"].J_floor(np.arange(steps) * case.params.dt))
-        cs["exposure_figure"] = _exposure_figure(out, case, cs, by_key, meta[case.name]["duration"])
+        cs["exposure_figure"] = _exposure_figure(out, case, cs, by_key, meta[case.name]["duration"],
+                                                 Path(args.fast_config).name)
 
     loss = _loss_case(cases, meta, summary, settings, args, t_start)
     summary["drone_loss"] = loss
@@ -333,7 +334,8 @@ def _curves(case: Case, cs: dict, meta: dict, by_key: dict) -> dict:
     return out
 
 
-def _exposure_figure(out: Path, case: Case, cs: dict, by_key: dict, duration: float) -> dict | None:
+def _exposure_figure(out: Path, case: Case, cs: dict, by_key: dict, duration: float,
+                     fast_name: str) -> dict | None:
     """fig_exposure_<case>.png from the configured start at the fast controller's t(C >= 0.95)
     there (the horizon if unreached): the fast controller, the lawnmower and the map sweep
     settings best for t(C >= 0.95); and per run the share of psi(t0) photographed and of the
@@ -341,10 +343,10 @@ def _exposure_figure(out: Path, case: Case, cs: dict, by_key: dict, duration: fl
     if "fast" not in cs["controllers"]:
         return None
     p = case.params
-    t = by_key[(case.name, "fast", 0)]["t_C_0.95"]
-    t = duration if t is None else t
+    reached = by_key[(case.name, "fast", 0)]["t_C_0.95"]
+    t = duration if reached is None else reached
     steps = int(round(t / p.dt))
-    runs = [("fast", "fast", "config/fast.yaml")]
+    runs = [("fast", "fast", fast_name)]
     for survey, title, label in (("best_lawnmower", "lawnmower", setting_label),
                                  ("best_map_sweep", "map sweep", sweep_label)):
         if cs[survey]:
@@ -366,7 +368,7 @@ def _exposure_figure(out: Path, case: Case, cs: dict, by_key: dict, duration: fl
     extent = (grid.x0, grid.x0 + grid.nx * grid.cell, grid.y0, grid.y0 + grid.ny * grid.cell)
     name = f"fig_exposure_{case.name}.png"
     fig_exposure(out / name, case.name, t, panels, extent)
-    return {"t": t, "file": name, "runs": rows}
+    return {"t": t, "reached": reached is not None, "file": name, "runs": rows}
 
 
 def _loss_case(cases, meta, summary, settings, args, t_start) -> dict:

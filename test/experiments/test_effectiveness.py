@@ -39,6 +39,7 @@ def test_quick_ensemble_writes_every_controller(tmp_path, paper):
     # unreached in 4 s, so the exposure is drawn at the horizon; 4 s cannot photograph 95 %
     assert (out / "fig_exposure_paper.png").stat().st_size > 1000
     assert "![exposure at t = 4.0 s, paper](fig_exposure_paper.png)" in md
+    assert "(the horizon: the fast controller did not reach C>=0.95" in md
     for run in summary["cases"]["paper"]["exposure_figure"]["runs"]:
         assert 0.0 <= run["photographed"] < 0.5 and 0.0 <= run["spent"] < 1.0
     assert summary["settings"]["fast_controller_diff"] == {"a": 3.0}
