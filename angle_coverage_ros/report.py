@@ -551,9 +551,15 @@ def _case_markdown(name: str, cs: dict) -> list[str]:
         if not lab.startswith(("lawnmower ", "map_sweep "))
     ) + (f", lawnmower settings {widths[0]:.4f}-{widths[1]:.4f}" if widths else "") + "."]
     if cs["fast_over_best_lawnmower"]:
-        lines += ["", "fast median / best lawnmower median: " + ", ".join(
-            f"{EFFECTIVENESS_COLUMNS[k]} {'-' if v is None else f'{v:.2f}'}"
-            for k, v in cs["fast_over_best_lawnmower"].items()) + "."]
+        spans = cs.get("fast_over_best_lawnmower_interval", {})
+
+        def span(k):
+            iv = spans.get(k)
+            return "" if iv is None else f" ({iv[0]:.2f}-{iv[1]:.2f})"
+        lines += ["", "fast median / best lawnmower median, with its 95 % bootstrap interval over "
+                  "the starts (the best setting picked again in each resample): " + ", ".join(
+                      f"{EFFECTIVENESS_COLUMNS[k]} {'-' if v is None else f'{v:.2f}'}{span(k)}"
+                      for k, v in cs["fast_over_best_lawnmower"].items()) + "."]
     lines += ["", f"![J/J0 over time, {name}](fig_J_{name}.png)", ""]
     fig = cs.get("exposure_figure")
     if fig:

@@ -290,17 +290,38 @@ def _case_summary(case: Case, meta: dict, by_key: dict, settings) -> dict:
         ctl[label] = {key: stats([r[key] for r in runs], METRICS[key]) for key in METRICS}
         ctl[label]["C_end_half_width"] = float(np.median([r["C_end_half_width"] for r in runs]))
     best = {name: _best_setting(ctl, name, settings[name]) for name in SURVEYS}
-    ratio = {}
+    ratio, interval = {}, {}
     if "fast" in ctl and best["lawnmower"]:
+        surveys = [lab for lab in ctl if lab.startswith("lawnmower ")]
         for key in TIMES:
             f, lm = ctl["fast"][key]["median"], best["lawnmower"][key]["median"]
             ratio[key] = f / lm if math.isfinite(f) and math.isfinite(lm) else None
+            interval[key] = ratio_interval(ctl["fast"][key]["values"],
+                                           [ctl[lab][key]["values"] for lab in surveys])
     lawn = [lab for lab in ctl if lab.startswith("lawnmower ")]
     widths = [ctl[lab]["C_end_half_width"] for lab in lawn]
     return {"duration": meta["duration"], "starts": meta["starts"], "exposure_bound": bound,
             "controllers": ctl, "best_lawnmower": best["lawnmower"],
             "best_map_sweep": best["map_sweep"], "fast_over_best_lawnmower": ratio,
+            "fast_over_best_lawnmower_interval": interval,
             "lawnmower_C_end_half_width": [min(widths), max(widths)] if widths else None}
+
+
+def ratio_interval(fast: list, surveys: list[list], resamples: int = 2000,
+                   seed: int = 0) -> tuple[float, float] | None:
+    """95 % bootstrap interval of median(fast) / min over the survey settings of their
+    median: the starts resampled with replacement (each start's runs kept together, so the
+    comparison stays paired) and the best setting picked again in each resample, since the
+    pick is part of what is measured. None when a resample leaves a median unreached."""
+    f = np.array([_value(v) for v in fast])
+    lm = np.array([[_value(v) for v in values] for values in surveys])
+    draws = np.random.default_rng(seed).integers(0, len(f), size=(resamples, len(f)))
+    num = np.median(f[draws], axis=1)
+    den = np.median(lm[:, draws], axis=2).min(axis=0)
+    if not (np.isfinite(num).all() and np.isfinite(den).all()):
+        return None
+    low, high = np.percentile(num / den, [2.5, 97.5])
+    return float(low), float(high)
 
 
 def _best_setting(ctl: dict, name: str, settings) -> dict:

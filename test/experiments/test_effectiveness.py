@@ -6,7 +6,7 @@ import numpy as np
 import yaml
 
 from angle_coverage_ros.paths import default_config
-from angle_coverage_ros.experiments.effectiveness import main, random_starts
+from angle_coverage_ros.experiments.effectiveness import main, random_starts, ratio_interval
 
 
 def test_random_starts_are_inside_P_and_apart(paper):
@@ -66,3 +66,15 @@ def test_quick_ensemble_writes_every_controller(tmp_path, paper):
             assert c["fallbacks"]["worst"] == 0
     # a lower gain a makes a different controller: not the same runs
     assert case["controllers"]["fast"]["J_end"]["values"] != case["controllers"]["paper"]["J_end"]["values"]
+
+
+def test_ratio_interval_picks_the_best_setting_again_in_each_resample():
+    # Constant values: every resample gives the same ratio, a zero-width interval.
+    assert ratio_interval([2.0] * 3, [[4.0] * 3, [8.0] * 3]) == (0.5, 0.5)
+    # Setting A = (1, 10, 10) has median 10, B = (5, 5, 5) median 5: over all starts B is the
+    # best and the ratio 1 / 5. A resample that draws start 1 at least twice (7 / 27 of them)
+    # makes A's median 1 and the ratio 1 / 1; the other 20 / 27 keep B. So the 2.5 % and
+    # 97.5 % points are 0.2 and 1.0; a bootstrap that kept B would say 0.2 to 0.2.
+    assert ratio_interval([1.0] * 3, [[1.0, 10.0, 10.0], [5.0] * 3]) == (0.2, 1.0)
+    # an unreached time (None) in a resample's median: no interval
+    assert ratio_interval([None] * 3, [[1.0] * 3]) is None
