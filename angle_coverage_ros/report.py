@@ -510,7 +510,7 @@ def _case_markdown(name: str, cs: dict) -> list[str]:
              f"t(J<=0.02 J0) >= {bound['t_J_0.02']:.1f} s, t(C>=0.95) >= {bound['t_C_0.95']:.1f} s. "
              f"Holding J at that floor photographs C>=0.95 only at "
              f"{bound['t_C_0.95_on_floor']:.1f} s: C sooner needs the densest squares "
-             "photographed before J is brought down.",
+             "photographed before J is brought down.", *_teleporting_lines(bound.get("teleporting")),
              "", head, "|---" * (len(keys) + 1) + "|"]
 
     def row(name, per_key):
@@ -571,6 +571,21 @@ def _case_markdown(name: str, cs: dict) -> list[str]:
                       for r in fig["runs"]) + ".", "",
                   f"![exposure at t = {fig['t']:.1f} s, {name}]({fig['file']})", ""]
     return lines
+
+
+def _teleporting_lines(runs: dict | None) -> list[str]:
+    """The teleporting greedy reference (analysis/sampled.py), aimed at J and at C."""
+    if not runs:
+        return []
+
+    def at(t):
+        return "not reached" if t is None else f"{t:.1f} s"
+    j, c = runs["J"], runs["C"]
+    return ["", "Teleporting greedy (a reference: the drones placed anew every dt, d_ca apart, "
+            f"no path between places): aimed at J, t(J<=0.05 J0) {at(j['t_J_0.05'])} and "
+            f"t(C>=0.95) {at(j['t_C_0.95'])}; aimed at the squares not yet photographed, "
+            f"t(C>=0.95) {at(c['t_C_0.95'])} and t(J<=0.05 J0) {at(c['t_J_0.05'])}. What a "
+            "flown controller loses beyond these is the path between places."]
 
 
 def _loss_markdown(loss: dict) -> list[str]:

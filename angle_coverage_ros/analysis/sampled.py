@@ -171,6 +171,51 @@ def square_exposure(params: MissionParameters, positions: np.ndarray, steps: int
     return e
 
 
+def teleporting_greedy(params: MissionParameters, aim: str, psi0: np.ndarray | None = None,
+                       horizon: float | None = None) -> dict:
+    """A reference, not a controller: every dt the n drones are placed anew, one after the
+    other, on the square centre at least d_ca from those already placed where a hover does the
+    most for `aim`: "J", the most blurred remaining importance sum_k hbar psi_k(t) (J's
+    steepest fall); "C", the most blurred psi_k(t0) of the squares not yet photographed. With
+    no path between places it measures what the choice of places alone reaches. Returns
+    {"t_J_0.05", "t_C_0.95"} on the squares of the compressed model, None where not reached
+    within horizon (default the mission's duration)."""
+    from scipy.signal import fftconvolve
+
+    if aim not in ("J", "C"):
+        raise ValueError(f"aim = {aim!r}: must be 'J' or 'C'")
+    grid = SquareGrid.from_parameters(params)
+    if psi0 is None:
+        from angle_coverage_ros.core.importance import ImportanceGrid
+        psi0 = ImportanceGrid.from_parameters(params)[0].psi
+    inv = 1.0 / (2.0 * params.sigma ** 2)
+    E = math.log(1.0 / PHOTOGRAPHED) / params.delta
+    reach = np.arange(-int(6 * params.sigma / grid.cell), int(6 * params.sigma / grid.cell) + 1) * grid.cell
+    kernel = np.exp(-inv * (reach[:, None] ** 2 + reach[None, :] ** 2))
+    cx, cy = grid.cx, grid.cy
+    total, e = float(psi0.sum()), np.zeros(grid.shape)
+    out: dict = {"t_J_0.05": None, "t_C_0.95": None}
+    for step in range(1, int(round((params.duration if horizon is None else horizon) / params.dt)) + 1):
+        weight = np.where(e < E, psi0, 0.0) if aim == "C" else psi0 * np.exp(-params.delta * e)
+        score = fftconvolve(weight, kernel, mode="same")
+        h = np.zeros(grid.shape)
+        for _ in range(params.n):
+            a, b = np.unravel_index(np.argmax(score), score.shape)
+            gx, gy = np.exp(-inv * (cx - cx[a]) ** 2), np.exp(-inv * (cy - cy[b]) ** 2)
+            np.maximum(h, np.outer(gx, gy), out=h)
+            near = np.add.outer((cx - cx[a]) ** 2, (cy - cy[b]) ** 2) < params.collision_distance ** 2
+            score[near] = -np.inf
+        e += params.dt * h
+        t = round(step * params.dt, 9)
+        if out["t_J_0.05"] is None and (psi0 * np.exp(-params.delta * e)).sum() <= 0.05 * total:
+            out["t_J_0.05"] = t
+        if out["t_C_0.95"] is None and psi0[e >= E].sum() >= 0.95 * total:
+            out["t_C_0.95"] = t
+        if None not in out.values():
+            break
+    return out
+
+
 # -- the exposure bound ------------------------------------------------------------------------
 
 @dataclass(frozen=True)

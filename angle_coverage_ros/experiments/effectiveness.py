@@ -27,7 +27,8 @@ import numpy as np
 
 from angle_coverage_ros.core.parameters import MissionParameters, load_parameters
 from angle_coverage_ros.analysis.photographed import PHOTOGRAPHED
-from angle_coverage_ros.analysis.sampled import exposure_bound, sampled_exact_along, square_exposure
+from angle_coverage_ros.analysis.sampled import (exposure_bound, sampled_exact_along, square_exposure,
+                                                 teleporting_greedy)
 from angle_coverage_ros.core.field import SquareGrid
 from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.parameters import load_importance_map
@@ -283,7 +284,9 @@ def _case_summary(case: Case, meta: dict, by_key: dict, settings) -> dict:
     n_starts = len(meta["starts"])
     bound = {"H_max": b.H_max, "at": list(b.at), "S_max": b.S_max, "t_J_0.05": b.t_J(0.05),
              "t_J_0.02": b.t_J(0.02), "t_C_0.95": b.t_C(0.95),
-             "t_C_0.95_on_floor": b.t_C_on_floor(0.95)}
+             "t_C_0.95_on_floor": b.t_C_on_floor(0.95),
+             "teleporting": {aim: teleporting_greedy(case.params, aim, horizon=meta["duration"])
+                             for aim in ("J", "C")}}
     ctl = {}
     for label in _labels(case.name, by_key):
         runs = [by_key[(case.name, label, k)] for k in range(n_starts)]

@@ -7,7 +7,8 @@ from angle_coverage_ros.analysis.photographed import exact_along
 from angle_coverage_ros.core.field import VirtualField, monitoring_position, performance
 from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.parameters import MissionParameters
-from angle_coverage_ros.analysis.sampled import exposure_bound, sampled_exact_along, square_exposure
+from angle_coverage_ros.analysis.sampled import (exposure_bound, sampled_exact_along, square_exposure,
+                                                 teleporting_greedy)
 from angle_coverage_ros.sim.mission import run_mission
 
 
@@ -261,3 +262,23 @@ def test_square_exposure_gives_the_compressed_models_psi(paper, paper_flight):
     e = square_exposure(paper, rec.positions, steps)
     psi = rec.psi_snapshots[max(rec.psi_snapshots)]             # at t = 10 s, after every step
     assert psi == pytest.approx(psi0 * np.exp(-paper.delta * e), rel=1e-12, abs=0)
+
+
+@pytest.mark.parametrize("aim", ["J", "C"])
+def test_teleporting_greedy_hovers_on_lone_squares_by_hand(paper, aim):
+    # Two equal squares of importance 1.2 m apart, two drones: each is placed on one and
+    # hovers. E = ln(10) / 5 = 0.46 s photographs (5 steps of 0.1 s); J <= 0.05 J0 needs
+    # ln(20) / 5 = 0.60 s (6 steps), which aim "C" never gives: once both are photographed
+    # nothing is left to aim at.
+    psi0 = np.zeros((100, 100))
+    psi0[30, 50] = psi0[70, 50] = 1.0
+    p = paper.replace(initial_positions=(0.0, 0.0, 0.0, 1.0))
+    assert teleporting_greedy(p, aim, psi0) == {"t_J_0.05": 0.6 if aim == "J" else None,
+                                                "t_C_0.95": 0.5}
+    # 0.3 m apart, closer than d_ca = 0.5 m: the second drone cannot sit on the second square
+    # at once, so photographing both takes longer
+    psi0 = np.zeros((100, 100))
+    psi0[45, 50] = psi0[55, 50] = 1.0
+    assert teleporting_greedy(p, aim, psi0)["t_C_0.95"] > 0.5
+    with pytest.raises(ValueError, match="aim"):
+        teleporting_greedy(p, "K", psi0)

@@ -54,6 +54,9 @@ def test_quick_ensemble_writes_every_controller(tmp_path, paper):
     # holding J at its floor photographs the rim late: 21.3 s, past the C goal of 19.2 s
     assert abs(case["exposure_bound"]["t_C_0.95_on_floor"] - 21.35) < 0.05
     assert "photographs C>=0.95 only at 21.3 s" in md
+    # 4 s of teleporting photographs neither 95 % nor brings J to 5 %
+    assert case["exposure_bound"]["teleporting"]["C"] == {"t_J_0.05": None, "t_C_0.95": None}
+    assert "aimed at J, t(J<=0.05 J0) not reached" in md
     for label, c in case["controllers"].items():
         assert len(c["J_end"]["values"]) == 3
         # 4 s of flight: J falls, but nowhere near 5 % of J0, and C is between 0 and 1
