@@ -190,8 +190,9 @@ def teleporting_greedy(params: MissionParameters, aim: str, psi0: np.ndarray | N
         psi0 = ImportanceGrid.from_parameters(params)[0].psi
     inv = 1.0 / (2.0 * params.sigma ** 2)
     E = math.log(1.0 / PHOTOGRAPHED) / params.delta
-    reach = np.arange(-int(6 * params.sigma / grid.cell), int(6 * params.sigma / grid.cell) + 1) * grid.cell
-    kernel = np.exp(-inv * (reach[:, None] ** 2 + reach[None, :] ** 2))
+    side = int(6 * params.sigma / grid.cell)                 # hbar < 2e-8 beyond 6 sigma
+    offsets = np.arange(-side, side + 1) * grid.cell
+    kernel = np.exp(-inv * (offsets[:, None] ** 2 + offsets[None, :] ** 2))
     cx, cy = grid.cx, grid.cy
     total, e = float(psi0.sum()), np.zeros(grid.shape)
     out: dict = {"t_J_0.05": None, "t_C_0.95": None}
