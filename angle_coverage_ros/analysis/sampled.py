@@ -152,22 +152,32 @@ def sampled_exact_along(params: MissionParameters, positions: np.ndarray,
     return SampledCoverage(t, J, hw_J, C, hw_C, N, None if census else seed, census)
 
 
+def photographing_exposure(delta: float) -> float:
+    """E = ln(1 / PHOTOGRAPHED) / delta [s]: the exposure that photographs a cell."""
+    return math.log(1.0 / PHOTOGRAPHED) / delta
+
+
+def _hover_rate(grid: SquareGrid, sigma: float, points) -> np.ndarray:
+    """max_i hbar(p_i, chi_k) on every square for drones at `points` ((x, y) pairs);
+    non-finite points count nothing."""
+    inv = 1.0 / (2.0 * sigma ** 2)
+    h = np.zeros(grid.shape)
+    for px, py in points:
+        if math.isfinite(px) and math.isfinite(py):
+            np.maximum(h, np.outer(np.exp(-inv * (grid.cx - px) ** 2),
+                                   np.exp(-inv * (grid.cy - py) ** 2)), out=h)
+    return h
+
+
 def square_exposure(params: MissionParameters, positions: np.ndarray, steps: int) -> np.ndarray:
     """e_k = sum over the first `steps` steps l of dt max_i hbar(p_i(t_l), chi_k): the exposure
     of each square of P, (nx, ny), the drones held at positions[l] over step l as the
     simulator holds them, so the compressed model's psi_k(t) = psi_k(t0) exp(-delta e_k).
     A square is photographed once e_k >= ln(10) / delta. Non-finite positions count nothing."""
     grid = SquareGrid.from_parameters(params)
-    inv = 1.0 / (2.0 * params.sigma ** 2)
-    cx, cy = grid.cx, grid.cy
     e = np.zeros(grid.shape)
     for row in np.asarray(positions, dtype=float)[:steps]:
-        h = np.zeros(grid.shape)
-        for px, py in row.reshape(-1, 2):
-            if math.isfinite(px) and math.isfinite(py):
-                np.maximum(h, np.outer(np.exp(-inv * (cx - px) ** 2), np.exp(-inv * (cy - py) ** 2)),
-                           out=h)
-        e += params.dt * h
+        e += params.dt * _hover_rate(grid, params.sigma, row.reshape(-1, 2))
     return e
 
 
@@ -189,7 +199,7 @@ def teleporting_greedy(params: MissionParameters, aim: str, psi0: np.ndarray | N
         from angle_coverage_ros.core.importance import ImportanceGrid
         psi0 = ImportanceGrid.from_parameters(params)[0].psi
     inv = 1.0 / (2.0 * params.sigma ** 2)
-    E = math.log(1.0 / PHOTOGRAPHED) / params.delta
+    E = photographing_exposure(params.delta)
     side = int(6 * params.sigma / grid.cell)                 # hbar < 2e-8 beyond 6 sigma
     offsets = np.arange(-side, side + 1) * grid.cell
     kernel = np.exp(-inv * (offsets[:, None] ** 2 + offsets[None, :] ** 2))
@@ -199,14 +209,13 @@ def teleporting_greedy(params: MissionParameters, aim: str, psi0: np.ndarray | N
     for step in range(1, int(round((params.duration if horizon is None else horizon) / params.dt)) + 1):
         weight = np.where(e < E, psi0, 0.0) if aim == "C" else psi0 * np.exp(-params.delta * e)
         score = fftconvolve(weight, kernel, mode="same")
-        h = np.zeros(grid.shape)
+        placed = []
         for _ in range(params.n):
             a, b = np.unravel_index(np.argmax(score), score.shape)
-            gx, gy = np.exp(-inv * (cx - cx[a]) ** 2), np.exp(-inv * (cy - cy[b]) ** 2)
-            np.maximum(h, np.outer(gx, gy), out=h)
+            placed.append((cx[a], cy[b]))
             near = np.add.outer((cx - cx[a]) ** 2, (cy - cy[b]) ** 2) < params.collision_distance ** 2
             score[near] = -np.inf
-        e += params.dt * h
+        e += params.dt * _hover_rate(grid, params.sigma, placed)
         t = round(step * params.dt, 9)
         if out["t_J_0.05"] is None and (psi0 * np.exp(-params.delta * e)).sum() <= 0.05 * total:
             out["t_J_0.05"] = t
@@ -249,20 +258,27 @@ class ExposureBound:
 
     @property
     def _photographing(self) -> float:
-        """The exposure that photographs a cell, ln(1 / PHOTOGRAPHED) / delta [s]."""
-        return math.log(1.0 / PHOTOGRAPHED) / self.delta
+        return photographing_exposure(self.delta)
+
+    def _densest_holding(self, c: float) -> tuple[float, int] | None:
+        """(need, k): the importance inside P that C >= c needs (cells outside P count as
+        photographed for free) and the index of the densest square at which the cumulative
+        sum first reaches it; None when nothing inside P is needed."""
+        need = c * self.total - (self.total - float(self.psi0.sum()))
+        if need <= 0:
+            return None
+        return need, min(int(np.searchsorted(self._cumulative, need)), len(self.psi0) - 1)
 
     def t_C(self, c: float) -> float:
         """t(C >= c) >= max(c m E / (n H_max), K_c E / (n S_max)), E the photographing
         exposure and K_c the fewest squares that hold c of Phi0 (the densest first, the last
         one in part; cells outside P counted as photographed for free)."""
         by_mass = c * self.m * self._photographing / (self.n * self.H_max)
-        need = c * self.total - (self.total - float(self.psi0.sum()))
-        if need <= 0:
+        densest = self._densest_holding(c)
+        if densest is None:
             return by_mass
-        cum = self._cumulative
-        k = min(int(np.searchsorted(cum, need)), len(cum) - 1)
-        squares = k + (need - (cum[k - 1] if k else 0.0)) / self.psi0[k]
+        need, k = densest
+        squares = k + (need - (self._cumulative[k - 1] if k else 0.0)) / self.psi0[k]
         return max(by_mass, squares * self._photographing / (self.n * self.S_max))
 
     def t_J(self, r: float) -> float:
@@ -289,12 +305,10 @@ class ExposureBound:
         psi_k(t0) >= 10 L; C >= c once L <= q_K / 10, q_K the K-th densest square and K the
         fewest (whole) squares that hold c of Phi0, which takes the budget
         sum over q_k > q_K / 10 of ln(10 q_k / q_K) / delta."""
-        need = c * self.total - (self.total - float(self.psi0.sum()))
-        if need <= 0:
+        densest = self._densest_holding(c)
+        if densest is None:
             return 0.0
-        cum = self._cumulative
-        k = min(int(np.searchsorted(cum, need)), len(cum) - 1)
-        level = PHOTOGRAPHED * self.psi0[k]
+        level = PHOTOGRAPHED * self.psi0[densest[1]]
         above = self.psi0[self.psi0 > level]
         return float(np.log(above / level).sum()) / (self.delta * self.n * self.S_max)
 

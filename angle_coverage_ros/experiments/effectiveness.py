@@ -26,8 +26,8 @@ from typing import Callable
 import numpy as np
 
 from angle_coverage_ros.core.parameters import MissionParameters, load_parameters
-from angle_coverage_ros.analysis.photographed import PHOTOGRAPHED
-from angle_coverage_ros.analysis.sampled import (exposure_bound, sampled_exact_along, square_exposure,
+from angle_coverage_ros.analysis.sampled import (exposure_bound, photographing_exposure,
+                                                 sampled_exact_along, square_exposure,
                                                  teleporting_greedy)
 from angle_coverage_ros.core.field import SquareGrid
 from angle_coverage_ros.core.importance import ImportanceGrid
@@ -203,8 +203,10 @@ def main(argv: list[str] | None = None) -> dict:
         d = case.params.duration if duration is None else duration
         rs = random_starts(case.params, starts, args.seed)
         start_sets = [case.params.initial_positions_array()] + list(rs)
+        model, info = ImportanceGrid.from_parameters(case.params)     # psi(t0), once a case
         meta[case.name] = {"duration": d, "starts": [s.tolist() for s in start_sets],
-                           "bound": exposure_bound(case.params)}
+                           "psi0": model.psi,
+                           "bound": exposure_bound(case.params, model.psi, info["J0"] / info["A"])}
         for k, s in enumerate(start_sets):
             for entry in CONTROLLER_TABLE:
                 p = entry.make_params(case)
@@ -236,7 +238,7 @@ def main(argv: list[str] | None = None) -> dict:
         fig_ensemble_J(out / f"fig_J_{case.name}.png", case.name, case.params.dt, curves,
                        len(meta[case.name]["starts"]), cs["exposure_bound"]["t_J_0.05"],
                        meta[case.name]["bound"].J_floor(np.arange(steps) * case.params.dt))
-        cs["exposure_figure"] = _exposure_figure(out, case, cs, by_key, meta[case.name]["duration"],
+        cs["exposure_figure"] = _exposure_figure(out, case, cs, by_key, meta[case.name],
                                                  Path(args.fast_config).name)
 
     loss = _loss_case(cases, meta, summary, settings, args, t_start)
@@ -285,7 +287,8 @@ def _case_summary(case: Case, meta: dict, by_key: dict, settings) -> dict:
     bound = {"H_max": b.H_max, "at": list(b.at), "S_max": b.S_max, "t_J_0.05": b.t_J(0.05),
              "t_J_0.02": b.t_J(0.02), "t_C_0.95": b.t_C(0.95),
              "t_C_0.95_on_floor": b.t_C_on_floor(0.95),
-             "teleporting": {aim: teleporting_greedy(case.params, aim, horizon=meta["duration"])
+             "teleporting": {aim: teleporting_greedy(case.params, aim, meta["psi0"],
+                                                     horizon=meta["duration"])
                              for aim in ("J", "C")}}
     ctl = {}
     for label in _labels(case.name, by_key):
@@ -358,7 +361,7 @@ def _curves(case: Case, cs: dict, meta: dict, by_key: dict) -> dict:
     return out
 
 
-def _exposure_figure(out: Path, case: Case, cs: dict, by_key: dict, duration: float,
+def _exposure_figure(out: Path, case: Case, cs: dict, by_key: dict, meta: dict,
                      fast_name: str) -> dict | None:
     """fig_exposure_<case>.png from the configured start at the fast controller's t(C >= 0.95)
     there (the horizon if unreached): the fast controller, the lawnmower and the map sweep
@@ -368,7 +371,7 @@ def _exposure_figure(out: Path, case: Case, cs: dict, by_key: dict, duration: fl
         return None
     p = case.params
     reached = by_key[(case.name, "fast", 0)]["t_C_0.95"]
-    t = duration if reached is None else reached
+    t = meta["duration"] if reached is None else reached
     steps = int(round(t / p.dt))
     runs = [("fast", "fast", fast_name)]
     for survey, title, label in (("best_lawnmower", "lawnmower", setting_label),
@@ -376,8 +379,8 @@ def _exposure_figure(out: Path, case: Case, cs: dict, by_key: dict, duration: fl
         if cs[survey]:
             best = cs[survey]["t_C_0.95"]
             runs.append((best["label"], title, label(best["setting"])))
-    psi0 = ImportanceGrid.from_parameters(p)[0].psi
-    site, E = psi0 > 0, math.log(1.0 / PHOTOGRAPHED) / p.delta
+    psi0 = meta["psi0"]
+    site, E = psi0 > 0, photographing_exposure(p.delta)
     panels, rows = [], []
     for key, name, setting in runs:
         positions = by_key[(case.name, key, 0)]["positions"]
