@@ -63,10 +63,18 @@ class NominalInput:
     def velocity(self, moments, p) -> tuple[float, float]:
         """u_nom from the drone's cell moments (mass, mass x, mass y) and its position."""
         mass, mx, my = (float(v) for v in moments)
+        return self._toward(mass, mx, my, float(p[0]), float(p[1]))
+
+    def velocities(self, moments: np.ndarray, positions: np.ndarray) -> np.ndarray:
+        """velocity() of every drone, (n, 2)."""
+        return np.array([self._toward(*m, *q) for m, q in zip(np.asarray(moments).tolist(),
+                                                              np.asarray(positions).tolist())])
+
+    def _toward(self, mass: float, mx: float, my: float, px: float, py: float) -> tuple[float, float]:
         if not (mass > 0.0 and math.isfinite(mx) and math.isfinite(my)):
             return 0.0, 0.0             # nothing left in the cell: no preferred direction
-        ux = self.gain * (mx / mass - float(p[0]))
-        uy = self.gain * (my / mass - float(p[1]))
+        ux = self.gain * (mx / mass - px)
+        uy = self.gain * (my / mass - py)
         norm = math.hypot(ux, uy)
         if norm > self.speed:
             ux, uy = ux * self.speed / norm, uy * self.speed / norm
@@ -148,7 +156,7 @@ class DroneController:
         u_nom = None
         if self.nominal.active:
             moments = self.nominal.moments(importance, positions)
-            u_nom = np.array([self.nominal.velocity(moments[i], positions[i]) for i in range(n)])
+            u_nom = self.nominal.velocities(moments, positions)
         xi1, xi2 = team_xi(importance.team_sums(positions, dt), importance, self.gamma, self.a)
         return self.qp.solve_team(xi1, xi2, positions, u_nom)
 

@@ -5,6 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from angle_coverage_ros.core.kernels import xi_from_sums
 
 
 @dataclass(frozen=True)
@@ -47,13 +48,9 @@ def coverage_terms(importance, positions: np.ndarray, i: int, gamma: float,
 def team_xi(sums: np.ndarray, importance, gamma: float, a: float) -> tuple[np.ndarray, np.ndarray]:
     """terms_from_sums for every drone at once, sums (n, >= 4): xi1 (n, 2) and xi2 (n,), the
     same arithmetic elementwise."""
-    sums = np.asarray(sums, dtype=float)
-    s0, sx, sy, s2 = sums[:, 0], sums[:, 1], sums[:, 2], sums[:, 3]
-    delta, sigma, A = importance.delta, importance.sigma, importance.cell_volume
-    k1 = delta * A / (sigma * sigma)
-    xi1 = np.stack([k1 * sx, k1 * sy], axis=1)
-    xi2 = -a * gamma + A * (a * delta * s0 - delta * delta * s2)
-    return xi1, xi2
+    sums = np.ascontiguousarray(sums, dtype=float)
+    return xi_from_sums(sums, float(importance.delta), float(importance.sigma),
+                        float(importance.cell_volume), float(gamma), float(a))
 
 
 def terms_from_sums(sums, importance, gamma: float, a: float) -> CoverageTerms:

@@ -148,6 +148,21 @@ def team_window_sums(psi, x0, y0, cell, positions, sigma, radius, reach):
 
 
 @njit(cache=True, nogil=True)
+def xi_from_sums(sums, delta, sigma, A, gamma, a):
+    """xi1 (n, 2) and xi2 (n,) of (7) from each drone's sums (h psi, dx h psi, dy h psi,
+    h^2 psi, ...) over its cell (coverage.team_xi)."""
+    n = sums.shape[0]
+    k1 = delta * A / (sigma * sigma)
+    xi1 = np.empty((n, 2))
+    xi2 = np.empty(n)
+    for i in range(n):
+        xi1[i, 0] = k1 * sums[i, 1]
+        xi1[i, 1] = k1 * sums[i, 2]
+        xi2[i] = -a * gamma + A * (a * delta * sums[i, 0] - delta * delta * sums[i, 3])
+    return xi1, xi2
+
+
+@njit(cache=True, nogil=True)
 def accumulate_hmax(hmax, x0, y0, cell, positions, sigma, radius, touched, h_min):
     """hmax <- max(hmax, hbar(p_i, chi)) over each drone's window (squares within `radius`
     along x and y), hbar = gx gy separably, where hbar > h_min (the rest are left as they
@@ -273,17 +288,25 @@ def cell_moments(psi, x0, y0, cell, positions, covering):
 @njit(cache=True, nogil=True)
 def block_sums(psi, size):
     """psi summed over blocks of size x size squares (the last row and column of blocks
-    may be smaller): shape (ceil(nx / size), ceil(ny / size))."""
+    may be smaller): shape (ceil(nx / size), ceil(ny / size)). Each block adds its rows in
+    order, each row's part summed from the left: the order every caller's numbers rest on."""
     nx, ny = psi.shape
     nbx, nby = (nx + size - 1) // size, (ny + size - 1) // size
+    full = ny // size                  # blocks of a row that hold `size` columns
     out = np.zeros((nbx, nby))
-    for ba in range(nbx):
-        for a in range(ba * size, min(nx, (ba + 1) * size)):
-            for bb in range(nby):
-                s = 0.0
-                for b in range(bb * size, min(ny, (bb + 1) * size)):
-                    s += psi[a, b]
-                out[ba, bb] += s
+    for a in range(nx):
+        row = psi[a]
+        acc = out[a // size]
+        for bb in range(full):
+            s = 0.0
+            for b in range(bb * size, (bb + 1) * size):
+                s += row[b]
+            acc[bb] += s
+        if full < nby:
+            s = 0.0
+            for b in range(full * size, ny):
+                s += row[b]
+            acc[full] += s
     return out
 
 
@@ -477,7 +500,8 @@ def warm_up(exact: bool = True) -> None:
     _, k = accumulate_hmax(hmax, -0.1, -0.1, 0.05, pos, 0.05, 0.1, touched, 0.0)
     spend_touched(hmax, touched[:k], -0.5, np.empty(k))
     scale_at(psi.reshape(-1), touched[:k], np.ones(k))
-    team_window_sums(psi, -0.1, -0.1, 0.05, pos, 0.05, 0.1, 1.0)
+    xi_from_sums(team_window_sums(psi, -0.1, -0.1, 0.05, pos, 0.05, 0.1, 1.0), 5.0, 0.1,
+                 1e-4, 0.1, 5.0)
     cell_moments(psi, -0.1, -0.1, 0.05, pos, np.ones(2, np.bool_))
     rich_targets(block_sums(psi, 2), np.array([-0.05, 0.05]), np.array([-0.05, 0.05]), 0.1,
                  0.05, pos, np.ones(2, np.bool_), 1.0, np.zeros((2, 3)))

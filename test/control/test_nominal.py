@@ -9,6 +9,7 @@ import pytest
 from angle_coverage_ros.control.angle_aware import DroneController, NominalInput
 from angle_coverage_ros.core.exact import ExactImportance
 from angle_coverage_ros.core.importance import ImportanceGrid
+from angle_coverage_ros.core.kernels import block_sums
 from angle_coverage_ros.core.parameters import (SOLVERS, MissionParameters, ParameterError,
                                                 load_importance_map, load_parameters)
 from angle_coverage_ros.core.qp import closed_form_nominal
@@ -146,6 +147,21 @@ def test_exact_block_mass_is_the_compression_of_phi_summed_per_block():
     want = np.add.reduceat(np.add.reduceat(psi, np.arange(0, psi.shape[0], s), 0),
                            np.arange(0, psi.shape[1], s), 1)
     np.testing.assert_allclose(mass, want, rtol=1e-12)
+
+
+@pytest.mark.parametrize("shape, size", [((100, 100), 3), ((97, 95), 3), ((7, 5), 2),
+                                         ((5, 8), 1), ((6, 6), 7)])
+def test_block_mass_sums_each_block_of_squares(shape, size):
+    """Blocks of size x size squares, the last row and column of blocks smaller where the
+    grid does not divide: each block's psi added square by square."""
+    psi = np.random.default_rng(9).uniform(0, 1, shape) ** 3
+    got = block_sums(psi, size)
+    nbx, nby = -(-shape[0] // size), -(-shape[1] // size)
+    assert got.shape == (nbx, nby)
+    for ba in range(nbx):
+        for bb in range(nby):
+            want = sum(float(v) for v in psi[ba * size:(ba + 1) * size, bb * size:(bb + 1) * size].ravel())
+            assert got[ba, bb] == pytest.approx(want, rel=1e-13)
 
 
 def blurred_brute_force(mass, bcell, sigma):
