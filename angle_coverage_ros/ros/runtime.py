@@ -198,17 +198,20 @@ STOPPED = "stopped with exit code"
 def stop_nodes(nodes, executor, name: str, code: int) -> int:
     """The nodes' last work (last_work()), their readers' acks, the result line
     "<name>: stopped with exit code K", then the middleware's teardown, bounded by
-    TEARDOWN_LIMIT. Returns K; a last_work() that raises makes K 1 and raises after the
-    teardown."""
+    TEARDOWN_LIMIT. Returns K. Every node's last_work() runs even when an earlier one
+    raises (one node's failure must not lose another's results); a failure makes K 1 and
+    the first is raised after the teardown."""
     import faulthandler
 
     import rclpy
+    failure = None
     try:
         for n in nodes:
-            getattr(n, "last_work", lambda: None)()
-    except Exception:
-        code = 1
-        raise
+            try:
+                getattr(n, "last_work", lambda: None)()
+            except Exception as e:
+                failure = failure or e
+                code = 1
     finally:
         delivered(nodes)
         if nodes:
@@ -225,6 +228,8 @@ def stop_nodes(nodes, executor, name: str, code: int) -> int:
         if rclpy.ok():
             rclpy.shutdown()
         faulthandler.cancel_dump_traceback_later()
+    if failure is not None:
+        raise failure
     return code
 
 

@@ -100,3 +100,43 @@ def test_a_node_stuck_before_its_result_is_killed_with_its_stacks_in_its_log(tmp
     if shutil.which("gdb"):                                           # and the native stacks
         assert "native stacks (gdb):" in log
         assert "pthread_mutex_lock" in log.split("native stacks")[1]
+
+
+# two nodes in one process, the first one's last work failing: the second's still runs
+FAILING_LAST_WORK = """
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from angle_coverage_ros.ros.runtime import stop_nodes
+
+class Worker(Node):
+    def __init__(self, name, fails):
+        super().__init__(name)
+        self.fails = fails
+
+    def last_work(self):
+        print(f"{self.get_name()}: last work", flush=True)
+        if self.fails:
+            raise OSError("disk full")
+
+rclpy.init()
+nodes = [Worker("first", True), Worker("second", False)]
+executor = SingleThreadedExecutor()
+for n in nodes:
+    executor.add_node(n)
+try:
+    stop_nodes(nodes, executor, "pair_node", 0)
+except OSError as e:
+    print(f"raised after the teardown: {e}; rclpy.ok() = {rclpy.ok()}", flush=True)
+"""
+
+
+def test_every_nodes_last_work_runs_and_the_first_failure_is_raised_after_the_teardown():
+    import subprocess
+    out = subprocess.run([sys.executable, "-c", FAILING_LAST_WORK], env=run_environment(151),
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.splitlines()
+    assert lines == ["first: last work", "second: last work",
+                     "pair_node: stopped with exit code 1; shutting down the middleware",
+                     "raised after the teardown: disk full; rclpy.ok() = False"], out.stdout
