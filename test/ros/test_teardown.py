@@ -133,7 +133,7 @@ except OSError as e:
 
 def test_every_nodes_last_work_runs_and_the_first_failure_is_raised_after_the_teardown():
     import subprocess
-    out = subprocess.run([sys.executable, "-c", FAILING_LAST_WORK], env=run_environment(151),
+    out = subprocess.run([sys.executable, "-c", FAILING_LAST_WORK], env=run_environment(148),
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
