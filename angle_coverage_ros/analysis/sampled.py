@@ -204,10 +204,10 @@ def teleporting_greedy(params: MissionParameters, aim: str, psi0: np.ndarray | N
     offsets = np.arange(-side, side + 1) * grid.cell
     kernel = np.exp(-inv * (offsets[:, None] ** 2 + offsets[None, :] ** 2))
     cx, cy = grid.cx, grid.cy
-    total, e = float(psi0.sum()), np.zeros(grid.shape)
+    total, e, psi = float(psi0.sum()), np.zeros(grid.shape), psi0
     out: dict = {"t_J_0.05": None, "t_C_0.95": None}
     for step in range(1, int(round((params.duration if horizon is None else horizon) / params.dt)) + 1):
-        weight = np.where(e < E, psi0, 0.0) if aim == "C" else psi0 * np.exp(-params.delta * e)
+        weight = np.where(e < E, psi0, 0.0) if aim == "C" else psi
         score = fftconvolve(weight, kernel, mode="same")
         placed = []
         for _ in range(params.n):
@@ -216,8 +216,9 @@ def teleporting_greedy(params: MissionParameters, aim: str, psi0: np.ndarray | N
             near = np.add.outer((cx - cx[a]) ** 2, (cy - cy[b]) ** 2) < params.collision_distance ** 2
             score[near] = -np.inf
         e += params.dt * _hover_rate(grid, params.sigma, placed)
+        psi = psi0 * np.exp(-params.delta * e)
         t = round(step * params.dt, 9)
-        if out["t_J_0.05"] is None and (psi0 * np.exp(-params.delta * e)).sum() <= 0.05 * total:
+        if out["t_J_0.05"] is None and psi.sum() <= 0.05 * total:
             out["t_J_0.05"] = t
         if out["t_C_0.95"] is None and psi0[e >= E].sum() >= 0.95 * total:
             out["t_C_0.95"] = t

@@ -296,15 +296,14 @@ def _case_summary(case: Case, meta: dict, by_key: dict, settings) -> dict:
         ctl[label] = {key: stats([r[key] for r in runs], METRICS[key]) for key in METRICS}
         ctl[label]["C_end_half_width"] = float(np.median([r["C_end_half_width"] for r in runs]))
     best = {name: _best_setting(ctl, name, settings[name]) for name in SURVEYS}
+    lawn = [lab for lab in ctl if lab.startswith("lawnmower ")]
     ratio, interval = {}, {}
     if "fast" in ctl and best["lawnmower"]:
-        surveys = [lab for lab in ctl if lab.startswith("lawnmower ")]
         for key in TIMES:
             f, lm = ctl["fast"][key]["median"], best["lawnmower"][key]["median"]
             ratio[key] = f / lm if math.isfinite(f) and math.isfinite(lm) else None
             interval[key] = ratio_interval(ctl["fast"][key]["values"],
-                                           [ctl[lab][key]["values"] for lab in surveys])
-    lawn = [lab for lab in ctl if lab.startswith("lawnmower ")]
+                                           [ctl[lab][key]["values"] for lab in lawn])
     widths = [ctl[lab]["C_end_half_width"] for lab in lawn]
     return {"duration": meta["duration"], "starts": meta["starts"], "exposure_bound": bound,
             "controllers": ctl, "best_lawnmower": best["lawnmower"],
