@@ -392,6 +392,8 @@ def ahead_targets(mass, cxs, cys, bcell, sigma, positions, covering, reach, head
     x_hi = 2.0 * cxs[nbx - 1] - (x_lo + (nbx - 1) * bcell)
     y_hi = 2.0 * cys[nby - 1] - (y_lo + (nby - 1) * bcell)
     steps = max(1, int(round(reach / bcell)))
+    # points farther than P's diagonal lie outside P and score nothing: a long reach costs no more
+    steps = min(steps, int(math.hypot(x_hi - x_lo, y_hi - y_lo) / bcell) + 2)
     n = positions.shape[0]
     found = np.zeros(n, np.bool_)
     for i in range(n):

@@ -26,7 +26,8 @@ NOMINALS = ("none", "centroid", "rich", "ahead")
 
 # Terms with h below this are dropped (see importance.py for why this is exact for psi).
 H_CUTOFF = 1e-18
-MAX_DELTA_DT = 50.0  # keeps delta * dt * H_CUTOFF below half an ulp of 1.0
+MAX_DELTA_DT = 50.0
+MAX_IMPORTANCE = 1e200  # of all cells together; far above any site, far below overflow  # keeps delta * dt * H_CUTOFF below half an ulp of 1.0
 
 
 class ParameterError(ValueError):
@@ -103,13 +104,14 @@ SPECS: tuple[Spec, ...] = (
          "(along the heading whose path ahead in its cell passes the most importance)",
          choices=NOMINALS),
     Spec("coverage.nominal_gain", "nominal_gain", "float",
-         "u_nom = nominal_gain * (target - p_i) before the speed cap [1/s]", bounds=POSITIVE),
+         "u_nom = nominal_gain * (target - p_i) before the speed cap [1/s]",
+         bounds=(0.0, 1e4)),
     Spec("coverage.nominal_speed", "nominal_speed", "float",
-         "cap on |u_nom| [m/s]; the input box still bounds u", bounds=POSITIVE),
+         "cap on |u_nom| [m/s]; the input box still bounds u", bounds=(0.0, 100.0)),
     Spec("coverage.nominal_horizon", "nominal_horizon", "float",
          "rich, ahead: importance at distance d counts exp(-d / (nominal_speed * horizon)); "
          "ahead looks that far [s]",
-         bounds=POSITIVE),
+         bounds=(0.0, 1e4)),
     Spec("safety.collision_distance", "collision_distance", "float",
          "minimum distance d_ca between drones [m]", bounds=POSITIVE),
     Spec("safety.collision_margin", "collision_margin", "float",
@@ -429,8 +431,12 @@ def validate(p: MissionParameters) -> None:
                  "nominal_gain", "nominal_speed", "nominal_horizon"):
         if not getattr(p, attr) > 0:
             _fail(attr, getattr(p, attr), "must be > 0")
-    if not p.initial_importance >= 0:
-        _fail("initial_importance", p.initial_importance, "must be >= 0")
+    for s in SPECS:  # the finite upper ends of the ranges the ROS descriptors carry
+        if s.bounds is not None and math.isfinite(s.bounds[1]) and getattr(p, s.attr) > s.bounds[1]:
+            _fail(s.attr, getattr(p, s.attr), f"must be <= {s.bounds[1]:g}")
+    if not p.initial_importance > 0:
+        _fail("initial_importance", p.initial_importance, "must be > 0 (there is nothing to "
+              "photograph otherwise; target.importance_map sets weights of 0)")
     if not p.collision_distance >= 0:
         _fail("collision_distance", p.collision_distance, "must be >= 0")
     if not p.collision_margin >= 0:
@@ -477,8 +483,14 @@ def validate(p: MissionParameters) -> None:
                 _fail("initial_positions", list(pos), f"drones {i + 1} and {j + 1} start {d:.6g} m "
                       f"apart, closer than safety.collision_distance + collision_margin = "
                       f"{p.barrier_distance():g}")
-    if p.importance_map:
-        load_importance_map(p)
+    w = load_importance_map(p) if p.importance_map else None
+    m = cells(p)[0]
+    with np.errstate(over="ignore"):
+        mass = p.initial_importance * m * (float(w.mean()) if w is not None else 1.0)
+    if not mass <= MAX_IMPORTANCE:  # J, the sums of (7) and the report stay finite
+        _fail("initial_importance", p.initial_importance,
+              f"phi(t0) summed over the {m:g} cells (initial_importance x the weights of "
+              f"target.importance_map) is {mass:.3g}: must be <= {MAX_IMPORTANCE:g}")
 
 
 def _flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:

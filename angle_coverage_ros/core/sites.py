@@ -55,7 +55,7 @@ def _load(path: str, shape: tuple[int, int]) -> np.ndarray:
         return w
     ext = os.path.splitext(path)[1].lower()
     if ext == ".npy":
-        w = _read_npy(path)
+        w = _read_npy(path, shape)
     elif ext == ".png":
         w = _read_png(path, shape)
     else:
@@ -65,9 +65,10 @@ def _load(path: str, shape: tuple[int, int]) -> np.ndarray:
         _fail(path, f"has shape {w.shape}; the target's x-y cells need {shape} "
               "(len(xs), len(ys)), indexed [ix, iy]")
     if not np.all(np.isfinite(w)):
-        _fail(path, f"has {int((~np.isfinite(w)).sum())} non-finite values (NaN or inf)")
+        _fail(path, f"has {_count(~np.isfinite(w), 'non-finite value')} (NaN or inf): weights "
+              "must be finite numbers >= 0")
     if np.any(w < 0):
-        _fail(path, f"has {int((w < 0).sum())} negative values (min {w.min():g}): weights "
+        _fail(path, f"has {_count(w < 0, 'negative value')} (min {w.min():g}): weights "
               "must be >= 0")
     if not np.any(w > 0):
         _fail(path, "is zero everywhere: nothing to photograph")
@@ -78,14 +79,38 @@ def _load(path: str, shape: tuple[int, int]) -> np.ndarray:
     return w
 
 
-def _read_npy(path: str) -> np.ndarray:
+def _count(mask: np.ndarray, what: str) -> str:
+    k = int(mask.sum())
+    return f"{k} {what}" + ("" if k == 1 else "s")
+
+
+def _read_npy(path: str, shape: tuple[int, int]) -> np.ndarray:
+    """The array of a .npy file, its header read first: a wrong shape or a dtype that is
+    not numbers is refused before any data is read (a header may claim terabytes)."""
     try:
+        with open(path, "rb") as f:
+            head = f.read(6)
+            if head[:2] == b"PK":
+                _fail(path, "is a .npz archive: save the map with numpy.save as a .npy array")
+            if head != b"\x93NUMPY":
+                _fail(path, "is not a .npy file (it lacks the .npy header): save the map with "
+                      "numpy.save")
+            f.seek(0)
+            version = np.lib.format.read_magic(f)
+            read_header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                           else np.lib.format.read_array_header_2_0)
+            stored, _, dtype = read_header(f)
+            if stored != shape:
+                _fail(path, f"has shape {stored}; the target's x-y cells need {shape} "
+                      "(len(xs), len(ys)), indexed [ix, iy]")
+            if dtype.kind not in "biuf":     # bool, int, unsigned, float (not complex, times)
+                _fail(path, f"holds {dtype}: the weights must be real numbers (bool, integer "
+                      "or float)")
         a = np.load(path, allow_pickle=False)
+    except MapError:
+        raise
     except (OSError, ValueError, EOFError) as e:
         _fail(path, f"is not a readable .npy array: {e}")
-    if not isinstance(a, np.ndarray) or not (np.issubdtype(a.dtype, np.number)
-                                             or a.dtype == bool):
-        _fail(path, f"must hold numbers, not {getattr(a, 'dtype', type(a))}")
     return np.array(a, dtype=float)
 
 
@@ -93,12 +118,18 @@ def _read_png(path: str, shape: tuple[int, int]) -> np.ndarray:
     from PIL import Image       # matplotlib's own image reader; installed with it
     try:
         with Image.open(path) as im:
+            if im.format != "PNG":
+                _fail(path, f"holds {im.format} data, not PNG: save the map as a grayscale PNG")
             im.load()
             mode = im.mode
             if mode in ("1", "P", "LA", "PA"):
                 im = im.convert("RGBA" if mode != "1" else "L")
             a = np.asarray(im)
             mode = im.mode
+    except MapError:
+        raise
+    except Image.DecompressionBombError as e:
+        _fail(path, f"is too large to read: {e}")
     except (OSError, ValueError, SyntaxError) as e:
         _fail(path, f"is not a readable PNG: {e}")
     if mode == "L":

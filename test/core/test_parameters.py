@@ -96,7 +96,10 @@ BAD = [
     ("safety.barrier_gain", 20.0), ("safety.collision_mode", "sometimes"),
     ("safety.sensing_radius", 0.55), ("control.dt", 0.0), ("control.duration", -1.0),
     ("control.solver", "gurobi"), ("control.duration", 1.0 / 3),
-    ("target.initial_importance", -1.0), ("coverage.model", "5d"),
+    ("target.initial_importance", -1.0), ("target.initial_importance", 0.0),
+    ("target.initial_importance", 1e300), ("coverage.model", "5d"),
+    ("coverage.nominal_speed", 1e160), ("coverage.nominal_gain", 2e4),
+    ("coverage.nominal_horizon", 1e20),
 ]
 
 

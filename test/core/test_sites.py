@@ -129,11 +129,47 @@ def test_colour_png_is_refused(tmp_path):
     (lambda d: save_map(d, np.where(np.eye(8, 6) > 0, np.nan, 1.0)), "non-finite"),
     (lambda d: save_map(d, np.zeros((8, 6))), "zero everywhere"),
     (lambda d: (d / "w.txt").write_text("1") and str(d / "w.txt"), "unknown map format"),
-    (lambda d: (d / "w.npy").write_text("not numpy") and str(d / "w.npy"), "not a readable"),
+    (lambda d: (d / "w.npy").write_text("not numpy") and str(d / "w.npy"), "lacks the .npy header"),
+    (lambda d: np.save(d / "c.npy", np.ones((8, 6), complex)) or str(d / "c.npy"), "complex128"),
+    (lambda d: np.save(d / "t.npy", np.ones((8, 6), "m8[s]")) or str(d / "t.npy"), "timedelta"),
+    (lambda d: str((np.savez(d / "z.npz", w=np.ones((8, 6))), (d / "z.npz").rename(d / "z.npy"))[1]),
+     "a .npz archive"),
 ])
 def test_each_bad_map_is_refused_naming_the_parameter(tmp_path, make, why):
     with pytest.raises(ParameterError, match=r"'target\.importance_map'.*" + why):
         small_case(importance_map=make(tmp_path))
+
+
+def test_finite_weights_whose_importance_overflows_are_refused(tmp_path):
+    """8 x 6 points x 24 view offsets = 1152 cells of phi(t0) = 1e300 each: J would be inf."""
+    with pytest.raises(ParameterError, match=r"'target\.initial_importance' = 1\.0: phi\(t0\) "
+                       r"summed over the 1152 cells .* is 1\.15e\+303"):
+        small_case(importance_map=save_map(tmp_path, np.full((8, 6), 1e300)))
+
+
+def test_a_header_claiming_a_huge_array_is_refused_before_reading_it(tmp_path):
+    """The shape comes from the header alone: this one claims 8 TB of float64."""
+    path = tmp_path / "huge.npy"
+    with open(path, "wb") as f:
+        np.lib.format.write_array_header_1_0(f, {"descr": "<f8", "fortran_order": False,
+                                                 "shape": (10 ** 6, 10 ** 6)})
+    with pytest.raises(ParameterError, match=r"shape \(1000000, 1000000\).*need \(8, 6\)"):
+        small_case(importance_map=str(path))
+
+
+def test_a_decompression_bomb_png_and_jpeg_data_are_refused(tmp_path):
+    from PIL import Image
+    Image.new("L", (8, 6), 128).save(tmp_path / "j.png", format="JPEG")
+    with pytest.raises(ParameterError, match="holds JPEG data, not PNG"):
+        small_case(importance_map=str(tmp_path / "j.png"))
+    Image.new("L", (8, 6), 128).save(tmp_path / "big.png")
+    limit = Image.MAX_IMAGE_PIXELS
+    try:            # an 8 x 6 image is a bomb when the limit is 20 pixels (2 x 20 < 48)
+        Image.MAX_IMAGE_PIXELS = 20
+        with pytest.raises(ParameterError, match="is too large to read"):
+            small_case(importance_map=str(tmp_path / "big.png"))
+    finally:
+        Image.MAX_IMAGE_PIXELS = limit
 
 
 def test_map_path_is_relative_to_the_parameter_file(tmp_path, monkeypatch):
