@@ -290,6 +290,13 @@ def _bound_lines(bound: dict | None) -> list[str]:
     return [out, ""]
 
 
+def _loss_lines(losses: list[dict]) -> list[str]:
+    lost = ", ".join(f"drone {d['drone']} at {d['t']:g} s" for d in losses)
+    return [f"Lost: {lost}. Each stays where it was from then on (still an obstacle); every "
+            "controller set beside this run in the report loses the same drones at the same "
+            "times.", ""]
+
+
 def _emulated_lines(summary: dict) -> list[str]:
     e = summary["emulator"]
     return [f"Free-running through emulated drones (lag {e['time_constant']:g} s; a pose every "
@@ -324,6 +331,7 @@ def report_text(rec, summary: dict, maps: AngleMaps | None = None, baselines: st
         + ("the exact model (phi on every cell)" if summary.get("model") == "exact"
            else f"compressed onto l = {summary['l']} squares") + f"; J0 = m A = {J0:.6g}.",
         "",
+        *(_loss_lines(summary["losses"]) if summary.get("losses") else []),
         *(_emulated_lines(summary) if "emulator" in summary else []),
         *([f"![the mission: psi and the drones]({MOVIE})", ""] if movie else []),
         *(["![psi snapshots](fig2_psi.png)", ""] if rec.psi_snapshots else

@@ -18,10 +18,11 @@ COLUMNS = ("J/J0", "t_J0.1", "t_J.05", "C_end", "t_C.9", "t_C.95", "phi(-0.5,-0.
 
 
 def controller_row(params: MissionParameters, controller: str, seed: int = 0, rec=None,
-                   summary: dict | None = None) -> dict:
-    """One row of the comparison: a mission flown here, or `rec` with its summary.json."""
+                   summary: dict | None = None, losses=()) -> dict:
+    """One row of the comparison: a mission flown here (losing the drones of `losses`,
+    run_mission's), or `rec` with its summary.json."""
     if rec is None:
-        rec, info = run_mission(params, controller=controller, seed=seed)
+        rec, info = run_mission(params, controller=controller, seed=seed, losses=losses)
         summary = build_summary(rec, info, params)
     phi = angle_maps({"x": rec}, params).mean["x"]
     return {"J/J0": summary["J_final_over_J0"],
@@ -73,20 +74,22 @@ def proposed_label(params: MissionParameters) -> str:
 
 
 def compare(params: MissionParameters, seeds: int = 5, proposed=None,
-            summary: dict | None = None) -> dict[str, dict]:
+            summary: dict | None = None, losses=()) -> dict[str, dict]:
     """{controller: row}; `proposed` may be the record of a run already flown (the ROS run,
-    or the simulator's) with its summary.json.
+    or the simulator's) with its summary.json; every controller loses the drones of `losses`
+    (run_mission's) as that run did.
     Beside this run's angle-aware controller flies the other one: the fast controller
     beside the paper's, or the paper's beside a nominal input."""
     this = proposed_label(params)
     rows = {f"{this}: this run": controller_row(params, "proposed", rec=proposed,
                                                 summary=summary)}
     other = fast_variant(params) if params.nominal == "none" else paper_variant(params)
-    rows[proposed_label(other)] = controller_row(other, "proposed")
+    rows[proposed_label(other)] = controller_row(other, "proposed", losses=losses)
     # the angle-unaware controller is the paper's QP on ground-plane importance: paper's values
-    rows["angle_unaware"] = controller_row(paper_variant(params), "angle_unaware")
-    rows["lawnmower"] = controller_row(params, "lawnmower")
-    rows[f"random (mean of {seeds} seeds)"] = _mean([controller_row(params, "random", s)
+    rows["angle_unaware"] = controller_row(paper_variant(params), "angle_unaware", losses=losses)
+    rows["lawnmower"] = controller_row(params, "lawnmower", losses=losses)
+    rows[f"random (mean of {seeds} seeds)"] = _mean([controller_row(params, "random", s,
+                                                                    losses=losses)
                                                      for s in range(seeds)])
     return rows
 
@@ -96,11 +99,14 @@ def mission_report(out, rec, summary: dict, params: MissionParameters, grid,
     """report.md and the figures of a flown mission (report.write_report), with what they set
     it beside: Fig. 4 against the angle-unaware controller flown offline on the same case
     (well under a second), the exposure bound, and with `baselines` every other controller
-    flown offline (about a minute on two cores)."""
+    flown offline (about a minute on two cores). The drones the run lost (summary.json's
+    losses) are lost by every controller set beside it, at the same times."""
+    losses = [(int(d["drone"]), float(d["t"])) for d in summary.get("losses", [])]
     maps = None
     if angle_unaware:
-        other, _ = run_mission(paper_variant(params), controller="angle_unaware")
+        other, _ = run_mission(paper_variant(params), controller="angle_unaware", losses=losses)
         maps = angle_maps({"proposed": rec, "angle-unaware": other}, params)
-    table = comparison_table(compare(params, proposed=rec, summary=summary), COLUMNS) if baselines else None
+    table = (comparison_table(compare(params, proposed=rec, summary=summary, losses=losses),
+                              COLUMNS) if baselines else None)
     write_report(out, rec, summary, params, grid, maps, table, bound_summary(exposure_bound(params), summary),
                  psi_frames(rec, params))

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 import sys
 from pathlib import Path
 
@@ -21,7 +22,10 @@ from angle_coverage_ros.sim.mission import CONTROLLERS, ProgressLine, run_missio
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="angle-coverage-sim", description=__doc__)
     ap.add_argument("--config", type=Path, default=default_config(),
-                    help="ROS 2 parameter file (default: the paper's case, %(default)s)")
+                    help="ROS 2 parameter file (default: the paper's case, %(default)s); "
+                         "config/fast.yaml flies the fast controller (coverage.nominal*), "
+                         "config/sites/ non-uniform sites (target.importance_map); every key "
+                         "is described in the file and in docs/running.md")
     ap.add_argument("--duration", type=float, help="mission length [s] (default: control.duration)")
     ap.add_argument("--dt", type=float, help="control period [s] (default: control.dt)")
     ap.add_argument("--solver", choices=SOLVERS, help="QP solver (default: control.solver)")
@@ -38,8 +42,11 @@ def main(argv: list[str] | None = None) -> int:
                          "cells with a 95 %% interval (sampled), or auto: exact while that is cheap "
                          "(default %(default)s)")
     ap.add_argument("--lose-drone", action="append", default=[], metavar="I@T",
-                    help="drone I (1..n) stops at mission time T [s] and stays where it is "
-                         "(repeatable); the angle-aware controllers drop it from the partition")
+                    help="drone I (1..n) stops at mission time T [s], 0 <= T < duration (from "
+                         "the first control step at or after T), and stays where it is, still "
+                         "an obstacle (repeatable, one per drone, not every drone); the "
+                         "angle-aware controllers drop it from the partition, the scripted "
+                         "ones lose its track, and report.md's other controllers lose it too")
     ap.add_argument("--out", type=Path, default=Path("results/sim"), help="output folder")
     ap.add_argument("--no-report", action="store_true",
                     help="write summary.json and timeseries.csv only: no report.md, figures or "
@@ -61,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"angle-coverage-sim: {args.config}: {e}", file=sys.stderr)
         return 2
     try:
-        losses = [parse_loss(text, params.n, params.duration) for text in args.lose_drone]
+        losses = parse_losses(args.lose_drone, params.n, params.duration)
     except ValueError as e:
         print(f"angle-coverage-sim: --lose-drone {e}", file=sys.stderr)
         return 2
@@ -89,22 +96,35 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+_LOSS = re.compile(r"([0-9]+)@([-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?)")
+
+
 def parse_loss(text: str, n: int, duration: float) -> tuple[int, float]:
     """(drone, T) from "I@T"; ValueError naming what is wrong."""
-    drone, sep, t = text.partition("@")
-    try:
-        if not sep:
-            raise ValueError
-        i, when = int(drone), float(t)
-    except ValueError:
+    match = _LOSS.fullmatch(text)
+    if match is None:
         raise ValueError(f"{text!r}: must be I@T, a drone 1..{n} and a mission time in s, "
-                         "e.g. 2@10") from None
+                         "e.g. 2@10")
+    i, when = int(match[1]), float(match[2])
     if not 1 <= i <= n:
         raise ValueError(f"{text!r}: drone {i} does not exist (team.initial_positions holds "
                          f"drones 1..{n})")
-    if not (math.isfinite(when) and 0 <= when <= duration):
-        raise ValueError(f"{text!r}: time {when:g} s must lie within the mission, 0..{duration:g} s")
+    if not (math.isfinite(when) and 0 <= when < duration):
+        raise ValueError(f"{text!r}: time {match[2]} s must lie within the mission, "
+                         f"0 <= T < {duration:g} s")
     return i, when
+
+
+def parse_losses(texts: list[str], n: int, duration: float) -> list[tuple[int, float]]:
+    """parse_loss of each; ValueError for a drone lost twice or every drone lost."""
+    losses = [parse_loss(text, n, duration) for text in texts]
+    drones = [i for i, _ in losses]
+    for i in set(drones):
+        if drones.count(i) > 1:
+            raise ValueError(f"drone {i} is lost more than once: give each drone one I@T")
+    if len(set(drones)) == n:
+        raise ValueError(f"loses every drone (1..{n}): at least one must fly on")
+    return losses
 
 
 if __name__ == "__main__":

@@ -40,7 +40,8 @@ def run_mission(params: MissionParameters, duration: float | None = None, dt: fl
     integrated along and J, J_near are its, so every controller is measured by the same
     objective.
 
-    losses: (drone 1..n, mission time T) pairs: from T on that drone stays where it is (an
+    losses: (drone 1..n, mission time T) pairs: from T on (the first control step at or
+    after T, the time info["losses"] records) that drone stays where it is (an
     obstacle that still photographs what is under it, as a held drone in the ROS graph);
     the angle-aware controllers leave it out of the partition, the scripted ones lose its
     track."""
@@ -69,9 +70,12 @@ def run_mission(params: MissionParameters, duration: float | None = None, dt: fl
         info = {**info, "controller": "random", "seed": seed}
     else:
         raise ValueError(f"controller {controller!r}: must be one of {', '.join(CONTROLLERS)}")
-    info["losses"] = [{"drone": int(i) + 1, "t": float(loss_times[i])}
-                      for i in np.flatnonzero(np.isfinite(loss_times))]
     steps = int(round(duration / dt))
+    # a loss takes hold at the first control step at or after its time: record that step's time
+    info["losses"] = [{"drone": int(i) + 1,
+                       "t": float(min(math.ceil(loss_times[i] / dt - 1e-9), steps) * dt
+                                  if loss_times[i] <= duration else loss_times[i])}
+                      for i in np.flatnonzero(np.isfinite(loss_times))]
     n = params.n
     pos = params.initial_positions_array()
     rec = MissionRecord(np.arange(steps + 1) * dt, np.zeros(steps + 1), np.zeros(steps + 1),

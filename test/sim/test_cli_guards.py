@@ -5,6 +5,7 @@ import os
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from angle_coverage_ros.analysis.record import claim_output_folder
@@ -79,3 +80,38 @@ def test_compare_without_a_report_is_refused(tmp_path, which):
     assert proc.stderr.strip() == (f"angle-coverage-{which}: --compare writes its table into "
                                    "report.md: not with --no-report")
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("args, says", [
+    (["1@0.2", "1@0.6"], "drone 1 is lost more than once"),
+    (["1@0", "2@0", "3@0"], "loses every drone (1..3): at least one must fly on"),
+    (["1@1"], "time 1 s must lie within the mission, 0 <= T < 1 s"),   # T = duration: no effect
+    (["1@1.0000000001"], "time 1.0000000001 s must lie"),
+    (["1_0@0.5"], "must be I@T"), (["\uff11@0.5"], "must be I@T"), (["+1@0.5"], "must be I@T"),
+])
+def test_lost_drones_that_cannot_be_flown_are_refused(tmp_path, capsys, args, says):
+    from angle_coverage_ros.sim.cli import main
+    argv = ["--duration", "1", "--out", str(tmp_path / "o"), "--quiet"]
+    for a in args:
+        argv += ["--lose-drone", a]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--lose-drone" in err and says in err, err
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_loss_between_steps_takes_hold_at_the_next_step_and_the_report_says_so(tmp_path):
+    """dt = 0.1 s: a loss at 0.25 s freezes drone 2 from the step at 0.3 s; summary.json records
+    0.3 s, and report.md names the loss. (The fast controller: every drone moves from t = 0.)"""
+    import json
+    from angle_coverage_ros.paths import default_config
+    from angle_coverage_ros.sim.cli import main
+    out = tmp_path / "o"
+    assert main(["--config", str(default_config().parent / "fast.yaml"), "--duration", "1",
+                 "--out", str(out), "--quiet", "--lose-drone", "2@0.25"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["losses"] == [{"drone": 2, "t": pytest.approx(0.3, abs=1e-12)}]
+    rows = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
+    moving = (np.diff(rows["x2"]) != 0) | (np.diff(rows["y2"]) != 0)
+    assert moving[:3].all() and not moving[3:].any()      # steps 0-0.1, 0.1-0.2, 0.2-0.3 move
+    assert "Lost: drone 2 at 0.3 s" in (out / "report.md").read_text()

@@ -195,3 +195,16 @@ def test_geofence_holds_the_team_inside_the_shrunk_field(paper):
     assert inset.min() >= -1e-12
     assert inset.min() < 1e-3               # it did bind
     assert fenced.fallbacks == 0
+
+
+def test_every_controller_of_the_comparison_loses_the_runs_drones(paper):
+    """Drone 3 lost at t = 0: the scripted drones left fly their own tracks as before, so the
+    lawnmower's and the random walk's mean distance lose exactly drone 3's third."""
+    from angle_coverage_ros.experiments.compare import compare
+    short = paper.replace(duration=1.0)
+    lost = compare(short, seeds=1, losses=[(3, 0.0)])
+    for controller, row in (("lawnmower", "lawnmower"), ("random", "random (mean of 1 seeds)")):
+        whole, info = run_mission(short, controller=controller, seed=0)
+        flown = build_summary(whole, info, short)["distance_flown"]
+        assert flown[2] > 0.1
+        assert lost[row]["flown [m]"] == pytest.approx((flown[0] + flown[1]) / 3, rel=1e-12), row
