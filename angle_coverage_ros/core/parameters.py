@@ -346,7 +346,13 @@ def coerce(spec: Spec, value: Any) -> Any:
     """Type check and convert a raw value; refuses bools, NaN and infinities."""
     def number(v):
         if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise ParameterError(spec.key, value, f"must be a number ({spec.description})")
+            hint = ""
+            try:
+                if isinstance(v, str) and math.isfinite(float(v)):
+                    hint = f"; YAML reads {v} as a string: write it with a decimal point, e.g. 1.0e3"
+            except ValueError:
+                pass
+            raise ParameterError(spec.key, value, f"must be a number ({spec.description}){hint}")
         if not math.isfinite(v):
             raise ParameterError(spec.key, value, "must be finite")
         return float(v)
@@ -526,6 +532,10 @@ def parameters_from_mapping(values: Mapping[str, Any], *, allow_missing: bool = 
 def _resolve_map_path(values: Mapping[str, Any], folder: Path) -> dict[str, Any]:
     """target.importance_map made absolute against the parameter file's folder."""
     v = values.get("target.importance_map")
+    if isinstance(v, str) and v.startswith("~"):
+        v = os.path.expanduser(v)
+        if os.path.isabs(v):
+            return {"target.importance_map": os.path.normpath(v)}
     if isinstance(v, str) and v and not os.path.isabs(v):
         return {"target.importance_map": os.path.normpath(os.path.join(folder.absolute(), v))}
     return {}

@@ -114,6 +114,16 @@ def test_each_bad_parameter_is_refused_with_its_name(tmp_path, key, value):
     assert str(err.value).split(": ", 1)[1]  # says what is allowed
 
 
+def test_a_number_yaml_reads_as_a_string_is_refused_with_the_way_to_write_it(tmp_path):
+    """YAML 1.1 reads 1e3 (no decimal point) as the string '1e3'."""
+    text = (REPO / "config" / "fast.yaml").read_text().replace("nominal_gain: 10.0 ", "nominal_gain: 1e3 ")
+    assert "nominal_gain: 1e3 " in text
+    (tmp_path / "f.yaml").write_text(text)
+    with pytest.raises(ParameterError, match=r"'coverage\.nominal_gain' = '1e3': must be a "
+                       r"number .*write it with a decimal point, e\.g\. 1\.0e3"):
+        load_parameters(tmp_path / "f.yaml")
+
+
 def test_missing_and_unknown_keys_are_named(tmp_path):
     values = MissionParameters().to_dict()
     del values["coverage.sigma"]

@@ -185,6 +185,17 @@ def test_map_path_is_relative_to_the_parameter_file(tmp_path, monkeypatch):
     assert MissionParameters(importance_map="w.npy").importance_map == str(site / "w.npy")
 
 
+def test_a_map_path_from_the_home_folder_is_expanded(tmp_path, monkeypatch):
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    (tmp_path / "home" / "maps").mkdir(parents=True)
+    np.save(tmp_path / "home" / "maps" / "w.npy", np.ones((100, 100)))
+    text = default_config().read_text().replace('importance_map: ""',
+                                                "importance_map: ~/maps/w.npy")
+    (tmp_path / "case.yaml").write_text(text)
+    assert load_parameters(tmp_path / "case.yaml").importance_map == str(
+        tmp_path / "home" / "maps" / "w.npy")
+
+
 def bad_map_config(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text(default_config().read_text().replace('importance_map: ""',
