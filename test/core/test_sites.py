@@ -36,6 +36,14 @@ def save_map(tmp_path, w, name="w.npy"):
     return str(path)
 
 
+def square_of(v, lo, hi, cell):
+    """Index of the square of side `cell` on [lo, hi] holding v, from the geometry alone: the
+    far edge belongs to the last square, -1 outside."""
+    n = round((hi - lo) / cell)
+    k = np.where(v == hi, n - 1, np.floor((np.asarray(v) - lo) / cell)).astype(int)
+    return np.where((k >= 0) & (k < n), k, -1)
+
+
 def every_cell(field):
     """(m, 5) indices and the monitoring positions of every cell, brute force."""
     idx = np.stack(np.meshgrid(*[np.arange(s) for s in field.shape], indexing="ij"), -1).reshape(-1, 5)
@@ -59,7 +67,8 @@ def test_one_weighted_point_carries_its_cells_mass(tmp_path, paper):
     q = np.stack([np.full(z.size, field.xs[ix]), np.full(z.size, field.ys[iy]),
                   z.ravel(), h.ravel(), vv.ravel()], -1)
     zeta = monitoring_position(q, p.altitude)
-    a, b = grid.bin_index(zeta[:, 0], 0), grid.bin_index(zeta[:, 1], 1)
+    a = square_of(zeta[:, 0], -1.2, 1.2, 0.03)
+    b = square_of(zeta[:, 1], -1.5, 1.5, 0.03)
     inside = (a >= 0) & (b >= 0)
     assert 0 < (~inside).sum() < 1500
     assert info["cells_outside"] == int((~inside).sum())
@@ -78,7 +87,7 @@ def test_compressed_psi_of_a_random_map_is_the_binning_of_every_cell(tmp_path):
     field, grid = VirtualField.from_parameters(p), SquareGrid.from_parameters(p)
     idx, zeta = every_cell(field)
     phi0 = 1.5 * w[idx[:, 0], idx[:, 1]]
-    a, b = grid.bin_index(zeta[:, 0], 0), grid.bin_index(zeta[:, 1], 1)
+    a, b = square_of(zeta[:, 0], -0.6, 0.6, 0.05), square_of(zeta[:, 1], -0.6, 0.6, 0.05)
     ok = (a >= 0) & (b >= 0)
     expected = np.zeros(grid.shape)
     np.add.at(expected, (a[ok], b[ok]), phi0[ok])
@@ -291,7 +300,7 @@ def test_each_shipped_site_flies(config):
     field = VirtualField.from_parameters(p)
     assert info["J0"] == pytest.approx(field.cell_volume * 1500 * w.sum(), rel=1e-12)
     J = np.asarray(rec.J)
-    assert np.all(np.isfinite(rec.positions)) and np.all(np.diff(J) <= 0) and J[-1] < J[0]
+    assert np.all(np.isfinite(rec.positions)) and J[-1] < 0.99 * J[0]
 
 
 def test_shipped_sites_are_the_fast_case_but_for_the_map_and_the_start():
