@@ -120,6 +120,12 @@ def _read_png(path: str, shape: tuple[int, int]) -> np.ndarray:
         with Image.open(path) as im:
             if im.format != "PNG":
                 _fail(path, f"holds {im.format} data, not PNG: save the map as a grayscale PNG")
+            with open(path, "rb") as f:
+                ihdr = f.read(26)       # signature, IHDR length and type, size, depth, colour type
+            if ihdr[24] == 16 and ihdr[25] in (2, 4, 6):
+                # Pillow reads 16-bit RGB, gray+alpha and RGBA as 8 bits: the weights would lose bits
+                _fail(path, "is a 16-bit PNG with colour or alpha channels: save it as 16-bit "
+                      "grayscale without alpha, or as 8 bits")
             im.load()
             mode = im.mode
             if mode in ("1", "P", "LA", "PA"):

@@ -166,6 +166,29 @@ def test_a_header_claiming_a_huge_array_is_refused_before_reading_it(tmp_path):
         small_case(importance_map=str(path))
 
 
+def png_16bit(path, width, height, colour_type, channels):
+    """A PNG of 16-bit samples written by hand (Pillow writes none with colour or alpha)."""
+    import struct
+    import zlib
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+    row = b"\x00" + b"\x80\x01" * (width * channels)          # filter 0, every sample 0x8001
+    path.write_bytes(b"\x89PNG\r\n\x1a\n"
+                     + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 16, colour_type, 0, 0, 0))
+                     + chunk(b"IDAT", zlib.compress(row * height)) + chunk(b"IEND", b""))
+    return str(path)
+
+
+def test_16_bit_png_with_colour_or_alpha_is_refused_and_16_bit_gray_keeps_its_bits(tmp_path):
+    for colour_type, channels in ((2, 3), (4, 2), (6, 4)):     # RGB, gray + alpha, RGBA
+        with pytest.raises(ParameterError, match="16-bit PNG with colour or alpha"):
+            small_case(importance_map=png_16bit(tmp_path / f"c{colour_type}.png", 8, 6,
+                                                colour_type, channels))
+    p = small_case(importance_map=png_16bit(tmp_path / "g.png", 8, 6, 0, 1))
+    np.testing.assert_array_equal(load_importance_map(p), np.full((8, 6), 0x8001 / 65535))
+
+
 def test_a_decompression_bomb_png_and_jpeg_data_are_refused(tmp_path):
     from PIL import Image
     Image.new("L", (8, 6), 128).save(tmp_path / "j.png", format="JPEG")
