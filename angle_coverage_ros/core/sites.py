@@ -9,8 +9,8 @@ phi_j(t0) = initial_importance w(x_j, y_j) for every (z, th_h, th_v) at that x-y
   column 0 the smallest x, weight = value / 255 (16-bit: / 65535). Each cell takes the pixel
   that contains its centre (nearest pixel centre, no averaging), so an image of any size
   works and one of exactly nx x ny pixels maps pixel for pixel. RGB(A) images are accepted
-  only when they are gray (R = G = B) and opaque; a colour image is refused rather than
-  guessed at.
+  only when they are gray (R = G = B), opaque and of 8 bits; a colour image is refused
+  rather than guessed at.
 """
 from __future__ import annotations
 
