@@ -15,10 +15,12 @@ phi_j(t0) = initial_importance w(x_j, y_j) for every (z, th_h, th_v) at that x-y
 from __future__ import annotations
 
 import os
+import time
 
 import numpy as np
 
 _cache: dict[tuple, np.ndarray] = {}
+RACY_SECONDS = 2.0
 
 
 class MapError(ValueError):
@@ -34,7 +36,8 @@ def read_importance_map(path: str, shape: tuple[int, int]) -> np.ndarray:
     when it is missing, unreadable, of the wrong shape, negative, not finite or all zero.
 
     Cached by (path, modification time, size, shape): the parameters are validated, and the
-    map loaded, by every consumer of them."""
+    map loaded, by every consumer of them. A file written in the last RACY_SECONDS is read
+    again each time (its next change could keep the same modification time)."""
     return _load(path, shape)
 
 
@@ -73,9 +76,12 @@ def _load(path: str, shape: tuple[int, int]) -> np.ndarray:
     if not np.any(w > 0):
         _fail(path, "is zero everywhere: nothing to photograph")
     w.setflags(write=False)
-    if len(_cache) >= 8:        # a few maps at most (a process flies one site)
-        _cache.pop(next(iter(_cache)))
-    _cache[key] = w
+    # A file changed within the file system's timestamp tick of its last write keeps its
+    # mtime: cache only files written more than RACY_SECONDS ago, so a change is always seen.
+    if time.time_ns() - st.st_mtime_ns > RACY_SECONDS * 1e9:
+        if len(_cache) >= 8:        # a few maps at most (a process flies one site)
+            _cache.pop(next(iter(_cache)))
+        _cache[key] = w
     return w
 
 

@@ -124,6 +124,44 @@ def test_png_north_up_lands_at_smallest_x_largest_y(tmp_path):
     assert np.count_nonzero(w) == 2
 
 
+def test_every_png_mode_of_a_gray_map_reads_as_value_over_255(tmp_path):
+    """The same gray levels saved as L, LA (opaque), P (a gray palette), RGB and 1-bit."""
+    from PIL import Image
+    levels = np.array([[0, 51, 102, 153, 204, 255, 255, 0]] * 6, dtype=np.uint8)   # 6 rows x 8
+    gray = Image.fromarray(levels, "L")
+    expected = (levels[::-1].T / 255.0)           # [ix, iy]: column ix, row 0 the largest y
+    p = small_case()
+    for mode in ("L", "LA", "P", "RGB", "RGBA"):
+        gray.convert(mode).save(tmp_path / f"{mode}.png")
+        w = load_importance_map(p.replace(importance_map=str(tmp_path / f"{mode}.png")))
+        np.testing.assert_allclose(w, expected, rtol=0, atol=1e-15, err_msg=mode)
+    gray.point(lambda v: 255 if v > 127 else 0).convert("1").save(tmp_path / "1.png")
+    w = load_importance_map(p.replace(importance_map=str(tmp_path / "1.png")))
+    np.testing.assert_array_equal(w, expected > 0.5)
+
+
+def test_transparent_png_is_refused_and_a_changed_map_is_read_again(tmp_path):
+    from PIL import Image
+    rgba = np.full((6, 8, 4), 200, dtype=np.uint8)
+    rgba[2, 3, 3] = 0                  # one transparent pixel
+    Image.fromarray(rgba, "RGBA").save(tmp_path / "t.png")
+    with pytest.raises(ParameterError, match="transparent pixels"):
+        small_case(importance_map=str(tmp_path / "t.png"))
+    import os
+    path = save_map(tmp_path, np.ones((8, 6)))
+    assert load_importance_map(small_case(importance_map=path)).sum() == 48
+    w = np.ones((8, 6))
+    w[0, 0] = 3.0
+    np.save(path, w)                   # at once: the same size, perhaps the same mtime tick
+    assert load_importance_map(small_case(importance_map=path)).sum() == 50
+    os.utime(path, ns=(10 ** 18, 10 ** 18))         # an old file: read once, then cached
+    assert load_importance_map(small_case(importance_map=path)).sum() == 50
+    w[0, 0] = 5.0
+    np.save(path, w)
+    os.utime(path, ns=(10 ** 18 + 1, 10 ** 18 + 1))  # changed 1 ns later: read again
+    assert load_importance_map(small_case(importance_map=path)).sum() == 52
+
+
 def test_colour_png_is_refused(tmp_path):
     import matplotlib.image as mpimg
     mpimg.imsave(tmp_path / "c.png", np.random.default_rng(1).uniform(0, 1, (6, 8, 3)))
