@@ -73,7 +73,7 @@ def run_mission(params: MissionParameters, duration: float | None = None, dt: fl
     steps = int(round(duration / dt))
     # a loss takes hold at the first control step at or after its time: record that step's time
     info["losses"] = [{"drone": int(i) + 1,
-                       "t": float(min(math.ceil(loss_times[i] / dt - 1e-9), steps) * dt
+                       "t": float(round(min(math.ceil(loss_times[i] / dt - 1e-9), steps) * dt, 12)
                                   if loss_times[i] <= duration else loss_times[i])}
                       for i in np.flatnonzero(np.isfinite(loss_times))]
     n = params.n

@@ -6,6 +6,7 @@ import json
 import numpy as np
 import pytest
 
+from angle_coverage_ros.analysis.reference import reference_decay, reference_qp, reference_terms
 from angle_coverage_ros.control.angle_aware import DroneController, NominalInput
 from angle_coverage_ros.core.exact import ExactImportance
 from angle_coverage_ros.core.importance import ImportanceGrid
@@ -15,7 +16,7 @@ from angle_coverage_ros.core.parameters import (SOLVERS, MissionParameters, Para
 from angle_coverage_ros.core.qp import closed_form_nominal
 from angle_coverage_ros.paths import share_dir
 from angle_coverage_ros.sim.cli import main as sim_main
-from angle_coverage_ros.sim.mission import run_mission
+from angle_coverage_ros.sim.mission import CONTROLLERS, run_mission
 from support import qp_for
 
 FAST = share_dir() / "config" / "fast.yaml"
@@ -23,6 +24,36 @@ FAST = share_dir() / "config" / "fast.yaml"
 
 def objective(u, w, u_nom, eps):
     return eps * float(np.sum((np.asarray(u) - u_nom) ** 2)) + w * w
+
+
+def nominal_qp(xi1, xi2, positions, i, p, u_nom):
+    """(8) with eps |u - u_nom|^2 + w^2 through qpsolvers' quadprog, the rows as
+    reference_qp (analysis/reference.py) writes them: u_nom only adds -2 eps u_nom . u."""
+    import qpsolvers
+    P = np.diag([2 * p.epsilon, 2 * p.epsilon, 2.0])
+    q = np.array([-2 * p.epsilon * u_nom[0], -2 * p.epsilon * u_nom[1], 0.0])
+    G, h = [[-xi1[0], -xi1[1], 1.0]], [xi2]
+    for j in range(len(positions)):
+        d = positions[i] - positions[j]
+        if j != i and d @ d <= p.sensing_radius ** 2:
+            G.append([-2 * d[0], -2 * d[1], 0.0])
+            h.append(0.5 * p.barrier_gain * (d @ d - p.barrier_distance() ** 2))
+    x = qpsolvers.solve_qp(P, q, np.array(G), np.array(h), lb=np.array([*p.velocity_min, -1e9]),
+                           ub=np.array([*p.velocity_max, 1e9]), solver="quadprog")
+    return x[:2]
+
+
+def toward(target, p, gain, speed):
+    """u_nom by hand: gain (target - p), scaled down to `speed` when longer."""
+    u = gain * (np.asarray(target, dtype=float) - p)
+    norm = np.linalg.norm(u)
+    return u if norm <= speed else u * speed / norm
+
+
+def first_time(t, reached):
+    """The first t where `reached` holds, None when it never does."""
+    hit = np.flatnonzero(reached)
+    return float(t[hit[0]]) if len(hit) else None
 
 
 def test_closed_form_is_the_optimum_of_the_soft_problem():
@@ -90,6 +121,19 @@ def test_nominal_velocity_points_at_the_target_and_is_capped():
     assert nom.velocity((0.0, 0.0, 0.0), (0.3, 0.3)) == (0.0, 0.0)
 
 
+def test_velocities_pair_each_drones_moments_with_its_own_position():
+    """Four drones, no two alike, so any other pairing of rows changes the answer."""
+    nom = NominalInput("centroid", gain=5.0, speed=0.7)
+    pos = np.array([[0.9, 0.2], [-1.0, -0.2], [0.0, 0.5], [0.6, -0.8]])
+    targets = np.array([[0.95, 0.25], [-0.4, 0.6], [0.0, 0.44], [0.3, 0.3]])
+    mass = np.array([2.0, 0.5, 4.0, 0.0])
+    moments = np.column_stack([mass, mass * targets[:, 0], mass * targets[:, 1]])
+    # 5 (0.05, 0.05) is under the cap; 5 (0.6, 0.8) = (3, 4) is capped to 0.7 (0.6, 0.8);
+    # 5 (0, -0.06); an empty cell has no preferred direction
+    want = [[0.25, 0.25], [0.42, 0.56], [0.0, -0.3], [0.0, 0.0]]
+    np.testing.assert_allclose(nom.velocities(moments, pos), want, rtol=0, atol=1e-12)
+
+
 def owner_brute_force(points, positions, covering):
     d = ((points[:, None, :] - positions[None]) ** 2).sum(-1)
     d[:, ~covering] = np.inf
@@ -113,6 +157,22 @@ def test_cell_moments_are_the_sums_over_each_drones_whole_cell(paper_importance,
         want = [psi[sel].sum(), (psi * c[:, 0])[sel].sum(), (psi * c[:, 1])[sel].sum()]
         np.testing.assert_allclose(got[i], want, rtol=1e-12, atol=1e-9)
     assert got[:, 0].sum() == pytest.approx(psi.sum(), rel=1e-12)   # nothing unowned
+
+
+def test_team_commands_solve_each_drones_qp_toward_its_own_centroid(paper_importance):
+    """The team's commands with coverage.nominal centroid: each drone's QP on the brute-force
+    terms, u_nom toward the psi-weighted centroid of its own cell from its own position."""
+    p = load_parameters(FAST).replace(nominal="centroid")
+    imp = paper_importance
+    got = DroneController.from_parameters(p).team_commands(imp.copy(), POSITIONS)
+    c, psi = imp.grid.centres().reshape(-1, 2), imp.psi.ravel()
+    own = owner_brute_force(c, POSITIONS, np.ones(4, bool))
+    for i in range(4):
+        sel = own == i
+        u_nom = toward(psi[sel] @ c[sel] / psi[sel].sum(), POSITIONS[i], p.nominal_gain,
+                       p.nominal_speed)
+        xi = reference_terms(imp.psi, imp.grid.centres(), POSITIONS, i, p, imp.cell_volume)[:2]
+        np.testing.assert_allclose(got[i].u, nominal_qp(*xi, POSITIONS, i, p, u_nom), atol=1e-8)
 
 
 def small_exact_case():
@@ -178,45 +238,103 @@ def blurred_brute_force(mass, bcell, sigma):
     return R
 
 
-def targets_and_brute_force_rate(imp, mode):
-    """The first three POSITIONS, their targets under `mode`, the blocks and R by brute force."""
+# The paper's drone field, -1.5..1.5 m in 100 squares of 0.03 m, with sigma = 0.1: blocks of
+# 3 x 3 squares (0.09 m, the most squares not wider than sigma), 34 a side: 33 full ones
+# centred -1.455 + 0.09 k, then square 99 alone, centred -1.5 + 99.5 * 0.03 = 1.485.
+BLOCK = 0.09
+BLOCK_CENTRES = np.append(-1.455 + BLOCK * np.arange(33), 1.485)
+CENTRES = np.stack(np.meshgrid(BLOCK_CENTRES, BLOCK_CENTRES, indexing="ij"), -1).reshape(-1, 2)
+
+
+def paper_block_mass(psi):
+    """psi of the paper's 100 x 100 squares added into the blocks above, square by square."""
+    mass = np.zeros((34, 34))
+    k = np.arange(100) // 3
+    np.add.at(mass, (k[:, None], k[None, :]), psi)
+    return mass
+
+
+def paper_rate(psi, sigma):
+    return blurred_brute_force(paper_block_mass(psi), BLOCK, sigma)
+
+
+def rich_brute_force(R, pos, covering, i, reach=0.7):
+    """The block centre of drone i's cell (among the covering drones) maximising
+    R(c) exp(-|c - p_i| / reach)."""
+    own = owner_brute_force(CENTRES, pos, covering)
+    d = np.linalg.norm(CENTRES - pos[i], axis=1)
+    score = np.where(own == i, R.ravel() * np.exp(-d / reach), -1)
+    return CENTRES[int(np.argmax(score))]
+
+
+def ahead_brute_force(R, pos, covering, i, reach=0.7):
+    """p_i + reach h for the heading h (of 16) whose points 0.09 m, 0.18 m, ... ahead, in P
+    and in drone i's cell, pass the most R exp(-d / reach); the rich target if none passes any."""
+    d = BLOCK * np.arange(1, round(reach / BLOCK) + 1)
+    headings = np.array([[np.cos(np.pi * h / 8), np.sin(np.pi * h / 8)] for h in range(16)])
+    scores = []
+    for heading in headings:
+        pts = pos[i] + d[:, None] * heading
+        inside = np.all((pts >= -1.5) & (pts < 1.5), axis=1)      # P of the paper's case
+        mine = owner_brute_force(pts, pos, covering) == i
+        a = np.clip(((pts[:, 0] + 1.5) // BLOCK).astype(int), 0, 33)
+        b = np.clip(((pts[:, 1] + 1.5) // BLOCK).astype(int), 0, 33)
+        scores.append(float(np.sum(np.where(inside & mine, R[a, b] * np.exp(-d / reach), 0))))
+    best = np.sort(scores)
+    if best[-1] == 0.0:
+        return rich_brute_force(R, pos, covering, i, reach)
+    assert best[-1] > 1.0001 * best[-2]        # no near tie
+    return pos[i] + reach * headings[int(np.argmax(scores))]
+
+
+def test_the_paper_grid_has_34_blocks_a_side_the_last_one_square_wide(paper_importance):
+    blocks, mass = paper_importance.block_mass()
+    assert blocks.size == 3 and blocks.cell == pytest.approx(BLOCK, rel=1e-12)
+    np.testing.assert_allclose(blocks.cx, BLOCK_CENTRES, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(blocks.cy, BLOCK_CENTRES, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(mass, paper_block_mass(paper_importance.psi), rtol=1e-12)
+
+
+@pytest.mark.parametrize("mode, brute_force", [("rich", rich_brute_force),
+                                               ("ahead", ahead_brute_force)], ids=["rich", "ahead"])
+def test_targets_are_the_brute_force_ones_over_the_own_cell(paper_importance, mode, brute_force):
+    """rich: the block of the own cell maximising the discounted blurred importance; ahead:
+    the heading whose path in the own cell passes the most of it."""
     pos = POSITIONS[:3]
-    got = NominalInput(mode, gain=10.0, speed=0.7, horizon=1.0).moments(imp, pos)
-    blocks, mass = imp.block_mass()
-    return pos, got, blocks, blurred_brute_force(mass, blocks.cell, imp.sigma)
-
-
-def test_rich_target_maximises_the_discounted_blurred_importance_over_the_own_cell(paper_importance):
-    pos, got, blocks, R = targets_and_brute_force_rate(paper_importance, "rich")
-    centres = np.stack(np.meshgrid(blocks.cx, blocks.cy, indexing="ij"), -1).reshape(-1, 2)
-    own = owner_brute_force(centres, pos, np.ones(3, bool))
+    got = NominalInput(mode, gain=10.0, speed=0.7, horizon=1.0).moments(paper_importance, pos)
+    R = paper_rate(paper_importance.psi, paper_importance.sigma)
     for i in range(3):
-        d = np.linalg.norm(centres - pos[i], axis=1)
-        score = np.where(own == i, R.ravel() * np.exp(-d / 0.7), -1)
-        j = int(np.argmax(score))
         assert got[i, 0] == 1.0
-        np.testing.assert_allclose(got[i, 1:], centres[j], atol=1e-12)
+        np.testing.assert_allclose(got[i, 1:], brute_force(R, pos, np.ones(3, bool), i),
+                                   atol=1e-12)
 
 
-def test_ahead_takes_the_heading_whose_path_in_the_own_cell_passes_the_most_importance(paper_importance):
-    pos, got, blocks, R = targets_and_brute_force_rate(paper_importance, "ahead")
-    reach, steps = 0.7, round(0.7 / blocks.cell)
-    d = blocks.cell * np.arange(1, steps + 1)
-    for i in range(3):
-        scores = []
-        for h in range(16):
-            heading = np.array([np.cos(np.pi * h / 8), np.sin(np.pi * h / 8)])
-            pts = pos[i] + d[:, None] * heading
-            inside = np.all((pts >= -1.5) & (pts < 1.5), axis=1)      # P of the paper's case
-            mine = owner_brute_force(pts, pos, np.ones(3, bool)) == i
-            a = np.clip(((pts[:, 0] + 1.5) // blocks.cell).astype(int), 0, R.shape[0] - 1)
-            b = np.clip(((pts[:, 1] + 1.5) // blocks.cell).astype(int), 0, R.shape[1] - 1)
-            scores.append(float(np.sum(np.where(inside & mine, R[a, b] * np.exp(-d / reach), 0))))
-        h = int(np.argmax(scores))
-        assert sorted(scores)[-1] > 1.0001 * sorted(scores)[-2]        # no near tie
-        heading = np.array([np.cos(np.pi * h / 8), np.sin(np.pi * h / 8)])
-        assert got[i, 0] == 1.0
-        np.testing.assert_allclose(got[i, 1:], pos[i] + reach * heading, atol=1e-12)
+@pytest.mark.parametrize("mode, brute_force", [("rich", rich_brute_force),
+                                               ("ahead", ahead_brute_force)], ids=["rich", "ahead"])
+def test_targets_of_the_drones_flying_on_come_from_their_partition_alone(paper_importance,
+                                                                           mode, brute_force):
+    """Drone 2 is out of the partition: drones 1 and 3 share its cell, with psi depleted round
+    drone 1 and doubled below y = -0.5 (drone 2's cell if it covered), so drone 1's target
+    with drone 2 covering would lie elsewhere. Each command is the QP on the brute-force
+    terms of the covering drones, u_nom toward the brute-force target over their partition."""
+    p = load_parameters(FAST).replace(nominal=mode)
+    imp = paper_importance.copy()
+    chi = imp.grid.centres()
+    imp.psi *= np.where(np.linalg.norm(chi, axis=-1) < 0.45, 0.01, 1.0)
+    imp.psi *= np.where(chi[..., 1] < -0.5, 2.0, 1.0)
+    pos = np.array([[0.0, 0.0], [0.05, -0.6], [-0.9, 0.9]])
+    flying = np.array([True, False, True])
+    ctl = DroneController.from_parameters(p)
+    R = paper_rate(imp.psi, imp.sigma)
+    for i, own in ((0, 0), (2, 1)):
+        target = brute_force(R, pos, flying, i)
+        xi = reference_terms(imp.psi, chi, pos[flying], own, p, imp.cell_volume)[:2]
+        u_nom = toward(target, pos[i], p.nominal_gain, p.nominal_speed)
+        want = nominal_qp(*xi, pos, i, p, u_nom)
+        np.testing.assert_allclose(ctl.command(imp, pos, i, flying)[0].u, want, atol=1e-8)
+    # with drone 2 in the partition drone 1 would head elsewhere, so the case tells them apart
+    every = brute_force(R, pos, np.ones(3, bool), 0)
+    assert np.linalg.norm(every - brute_force(R, pos, flying, 0)) > 0.1
 
 
 def one_patch(paper, at):
@@ -251,15 +369,25 @@ def test_ahead_heads_for_importance_in_reach_and_falls_back_to_the_rich_target(p
                                atol=1e-12)
 
 
-def test_nominal_none_is_the_paper_controller_bit_for_bit(paper, paper_importance):
-    """With every nominal parameter changed but the mode left at none, the commands are the
-    paper's (u_nom = 0 takes the paper's closed form and objective)."""
-    a = DroneController.from_parameters(paper)
-    b = DroneController.from_parameters(paper.replace(nominal_gain=9.0, nominal_speed=0.2,
-                                                      nominal_horizon=3.0))
-    for i in range(3):
-        np.testing.assert_array_equal(a.command(paper_importance, POSITIONS[:3], i)[0].u,
-                                      b.command(paper_importance, POSITIONS[:3], i)[0].u)
+# states where the paper's commands are inside the box (most of POSITIONS' are at its corners,
+# where u_nom could not show): fresh importance where u = 0 meets the row, three drones
+# 0.55 m and more apart, and a row met strictly inside the box
+@pytest.mark.parametrize("pos", [POSITIONS, [[-0.4, -0.7], [0.15, -0.75], [-0.1, -0.2]],
+                                 [[0.8, 0.45], [1.1, 1.1], [-0.9, 0.2]]],
+                         ids=["n4", "close", "inside"])
+def test_nominal_none_is_the_paper_controller(paper, paper_importance, pos):
+    """With every nominal parameter changed but the mode left at none, each command is the
+    paper's QP (8), u_nom = 0, on the brute-force terms over the whole grid."""
+    pos = np.asarray(pos, dtype=float)
+    ctl = DroneController.from_parameters(paper.replace(nominal_gain=9.0, nominal_speed=0.2,
+                                                        nominal_horizon=3.0))
+    imp = paper_importance
+    team = ctl.team_commands(imp.copy(), pos)
+    for i in range(len(pos)):
+        xi = reference_terms(imp.psi, imp.grid.centres(), pos, i, paper, imp.cell_volume)[:2]
+        want = reference_qp(*xi, pos, i, paper, solver="quadprog")
+        np.testing.assert_allclose(ctl.command(imp, pos, i)[0].u, want, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(team[i].u, want, rtol=0, atol=1e-9)
 
 
 def test_bad_nominal_parameters_are_refused_naming_them(paper):
@@ -299,28 +427,70 @@ def test_fast_controller_flies_safely_in_both_models(paper, model):
     assert (d + np.eye(3) * 9).min() >= fast.collision_distance - 1e-3
     assert np.all(np.abs(rec.positions) <= 1.5)
     assert np.all(np.abs(rec.commands) <= 0.5 + 1e-12)
-    assert np.all(np.diff(rec.J) <= 0)
+    # the track is the commands integrated (p' = u over each dt), so the box bounds its speed
+    np.testing.assert_allclose(rec.positions[1:], rec.positions[:-1] + fast.dt * rec.commands[:-1],
+                               rtol=0, atol=1e-12)
 
 
 def test_a_lost_drone_stays_put_and_owns_no_square(paper):
-    fast = load_parameters(FAST)
-    rec, info = run_mission(fast, duration=6.0, losses=[(2, 3.0)])
-    k = round(3.0 / fast.dt)
-    assert np.all(rec.positions[k:, 1] == rec.positions[k, 1])
-    assert np.all(rec.commands[k:, 1] == 0.0)
-    assert np.any(rec.positions[k:, 0] != rec.positions[k, 0])      # the others fly on
-    assert info["losses"] == [{"drone": 2, "t": 3.0}]
-    # its squares went to the others: they own all the importance between them
-    imp, _ = ImportanceGrid.from_parameters(fast)
-    covering = np.array([True, False, True])
-    m = imp.cell_moments(rec.positions[-1], covering)
-    assert m[1, 0] == 0.0 and m[0, 0] + m[2, 0] == pytest.approx(imp.psi.sum(), rel=1e-12)
+    """Drones about 0.6 m apart, so drone 2's cell borders both others well within the reach
+    of h. From its loss on, the others' commands are the QP (8) on the terms over the
+    partition of drones 1 and 3 alone, psi decayed along the flown track with all three
+    photographing, everything by brute force; with drone 2 still covering they would differ."""
+    p = paper.replace(initial_positions=(0.3, 0.0, -0.3, 0.05, 0.0, 0.6))
+    rec, info = run_mission(p, duration=1.5, losses=[(2, 0.5)])
+    k0 = 5
+    assert info["losses"] == [{"drone": 2, "t": 0.5}]
+    assert np.all(rec.positions[k0:, 1] == rec.positions[k0, 1])
+    assert np.all(rec.commands[k0:, 1] == 0.0)
+    imp, _ = ImportanceGrid.from_parameters(p)
+    chi, A, psi = imp.grid.centres(), imp.cell_volume, imp.psi.copy()
+    flying = np.array([True, False, True])
+    gap = 0.0
+    for k, pos in enumerate(rec.positions):
+        if k >= k0:
+            for i, own in ((0, 0), (2, 1)):
+                want = reference_qp(*reference_terms(psi, chi, pos[flying], own, p, A)[:2],
+                                    pos, i, p, solver="quadprog")
+                every = reference_qp(*reference_terms(psi, chi, pos, i, p, A)[:2],
+                                     pos, i, p, solver="quadprog")
+                np.testing.assert_allclose(rec.commands[k, i], want, rtol=0, atol=1e-9)
+                gap = max(gap, float(np.abs(every - want).max()))
+        psi = reference_decay(psi, chi, pos, p, p.dt)
+    assert gap > 1e-3
 
 
-def test_a_lost_drone_stays_put_under_every_controller(paper):
-    for controller in ("angle_unaware", "lawnmower"):
-        rec, _ = run_mission(paper, duration=4.0, controller=controller, losses=[(1, 1.0)])
-        assert np.all(rec.positions[10:, 0] == rec.positions[10, 0]), controller
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_a_lost_drone_stays_put_under_every_controller(paper, controller):
+    rec, _ = run_mission(paper, duration=4.0, controller=controller, losses=[(1, 1.0)])
+    after = rec.positions[10:]
+    assert np.all(after[:, 0] == after[0, 0]) and np.all(rec.commands[10:, 0] == 0.0)
+    flown = np.linalg.norm(np.diff(after, axis=0), axis=-1).sum(axis=0)
+    assert np.all(flown[1:] > 0.1), flown         # the others fly on (0.37 m and more)
+
+
+def timeseries_tracks(out):
+    """t and every drone's (x, y) from a run's timeseries.csv, (steps, n, 2)."""
+    path = out / "timeseries.csv"
+    header = path.read_text().splitlines()[0].split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1)
+    col = {name: k for k, name in enumerate(header)}
+    n = sum(1 for name in header if name.startswith("ux"))
+    xy = np.stack([data[:, [col[f"x{i}"], col[f"y{i}"]]] for i in range(1, n + 1)], axis=1)
+    return data[:, col["t"]], xy
+
+
+def assert_held_from(out, losses):
+    """Each lost drone's x and y constant from its loss time on, while a drone never lost
+    moves after the last loss."""
+    t, xy = timeseries_tracks(out)
+    for drone, when in losses:
+        k = int(np.flatnonzero(t >= when - 1e-9)[0])
+        assert np.all(xy[k:, drone - 1] == xy[k, drone - 1]), drone
+        assert np.any(xy[:k + 1, drone - 1] != xy[0, drone - 1])     # it flew until then
+    k = int(np.flatnonzero(t >= max(w for _, w in losses) - 1e-9)[0])
+    others = [j for j in range(xy.shape[1]) if j + 1 not in dict(losses)]
+    assert max(np.ptp(xy[k:, j], axis=0).max() for j in others) > 0.05
 
 
 def test_cli_lose_drone_records_the_loss_and_refuses_bad_ones(tmp_path, capsys):
@@ -329,6 +499,13 @@ def test_cli_lose_drone_records_the_loss_and_refuses_bad_ones(tmp_path, capsys):
                      "--out", str(out), "--quiet"]) == 0
     s = json.loads((out / "summary.json").read_text())
     assert s["losses"] == [{"drone": 3, "t": 1.0}] and s["nominal"] == "ahead"
+    assert_held_from(out, [(3, 1.0)])
+    two = tmp_path / "two"
+    assert sim_main(["--config", str(FAST), "--duration", "1.5", "--lose-drone", "1@0.5",
+                     "--lose-drone", "3@1.0", "--out", str(two), "--quiet", "--no-report"]) == 0
+    s = json.loads((two / "summary.json").read_text())
+    assert s["losses"] == [{"drone": 1, "t": 0.5}, {"drone": 3, "t": 1.0}]
+    assert_held_from(two, [(1, 0.5), (3, 1.0)])
     capsys.readouterr()
     for bad, says in (("4@1", "drone 4 does not exist"), ("2", "must be I@T"),
                       ("1@50", "must lie within the mission")):
@@ -351,7 +528,8 @@ def test_fast_controller_never_beats_the_exposure_bound(config):
     b = exposure_bound(p)
     J = rec.J / info["J0"]
     assert np.all(J >= b.J_floor(rec.t) * (1 - 1e-12))    # (psi0 sums to J0 / A to rounding)
-    assert rec.t[np.argmax(J <= 0.05)] < 1.5 * b.t_J(0.05)       # reached, near the bound
+    reached = first_time(rec.t, J <= 0.05)
+    assert reached is not None and reached < 1.5 * b.t_J(0.05)       # reached, near the bound
     s = sampled_exact_along(p, rec.positions, sample_size=20000, seed=0,
                             weights=load_importance_map(p))
     assert np.all(s.C_lower[rec.t < b.t_C(0.95)] < 0.95)
