@@ -112,18 +112,64 @@ def test_weighted_census_gives_the_brute_force_values():
     assert s.J_phi == pytest.approx(J, rel=1e-12)
 
 
+def _bisect(holds, lo, hi):
+    """The boundary of a predicate true at lo and false at hi, to rounding."""
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if holds(mid) else (lo, mid)
+    return lo
+
+
 def test_paper_exposure_bound(paper):
     b = exposure_bound(paper)
     assert b.H_max == pytest.approx(2.36e5, rel=5e-3)
     assert math.hypot(*b.at) < 0.1                   # at the centre
-    # the importance-weighted budget alone gives 12.7 s and 9.3 s; the squares' budget is
-    # the tighter one on this case, whose sparse rim needs as much exposure as its middle
-    E = math.log(10) / paper.delta
-    assert paper.n * 12.7 < b.m * math.log(20) / (paper.delta * b.H_max) < paper.n * 12.8
-    assert 9.28 < 0.95 * b.m * E / (paper.n * b.H_max) < 9.29
-    assert abs(b.t_J(0.05) - 19.6) <= 0.05
-    assert abs(b.t_J(0.02) - 27.2) <= 0.05
-    assert abs(b.t_C(0.95) - 12.1) <= 0.05
+    # Each budget recomputed from psi(t0) alone (docs/design.md section 7). The weighted
+    # one from H_max = m / area * 2 pi sigma^2 (area 4 m2): 12.7 s to J <= 0.05 J0, 9.3 s to
+    # C >= 0.95. The squares' one: the squares of psi > 0 get at most n S_max squares'
+    # worth of exposure a second, S_max = 2 pi sigma^2 / cell^2 (the lattice sum, as in
+    # the uniform test below: every square 15 sigma inside P at the centre).
+    model, info = ImportanceGrid.from_parameters(paper)
+    q, total, m = model.psi[model.psi > 0], info["J0"] / info["A"], info["m"]
+    delta, n, E = paper.delta, paper.n, math.log(10) / paper.delta
+    weighted = n * (m / 4.0) * 2 * math.pi * paper.sigma ** 2       # cells a second
+    squares = n * SQUARES                                           # squares a second
+    assert b.S_max == pytest.approx(SQUARES, rel=1e-12)
+    assert 12.7 < m * math.log(20) / (delta * weighted) < 12.8
+    assert 9.28 < 0.95 * m * E / weighted < 9.29
+
+    def t_J(r):       # every square above the level L brought down to it: sum min(q, L) = r Phi0
+        L = _bisect(lambda L: np.minimum(q, L).sum() <= r * total, 0.0, q.max())
+        return max(np.log(q[q > L] / L).sum() / (delta * squares),
+                   m * math.log(1 / r) / (delta * weighted))
+
+    def t_C(c):       # E on each of the densest squares holding c Phi0, the last one in part
+        held, count = 0.0, 0.0
+        for v in sorted(q.tolist(), reverse=True):
+            if held + v >= c * total:
+                count += (c * total - held) / v
+                break
+            held, count = held + v, count + 1
+        return max(count * E / squares, c * m * E / weighted)
+
+    def t_C_on_floor(c):   # the floor's level L photographs the squares with q >= 10 L
+        L = _bisect(lambda L: q[q >= 10 * L].sum() >= c * total, 0.0, q.max())
+        return np.log(q[q > L] / L).sum() / (delta * squares)
+
+    def J_floor(t):
+        L = _bisect(lambda L: np.log(q[q > L] / L).sum() >= delta * squares * t, 0.0, q.max())
+        return max(np.minimum(q, L).sum() / total, math.exp(-delta * weighted * t / m))
+
+    # the times docs/design.md quotes, then the package's to rounding
+    assert [round(t_J(0.05), 1), round(t_J(0.02), 1), round(t_C(0.95), 1)] == [19.6, 27.2, 12.1]
+    assert round(t_C_on_floor(0.95), 1) == 21.3
+    for r in (0.05, 0.02, 0.5):
+        assert b.t_J(r) == pytest.approx(t_J(r), rel=1e-9)
+    for c in (0.95, 0.5):
+        assert b.t_C(c) == pytest.approx(t_C(c), rel=1e-9)
+        assert b.t_C_on_floor(c) == pytest.approx(t_C_on_floor(c), rel=1e-9)
+    for t in (1.0, 4.0, 19.6):
+        assert b.J_floor(t) == pytest.approx(J_floor(t), rel=1e-9)
 
 
 SQUARES = 2 * math.pi * 0.1 ** 2 / 0.03 ** 2     # 2 pi sigma^2 / cell^2 of the paper's grid
@@ -275,10 +321,21 @@ def test_teleporting_greedy_hovers_on_lone_squares_by_hand(paper, aim):
     p = paper.replace(initial_positions=(0.0, 0.0, 0.0, 1.0))
     assert teleporting_greedy(p, aim, psi0) == {"t_J_0.05": 0.6 if aim == "J" else None,
                                                 "t_C_0.95": 0.5}
-    # 0.3 m apart, closer than d_ca = 0.5 m: the second drone cannot sit on the second square
-    # at once, so photographing both takes longer
+    # 0.3 m apart, closer than d_ca = 0.5 m. The blurred score is highest on the square with
+    # more left (1 + e^-4.5 against 0.98 one square off, 0.65 midway), so one drone sits there;
+    # the nearest square centre 0.5 m from it is 17 squares (0.51 m) along the line, 0.21 m
+    # beyond the other square (off the line the nearest is sqrt(61) squares away), so the
+    # second drone sits there. Per step the first square gets dt, the other dt g with
+    # g = exp(-0.21^2 / (2 sigma^2)) = 0.110 (the first drone's e^-4.5 is less: max, not sum).
+    # Aim "J": the drones swap every step, so after 2k steps each square has exposure
+    # k dt (1 + g) = 0.111 k: both photographed at step 10 (0.555 >= E = 0.461; at step 9 one
+    # has 0.444 + 0.011), and sum psi = 2 e^-2.776 = 0.125 > 0.1 at step 10,
+    # (e^-0.5 + e^-0.055) e^-2.776 = 0.097 at step 11. Aim "C": the first square is
+    # photographed after 5 steps, the other has 5 dt g = 0.055 and needs 5 more (4 give
+    # 0.455 < E); then nothing is left to aim at and sum psi stays >= 2 e^-2.776 > 0.1.
     psi0 = np.zeros((100, 100))
     psi0[45, 50] = psi0[55, 50] = 1.0
-    assert teleporting_greedy(p, aim, psi0)["t_C_0.95"] > 0.5
+    assert teleporting_greedy(p, aim, psi0) == {"t_J_0.05": 1.1 if aim == "J" else None,
+                                                "t_C_0.95": 1.0}
     with pytest.raises(ValueError, match="aim"):
         teleporting_greedy(p, "K", psi0)

@@ -153,16 +153,20 @@ def test_covering_sums_give_each_held_drones_cell_to_the_others():
     """A held drone's cells go to the covering drones; each held drone still gets its sums
     over the partition of the covering drones and itself; the decay uses every drone."""
     p = small_case()
+    zeta = brute_zeta(p)
     pos = p.initial_positions_array()
-    covering = np.array([True, False, True])
-    a, b = ExactImportance(p), ExactImportance(p)
-    a.decay(pos + 0.05, p.dt)
-    b.decay(pos + 0.05, p.dt)
-    sums = a.covering_sums(pos, covering, p.dt)
-    np.testing.assert_allclose(sums[[0, 2]], b.copy().team_sums(pos[[0, 2]]), rtol=1e-12)
-    np.testing.assert_allclose(sums[1], b.copy().team_sums(pos)[1], rtol=1e-12)   # 1 owns its own
-    b.decay(pos, p.dt)
-    np.testing.assert_array_equal(a.phi, b.phi)
-    every = ExactImportance(p)
-    np.testing.assert_array_equal(every.copy().covering_sums(pos, np.ones(3, bool), 0.0),
-                                  every.team_sums(pos))
+    for covering in ([True, False, True], [False, True, True], [False, True, False],
+                     [True, True, True]):
+        covering = np.array(covering)
+        a = ExactImportance(p)
+        a.decay(pos + 0.05, p.dt)
+        phi = a.phi.copy()
+        sums = a.covering_sums(pos, covering, p.dt)
+        for i in range(p.n):
+            members = np.flatnonzero(covering | (np.arange(p.n) == i))
+            own = int(np.searchsorted(members, i))
+            expected = brute_step(p, zeta, phi, pos[members], 0.0, H_EXACT)[0][own]
+            np.testing.assert_allclose(sums[i], expected, rtol=1e-9,
+                                       atol=1e-9 * np.abs(expected).max())
+        np.testing.assert_allclose(a.phi, brute_step(p, zeta, phi, pos, p.dt, H_EXACT)[1],
+                                   rtol=1e-12, atol=0)

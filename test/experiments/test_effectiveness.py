@@ -3,10 +3,13 @@ import json
 import math
 
 import numpy as np
+import pytest
 import yaml
 
+from angle_coverage_ros.analysis.sampled import exposure_bound
 from angle_coverage_ros.paths import default_config
-from angle_coverage_ros.experiments.effectiveness import main, random_starts, ratio_interval
+from angle_coverage_ros.experiments.effectiveness import (Case, _case_summary, main, random_starts,
+                                                          ratio_interval, stats)
 
 
 def test_random_starts_are_inside_P_and_apart(paper):
@@ -40,8 +43,11 @@ def test_quick_ensemble_writes_every_controller(tmp_path, paper):
     assert (out / "fig_exposure_paper.png").stat().st_size > 1000
     assert "![exposure at t = 4.0 s, paper](fig_exposure_paper.png)" in md
     assert "(the horizon: the fast controller did not reach C>=0.95" in md
+    # the compressed model's photographed share is one the squares' budget allows in 4 s
+    bound = exposure_bound(paper)
     for run in summary["cases"]["paper"]["exposure_figure"]["runs"]:
-        assert 0.0 <= run["photographed"] < 0.5 and 0.0 <= run["spent"] < 1.0
+        assert 0.0 < run["photographed"] and bound.t_C(run["photographed"]) <= 4.0
+        assert 0.0 <= run["spent"] < 1.0
     assert summary["settings"]["fast_controller_diff"] == {"a": 3.0}
     case = summary["cases"]["paper"]
     assert set(case["controllers"]) == {"paper", "fast", "angle_unaware", "lawnmower 0",
@@ -57,16 +63,35 @@ def test_quick_ensemble_writes_every_controller(tmp_path, paper):
     # 4 s of teleporting photographs neither 95 % nor brings J to 5 %
     assert case["exposure_bound"]["teleporting"]["C"] == {"t_J_0.05": None, "t_C_0.95": None}
     assert "aimed at J, t(J<=0.05 J0) not reached" in md
+    # no run beats the bound: J(4 s) / J0 >= J_floor(4) = 0.46, and C(4 s) of the cells at
+    # most 0.95 * 4 / 9.28 (the weighted budget, which holds cell by cell)
+    floor, c_most = float(bound.J_floor(4.0)), 0.95 * 4.0 / 9.28
     for label, c in case["controllers"].items():
         assert len(c["J_end"]["values"]) == 3
-        # 4 s of flight: J falls, but nowhere near 5 % of J0, and C is between 0 and 1
-        assert 0.3 < c["J_end"]["median"] < 1.0
-        assert 0.0 < c["C_end"]["median"] < 0.5
-        assert c["t_J_0.05"]["median"] is None            # unreached: +inf, null in JSON
+        assert all(floor <= v < 1.0 for v in c["J_end"]["values"])
+        assert all(0.0 < v < c_most for v in c["C_end"]["values"])
+        for key in ("t_J_0.05", "t_J_0.02", "t_C_0.95"):   # the bound's 19.6, 27.2, 12.1 s > 4 s
+            assert c[key] == {"median": None, "worst": None, "values": [None] * 3}
         assert c["min_wall"]["worst"] >= 0.0
         if label not in ("lawnmower 0", "map_sweep 0"):
             assert c["min_pair"]["worst"] >= paper.collision_distance - 1e-3
             assert c["fallbacks"]["worst"] == 0
+    # nothing reached, so no ratio and no interval; the one setting flown is every pick
+    assert case["fast_over_best_lawnmower"] == dict.fromkeys(("t_J_0.05", "t_J_0.02", "t_C_0.95"))
+    assert case["fast_over_best_lawnmower_interval"] == case["fast_over_best_lawnmower"]
+    for key, best in case["best_lawnmower"].items():
+        assert (best["label"], best["setting"]) == ("lawnmower 0", [0.2, None]), key
+    # uniform importance: each run's C half-width is the binomial one, 1.96 sqrt(C (1 - C) / N)
+    C = case["controllers"]["lawnmower 0"]["C_end"]["median"]
+    hw = 1.96 * math.sqrt(C * (1 - C) / 4000)
+    assert case["lawnmower_C_end_half_width"] == pytest.approx([hw, hw], rel=1e-3)
+    # drone 1 is lost at 10 s, after the 4 s horizon: the same flights, the same C
+    loss = summary["drone_loss"]
+    assert loss["loss"] == [1, 10.0] and loss["duration"] == 4.0
+    assert (loss["lawnmower_setting"], loss["map_sweep_setting"]) == ([0.2, None], [90.0, None])
+    for label, flown in (("paper", "paper"), ("fast", "fast"), ("lawnmower", "lawnmower 0"),
+                         ("map_sweep", "map_sweep 0")):
+        assert loss["controllers"][label]["values"] == case["controllers"][flown]["C_end"]["values"]
     # a lower gain a makes a different controller: not the same runs
     assert case["controllers"]["fast"]["J_end"]["values"] != case["controllers"]["paper"]["J_end"]["values"]
 
@@ -81,3 +106,58 @@ def test_ratio_interval_picks_the_best_setting_again_in_each_resample():
     assert ratio_interval([1.0] * 3, [[1.0, 10.0, 10.0], [5.0] * 3]) == (0.2, 1.0)
     # an unreached time (None) in a resample's median: no interval
     assert ratio_interval([None] * 3, [[1.0] * 3]) is None
+
+
+def test_stats_count_an_unreached_time_as_infinite():
+    assert stats([None, 2.0, 1.0], "min") == {"median": 2.0, "worst": math.inf,
+                                              "values": [None, 2.0, 1.0]}
+    assert stats([0.3, None, 0.5], "max") == {"median": 0.5, "worst": 0.3,
+                                              "values": [0.3, None, 0.5]}
+
+
+def test_case_summary_picks_each_metrics_best_setting_by_its_median(paper):
+    # Three starts. Per metric the lawnmower settings' medians, None unreached (+inf):
+    #   t_J_0.05: 0 -> (24, 24, 24) 24, 1 -> (16, None, None) inf: 0, fast 12 / 24 = 0.5
+    #   t_J_0.02: 0 -> 30, 1 -> (None, 28, 28) 28: 1, fast never: no ratio
+    #   t_C_0.95: 0 never, 1 -> 25: 1, fast 20 / 25 = 0.8
+    #   J_end (lower is better): 0 -> 0.25, 1 -> 0.15: 1; C_end (higher): 0 -> 0.6, 1 -> 0.8: 1
+    # The map sweep's t_J_0.05 of 5 s is no lawnmower: the ratio stays 12 / 24.
+    table = {
+        "fast": {"t_J_0.05": [12] * 3, "t_J_0.02": [None] * 3, "t_C_0.95": [20] * 3,
+                 "J_end": [0.3] * 3, "C_end": [0.5] * 3},
+        "lawnmower 0": {"t_J_0.05": [24] * 3, "t_J_0.02": [30] * 3, "t_C_0.95": [None] * 3,
+                        "J_end": [0.2, 0.3, 0.25], "C_end": [0.5, 0.6, 0.7]},
+        "lawnmower 1": {"t_J_0.05": [16, None, None], "t_J_0.02": [None, 28, 28],
+                        "t_C_0.95": [25] * 3, "J_end": [0.1, 0.4, 0.15], "C_end": [0.9, 0.2, 0.8]},
+        "map_sweep 0": {"t_J_0.05": [5] * 3, "t_J_0.02": [6] * 3, "t_C_0.95": [7] * 3,
+                        "J_end": [0.01] * 3, "C_end": [0.99] * 3},
+    }
+    half_width = {"fast": 0.01, "lawnmower 0": 0.02, "lawnmower 1": 0.04, "map_sweep 0": 0.03}
+    by_key = {}
+    for label, metrics in table.items():
+        for k in range(3):
+            by_key[("c", label, k)] = {
+                **{key: v[k] for key, v in metrics.items()}, "min_pair": 0.6, "min_wall": 0.1,
+                "fallbacks": 0, "step_ms": 1.0, "C_end_half_width": half_width[label]}
+    bound = type("Bound", (), {"H_max": 1.0, "at": (0.0, 0.0), "S_max": 1.0,
+                               "t_J": lambda self, r: 1.0, "t_C": lambda self, c: 1.0,
+                               "t_C_on_floor": lambda self, c: 1.0})()
+    meta = {"bound": bound, "starts": [None] * 3, "psi0": np.zeros((100, 100)), "duration": 0.1}
+    settings = {"lawnmower": ((0.2, None), (0.3, 0.4)), "map_sweep": ((90.0, None),)}
+    cs = _case_summary(Case("c", paper, paper), meta, by_key, settings)
+    assert cs["controllers"]["lawnmower 1"]["t_J_0.05"] == {
+        "median": math.inf, "worst": math.inf, "values": [16, None, None]}
+    picks = {key: (best["label"], best["setting"], best["median"])
+             for key, best in cs["best_lawnmower"].items()}
+    assert picks == {"t_J_0.05": ("lawnmower 0", [0.2, None], 24.0),
+                     "t_J_0.02": ("lawnmower 1", [0.3, 0.4], 28.0),
+                     "t_C_0.95": ("lawnmower 1", [0.3, 0.4], 25.0),
+                     "J_end": ("lawnmower 1", [0.3, 0.4], 0.15),
+                     "C_end": ("lawnmower 1", [0.3, 0.4], 0.8)}
+    assert cs["fast_over_best_lawnmower"] == {"t_J_0.05": 0.5, "t_J_0.02": None, "t_C_0.95": 0.8}
+    # A resample that draws start 0 at least twice (7 / 27 of them, more than 2.5 %) makes
+    # setting 1's t_J_0.05 median 16 and the ratio 0.75; the rest keep 0.5.
+    assert cs["fast_over_best_lawnmower_interval"] == {"t_J_0.05": (0.5, 0.75), "t_J_0.02": None,
+                                                       "t_C_0.95": (0.8, 0.8)}
+    assert cs["lawnmower_C_end_half_width"] == [0.02, 0.04]
+    assert {b["label"] for b in cs["best_map_sweep"].values()} == {"map_sweep 0"}
