@@ -339,3 +339,30 @@ def test_teleporting_greedy_hovers_on_lone_squares_by_hand(paper, aim):
                                                 "t_C_0.95": 1.0}
     with pytest.raises(ValueError, match="aim"):
         teleporting_greedy(p, "K", psi0)
+
+
+def test_a_drone_without_a_position_takes_no_part_in_the_sample(paper, paper_flight):
+    """Drone 2's poses lost (NaN) give the estimate of the team without drone 2."""
+    rec, _ = paper_flight
+    lost = rec.positions.copy()
+    lost[:, 1] = np.nan
+    without = np.ascontiguousarray(rec.positions[:, [0, 2]])
+    a = sampled_exact_along(paper, lost, sample_size=3000, seed=5)
+    b = sampled_exact_along(paper, without, sample_size=3000, seed=5)
+    np.testing.assert_array_equal(a.C, b.C)
+    np.testing.assert_array_equal(a.J_phi, b.J_phi)
+    whole = sampled_exact_along(paper, rec.positions, sample_size=3000, seed=5)
+    assert whole.C[-1] > a.C[-1]                 # drone 2 photographed cells of the sample
+
+
+@pytest.mark.parametrize("kw, says", [
+    ({"sample_size": 0}, "sample_size = 0: must be >= 1"),
+    ({"weights": np.ones((100, 99))}, r"weights: must be a finite \(nx, ny\) = \(100, 100\)"),
+    ({"weights": np.full((100, 100), -1.0)}, "weights: must be a finite"),
+    ({"weights": np.full((100, 100), np.nan)}, "weights: must be a finite"),
+])
+def test_a_bad_sample_size_or_weight_map_is_refused(paper, kw, says):
+    with pytest.raises(ValueError, match=says):
+        sampled_exact_along(paper, np.zeros((2, 3, 2)), **kw)
+    with pytest.raises(ValueError, match=r"must be \(steps \+ 1, n, 2\)"):
+        sampled_exact_along(paper, np.zeros((2, 3)))
