@@ -222,18 +222,23 @@ class Supervisor:
         said = f"[launch] {child.name} exited with code {code} at t = {t:.1f} s while {what}"
         policy = self.on_node_death
         why = ""
+        flying = {d for c in self.children if c is not child and not c.abandoned for d in c.drones}
         if policy != "stop":
             why = (" (the simulator is the drones: it is never restarted)" if not child.restartable
                    else " (a bad parameter: starting it again cannot help)" if code == 2
                    else " (the mission cannot go on without psi)"
                    if policy == "continue" and child.name == "importance_node"
+                   else " (no controller would be left: every drone would be held)"
+                   if policy == "continue" and child.drones and not flying
                    else f" (restarted {child.restarts} times already, --max-restarts)"
                    if policy == "restart" and child.restarts >= self.max_restarts else "")
         if policy == "stop" or why:
             self.say(f"{said}{why}; its log ({child.log}):\n{child.tail()}", err=True)
             return False
         if policy == "continue":
-            self.say(f"{said}; going on without it (its drone is held still)", err=True)
+            held = ", ".join(str(d) for d in child.drones)
+            self.say(f"{said}; going on without it (drone{'s' if len(child.drones) > 1 else ''} "
+                     f"{held} held still)", err=True)
             child.abandoned = True
             self.lost.append(child.name)
             return True

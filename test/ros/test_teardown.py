@@ -140,3 +140,24 @@ def test_every_nodes_last_work_runs_and_the_first_failure_is_raised_after_the_te
     assert lines == ["first: last work", "second: last work",
                      "pair_node: stopped with exit code 1; shutting down the middleware",
                      "raised after the teardown: disk full; rclpy.ok() = False"], out.stdout
+
+
+def test_continue_goes_on_while_a_controller_is_left_and_stops_when_none_is(tmp_path, paper):
+    """--on-node-death continue: two controller processes (drones 1-2 and 3) killed one after
+    the other; the first death is survived with its drones held, the second would leave no
+    drone flying and stops the run."""
+    said = []
+    sup = Supervisor(paper, RosSettings(), default_config(), [], tmp_path, tmp_path / "c.npz",
+                     "continue", 0, lambda text, err=False: said.append(text), lambda: 0)
+    children = []
+    for name, drones in (("group_a", (1, 2)), ("group_b", (3,)), ("importance_node", ())):
+        child = Child(name, [sys.executable, "-c", "raise SystemExit(9)"], tmp_path / f"{name}.log")
+        child.drones = drones
+        child.start(run_environment(152))
+        child.proc.wait(60)
+        children.append(child)
+    sup.children.extend(children)
+    assert sup.handle_death(children[0], {}, "mission") is True
+    assert "group_a exited with code 9" in said[-1] and "(drones 1, 2 held still)" in said[-1]
+    assert sup.handle_death(children[1], {}, "mission") is False
+    assert "(no controller would be left: every drone would be held)" in said[-1]
