@@ -105,6 +105,25 @@ def delivered(nodes, wait: float = DELIVERY_WAIT) -> None:
                 return
 
 
+def params_file_problem(argv: list[str]) -> str | None:
+    """What is wrong with a --params-file of the ROS arguments (missing, unreadable, not YAML),
+    or None: rcl would refuse it at init with a traceback instead of one line."""
+    import yaml
+    for k, arg in enumerate(argv[:-1]):
+        if arg != "--params-file":
+            continue
+        path = argv[k + 1]
+        try:
+            with open(path, encoding="utf-8") as f:
+                yaml.safe_load(f)
+        except OSError as e:
+            return f"--params-file {path}: cannot be read: {e.strerror}"
+        except (yaml.YAMLError, UnicodeDecodeError) as e:
+            first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+            return f"--params-file {path}: is not a YAML parameter file: {first}"
+    return None
+
+
 def run_node(factory: Callable[[], Node | list[Node]], name: str, args=None) -> int:
     """rclpy.init, build the node (or several, spun by one executor), spin until shutdown; a
     bad parameter exits with 2.
@@ -134,6 +153,10 @@ def run_node(factory: Callable[[], Node | list[Node]], name: str, args=None) -> 
 
     def serve() -> int:
         nonlocal executor
+        bad = params_file_problem(sys.argv if args is None else args)
+        if bad:
+            print(f"{name}: {bad}", file=sys.stderr, flush=True)
+            return 2
         rclpy.init(args=args)
         try:
             made = factory()

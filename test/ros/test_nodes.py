@@ -266,6 +266,24 @@ def test_a_qos_override_no_endpoint_takes_stops_the_node(module, override, says)
     assert re.search(says, proc.stderr), proc.stderr
 
 
+@pytest.mark.parametrize("content, says", [
+    (None, "cannot be read: No such file or directory"),
+    ("/**:\n  ros__parameters: [1,\n", "is not a YAML parameter file: while parsing a flow node"),
+])
+def test_a_params_file_rcl_cannot_read_stops_the_node_with_one_line(tmp_path, content, says):
+    """rcl itself would raise at init (a traceback, exit 1)."""
+    import subprocess
+    import sys
+    path = tmp_path / "p.yaml"
+    if content is not None:
+        path.write_text(content)
+    proc = subprocess.run([sys.executable, "-m", "angle_coverage_ros.ros.importance_node",
+                           "--ros-args", "--params-file", str(path)],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.strip() == f"importance_node: --params-file {path}: {says}", proc.stderr
+
+
 def test_a_qos_override_sets_a_subscriptions_durability(ctx):
     """Lock-step reads poses transient-local; the override makes this reader volatile."""
     node = make(ControllerNode, ctx, "drone_id:=1",
