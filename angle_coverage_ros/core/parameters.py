@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar, Mapping
@@ -346,13 +347,7 @@ def coerce(spec: Spec, value: Any) -> Any:
     """Type check and convert a raw value; refuses bools, NaN and infinities."""
     def number(v):
         if isinstance(v, bool) or not isinstance(v, (int, float)):
-            hint = ""
-            try:
-                if isinstance(v, str) and math.isfinite(float(v)):
-                    hint = f"; YAML reads {v} as a string: write it with a decimal point, e.g. 1.0e3"
-            except ValueError:
-                pass
-            raise ParameterError(spec.key, value, f"must be a number ({spec.description}){hint}")
+            raise ParameterError(spec.key, value, f"must be a number ({spec.description})")
         if not math.isfinite(v):
             raise ParameterError(spec.key, value, "must be finite")
         return float(v)
@@ -541,11 +536,22 @@ def _resolve_map_path(values: Mapping[str, Any], folder: Path) -> dict[str, Any]
     return {}
 
 
+class ParameterFileLoader(yaml.SafeLoader):
+    """YAML as rcl reads a parameter file: YAML 1.1 takes 1e3 and 1.0e1 (an exponent without
+    a decimal point or a sign) for strings, rcl for doubles; read here as rcl does, so that
+    the nodes, the launcher and the simulator give one file one verdict."""
+
+
+ParameterFileLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."))
+
+
 def read_yaml(path: Path, key: str) -> Any:
-    """A YAML file's document; one that cannot be read or parsed is a ParameterError naming
-    `key` (the command-line argument or parameter that gave the path)."""
+    """A YAML file's document (ParameterFileLoader); one that cannot be read or parsed is a
+    ParameterError naming `key` (the command-line argument or parameter that gave the path)."""
     try:
-        return yaml.safe_load(path.read_text())
+        return yaml.load(path.read_text(), Loader=ParameterFileLoader)
     except OSError as e:
         raise ParameterError(key, str(path), f"cannot be read: {e.strerror}") from None
     except yaml.YAMLError as e:

@@ -114,14 +114,23 @@ def test_each_bad_parameter_is_refused_with_its_name(tmp_path, key, value):
     assert str(err.value).split(": ", 1)[1]  # says what is allowed
 
 
-def test_a_number_yaml_reads_as_a_string_is_refused_with_the_way_to_write_it(tmp_path):
-    """YAML 1.1 reads 1e3 (no decimal point) as the string '1e3'."""
-    text = (REPO / "config" / "fast.yaml").read_text().replace("nominal_gain: 10.0 ", "nominal_gain: 1e3 ")
-    assert "nominal_gain: 1e3 " in text
+def test_exponents_without_a_point_or_sign_are_numbers_as_rcl_reads_them(tmp_path):
+    """YAML 1.1 reads 1e3 and 1.0e1 as strings; rcl's parameter parser as doubles (a
+    controller node flies such a file): the file must mean the same to every reader."""
+    text = (REPO / "config" / "fast.yaml").read_text()
+    for old, new in (("nominal_gain: 10.0 ", "nominal_gain: 1e1 "),
+                     ("nominal_horizon: 1.0 ", "nominal_horizon: 1.0e0 "),
+                     ("nominal_speed: 0.7 ", "nominal_speed: 7E-1 ")):
+        assert old in text
+        text = text.replace(old, new)
     (tmp_path / "f.yaml").write_text(text)
-    with pytest.raises(ParameterError, match=r"'coverage\.nominal_gain' = '1e3': must be a "
-                       r"number .*write it with a decimal point, e\.g\. 1\.0e3"):
-        load_parameters(tmp_path / "f.yaml")
+    p = load_parameters(tmp_path / "f.yaml")
+    assert (p.nominal_gain, p.nominal_horizon, p.nominal_speed) == (10.0, 1.0, 0.7)
+    assert load_parameters(REPO / "config" / "fast.yaml") == p
+    quoted = text.replace("nominal_gain: 1e1 ", "nominal_gain: '1e1' ")
+    (tmp_path / "q.yaml").write_text(quoted)
+    with pytest.raises(ParameterError, match=r"'coverage\.nominal_gain' = '1e1': must be a number"):
+        load_parameters(tmp_path / "q.yaml")
 
 
 def test_missing_and_unknown_keys_are_named(tmp_path):
