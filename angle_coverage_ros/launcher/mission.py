@@ -192,16 +192,17 @@ class MissionLauncher:
                 self.results.interrupted(self.heard, self.decoder,
                                          self.driver(time.perf_counter() - started))
             return code
-        if bad:
-            for name, c in bad:
-                self.say(f"[launch] {name} did not exit cleanly (exit code {c})", err=True)
-            return 1
         driver = {**self.driver(time.perf_counter() - started), **self.supervision(mission_wall)}
+        if bad:      # the mission flew to its end: its results are kept, the run still fails
+            driver["unclean_exits"] = [{"node": name, "exit_code": c} for name, c in bad]
         if self.ros.timing == "lock_step":
             self.results.lock_step(self.heard, self.decoder, driver, self.peak_rss)
         else:
             self.results.free_running(self.heard, self.free_running_ticks(), driver)
-        return 0
+        for name, c in bad:
+            self.say(f"[launch] {name} did not exit cleanly (exit code {c}); the mission's "
+                     f"results are written", err=True)
+        return 1 if bad else 0
 
     def driver(self, total_wall: float) -> dict:
         """What summary.json says of every ROS run."""

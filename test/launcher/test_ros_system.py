@@ -458,8 +458,8 @@ def test_importance_node_killed_restarts_from_its_checkpoint(tmp_path, paper, mo
 
 
 def launch_and_kill(out: Path, domain: int, config: Path, duration: float, policy: str,
-                    plan: list[tuple[str, float]]):
-    """Run the launcher and SIGKILL the node whose command line holds `needle` once the
+                    plan: list[tuple[str, float]], sig=None):
+    """Run the launcher and SIGKILL (or send `sig`) the node whose command line holds `needle` once the
     simulator's /clock reads t >= t_kill, for each (needle, t_kill) in turn; returns (code,
     output). The clock is read on the graph itself (a probe node on the domain): the
     launcher's progress line, printed once a wall second, can be several mission seconds old
@@ -504,7 +504,7 @@ def launch_and_kill(out: Path, domain: int, config: Path, duration: float, polic
                 victims = [pid for pid in node_processes(domain)
                            if needle.encode() in Path(f"/proc/{pid}/cmdline").read_bytes()]
                 assert len(victims) == 1, (needle, victims)
-                os.kill(victims[0], signal.SIGKILL)
+                os.kill(victims[0], signal.SIGKILL if sig is None else sig)
                 killed_at.append(clock_ns[0] * 1e-9)
             assert time.monotonic() < deadline, "".join(lines)
         code = proc.wait(60)
@@ -578,6 +578,23 @@ def test_killed_controller_and_importance_node_are_restarted_and_rejoin(tmp_path
     assert np.all(J[lag:] <= J[:-lag])               # no rise beyond one checkpoint period
     assert J[-1] < 0.01 * J[0]
     assert "restored psi of t =" in (out / "logs" / "importance_node.log").read_text()
+
+
+def test_a_node_that_hangs_fails_the_run_but_its_results_are_written(tmp_path, fast_timeout):
+    """Drone 3's controller stopped (SIGSTOP) at 3 s: the lock-step holds its drone, the mission
+    flies to its end, the hung node is killed at the teardown; the run exits 1 and keeps its
+    summary and time series, naming the node."""
+    import signal
+    out = tmp_path / "out"
+    code, log = launch_and_kill(out, 187, fast_timeout, 6.0, "continue", [("drone_id:=3", 3.0)],
+                                sig=signal.SIGSTOP)
+    assert code == 1, log
+    assert "drone3/controller_node did not exit cleanly (exit code -9); the mission's results are written" in log
+    s = json.loads((out / "summary.json").read_text())
+    assert s["unclean_exits"] == [{"node": "drone3/controller_node", "exit_code": -9}]
+    assert s["held_steps"][2] > 20
+    ts = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
+    assert ts["t"][-1] == pytest.approx(6.0)
 
 
 def test_a_controller_lost_for_good_leaves_its_drone_held_and_the_mission_finishes(tmp_path, fast_timeout, paper):
