@@ -17,6 +17,7 @@ results (docs/launcher.md, "Several hosts").
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from pathlib import Path
@@ -137,6 +138,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.no_report and args.compare:
         print("angle-coverage-launch: --compare writes its table into report.md: not with "
               "--no-report", file=sys.stderr)
+        return 2
+    if not (math.isfinite(args.timeout) and args.timeout > 0):
+        print(f"angle-coverage-launch: --timeout {args.timeout:g}: must be a finite number of "
+              "wall seconds > 0", file=sys.stderr)
         return 2
     if args.serve_discovery:
         try:

@@ -169,4 +169,11 @@ if __name__ == "__main__":
     ap.add_argument("src", type=Path)
     ap.add_argument("dst", type=Path)
     args = ap.parse_args()
+    prog = "python -m angle_coverage_ros.launcher.recorder"
+    refused = (f"{args.src}: no such recording" if not args.src.is_file() else
+               f"{args.dst}: is the recording itself: write the recovered one elsewhere"
+               if args.dst.exists() and args.dst.resolve() == args.src.resolve() else None)
+    if refused:
+        print(f"{prog}: {refused}", file=sys.stderr)
+        sys.exit(2)
     print(f"{salvage(args.src, args.dst)} messages recovered into {args.dst}")

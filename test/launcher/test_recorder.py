@@ -37,6 +37,13 @@ def test_a_cut_recording_is_refused_and_its_complete_chunks_salvaged(tmp_path):
     (channel,) = summary.channels.values()
     assert "offered_qos_profiles" in channel.metadata
     rec.close()
+    # the recording is never its own destination, and a missing one is named
+    for src, dst, says in ((cut, tmp_path / "." / "cut.mcap", "is the recording itself"),
+                           (tmp_path / "none.mcap", fixed, "no such recording")):
+        proc = subprocess.run([sys.executable, "-m", "angle_coverage_ros.launcher.recorder",
+                               str(src), str(dst)], capture_output=True, text=True, timeout=60)
+        assert proc.returncode == 2 and says in proc.stderr and "Traceback" not in proc.stderr
+    assert cut.read_bytes() == whole[: len(whole) * 2 // 3]
 
 
 def test_header_stamps_read_in_place_equal_the_decoded_ones():
