@@ -66,6 +66,12 @@ class RunResults:
                  f"{summary['J_mean_over_J0']:.4f}, min pair distance {_pair(summary)}, "
                  f"furthest outside P {summary['max_outside_drone_field']:.4f} m; wrote "
                  f"{self.out}/")
+        if summary["closer_than_collision_distance"]:
+            self.say(f"[launch] warning: two drones came {summary['min_pair_distance']:.4f} m "
+                     f"apart, closer than safety.collision_distance = {p.collision_distance:g} "
+                     "m: the poses arrived too late for the barrier (raise "
+                     "safety.collision_margin or lower safety.barrier_gain; docs/design.md "
+                     "section 4)", err=True)
 
     def lock_step(self, heard: Heard, decoder: RunDecoder, driver: dict, peak_rss: int) -> None:
         from angle_coverage_ros.analysis.evaluation import SAMPLE_SIZE, evaluation_for
