@@ -169,8 +169,11 @@ class SpecParameters:
         for key in values:
             if cls.owns(key) and key not in known and key not in extra_keys \
                     and key not in ROS_STANDARD_KEYS:
-                raise ParameterError(key, values[key], "unknown parameter; known: "
-                                     + ", ".join(s.key for s in cls.SPECS))
+                import difflib
+                near = difflib.get_close_matches(key, sorted(known), n=3, cutoff=0.6)
+                raise ParameterError(key, values[key], "unknown parameter"
+                                     + (f"; did you mean {', '.join(near)}?" if near else "")
+                                     + " (every key: docs/running.md, or config/paper.yaml)")
         kwargs = {}
         defaults = cls()
         for s in cls.SPECS:

@@ -39,11 +39,16 @@ from angle_coverage_ros.ros.settings import TIMING_MODES, load_settings
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="angle-coverage-launch", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="angle-coverage-launch", description=__doc__.split("\n\n")[0],
+                                 epilog="exit codes: 0 the mission flew and its results are "
+                                 "written; 1 it failed (a node died or hung, a timeout); 2 a bad "
+                                 "argument or parameter, found before any node starts; 130 / 143 "
+                                 "interrupted (SIGINT / SIGTERM), with what was flown so far")
     ap.add_argument("--config", type=Path, default=default_config(),
                     help="ROS 2 parameter file (default: the paper's case, %(default)s)")
     ap.add_argument("--duration", type=float, help="mission length [s] (default: control.duration)")
-    ap.add_argument("--out", type=Path, default=Path("results/ros"), help="output folder")
+    ap.add_argument("--out", type=Path, default=Path("results/ros"),
+                    help="output folder (default: %(default)s, below the current folder)")
     ap.add_argument("--timing", choices=TIMING_MODES, help="default: ros.timing")
     ap.add_argument("--model", choices=MODELS, help="default: coverage.model")
     ap.add_argument("--pace", type=float, help="lock_step: run at this real-time factor, e.g. 1 "
@@ -58,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--evaluation", choices=EVALUATIONS, default="auto",
                     help="C(t) and J_phi(t) after the mission: from every cell (exact), from a seeded sample of "
                          "cells with a 95 %% interval (sampled), or auto: exact while that is cheap "
-                         "(default %(default)s)")
+                         "(default 3)")
     ap.add_argument("--drones-per-process", type=int, default=1, metavar="K",
                     help="run the controllers of K drones in one process (controller_group: "
                          "each still its own node, namespace and parameters); default 1")
@@ -70,9 +75,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="a node that dies: stop the run with exit 1 (default); restart it (not "
                          "the simulator; the importance node resumes from its checkpoint); or "
                          "continue without it (controllers only: its drone is held still)")
-    ap.add_argument("--max-restarts", type=int, default=3,
+    ap.add_argument("--max-restarts", type=int,
                     help="with --on-node-death restart: restarts per node before the run stops "
-                         "(default %(default)s)")
+                         "(default 3)")
     ap.add_argument("--foxglove", type=int, nargs="?", const=DEFAULT_PORT, metavar="PORT",
                     help="serve the run live to Foxglove over a WebSocket on PORT (default "
                          f"{DEFAULT_PORT}; 0: any free port); needs the foxglove-sdk wheel "
@@ -92,7 +97,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-report", action="store_true",
                     help="write summary.json and timeseries.csv only: no report.md, figures or "
                          "animation (seconds sooner; for sweeps and scripts)")
-    ap.add_argument("--quiet", action="store_true")
+    ap.add_argument("--quiet", action="store_true",
+                    help="no progress line (the warnings and the result lines still print)")
     args = ap.parse_args(argv)
     overrides = []
     try:
@@ -104,6 +110,10 @@ def main(argv: list[str] | None = None) -> int:
             ros = ros.replace(timing=args.timing)
             overrides.append(f"ros.timing:={args.timing}")
         if args.pace is not None:
+            if ros.timing != "lock_step":
+                print(f"angle-coverage-launch: --pace: only with lock_step timing (this run is "
+                      f"{ros.timing}: the drones keep their own time)", file=sys.stderr)
+                return 2
             ros = ros.replace(pace=args.pace)
             overrides.append(f"ros.pace:={args.pace!r}")
         if args.model is not None:
@@ -187,6 +197,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"angle-coverage-launch: --drones-per-process {args.drones_per_process}: must be "
               ">= 1", file=sys.stderr)
         return 2
+    if args.max_restarts is not None and args.on_node_death != "restart":
+        print(f"angle-coverage-launch: --max-restarts: only with --on-node-death restart (not "
+              f"{args.on_node_death})", file=sys.stderr)
+        return 2
+    if args.max_restarts is None:
+        args.max_restarts = 3
     if args.max_restarts < 0:
         print(f"angle-coverage-launch: --max-restarts {args.max_restarts}: must be >= 0",
               file=sys.stderr)

@@ -13,7 +13,8 @@ from angle_coverage_ros.launcher.decode import RunDecoder
 from angle_coverage_ros.launcher.heard import Heard
 from angle_coverage_ros.launcher.hosts import NODE_PARTS
 from angle_coverage_ros.launcher.results import RunResults
-from angle_coverage_ros.launcher.supervisor import Supervisor, adopt_environment, run_environment
+from angle_coverage_ros.launcher.supervisor import (Supervisor, adopt_environment, phase,
+                                                  run_environment)
 from angle_coverage_ros.ros.interface import volatile_topics
 from angle_coverage_ros.ros.settings import RosSettings
 
@@ -299,7 +300,7 @@ class MissionLauncher:
                 return 1
             if time.monotonic() > deadline:
                 got = ", ".join(f"{t} {len(v)}" for t, v in sorted(self.heard.raw.items()))
-                self.say(f"[launch] timed out after {self.timeout:g} s while {what} (received: "
+                self.say(f"[launch] timed out after {self.timeout:g} s {phase(what)} (received: "
                          f"{got or 'nothing'})", err=True)
                 return 1
             executor.spin_once(timeout_sec=0.05)

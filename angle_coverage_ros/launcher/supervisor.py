@@ -154,6 +154,11 @@ def adopt_environment(env: dict) -> None:
     os.environ.pop("ROS_LOCALHOST_ONLY", None)
 
 
+def phase(what: str) -> str:
+    """'during the mission' or 'while <what>' (waiting for every node to publish, ...)."""
+    return "during the mission" if what == "mission" else f"while {what}"
+
+
 class Supervisor:
     """Starts every node, notices one that exited and applies the policy to it, stops them all."""
 
@@ -219,7 +224,11 @@ class Supervisor:
         """Apply --on-node-death to a node that exited; False: the run must stop."""
         code = child.proc.returncode
         t = self.clock_ns() * 1e-9
-        said = f"[launch] {child.name} exited with code {code} at t = {t:.1f} s while {what}"
+        try:
+            killed = f" ({signal.Signals(-code).name})" if code < 0 else ""
+        except ValueError:
+            killed = ""
+        said = f"[launch] {child.name} exited with code {code}{killed} at t = {t:.1f} s {phase(what)}"
         policy = self.on_node_death
         why = ""
         flying = {d for c in self.children if c is not child and not c.abandoned for d in c.drones}
@@ -230,7 +239,7 @@ class Supervisor:
                    if policy == "continue" and child.name == "importance_node"
                    else " (no controller would be left: every drone would be held)"
                    if policy == "continue" and child.drones and not flying
-                   else f" (restarted {child.restarts} times already, --max-restarts)"
+                   else f" (--max-restarts {self.max_restarts} reached)"
                    if policy == "restart" and child.restarts >= self.max_restarts else "")
         if policy == "stop" or why:
             self.say(f"{said}{why}; its log ({child.log}):\n{child.tail()}", err=True)

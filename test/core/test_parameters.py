@@ -140,7 +140,8 @@ def test_missing_and_unknown_keys_are_named(tmp_path):
         load_parameters(write(tmp_path, values))
     values = MissionParameters().to_dict()
     values["coverage.sigmaa"] = 0.1
-    with pytest.raises(ParameterError, match="'coverage.sigmaa'.*unknown"):
+    with pytest.raises(ParameterError, match=r"'coverage.sigmaa' = 0.1: unknown parameter; "
+                       r"did you mean coverage\.sigma, .*\(every key: docs/running\.md"):
         load_parameters(write(tmp_path, values))
 
 

@@ -124,3 +124,14 @@ def test_a_launcher_timeout_that_is_not_a_positive_time_is_refused(tmp_path, val
     assert proc.stderr.strip() == (f"angle-coverage-launch: --timeout {float(value):g}: must be "
                                    "a finite number of wall seconds > 0")
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("args, says", [
+    (["--timing", "free_running", "--pace", "1"], "--pace: only with lock_step timing"),
+    (["--max-restarts", "2"], "--max-restarts: only with --on-node-death restart (not stop)"),
+])
+def test_a_launcher_option_that_would_be_ignored_is_refused(tmp_path, args, says):
+    proc = run("launch", *args, "--out", str(tmp_path / "o"))
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert says in proc.stderr and proc.stderr.count("\n") == 1
+    assert not (tmp_path / "o").exists()
