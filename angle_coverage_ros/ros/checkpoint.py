@@ -110,9 +110,15 @@ def load_checkpoint(path: str | Path, p: MissionParameters,
     """(psi, t_ns) from a checkpoint of this mission; CheckpointError saying why not."""
     path = Path(path)
     try:
+        with open(path, "rb") as f:
+            if f.read(4) != b"PK\x03\x04":        # an .npz is a zip archive
+                raise CheckpointError(f"checkpoint {path} is not a checkpoint (an .npz archive "
+                                      "this package wrote); delete it to start afresh")
         with np.load(path, allow_pickle=False) as data:
             psi = np.array(data["psi"], dtype=float)
             meta = json.loads(str(data["meta"]))
+    except CheckpointError:
+        raise
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
         raise CheckpointError(f"checkpoint {path} cannot be read ({type(e).__name__}: {e}); "
                               "delete it to start afresh") from None

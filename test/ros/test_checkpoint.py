@@ -28,7 +28,7 @@ def test_corrupted_and_mismatched_checkpoints_are_refused(tmp_path, paper, paper
     with pytest.raises(CheckpointError, match="corrupted|cannot be read"):
         load_checkpoint(path, paper, shape)
     path.write_bytes(b"not a checkpoint")
-    with pytest.raises(CheckpointError, match="cannot be read"):
+    with pytest.raises(CheckpointError, match=r"is not a checkpoint \(an \.npz archive"):
         load_checkpoint(path, paper, shape)
     with pytest.raises(CheckpointError, match="cannot be read"):
         load_checkpoint(tmp_path / "missing.npz", paper, shape)
