@@ -65,8 +65,7 @@ def _load(path: str, shape: tuple[int, int]) -> np.ndarray:
         _fail(path, f"unknown map format {ext or '(no extension)'!r}: must be a .npy array "
               "or a grayscale .png")
     if w.shape != shape:
-        _fail(path, f"has shape {w.shape}; the target's x-y cells need {shape} "
-              "(len(xs), len(ys)), indexed [ix, iy]")
+        _wrong_shape(path, w.shape, shape)
     if not np.all(np.isfinite(w)):
         _fail(path, f"has {_count(~np.isfinite(w), 'non-finite value')} (NaN or inf): weights "
               "must be finite numbers >= 0")
@@ -83,6 +82,11 @@ def _load(path: str, shape: tuple[int, int]) -> np.ndarray:
             _cache.pop(next(iter(_cache)))
         _cache[key] = w
     return w
+
+
+def _wrong_shape(path: str, got: tuple, shape: tuple[int, int]):
+    _fail(path, f"has shape {got}; the target's x-y cells need {shape} (len(xs), len(ys)), "
+          "indexed [ix, iy]")
 
 
 def _count(mask: np.ndarray, what: str) -> str:
@@ -107,8 +111,7 @@ def _read_npy(path: str, shape: tuple[int, int]) -> np.ndarray:
                            else np.lib.format.read_array_header_2_0)
             stored, _, dtype = read_header(f)
             if stored != shape:
-                _fail(path, f"has shape {stored}; the target's x-y cells need {shape} "
-                      "(len(xs), len(ys)), indexed [ix, iy]")
+                _wrong_shape(path, stored, shape)
             if dtype.kind not in "biuf":     # bool, int, unsigned, float (not complex, times)
                 _fail(path, f"holds {dtype}: the weights must be real numbers (bool, integer "
                       "or float)")
