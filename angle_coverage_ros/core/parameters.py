@@ -27,8 +27,8 @@ NOMINALS = ("none", "centroid", "rich", "ahead")
 
 # Terms with h below this are dropped (see importance.py for why this is exact for psi).
 H_CUTOFF = 1e-18
-MAX_DELTA_DT = 50.0
-MAX_IMPORTANCE = 1e200  # of all cells together; far above any site, far below overflow  # keeps delta * dt * H_CUTOFF below half an ulp of 1.0
+MAX_DELTA_DT = 50.0  # keeps delta * dt * H_CUTOFF below half an ulp of 1.0
+MAX_IMPORTANCE = 1e200  # of all cells together; far above any site, far below overflow
 
 
 class ParameterError(ValueError):

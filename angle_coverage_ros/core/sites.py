@@ -115,7 +115,8 @@ def _read_npy(path: str, shape: tuple[int, int]) -> np.ndarray:
             if dtype.kind not in "biuf":     # bool, int, unsigned, float (not complex, times)
                 _fail(path, f"holds {dtype}: the weights must be real numbers (bool, integer "
                       "or float)")
-        a = np.load(path, allow_pickle=False)
+            f.seek(0)
+            a = np.load(f, allow_pickle=False)
     except MapError:
         raise
     except (OSError, ValueError, EOFError) as e:

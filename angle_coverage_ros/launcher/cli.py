@@ -38,6 +38,9 @@ from angle_coverage_ros.ros.runtime import EXECUTOR_VARIABLE, EXECUTORS
 from angle_coverage_ros.ros.settings import TIMING_MODES, load_settings
 
 
+DEFAULT_MAX_RESTARTS = 3     # --max-restarts: only with --on-node-death restart, hence no argparse default
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="angle-coverage-launch", description=__doc__.split("\n\n")[0],
                                  epilog="exit codes: 0 the mission flew and its results are "
@@ -63,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--evaluation", choices=EVALUATIONS, default="auto",
                     help="C(t) and J_phi(t) after the mission: from every cell (exact), from a seeded sample of "
                          "cells with a 95 %% interval (sampled), or auto: exact while that is cheap "
-                         "(default 3)")
+                         "(default %(default)s)")
     ap.add_argument("--drones-per-process", type=int, default=1, metavar="K",
                     help="run the controllers of K drones in one process (controller_group: "
                          "each still its own node, namespace and parameters); default 1")
@@ -77,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
                          "continue without it (controllers only: its drone is held still)")
     ap.add_argument("--max-restarts", type=int,
                     help="with --on-node-death restart: restarts per node before the run stops "
-                         "(default 3)")
+                         f"(default {DEFAULT_MAX_RESTARTS})")
     ap.add_argument("--foxglove", type=int, nargs="?", const=DEFAULT_PORT, metavar="PORT",
                     help="serve the run live to Foxglove over a WebSocket on PORT (default "
                          f"{DEFAULT_PORT}; 0: any free port); needs the foxglove-sdk wheel "
@@ -202,7 +205,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{args.on_node_death})", file=sys.stderr)
         return 2
     if args.max_restarts is None:
-        args.max_restarts = 3
+        args.max_restarts = DEFAULT_MAX_RESTARTS
     if args.max_restarts < 0:
         print(f"angle-coverage-launch: --max-restarts {args.max_restarts}: must be >= 0",
               file=sys.stderr)

@@ -71,10 +71,13 @@ def run_mission(params: MissionParameters, duration: float | None = None, dt: fl
     else:
         raise ValueError(f"controller {controller!r}: must be one of {', '.join(CONTROLLERS)}")
     steps = int(round(duration / dt))
-    # a loss takes hold at the first control step at or after its time: record that step's time
+    # a loss takes hold at the first control step at or after its time (found once, here);
+    # info records that step's time
+    loss_steps = np.array([math.ceil(t / dt - 1e-9) if math.isfinite(t) else math.inf
+                           for t in loss_times])
     info["losses"] = [{"drone": int(i) + 1,
-                       "t": float(round(min(math.ceil(loss_times[i] / dt - 1e-9), steps) * dt, 12)
-                                  if loss_times[i] <= duration else loss_times[i])}
+                       "t": float(round(loss_steps[i] * dt, 12) if loss_steps[i] <= steps
+                                  else loss_times[i])}
                       for i in np.flatnonzero(np.isfinite(loss_times))]
     n = params.n
     pos = params.initial_positions_array()
@@ -91,7 +94,7 @@ def run_mission(params: MissionParameters, duration: float | None = None, dt: fl
             rec.psi_snapshots[float(rec.t[k])] = importance.per_square()
         t0 = time.perf_counter()
         step = dt if k < steps else 0.0
-        lost = loss_times <= rec.t[k] + 1e-9 * dt
+        lost = loss_steps <= k
         covering = ~lost if lost.any() else None
         results = controller.step(importance, pos, step, covering)
         u = np.array([r.u for r in results])
