@@ -82,6 +82,29 @@ class Heard:
         return [int(status.get(name, {}).get("held_steps", 0))
                 for name in drone_names(self.ros, self.params.n)]
 
+    def held_since(self) -> list[int | None]:
+        """Per drone, the stamp [ns] of the /team_status from which it stayed held to the
+        last one heard (None: not held at the end). The simulator says so when the set of
+        held drones changes, so each change is one message."""
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+        from rclpy.serialization import deserialize_message
+
+        from angle_coverage_ros.ros.interface import TEAM_STATUS_TOPIC, drone_names, time_to_ns
+        index = {name: i for i, name in enumerate(drone_names(self.ros, self.params.n))}
+        since: list[int | None] = [None] * self.params.n
+        messages = [deserialize_message(data, DiagnosticArray)
+                    for data, _ in self.raw.get(TEAM_STATUS_TOPIC, [])]
+        for msg in sorted(messages, key=lambda m: time_to_ns(m.header.stamp)):
+            for st in msg.status:
+                i = index.get(st.name)
+                if i is None:
+                    continue
+                if st.level != DiagnosticStatus.STALE:
+                    since[i] = None
+                elif since[i] is None:
+                    since[i] = time_to_ns(msg.header.stamp)
+        return since
+
     def final_status(self) -> dict[str, dict[str, str]] | None:
         """The simulator's last /team_status once it says the mission is complete, else None."""
         status = self.team_status()

@@ -210,12 +210,25 @@ class MissionLauncher:
         return {"driver": "ros2", "timing": self.ros.timing, "domain_id": self.domain_id,
                 "wall_seconds": total_wall}
 
+    def losses(self) -> list[dict]:
+        """The drones of the controllers left dead (--on-node-death continue), as the offline
+        --lose-drone records them: drone and the mission time of the first step it stood
+        still for good. The simulator announces a hold with the state after that step: one
+        control step later in lock-step, one emulator tick later free-running."""
+        from angle_coverage_ros.sim.free_running import emulator_tick
+        step = self.params.dt if self.ros.timing == "lock_step" else emulator_tick(self.params.dt)[0]
+        since = self.heard.held_since()
+        lost = sorted(d for c in self.children if c.abandoned for d in c.drones)
+        return [{"drone": d, "t": round(max(0.0, since[d - 1] * 1e-9 - step), 12)}
+                for d in lost if since[d - 1] is not None]
+
     def supervision(self, mission_wall: float | None) -> dict:
         """What summary.json says of a run flown to its end: the processes' fates, the
         hosts, the recording."""
         out = {"restarts": sum(c.restarts for c in self.children),
                "restarts_by_node": {c.name: c.restarts for c in self.children if c.restarts},
-               "nodes_lost": self.supervisor.lost, "mission_wall_seconds": mission_wall}
+               "nodes_lost": self.supervisor.lost, "mission_wall_seconds": mission_wall,
+               "losses": self.losses()}
         if self.parts != frozenset(NODE_PARTS):
             out["nodes_on_other_hosts"] = [p for p in NODE_PARTS if p not in self.parts]
         if self.discovery:

@@ -614,6 +614,8 @@ def test_a_controller_lost_for_good_leaves_its_drone_held_and_the_mission_finish
     ts = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
     start, length = longest_still_stretch(ts, 3)
     assert start + length == len(ts) - 1 and length >= held - 1   # still from the kill to the end
+    # recorded as the offline --lose-drone records a loss: from the first step it stood still
+    assert s["losses"] == [{"drone": 3, "t": pytest.approx(ts["t"][start], abs=1e-9)}]
     assert np.all(np.diff(ts["J"][start:]) < 0)
     assert s["min_pair_distance"] >= paper.collision_distance - 1e-3
 
