@@ -153,11 +153,13 @@ class RunDecoder:
             self.say(f"[launch] psi of {len(missing)} rounds never arrived (first t = "
                      f"{missing[0] * 1e-9:.1f} s): J is NaN there", err=True)
         self.rounds_without_psi = len(missing)
-        return MissionRecord(np.array(stamps) * 1e-9,
+        # t = k dt as the offline simulator writes it (stamp * 1e-9 would print 4.300000000000001)
+        return MissionRecord(np.arange(steps + 1) * p.dt,
                              np.array([d.J_at.get(s, np.nan) for s in stamps]),
                              np.array([d.j_near.get(s, np.nan) for s in stamps]), positions,
                              commands, step_s,
-                             psi_snapshots={s * 1e-9: psi for s, psi in sorted(d.snapshots.items())})
+                             psi_snapshots={s // dt_ns * p.dt: psi
+                                            for s, psi in sorted(d.snapshots.items())})
 
 
 def qp_fallbacks(raw: dict) -> int:

@@ -47,6 +47,7 @@ def test_ros_J_equals_the_offline_simulator(ros_run, paper):
     ros = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
     offline, _ = run_mission(paper, duration=DURATION)
     assert len(ros) == len(offline.t) == int(DURATION / paper.dt) + 1
+    np.testing.assert_array_equal(ros["t"], offline.t)     # the same times, to the last digit
     np.testing.assert_allclose(ros["J"], offline.J, rtol=1e-9, atol=0)
     np.testing.assert_allclose(ros["J_near"], offline.J_near, rtol=1e-9, atol=1e-15)
     for i in range(paper.n):
