@@ -162,25 +162,34 @@ class RunDecoder:
                                             for s, psi in sorted(d.snapshots.items())})
 
 
-def qp_fallbacks(raw: dict) -> int:
+def qp_fallbacks(raw: dict, examples: int = 20) -> tuple[int, list[str]]:
     """Sum over every controller of its /diagnostics count in the raw messages (topic ->
-    [(bytes, wall)]); a restarted controller counts from 0 again, so each run of it adds its
-    own last count."""
+    [(bytes, wall)]), and the first `examples` fallbacks as the offline record lists them
+    ("t=... drone1/controller_node: reason"); a restarted controller counts from 0 again, so
+    each run of it adds its own last count."""
     from rclpy.serialization import deserialize_message
     from diagnostic_msgs.msg import DiagnosticArray
 
-    from angle_coverage_ros.ros.interface import DIAGNOSTICS_TOPIC, status_values
+    from angle_coverage_ros.ros.interface import DIAGNOSTICS_TOPIC, time_to_ns
     done: dict[str, int] = {}
     last: dict[str, int] = {}
+    said: list[tuple[int, str]] = []
     for data, _ in raw.get(DIAGNOSTICS_TOPIC, []):
-        for name, values in status_values(deserialize_message(data, DiagnosticArray)).items():
+        msg = deserialize_message(data, DiagnosticArray)
+        for st in msg.status:
+            values = {kv.key: kv.value for kv in st.values}
             if "qp_fallbacks" not in values:
                 continue
             v = int(values["qp_fallbacks"])
-            if v < last.get(name, 0):
-                done[name] = done.get(name, 0) + last[name]
-            last[name] = v
-    return sum(done.values()) + sum(last.values())
+            if v < last.get(st.name, 0):
+                done[st.name] = done.get(st.name, 0) + last[st.name]
+            elif v > last.get(st.name, 0):
+                reason = st.message.split(": ", 1)[-1]
+                said.append((time_to_ns(msg.header.stamp), f"{st.name}: {reason}"))
+            last[st.name] = v
+    said.sort(key=lambda e: e[0])
+    return (sum(done.values()) + sum(last.values()),
+            [f"t={t * 1e-9:.3f} {text}" for t, text in said[:examples]])
 
 
 def true_positions(raw: dict, ticks: int) -> np.ndarray:

@@ -54,7 +54,9 @@ class RunResults:
                                                          safety_summary)
         p, ros = self.params, self.ros
         positions = true_positions(heard.raw, ticks)
-        rec, _ = record_along(p, positions[::emulator_tick(p.dt)[1]], qp_fallbacks(heard.raw))
+        fallbacks, examples = qp_fallbacks(heard.raw)
+        rec, _ = record_along(p, positions[::emulator_tick(p.dt)[1]], fallbacks)
+        rec.fallback_reasons = examples
         driver = {**safety_summary(positions, p), "positions": "true (/true_poses)",
                   "emulator": {k.split(".")[-1]: v for k, v in ros.to_dict().items()
                                if k.startswith("ros.emulator.")},
@@ -79,7 +81,8 @@ class RunResults:
         p = self.params
         decoder.decode(heard.raw, heard.classes)
         rec = decoder.mission_record()
-        rec.fallbacks = qp_fallbacks(heard.raw)     # from each controller's /diagnostics
+        # from each controller's /diagnostics
+        rec.fallbacks, rec.fallback_reasons = qp_fallbacks(heard.raw)
         if not rec.psi_snapshots and p.model == "compressed" and self.report:
             # ros.controller_input sums: psi never travelled; decayed along the flown
             # positions as the importance node did, for the figures
