@@ -57,7 +57,9 @@ def test_covering_sums_are_the_sums_of_each_drone_s_own_command(paper):
 def test_a_drone_without_a_position_gets_no_sums_and_takes_no_square(paper):
     grid, _ = ImportanceGrid.from_parameters(paper)
     positions = np.array([[0.2, 0.1], [np.nan, np.nan], [0.25, 0.1]])
+    psi = grid.psi.copy()
     sums = grid.covering_sums(positions, None, 0.0)
     assert np.all(sums[1] == 0)
-    alone = grid.covering_sums(positions[[0, 2]], None, 0.0)
-    np.testing.assert_array_equal(sums[[0, 2]], alone)
+    # the other two split every square between themselves, as if drone 2 were not there
+    alone = brute_sums(psi, grid.grid.centres(), positions[[0, 2]], np.ones(2, bool), paper.sigma)
+    np.testing.assert_allclose(sums[[0, 2]], alone, rtol=1e-12, atol=1e-12 * np.abs(alone).max())
