@@ -50,8 +50,8 @@ class RunResults:
         along the true positions at t = k dt, the closest approach and any excursion out of
         P over every tick; then summary.json, timeseries.csv and the figures, as lock-step."""
         from angle_coverage_ros.ros.interface import pose_topic
-        from angle_coverage_ros.sim.free_running import (emulator_tick, record_along,
-                                                         safety_summary)
+        from angle_coverage_ros.sim.free_running import (closeness_warning, emulator_tick,
+                                                         record_along, safety_summary)
         p, ros = self.params, self.ros
         positions = true_positions(heard.raw, ticks)
         fallbacks, examples = qp_fallbacks(heard.raw)
@@ -68,12 +68,9 @@ class RunResults:
                  f"{summary['J_mean_over_J0']:.4f}, min pair distance {_pair(summary)}, "
                  f"furthest outside P {summary['max_outside_drone_field']:.4f} m; wrote "
                  f"{self.out}/")
-        if summary["closer_than_collision_distance"]:
-            self.say(f"[launch] warning: two drones came {summary['min_pair_distance']:.4f} m "
-                     f"apart, closer than safety.collision_distance = {p.collision_distance:g} "
-                     "m: the poses arrived too late for the barrier (raise "
-                     "safety.collision_margin or lower safety.barrier_gain; docs/design.md "
-                     "section 4)", err=True)
+        warning = closeness_warning(summary, p)
+        if warning:
+            self.say(f"[launch] warning: {warning}", err=True)
 
     def lock_step(self, heard: Heard, decoder: RunDecoder, driver: dict, peak_rss: int) -> None:
         from angle_coverage_ros.analysis.evaluation import SAMPLE_SIZE, evaluation_for

@@ -129,6 +129,17 @@ def fly_free_running(params: MissionParameters, emulator: EmulatorSettings,
     return FreeRunningRecord(truth, J_seen, ticks, zeros, drones.sent, drones.dropped), info
 
 
+def closeness_warning(safety: dict, params: MissionParameters) -> str | None:
+    """What to tell the user of a free-running run whose true drones came closer than d_ca
+    (safety: safety_summary's dict); None when they did not."""
+    if not safety["closer_than_collision_distance"]:
+        return None
+    return (f"two drones came {safety['min_pair_distance']:.4f} m apart, closer than "
+            f"safety.collision_distance = {params.collision_distance:g} m: the poses arrived "
+            "too late for the barrier (raise safety.collision_margin or lower "
+            "safety.barrier_gain; docs/design.md section 4)")
+
+
 def safety_summary(tick_positions: np.ndarray, params: MissionParameters) -> dict:
     """The closest two true drones came and how far any was outside P (0: never), over every
     row of (rows, n, 2): every tick, so also between control steps."""

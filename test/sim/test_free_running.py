@@ -13,8 +13,8 @@ from angle_coverage_ros.experiments.latency import REALISTIC, derived_barrier
 from angle_coverage_ros.paths import default_config
 from angle_coverage_ros.ros.settings import load_settings
 from angle_coverage_ros.sim.emulator import pose_age
-from angle_coverage_ros.sim.free_running import (emulator_tick, fly_free_running, pose_every,
-                                                 safety_summary)
+from angle_coverage_ros.sim.free_running import (closeness_warning, emulator_tick,
+                                                 fly_free_running, pose_every, safety_summary)
 
 REALISTIC_CONFIG = default_config().parent / "realistic.yaml"
 
@@ -71,6 +71,19 @@ def test_at_one_setting_the_derived_barrier_keeps_the_true_distance_and_the_pape
         assert safe["max_outside_drone_field"] == 0.0
         bare = safety_summary(fly_free_running(short, s, 0.02, 0.5)[0].tick_positions, short)
         assert bare["min_pair_distance"] < short.collision_distance - 0.01, bare
+        # what the launcher tells the user of each: the breach with its distance, and the fix
+        assert closeness_warning(safe, short) is None
+        said = closeness_warning(bare, short)
+        assert said.startswith(f"two drones came {bare['min_pair_distance']:.4f} m apart, closer "
+                               "than safety.collision_distance = 0.5 m")
+        assert "safety.collision_margin" in said and "safety.barrier_gain" in said
+
+
+def test_a_pair_on_the_barrier_is_not_a_breach_and_a_micrometre_inside_it_is(paper):
+    on = np.array([[[0.0, 0.0], [paper.collision_distance, 0.0]]])
+    inside = on - np.array([0.0, 0.0, 1e-6, 0.0]).reshape(1, 2, 2)
+    assert closeness_warning(safety_summary(on, paper), paper) is None
+    assert "0.5000 m apart" in closeness_warning(safety_summary(inside, paper), paper)
 
 
 def test_with_no_emulation_the_poses_are_the_truth_sampled(paper):
