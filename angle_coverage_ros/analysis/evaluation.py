@@ -39,15 +39,16 @@ def compression_error(rec, J0: float = 1.0) -> np.ndarray:
 
 
 def trajectory_summary(params: MissionParameters, rec, J0: float,
-                       evaluation: str = "auto") -> dict:
+                       evaluation: str = "auto", progress=None) -> dict:
     """C(t) and J_phi(t) along rec.positions (kept as rec.J_phi) and what they say: C_final,
     t_C_0.9, t_C_0.95, J_phi_final and max_abs_J_error = max |J(t) - J_phi(t)|, J being the
     record's own (psi's, for the compressed model), also over J0; `evaluation` and, sampled,
-    the sample and the 95 % half-widths of C_final and J_phi_final."""
+    the sample and the 95 % half-widths of C_final and J_phi_final. progress(t, end, C):
+    called along the exact pass (tens of seconds for the paper's field)."""
     how = evaluation_for(params, len(rec.positions), evaluation)
     extra: dict = {"evaluation": how}
     if how == "exact":
-        J_phi, C = exact_along(params, rec.positions)
+        J_phi, C = exact_along(params, rec.positions, progress)
     else:
         s = sampled_exact_along(params, rec.positions, SAMPLE_SIZE, SAMPLE_SEED,
                                 load_importance_map(params))

@@ -22,8 +22,10 @@ from angle_coverage_ros.core.parameters import MissionParameters, load_importanc
 PHOTOGRAPHED = 0.1     # phi_j <= 0.1: photographed well enough from that angle
 
 
-def exact_along(params: MissionParameters, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(J_phi, C) at every row of positions (steps, n, 2): row 0 at t = 0, row k after k steps."""
+def exact_along(params: MissionParameters, positions: np.ndarray,
+                progress=None) -> tuple[np.ndarray, np.ndarray]:
+    """(J_phi, C) at every row of positions (steps, n, 2): row 0 at t = 0, row k after k
+    steps. progress(t, end, C) after each row, if given."""
     exact = ExactImportance(params)
     w = load_importance_map(params)
     if w is not None:
@@ -41,6 +43,8 @@ def exact_along(params: MissionParameters, positions: np.ndarray) -> tuple[np.nd
         else:
             counts = count_at_most_per_point(exact.phi, threshold)
             C[k] = float((counts * phi0).sum()) / total0 if total0 > 0 else 0.0
+        if progress is not None:
+            progress(k * params.dt, (len(positions) - 1) * params.dt, C[k])
     return J, C
 
 

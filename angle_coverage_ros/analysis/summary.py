@@ -12,12 +12,14 @@ from angle_coverage_ros.core.parameters import MissionParameters
 
 
 def build_summary(rec: MissionRecord, info: dict, params: MissionParameters, *,
-                  evaluation: str | None = "auto", driver: dict | None = None) -> dict:
+                  evaluation: str | None = "auto", driver: dict | None = None,
+                  progress=None) -> dict:
     """The facts of one flown mission. info: the importance model's facts (m, l, A, J0,
     cells_outside, controller, seed, losses); evaluation: also C(t) and J_phi(t) along
     rec.positions (kept as rec.J_phi), from every cell or a sample (analysis/evaluation.py:
     auto, exact, sampled; None: neither); driver: what only the
-    driver knows (the ROS graph: restarts, held rounds, wall time), added last."""
+    driver knows (the ROS graph: restarts, held rounds, wall time), added last; progress:
+    passed to the exact pass of the evaluation."""
     J0 = info["J0"]
     steps = rec.step_seconds[:-1] if len(rec.step_seconds) > 1 else rec.step_seconds
     controller = info.get("controller", "proposed")
@@ -48,6 +50,6 @@ def build_summary(rec: MissionRecord, info: dict, params: MissionParameters, *,
         "restarts": 0,
     }
     if evaluation is not None:
-        out.update(trajectory_summary(params, rec, J0, evaluation))
+        out.update(trajectory_summary(params, rec, J0, evaluation, progress))
     out.update(driver or {})
     return out

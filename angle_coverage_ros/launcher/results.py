@@ -108,7 +108,7 @@ class RunResults:
     def write(self, rec, driver: dict) -> dict:
         """summary.json, timeseries.csv, the figures and report.md of a record; the summary."""
         summary = build_summary(rec, self.info, self.params, evaluation=self.evaluation,
-                                driver=driver)
+                                driver=driver, progress=self.evaluation_progress())
         write_outputs(self.out, rec, summary)
         if not self.report:
             return summary
@@ -117,6 +117,13 @@ class RunResults:
         mission_report(self.out, rec, summary, self.params, self.grid_view.grid,
                        baselines=self.compare)
         return summary
+
+
+    def evaluation_progress(self):
+        """A line every 5 wall seconds of the exact pass along the trajectory."""
+        from angle_coverage_ros.sim.mission import ProgressLine
+        line = ProgressLine("launch", every=5.0, quantity="C")
+        return lambda t, end, C: line.write_if_due(t, end, C, self.say)
 
 
 def _pair(summary: dict) -> str:

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from angle_coverage_ros.analysis.record import OutputFolderError, claim_output_folder, write_outputs
-from angle_coverage_ros.analysis.evaluation import EVALUATIONS
+from angle_coverage_ros.analysis.evaluation import EVALUATIONS, SAMPLE_SIZE, evaluation_for
 from angle_coverage_ros.analysis.summary import build_summary
 from angle_coverage_ros.core.field import SquareGrid
 from angle_coverage_ros.core.parameters import (MODELS, SOLVERS, ParameterError, check_memory,
@@ -80,9 +80,21 @@ def main(argv: list[str] | None = None) -> int:
     progress = None if args.quiet else ProgressLine("sim")
     rec, info = run_mission(params, progress=progress, controller=args.controller, seed=args.seed,
                             losses=losses)
-    summary = build_summary(rec, info, params, evaluation=args.evaluation)
+    say = (lambda text: None) if args.quiet else (lambda text: print(text, file=sys.stderr,
+                                                                     flush=True))
+    how = evaluation_for(params, len(rec.positions), args.evaluation)
+    say(f"[sim] C(t) and J_phi(t) along the flown trajectory, "
+        + (f"on all {info['m']} cells" if how == "exact" else
+           f"from a sample of {SAMPLE_SIZE} of the {info['m']} cells"))
+    summary = build_summary(rec, info, params, evaluation=args.evaluation,
+                            progress=None if args.quiet else ProgressLine("sim", every=5.0,
+                                                                           quantity="C"))
     write_outputs(args.out, rec, summary)
     if not args.no_report:
+        say("[sim] the figures and report.md" + (
+            ", flying every baseline beside this run" if args.compare and args.controller == "proposed"
+            else ", flying the angle-unaware controller for Fig. 4"
+            if args.controller == "proposed" else ""))
         mission_report(args.out, rec, summary, params, SquareGrid.from_parameters(params),
                        angle_unaware=args.controller == "proposed",
                        baselines=args.compare and args.controller == "proposed")
@@ -90,10 +102,19 @@ def main(argv: list[str] | None = None) -> int:
           f"dropped), l = {summary['l']} squares, A = {summary['A']:.6g}")
     print(f"J(0) = {summary['J0']:.6g}, J({params.duration:g}) = {summary['J_final']:.6g} "
           f"({100 * summary['J_final_over_J0']:.2f} % of J0), min pair distance "
-          f"{summary['min_pair_distance']} m, corr(|u1|, J_near) = {summary['corr_u1_Jnear']}, "
+          f"{_metres(summary['min_pair_distance'])}, corr(|u1|, J_near) = "
+          f"{_number(summary['corr_u1_Jnear'])}, "
           f"{summary['mean_step_ms']:.3f} ms per step; C({params.duration:g}) = "
           f"{summary['C_final']:.4f} of the cells photographed; wrote {args.out}/")
     return 0
+
+
+def _metres(d: float | None) -> str:
+    return "n/a (one drone)" if d is None else f"{d:.4f} m"
+
+
+def _number(v: float | None) -> str:
+    return "n/a" if v is None else f"{v:.4f}"
 
 
 _LOSS = re.compile(r"([0-9]+)@([-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?)")

@@ -127,17 +127,21 @@ def lost_drone_times(losses: Sequence[tuple[int, float]], n: int) -> np.ndarray:
 class ProgressLine:
     """A progress line on stderr, at most every `every` seconds of wall time and at the end."""
 
-    def __init__(self, label: str, every: float = 1.0, stream=sys.stderr):
-        self.label, self.every, self.stream = label, every, stream
+    def __init__(self, label: str, every: float = 1.0, stream=sys.stderr, quantity: str = "J/J0"):
+        self.label, self.every, self.stream, self.quantity = label, every, stream, quantity
         self._last = -math.inf
         self._start = time.perf_counter()
 
-    def __call__(self, t: float, duration: float, j_rel: float) -> None:
+    def __call__(self, t: float, duration: float, value: float) -> None:
+        self.write_if_due(t, duration, value, lambda text: (self.stream.write(text + "\n"),
+                                                            self.stream.flush()))
+
+    def write_if_due(self, t: float, duration: float, value: float, say) -> None:
+        """say(line) if `every` s have passed since the last one, or at the end."""
         now = time.perf_counter()
         done = t >= duration - 1e-9
         if not done and now - self._last < self.every:
             return
         self._last = now
-        self.stream.write(f"[{self.label}] t = {t:6.1f} / {duration:g} s  J/J0 = {j_rel:.4f}  "
-                          f"wall {now - self._start:5.1f} s\n")
-        self.stream.flush()
+        say(f"[{self.label}] t = {t:6.1f} / {duration:g} s  {self.quantity} = {value:.4f}  "
+            f"wall {now - self._start:5.1f} s")

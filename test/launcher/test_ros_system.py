@@ -36,6 +36,7 @@ def test_launcher_runs_the_mission_and_every_node_exits_cleanly(ros_run):
     out, proc = ros_run
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "[launch] t =" in proc.stdout and "did not exit cleanly" not in proc.stderr
+    assert "  C = " in proc.stdout                  # the exact pass after it says how far it is
     logs = sorted(p.name for p in (out / "logs").iterdir())
     assert logs == ["drone1_controller_node.log", "drone2_controller_node.log",
                     "drone3_controller_node.log", "importance_node.log", "simulator_node.log"]

@@ -68,6 +68,9 @@ def test_cli_writes_summary_and_timeseries(tmp_path):
                           text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert "[sim] t =" in proc.stderr           # progress line
+    # then the exact pass along the trajectory, with its own progress
+    assert "[sim] C(t) and J_phi(t) along the flown trajectory, on all 15000000 cells" in proc.stderr
+    assert "[sim] t =    2.0 / 2 s  C = 0.0" in proc.stderr
     assert sorted(p.name for p in out.glob("[!.]*")) == ["summary.json", "timeseries.csv"]
     s = json.loads((out / "summary.json").read_text())
     for key in ("m", "l", "A", "J0", "J_final", "duration", "dt", "n", "min_pair_distance",
