@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from angle_coverage_ros.analysis.angle_maps import FIG4_POINTS, AngleMaps
-from angle_coverage_ros.analysis.evaluation import compression_error
+from angle_coverage_ros.analysis.evaluation import SAMPLE_SIZE, compression_error
 from angle_coverage_ros.analysis.metrics import near_radius, speed
 from angle_coverage_ros.core.field import SquareGrid
 from angle_coverage_ros.core.parameters import MissionParameters
@@ -309,7 +309,7 @@ def _emulated_lines(summary: dict) -> list[str]:
 
 
 def report_text(rec, summary: dict, maps: AngleMaps | None = None, baselines: str | None = None,
-                bound=None, movie: bool = False) -> str:
+                bound=None, movie: bool = False, beside: str | None = None) -> str:
     J0 = summary["J0"]
     rows = []
     for t in (10.0, 20.0, 30.0, 40.0):
@@ -364,6 +364,16 @@ def report_text(rec, summary: dict, maps: AngleMaps | None = None, baselines: st
         for label, per_point in maps.mean.items():
             lines.append(f"| {label} | " + " | ".join(f"{m:.4f}" for m in per_point) + " |")
         lines.append("")
+    if beside:
+        lines += ["## Beside the other controllers (offline, same start)", "",
+                  "This run beside the other angle-aware controller (the fast one beside the "
+                  "paper's, the paper's beside the fast one) and the lawnmower, flown offline "
+                  "from the same start. C: weighted fraction of the cells with phi <= 0.1 "
+                  "phi(t0), for the runs beside this one from a sample of "
+                  f"{SAMPLE_SIZE} cells (about +-0.002); t_: first time J <= 0.05 J0 and "
+                  "C >= 0.95. One start only: `--compare` adds every baseline, and "
+                  "`make effectiveness` compares the controllers over ensembles of starts.", "",
+                  beside, ""]
     if baselines:
         lines += ["## Against the baselines (offline, same case)", "",
                   "C: fraction of the m cells with exact phi <= 0.1; t_: first time J <= 0.1 J0, "
@@ -415,11 +425,11 @@ def gif_mission(path: Path, rec, params: MissionParameters, grid: SquareGrid, J0
 
 def write_report(out: Path, rec, summary: dict, params: MissionParameters, grid: SquareGrid,
                  maps: AngleMaps | None = None, baselines: str | None = None, bound=None,
-                 frames: tuple | None = None) -> None:
+                 frames: tuple | None = None, beside: str | None = None) -> None:
     """DIR/fig2_psi.png, fig3a_objective.png, fig3b_speed_vs_jnear.png, fig4_angles.png (given
     maps: phi over each Fig. 4 point's angles per controller), fig_compression_error.png (when
-    rec.J_phi is known) and report.md, with the baseline table and the exposure bound when
-    given, and mission.gif (given frames: (steps, psi at each)). Renders only: what it shows
+    rec.J_phi is known) and report.md, with the baseline table (or the short one, beside),
+    and the exposure bound when given, and mission.gif (given frames: (steps, psi at each)). Renders only: what it shows
     is computed by the caller."""
     out = Path(out)
     if frames is not None:
@@ -435,7 +445,7 @@ def write_report(out: Path, rec, summary: dict, params: MissionParameters, grid:
     if maps:
         fig4_angles(out / FIG4, maps, params, float(rec.t[-1]))
     (out / "report.md").write_text(report_text(rec, summary, maps, baselines, bound,
-                                               movie=frames is not None))
+                                               movie=frames is not None, beside=beside))
 
 
 # -- the experiments' tables ---------------------------------------------------------------

@@ -15,16 +15,20 @@ from angle_coverage_ros.sim.mission import run_mission
 
 COLUMNS = ("J/J0", "t_J0.1", "t_J.05", "C_end", "t_C.9", "t_C.95", "phi(-0.5,-0.2,0)",
            "phi(0,0,0)", "phi(0.7,0.7,0)", "flown [m]", "d_min [m]")
+# the short table every report carries: no angle maps, C of the runs beside from a sample
+BESIDE_COLUMNS = ("J/J0", "t_J.05", "C_end", "t_C.95", "flown [m]", "d_min [m]")
 
 
 def controller_row(params: MissionParameters, controller: str, seed: int = 0, rec=None,
-                   summary: dict | None = None, losses=()) -> dict:
+                   summary: dict | None = None, losses=(), evaluation: str = "auto",
+                   angles: bool = True) -> dict:
     """One row of the comparison: a mission flown here (losing the drones of `losses`,
-    run_mission's), or `rec` with its summary.json."""
+    run_mission's; C by `evaluation`, analysis/evaluation.py's), or `rec` with its
+    summary.json; angles: also phi over each Fig. 4 point's angle cells (else NaN)."""
     if rec is None:
         rec, info = run_mission(params, controller=controller, seed=seed, losses=losses)
-        summary = build_summary(rec, info, params)
-    phi = angle_maps({"x": rec}, params).mean["x"]
+        summary = build_summary(rec, info, params, evaluation=evaluation)
+    phi = angle_maps({"x": rec}, params).mean["x"] if angles else [np.nan] * 3
     return {"J/J0": summary["J_final_over_J0"],
             "t_J0.1": summary["t_J_0.1"], "t_J.05": summary["t_J_0.05"],
             "C_end": summary["C_final"], "t_C.9": summary["t_C_0.9"],
@@ -94,19 +98,37 @@ def compare(params: MissionParameters, seeds: int = 5, proposed=None,
     return rows
 
 
+def beside(params: MissionParameters, rec, summary: dict, losses=()) -> dict[str, dict]:
+    """{controller: row} of a run and, flown offline from its start, the other angle-aware
+    controller and the lawnmower (C from a sample of cells: a second or two each)."""
+    this = proposed_label(params)
+    other = fast_variant(params) if params.nominal == "none" else paper_variant(params)
+    return {f"{this}: this run": controller_row(params, "proposed", rec=rec, summary=summary,
+                                                angles=False),
+            proposed_label(other): controller_row(other, "proposed", losses=losses,
+                                                  evaluation="sampled", angles=False),
+            "lawnmower": controller_row(params, "lawnmower", losses=losses,
+                                        evaluation="sampled", angles=False)}
+
+
 def mission_report(out, rec, summary: dict, params: MissionParameters, grid,
                    angle_unaware: bool = True, baselines: bool = False) -> None:
     """report.md and the figures of a flown mission (report.write_report), with what they set
     it beside: Fig. 4 against the angle-unaware controller flown offline on the same case
-    (well under a second), the exposure bound, and with `baselines` every other controller
-    flown offline (about a minute on two cores). The drones the run lost (summary.json's
-    losses) are lost by every controller set beside it, at the same times."""
+    (well under a second), the exposure bound, the other angle-aware controller and the
+    lawnmower from the same start (a few seconds; angle_unaware False: a scripted run, set
+    beside nothing), and with `baselines` every other controller flown offline (about a
+    minute on two cores) instead. The drones the run lost (summary.json's losses) are lost
+    by every controller set beside it, at the same times."""
     losses = [(int(d["drone"]), float(d["t"])) for d in summary.get("losses", [])]
-    maps = None
+    maps, table, short = None, None, None
     if angle_unaware:
         other, _ = run_mission(paper_variant(params), controller="angle_unaware", losses=losses)
         maps = angle_maps({"proposed": rec, "angle-unaware": other}, params)
-    table = (comparison_table(compare(params, proposed=rec, summary=summary, losses=losses),
-                              COLUMNS) if baselines else None)
+    if baselines:
+        table = comparison_table(compare(params, proposed=rec, summary=summary, losses=losses),
+                                 COLUMNS)
+    elif angle_unaware:
+        short = comparison_table(beside(params, rec, summary, losses), BESIDE_COLUMNS)
     write_report(out, rec, summary, params, grid, maps, table, bound_summary(exposure_bound(params), summary),
-                 psi_frames(rec, params))
+                 psi_frames(rec, params), beside=short)

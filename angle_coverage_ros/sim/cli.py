@@ -93,7 +93,8 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_report:
         say("[sim] the figures and report.md" + (
             ", flying every baseline beside this run" if args.compare and args.controller == "proposed"
-            else ", flying the angle-unaware controller for Fig. 4"
+            else ", flying the angle-unaware controller for Fig. 4, the other angle-aware "
+            "controller and the lawnmower beside this run"
             if args.controller == "proposed" else ""))
         mission_report(args.out, rec, summary, params, SquareGrid.from_parameters(params),
                        angle_unaware=args.controller == "proposed",

@@ -103,6 +103,17 @@ def test_cli_writes_figures_and_report(tmp_path, paper):
                            "--out", str(out), "--quiet"], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert_report(out, json.loads((out / "summary.json").read_text()))
+    # beside it, flown from the same start: the fast controller and the lawnmower
+    from angle_coverage_ros.experiments.compare import fast_variant
+    text = (out / "report.md").read_text()
+    rows = {line.split(" | ")[0].lstrip("| "): line.split(" | ")[1:]
+            for line in text[text.index("## Beside"):].splitlines() if line.startswith("| ")}
+    assert list(rows) == ["controller", "paper's (7)/(8): this run", "fast (nominal ahead)",
+                          "lawnmower"]
+    fast, info = run_mission(fast_variant(paper), duration=10.0)
+    lawn, _ = run_mission(paper, duration=10.0, controller="lawnmower")
+    assert rows["fast (nominal ahead)"][0] == f"{fast.J[-1] / info['J0']:.4f}"
+    assert rows["lawnmower"][0] == f"{lawn.J[-1] / info['J0']:.4f}"
 
 
 def test_fig4_claim_proposed_sees_more_angles_than_angle_unaware(paper_run, paper):
