@@ -114,6 +114,10 @@ class RunResults:
             return summary
         if self.compare:
             self.say("[launch] flying every baseline offline for report.md (about a minute)")
+        else:
+            self.say("[launch] the figures and report.md, flying the angle-unaware controller "
+                     "for Fig. 4, the other angle-aware controller and the lawnmower offline "
+                     "beside this run")
         mission_report(self.out, rec, summary, self.params, self.grid_view.grid,
                        baselines=self.compare)
         return summary
