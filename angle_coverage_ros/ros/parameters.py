@@ -97,7 +97,18 @@ def descriptor(spec: Spec, live: bool) -> ParameterDescriptor:
 
 def finish_declaring(node: Node, live: frozenset[str] = frozenset()) -> None:
     """Give every mission and ros.* parameter its final descriptor (read-only unless in live),
-    and make the node's own parameters read-only."""
+    make the node's own parameters read-only, and refuse use_sim_time changing in flight."""
+    start_time = node.get_parameter("use_sim_time").value
+
+    def hold_sim_time(changes: list) -> SetParametersResult:
+        for prm in changes:
+            if prm.name == "use_sim_time" and prm.value != start_time:
+                return SetParametersResult(successful=False, reason=(
+                    f"parameter 'use_sim_time' = {prm.value}: set at start only (this node "
+                    f"started with {start_time}; its clock, stamps and timeouts follow it); "
+                    "restart the node to change it"))
+        return SetParametersResult(successful=True)
+    node.add_on_set_parameters_callback(hold_sim_time)
     for s in SPECS + ROS_SPECS:
         node.set_descriptor(s.key, descriptor(s, s.key in live))
     for key, text in NODE_PARAMETERS.items():

@@ -128,6 +128,16 @@ def test_live_parameters_go_through_the_validation(graph):
     assert list(c.get("team.velocity_max")[0].double_array_value) == [0.5, 0.5]
 
 
+def test_use_sim_time_cannot_change_in_flight(graph):
+    c = ParamClient(*graph, CONTROLLER)
+    (r,) = c.set(use_sim_time=True)
+    assert not r.successful
+    assert "'use_sim_time' = True: set at start only (this node started with False" in r.reason
+    assert c.get("use_sim_time")[0].bool_value is False
+    (r,) = c.set(use_sim_time=False)                               # no change: accepted
+    assert r.successful, r.reason
+
+
 def test_the_simulator_refuses_sim_time(graph):
     c = ParamClient(*graph, "/simulator_node")
     (r,) = c.set(use_sim_time=True)
