@@ -8,15 +8,19 @@ read-only except those a node applies live (the controllers: Spec.live), which `
 changes through the same validation as at start (LiveParameters)."""
 from __future__ import annotations
 
+import math
 import os
 import sys
 from typing import Callable
+
+import yaml
 
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 
 from angle_coverage_ros.core.parameters import (ROS_STANDARD_KEYS, SPEC_BY_ATTR, SPEC_BY_KEY, SPECS,
-                                                MissionParameters, ParameterError, Spec)
+                                                MissionParameters, ParameterError,
+                                                ParameterFileLoader, Spec)
 from angle_coverage_ros.ros.interface import OVERRIDDEN_POLICIES
 from angle_coverage_ros.ros.settings import ROS_SPECS, RosSettings
 
@@ -49,6 +53,44 @@ def plain(value):
     return list(value)
 
 
+def _same(a, b) -> bool:
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return type(a) is type(b) and a == b or (isinstance(a, (int, float)) and not isinstance(
+        a, bool) and isinstance(b, (int, float)) and not isinstance(b, bool) and a == b)
+
+
+def unapplied_command_line_value(argv: list[str], overrides: dict) -> ParameterError | None:
+    """A `-p name:=value` given after every --params-file that rcl did not apply: given a
+    value of another kind than the file's (a string over a number), rcl keeps the file's
+    and says nothing, so the node would fly a value its user did not mean."""
+    if "--ros-args" not in argv:
+        return None
+    args = argv[argv.index("--ros-args") + 1:]
+    args = args[:args.index("--")] if "--" in args else args
+    after = max((k for k, a in enumerate(args) if a == "--params-file"), default=-1) + 1
+    last: dict[str, str] = {}
+    for k in range(after, len(args) - 1):
+        if args[k] in ("-p", "--param"):
+            name, sep, text = args[k + 1].partition(":=")
+            if sep and ":" not in name:        # node-prefixed rules are rcl's own business
+                last[name] = text
+    for name, text in last.items():
+        if name not in overrides:
+            continue
+        try:
+            given = yaml.load(text, Loader=ParameterFileLoader)
+        except yaml.YAMLError:
+            continue
+        have = plain(overrides[name].value)
+        if not _same(given, have):
+            return ParameterError(name, text, f"not applied: rcl kept the parameter file's "
+                                  f"{have!r}, as it does when the command line gives a value "
+                                  f"of another kind ({type(given).__name__}, the file "
+                                  f"{type(have).__name__})")
+    return None
+
+
 def declare_parameters(node: Node, extra: dict[str, str] | None = None
                        ) -> tuple[MissionParameters, RosSettings]:
     """Declare every mission and ros.* parameter (with its description) and build both,
@@ -62,6 +104,9 @@ def declare_parameters(node: Node, extra: dict[str, str] | None = None
     for key, text in (extra or {}).items():
         node.declare_parameter(key, None, ParameterDescriptor(name=key, description=text,
                                                               dynamic_typing=True))
+    dropped = unapplied_command_line_value(sys.argv, getattr(node, "_parameter_overrides", {}))
+    if dropped is not None:
+        raise dropped
     known = {s.key for s in SPECS + ROS_SPECS} | set(extra or {}) | set(NODE_PARAMETERS)
     for key, param in getattr(node, "_parameter_overrides", {}).items():
         if key not in known and key not in ROS_STANDARD_KEYS and not key.startswith("qos_overrides."):

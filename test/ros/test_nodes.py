@@ -266,6 +266,22 @@ def test_a_qos_override_no_endpoint_takes_stops_the_node(module, override, says)
     assert re.search(says, proc.stderr), proc.stderr
 
 
+def test_a_command_line_value_rcl_would_drop_stops_the_node():
+    """-p coverage.gamma:=abc after the file: rcl keeps the file's 0.1 without a word (a string
+    over a double); the node says so and exits 2 instead of flying 0.1."""
+    import subprocess
+    import sys
+    proc = subprocess.run([sys.executable, "-m", "angle_coverage_ros.ros.controller_node",
+                           "--ros-args", "--params-file", str(default_config()), "-p",
+                           "drone_id:=1", "-p", "coverage.gamma:=abc", "-r", "__ns:=/drone1"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.strip() == (
+        "controller_node: parameter 'coverage.gamma' = 'abc': not applied: rcl kept the "
+        "parameter file's 0.1, as it does when the command line gives a value of another "
+        "kind (str, the file float)"), proc.stderr
+
+
 @pytest.mark.parametrize("content, says", [
     (None, "cannot be read: No such file or directory"),
     ("/**:\n  ros__parameters: [1,\n", "is not a YAML parameter file: while parsing a flow node"),
