@@ -12,7 +12,6 @@ and 0.015 m, a 40 s compressed run and the exact J_phi along its trajectory.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import statistics
 import subprocess
@@ -21,11 +20,11 @@ import time
 
 import numpy as np
 
+from angle_coverage_ros.experiments.arguments import OneLineParser, seconds
 from angle_coverage_ros.analysis.photographed import exact_along
 from angle_coverage_ros.control.angle_aware import DroneController
 from angle_coverage_ros.core.exact import ExactImportance
 from angle_coverage_ros.core.importance import ImportanceGrid
-from angle_coverage_ros.core.parameters import load_parameters
 from angle_coverage_ros.paths import default_config
 from angle_coverage_ros.sim.mission import run_mission
 
@@ -81,12 +80,12 @@ def numpy_exact_step(params, zeta_x, zeta_y, phi, pos, block: int = 60):
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = OneLineParser(prog="bench_exact.py", description=__doc__.splitlines()[0])
     ap.add_argument("--config", default=str(default_config()))
-    ap.add_argument("--at", type=float, default=10.0, help="mission time of the benchmarked state")
+    ap.add_argument("--at", type=seconds, default=10.0, help="mission time of the benchmarked state")
     ap.add_argument("--no-fidelity", action="store_true", help="skip the three 40 s fidelity runs")
     args = ap.parse_args()
-    p = load_parameters(args.config)
+    p = ap.case("--config", args.config)
     pe = p.replace(model="exact")
     probe = {m: json.loads(subprocess.run([sys.executable, "-c", RSS_PROBE, args.config, m],
                                           capture_output=True, text=True, check=True).stdout)

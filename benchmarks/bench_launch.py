@@ -11,7 +11,6 @@ and in the node's own Python (callbacks, core).
 """
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import pstats
@@ -21,7 +20,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from angle_coverage_ros.core.parameters import load_parameters
+from angle_coverage_ros.core.parameters import check_memory
+from angle_coverage_ros.experiments.arguments import OneLineParser, seconds
 from angle_coverage_ros.paths import default_config
 from angle_coverage_ros.sim.mission import run_mission
 
@@ -52,11 +52,16 @@ def launch(args, out: Path, env_extra: dict) -> tuple[dict, float]:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = OneLineParser(prog="bench_launch.py", description=__doc__.splitlines()[0])
     ap.add_argument("--config", default=str(default_config()))
-    ap.add_argument("--duration", type=float, default=40.0)
+    ap.add_argument("--duration", type=seconds, default=40.0)
     args = ap.parse_args()
-    p = load_parameters(args.config).replace(duration=args.duration)
+    p = ap.case("--config", args.config)
+    try:
+        p = p.replace(duration=args.duration)
+        check_memory(p)
+    except ValueError as e:
+        ap.refuse("--duration", f"{args.duration:g}", str(e))
 
     t0 = time.perf_counter()
     rec, _ = run_mission(p)

@@ -24,7 +24,6 @@ what was measured.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import subprocess
@@ -36,6 +35,7 @@ from pathlib import Path
 import numpy as np
 from rclpy.serialization import serialize_message
 
+from angle_coverage_ros.experiments.arguments import OneLineParser, whole
 from angle_coverage_ros.core.field import SquareGrid
 from angle_coverage_ros.core.parameters import load_parameters
 from angle_coverage_ros.ros.interface import importance_message
@@ -84,11 +84,14 @@ def _shown(v) -> str:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cases", default=",".join(CASES))
-    ap.add_argument("--per-drone-max", type=int, default=20,
+    ap = OneLineParser(prog="bench_scale.py", description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", default=",".join(CASES), help="of " + ", ".join(CASES))
+    ap.add_argument("--per-drone-max", type=whole(1), default=20,
                     help="one process per drone only up to this many drones")
     args = ap.parse_args()
+    unknown = [c for c in args.cases.split(",") if c not in CASES]
+    if unknown:
+        ap.refuse("--cases", args.cases, f"no case {unknown[0]!r}; the cases: " + ", ".join(CASES))
     work = Path(tempfile.mkdtemp(prefix="bench_scale_"))
     rows = {}
     for name in args.cases.split(","):

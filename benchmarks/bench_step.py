@@ -11,18 +11,18 @@ back end on the same problems, and the compression (6) of the paper's 1.5e7 cell
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import statistics
 import time
 
 import numpy as np
 
+from angle_coverage_ros.experiments.arguments import OneLineParser, seconds
 from angle_coverage_ros.control.angle_aware import DroneController
 from angle_coverage_ros.core.coverage import coverage_terms
 from angle_coverage_ros.core.field import SquareGrid, VirtualField, compress_importance
 from angle_coverage_ros.core.importance import ImportanceGrid
-from angle_coverage_ros.core.parameters import SOLVERS, load_parameters
+from angle_coverage_ros.core.parameters import SOLVERS
 from angle_coverage_ros.analysis.reference import reference_step
 from angle_coverage_ros.paths import default_config
 from angle_coverage_ros.sim.mission import run_mission
@@ -50,11 +50,11 @@ def per_call(fn, reps: int, rounds: int = 5) -> float:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = OneLineParser(prog="bench_step.py", description=__doc__.splitlines()[0])
     ap.add_argument("--config", default=str(default_config()))
-    ap.add_argument("--at", type=float, default=10.0, help="mission time of the benchmarked state")
+    ap.add_argument("--at", type=seconds, default=10.0, help="mission time of the benchmarked state")
     args = ap.parse_args()
-    p = load_parameters(args.config)
+    p = ap.case("--config", args.config)
     rec, _ = run_mission(p, duration=args.at)
     pos = rec.positions[-1]
     state, _ = ImportanceGrid.from_parameters(p)

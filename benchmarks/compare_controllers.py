@@ -12,20 +12,19 @@ between drones.
 """
 from __future__ import annotations
 
-import argparse
 
-from angle_coverage_ros.core.parameters import load_parameters
+from angle_coverage_ros.experiments.arguments import OneLineParser, whole
 from angle_coverage_ros.paths import default_config
 from angle_coverage_ros.experiments.compare import COLUMNS, compare
 from angle_coverage_ros.report import comparison_table
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = OneLineParser(prog="compare_controllers.py", description=__doc__.splitlines()[0])
     ap.add_argument("--config", default=str(default_config()))
-    ap.add_argument("--seeds", type=int, default=5, help="random-walk seeds to average")
+    ap.add_argument("--seeds", type=whole(1), default=5, help="random-walk seeds to average")
     args = ap.parse_args()
-    p = load_parameters(args.config)
+    p = ap.case("--config", args.config)
     print(f"{p.n} drones, {p.duration:g} s, dt = {p.dt:g} s")
     print(comparison_table(compare(p, args.seeds), COLUMNS))
 

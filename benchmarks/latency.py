@@ -18,7 +18,6 @@ Writes OUT/latency.md, OUT/latency.json and OUT/fig_latency.png.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import re
 import statistics
@@ -28,6 +27,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from angle_coverage_ros.experiments.arguments import OneLineParser, whole
 from angle_coverage_ros.core.parameters import load_parameters
 from angle_coverage_ros.experiments.latency import REALISTIC as SWEPT_AROUND, crowded, sweep
 from angle_coverage_ros.paths import default_config
@@ -95,13 +95,12 @@ def ros_goal(runs: int, out: Path) -> dict:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=3, help="emulator seeds per sweep point")
-    ap.add_argument("--ros-runs", type=int, default=3, help="ROS runs for the goal (0: none)")
+    ap = OneLineParser(prog="latency.py", description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=whole(1), default=3, help="emulator seeds per sweep point")
+    ap.add_argument("--ros-runs", type=whole(0), default=3, help="ROS runs for the goal (0: none)")
     ap.add_argument("--out", default="results/latency")
     args = ap.parse_args()
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = ap.folder("--out", args.out)
     paper = load_parameters(default_config())
     t0 = time.perf_counter()
     print("1. offline sweep: closest true pair against pose latency and noise", flush=True)

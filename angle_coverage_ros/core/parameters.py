@@ -298,16 +298,21 @@ def cells(p: MissionParameters) -> tuple[int, int]:
 MEMORY_OVERHEAD = 400 * 2 ** 20    # the interpreter, numba, matplotlib and rclpy [bytes]
 
 
-def memory_needed(p: MissionParameters) -> tuple[int, str]:
+def memory_needed(p: MissionParameters, per_step: int = 0) -> tuple[int, str]:
     """Bytes a mission needs at most, and the key that sets most of them. The squares of P
     carry psi and its per-step maximum of h (16 bytes each); phi, one float64 per cell, lives
     once in the after-mission pass that every run makes (C and J_phi along the trajectory) and
-    once more in the exact model (whose checkpoints copy it, so twice there)."""
+    once more in the exact model (whose checkpoints copy it, so twice there); the record
+    keeps, every step, t, J, J_near, J_phi, C, the step's time and each drone's position and
+    command, plus `per_step` bytes of the driver's own (the ROS recorder's messages)."""
     m, l = cells(p)
     phi = 8 * m * (3 if p.model == "exact" else 1)
     squares = 16 * l
-    key = "target.cell_xy" if phi >= squares else "drone_field.cell"
-    return MEMORY_OVERHEAD + phi + squares, key
+    steps = math.ceil(p.duration / p.dt) + 1
+    record = steps * (8 * (6 + 4 * p.n) + per_step)
+    key = max((phi, "target.cell_xy"), (squares, "drone_field.cell"),
+              (record, "control.duration"))[1]
+    return MEMORY_OVERHEAD + phi + squares + record, key
 
 
 def memory_available() -> int | None:
@@ -321,17 +326,19 @@ def memory_available() -> int | None:
     return None
 
 
-def check_memory(p: MissionParameters, available: int | None = None) -> None:
+def check_memory(p: MissionParameters, available: int | None = None, per_step: int = 0) -> None:
     """ParameterError naming the key that sets most of the memory when the mission cannot fit
     in what this machine has available: found before any work, not in the after-mission pass."""
-    need, key = memory_needed(p)
+    need, key = memory_needed(p, per_step)
     have = memory_available() if available is None else available
     if have is not None and need > have:
         m, l = cells(p)
-        value = p.target_cell_xy if key == "target.cell_xy" else p.field_cell
+        value = {"target.cell_xy": p.target_cell_xy, "drone_field.cell": p.field_cell,
+                 "control.duration": p.duration}[key]
+        steps = math.ceil(p.duration / p.dt)
         raise ParameterError(key, value, f"the mission needs about {need / 2 ** 30:.3g} GiB "
-                             f"(m = {m:.4g} cells, l = {l:.4g} squares, {p.model} model), more "
-                             f"than the {have / 2 ** 30:.3g} GiB available")
+                             f"(m = {m:.4g} cells, l = {l:.4g} squares, {steps:.4g} steps, "
+                             f"{p.model} model), more than the {have / 2 ** 30:.3g} GiB available")
 
 
 def load_importance_map(p: MissionParameters) -> np.ndarray | None:

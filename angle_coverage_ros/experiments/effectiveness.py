@@ -13,7 +13,6 @@ run, so differences between controllers are not sampling noise of different samp
 """
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import multiprocessing as mp
@@ -25,13 +24,14 @@ from typing import Callable
 
 import numpy as np
 
-from angle_coverage_ros.core.parameters import MissionParameters, load_parameters
+from angle_coverage_ros.core.parameters import MissionParameters, ParameterError, check_memory
 from angle_coverage_ros.analysis.sampled import (exposure_bound, photographing_exposure,
                                                  sampled_exact_along, square_exposure,
                                                  teleporting_greedy)
 from angle_coverage_ros.core.field import SquareGrid
 from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.parameters import load_importance_map
+from angle_coverage_ros.experiments.arguments import OneLineParser, seconds, whole
 from angle_coverage_ros.experiments.compare import controller_diff, paper_variant
 from angle_coverage_ros.report import (effectiveness_markdown, fig_ensemble_J, fig_exposure,
                                        setting_label, sweep_label)
@@ -155,17 +155,20 @@ def _json_num(v):
 def main(argv: list[str] | None = None) -> dict:
     from angle_coverage_ros.paths import share_dir
     root = share_dir()
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = OneLineParser(prog="effectiveness.py", description=__doc__.splitlines()[0])
     ap.add_argument("--configs", nargs="*", default=None,
                     help="case parameter files (default: config/paper.yaml and config/sites/*.yaml)")
     ap.add_argument("--fast-config", default=str(root / "config" / "fast.yaml"),
                     help="the fast controller's companion of config/paper.yaml")
-    ap.add_argument("--starts", type=int, default=None, help="seeded random starts besides the configured one (10)")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the random starts")
-    ap.add_argument("--duration", type=float, default=None, help="mission length (default: each case's)")
-    ap.add_argument("--sample-size", type=int, default=20000, help="cells sampled for C and J_phi")
+    ap.add_argument("--starts", type=whole(0), default=None,
+                    help="seeded random starts besides the configured one (10)")
+    ap.add_argument("--seed", type=whole(0), default=0, help="seed of the random starts")
+    ap.add_argument("--duration", type=seconds, default=None,
+                    help="mission length (default: each case's)")
+    ap.add_argument("--sample-size", type=whole(1), default=20000,
+                    help="cells sampled for C and J_phi")
     ap.add_argument("--out", default="results/effectiveness")
-    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--workers", type=whole(1), default=2)
     ap.add_argument("--quick", action="store_true",
                     help="smoke run: 2 starts, one lawnmower setting, 10 s")
     args = ap.parse_args(argv)
@@ -177,26 +180,34 @@ def main(argv: list[str] | None = None) -> dict:
     paper_path = root / "config" / "paper.yaml"
     configs = [Path(c) for c in args.configs] if args.configs else (
         [paper_path] + sorted((root / "config" / "sites").glob("*.yaml")))
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    loaded = {path: ap.case("--configs", path) for path in configs}   # every file before any work
+    paper = ap.case("config/paper.yaml:", paper_path)
+    fast = ap.case("--fast-config", args.fast_config)
+    for path, p in loaded.items():
+        if duration is not None and duration < p.dt:
+            ap.refuse("--duration", f"{duration:g}", f"must be at least one control step "
+                      f"(control.dt = {p.dt:g} s of {path})")
+        try:                            # each worker flies one run at a time
+            check_memory(p if duration is None else p.replace(duration=duration))
+        except ParameterError as e:
+            if duration is None:
+                ap.refuse("--configs", path, str(e))
+            ap.refuse("--duration", f"{duration:g}", f"{e} ({path})")
+    out = ap.folder("--out", args.out)
     notes: list[str] = []
 
     def note(msg):
         notes.append(msg)
         print("note:", msg, flush=True)
 
-    diff = None
-    if Path(args.fast_config).exists():
-        diff = controller_diff(load_parameters(paper_path), load_parameters(args.fast_config))
-        print(f"fast: config/paper.yaml with {diff} (from {args.fast_config})")
-    else:
-        note(f"{args.fast_config} does not exist: the 'fast' controller is skipped")
+    diff = controller_diff(paper, fast)
+    print(f"fast: config/paper.yaml with {diff} (from {args.fast_config})")
 
     cases = []
     for path in configs:
-        p = paper_variant(load_parameters(path))   # the paper's controller there
+        p = paper_variant(loaded[path])   # the paper's controller there
         name = "paper" if Path(path).resolve() == paper_path.resolve() else Path(path).stem
-        cases.append(Case(name, p, p.replace(**diff) if diff is not None else None))
+        cases.append(Case(name, p, p.replace(**diff)))
 
     tasks, meta = [], {}
     for case in cases:

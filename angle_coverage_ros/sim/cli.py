@@ -83,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     say = (lambda text: None) if args.quiet else (lambda text: print(text, file=sys.stderr,
                                                                      flush=True))
     how = evaluation_for(params, len(rec.positions), args.evaluation)
-    say(f"[sim] C(t) and J_phi(t) along the flown trajectory, "
+    say("[sim] C(t) and J_phi(t) along the flown trajectory, "
         + (f"on all {info['m']} cells" if how == "exact" else
            f"from a sample of {SAMPLE_SIZE} of the {info['m']} cells"))
     summary = build_summary(rec, info, params, evaluation=args.evaluation,

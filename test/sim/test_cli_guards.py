@@ -74,6 +74,29 @@ def test_memory_is_checked_against_what_is_available(paper):
 
 
 @pytest.mark.parametrize("which", list(COMMANDS))
+def test_a_mission_whose_record_cannot_fit_is_refused_before_it_flies(tmp_path, which):
+    """1e10 steps of the paper's 3 drones: 144 bytes each in the record alone (t, J, J_near,
+    J_phi, C, the step's time, 3 x 2 positions and commands) is 1.3 TiB."""
+    proc = subprocess.run([sys.executable, "-m", COMMANDS[which], "--duration", "1e9",
+                           "--out", str(tmp_path / "o")], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    line = proc.stderr.strip()
+    assert "\n" not in line and "parameter 'control.duration' = 1000000000.0" in line
+    assert "1e+10 steps" in line and "GiB available" in line
+    assert not (tmp_path / "o").exists()
+
+
+def test_the_record_s_bytes_grow_with_the_steps_and_the_drones(paper):
+    from angle_coverage_ros.core.parameters import memory_needed
+    base, _ = memory_needed(paper)
+    longer, _ = memory_needed(paper.replace(duration=paper.duration + 10.0))   # 100 steps more
+    assert longer - base == 100 * 8 * (6 + 4 * 3)
+    recorded, _ = memory_needed(paper, per_step=1000)
+    assert recorded - base == 401 * 1000
+
+
+@pytest.mark.parametrize("which", list(COMMANDS))
 def test_compare_without_a_report_is_refused(tmp_path, which):
     proc = run(which, "--compare", "--no-report", "--out", str(tmp_path / "o"))
     assert proc.returncode == 2

@@ -1,0 +1,60 @@
+"""The benchmarks' command lines: a bad option is refused before any work, with exit code 2
+and one line naming the option and what it takes (argparse alone prints its usage block, and
+a bad case file or output folder would end in a traceback)."""
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from angle_coverage_ros.core.parameters import MissionParameters, ParameterError, load_parameters
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with its errors on one line: "prog: argument --x: what is wrong"."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: {message}\n")
+
+    def refuse(self, option: str, value, why: str):
+        self.exit(2, f"{self.prog}: {option} {value}: {why}\n")
+
+    def case(self, option: str, path) -> MissionParameters:
+        """The parameters of a case file, or the file's problem on one line."""
+        try:
+            return load_parameters(path)
+        except ParameterError as e:     # the file itself: its reason; else the key's
+            self.refuse(option, path, e.allowed if e.name == "config" else str(e))
+
+    def folder(self, option: str, path) -> Path:
+        """An output folder, made if need be."""
+        path = Path(path)
+        try:
+            path.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            self.refuse(option, path, f"cannot be made: {e.strerror}")
+        return path
+
+
+def whole(minimum: int):
+    """An argparse type: a whole number >= minimum."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r}: must be a whole number >= {minimum}")
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"{text!r}: must be >= {minimum}")
+        return value
+    return parse
+
+
+def seconds(text: str) -> float:
+    """An argparse type: a finite time > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a time in s")
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a finite time > 0 s")
+    return value

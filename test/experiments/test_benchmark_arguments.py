@@ -1,0 +1,38 @@
+"""The benchmarks' command lines refuse a bad option, case file or output folder before any
+work: exit code 2 and one line naming it, no traceback."""
+import subprocess
+import sys
+
+import pytest
+
+from angle_coverage_ros.paths import share_dir
+
+BENCHMARKS = share_dir() / "benchmarks"
+
+
+@pytest.mark.parametrize("script, args, says", [
+    ("effectiveness.py", ["--starts", "-1"], "argument --starts: '-1': must be >= 0"),
+    ("effectiveness.py", ["--seed", "x"], "argument --seed: 'x': must be a whole number >= 0"),
+    ("effectiveness.py", ["--duration", "nan"], "argument --duration: 'nan': must be a finite time > 0 s"),
+    ("effectiveness.py", ["--duration", "0.05"], "--duration 0.05: must be at least one control step"),
+    ("effectiveness.py", ["--sample-size", "0"], "argument --sample-size: '0': must be >= 1"),
+    ("effectiveness.py", ["--workers", "0"], "argument --workers: '0': must be >= 1"),
+    ("effectiveness.py", ["--configs", "/nonexistent.yaml"],
+     "--configs /nonexistent.yaml: cannot be read: No such file or directory"),
+    ("effectiveness.py", ["--fast-config", "/nonexistent.yaml"],
+     "--fast-config /nonexistent.yaml: cannot be read: No such file or directory"),
+    ("effectiveness.py", ["--out", "/proc/none"], "--out /proc/none: cannot be made"),
+    ("bench_step.py", ["--at", "-1"], "argument --at: '-1': must be a finite time > 0 s"),
+    ("bench_exact.py", ["--config", "/nonexistent.yaml"], "--config /nonexistent.yaml: cannot be read"),
+    ("compare_controllers.py", ["--seeds", "0"], "argument --seeds: '0': must be >= 1"),
+    ("latency.py", ["--ros-runs", "-2"], "argument --ros-runs: '-2': must be >= 0"),
+    ("bench_scale.py", ["--cases", "paper,n7"], "--cases paper,n7: no case 'n7'; the cases: paper"),
+    ("bench_launch.py", ["--duration", "1e9"], "parameter 'control.duration' = 1000000000.0"),
+])
+def test_a_bad_option_is_refused_with_one_line(script, args, says):
+    proc = subprocess.run([sys.executable, str(BENCHMARKS / script), *args],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    line = proc.stderr.strip()
+    assert "\n" not in line and line.startswith(f"{script}: ") and says in line, line
+    assert proc.stdout == ""
