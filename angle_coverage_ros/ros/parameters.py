@@ -8,7 +8,6 @@ read-only except those a node applies live (the controllers: Spec.live), which `
 changes through the same validation as at start (LiveParameters)."""
 from __future__ import annotations
 
-import math
 import os
 import sys
 from typing import Callable
@@ -53,17 +52,10 @@ def plain(value):
     return list(value)
 
 
-def _same(a, b) -> bool:
-    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
-        return True
-    return type(a) is type(b) and a == b or (isinstance(a, (int, float)) and not isinstance(
-        a, bool) and isinstance(b, (int, float)) and not isinstance(b, bool) and a == b)
-
-
 def unapplied_command_line_value(argv: list[str], overrides: dict) -> ParameterError | None:
     """A `-p name:=value` given after every --params-file that rcl did not apply: given a
-    value of another kind than the file's (a string over a number), rcl keeps the file's
-    and says nothing, so the node would fly a value its user did not mean."""
+    string over the file's number, boolean or array, rcl keeps the file's value and says
+    nothing, so the node would fly a value its user did not mean."""
     if "--ros-args" not in argv:
         return None
     args = argv[argv.index("--ros-args") + 1:]
@@ -83,7 +75,9 @@ def unapplied_command_line_value(argv: list[str], overrides: dict) -> ParameterE
         except yaml.YAMLError:
             continue
         have = plain(overrides[name].value)
-        if not _same(given, have):
+        # only this drop is rcl's: where YAML and rcl read a text apart (null, a date), rcl's
+        # reading is what the node holds, and validation judges it
+        if isinstance(given, str) and not isinstance(have, str):
             return ParameterError(name, text, f"not applied: rcl kept the parameter file's "
                                   f"{have!r}, as it does when the command line gives a value "
                                   f"of another kind ({type(given).__name__}, the file "
