@@ -54,8 +54,8 @@ def plain(value):
 
 def unapplied_command_line_value(argv: list[str], overrides: dict) -> ParameterError | None:
     """A `-p name:=value` given after every --params-file that rcl did not apply: given a
-    string over the file's number, boolean or array, rcl keeps the file's value and says
-    nothing, so the node would fly a value its user did not mean."""
+    string over the file's number, rcl keeps the file's value and says nothing, so the node
+    would fly a value its user did not mean."""
     if "--ros-args" not in argv:
         return None
     args = argv[argv.index("--ros-args") + 1:]
