@@ -188,7 +188,11 @@ class LiveParameters:
                  apply: Callable[[MissionParameters], None]):
         self.node, self.params, self.apply = node, params, apply
         self.start = params
+        self.pending: tuple[MissionParameters, dict] | None = None
         node.add_on_set_parameters_callback(self.on_set)
+        # applied only once every check of the batch passed (another callback, e.g. the
+        # use_sim_time hold, may still refuse it after on_set accepted its part)
+        node.add_post_set_parameters_callback(self.on_applied)
 
     def outside_start_box(self, new: MissionParameters) -> str | None:
         lo, hi = self.start.velocity_min, self.start.velocity_max
@@ -202,6 +206,7 @@ class LiveParameters:
         return None
 
     def on_set(self, changes: list) -> SetParametersResult:
+        self.pending = None
         attrs = {}
         for prm in changes:
             if prm.name in LIVE_KEYS:
@@ -215,11 +220,18 @@ class LiveParameters:
         wider = self.outside_start_box(new)
         if wider:
             return SetParametersResult(successful=False, reason=wider)
+        self.pending = (new, attrs)
+        return SetParametersResult(successful=True)
+
+    def on_applied(self, changes: list) -> None:
+        if self.pending is None or not any(prm.name in LIVE_KEYS for prm in changes):
+            return
+        new, attrs = self.pending
+        self.pending = None
         self.params = new
         self.apply(new)
         self.node.get_logger().info("in flight: " + ", ".join(
             f"{SPEC_BY_ATTR[a].key} = {getattr(new, a)!r}" for a in attrs))
-        return SetParametersResult(successful=True)
 
 
 def refuse_sim_time(node: Node, why: str) -> None:

@@ -706,6 +706,12 @@ def test_a_live_input_box_bounds_the_next_command(ctx, paper, paper_importance):
             velocity_min=(-0.05, -0.05), velocity_max=(0.05, 0.05), gamma=0.3))
         expected, _ = ref.command(paper_importance, pos, 0)
         np.testing.assert_allclose(after, expected.u, rtol=0, atol=1e-12)
+        # a batch refused as a whole (use_sim_time may not change in flight) changes nothing
+        narrower = Parameter("team.velocity_max", Parameter.Type.DOUBLE_ARRAY, [0.02, 0.02])
+        sim_time = Parameter("use_sim_time", Parameter.Type.BOOL, True)
+        assert not c.set_parameters_atomically([narrower, sim_time]).successful
+        assert list(c.get_parameter("team.velocity_max").value) == [0.05, 0.05]
+        np.testing.assert_allclose(command(200_000_000), expected.u, rtol=0, atol=1e-12)
     finally:
         c.destroy_node()
 
