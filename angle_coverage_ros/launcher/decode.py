@@ -180,10 +180,11 @@ def qp_fallbacks(raw: dict, examples: int = 20) -> tuple[int, list[str]]:
             values = {kv.key: kv.value for kv in st.values}
             if "qp_fallbacks" not in values:
                 continue
-            v = int(values["qp_fallbacks"])
-            if v < last.get(st.name, 0):
-                done[st.name] = done.get(st.name, 0) + last[st.name]
-            elif v > last.get(st.name, 0):
+            v, before = int(values["qp_fallbacks"]), last.get(st.name, 0)
+            if v < before:            # restarted: its count began at 0 again
+                done[st.name] = done.get(st.name, 0) + before
+                before = 0
+            if v > before:
                 reason = st.message.split(": ", 1)[-1]
                 said.append((time_to_ns(msg.header.stamp), f"{st.name}: {reason}"))
             last[st.name] = v

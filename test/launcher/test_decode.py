@@ -26,4 +26,11 @@ def test_fallbacks_are_counted_across_a_restart_and_listed_in_time_order():
                         "t=0.500 drone1/controller_node: infeasible rows",
                         "t=2.000 drone1/controller_node: solver failed"]
     assert qp_fallbacks(raw, examples=2)[1] == examples[:2]
+    # a restart whose start-up 0 was not heard: 1, 2, then 1 again are three fallbacks
+    raw = {DIAGNOSTICS_TOPIC: [health("drone3/controller_node", 1, "a", 1.0),
+                               health("drone3/controller_node", 2, "b", 1.5),
+                               health("drone3/controller_node", 1, "c", 3.0)]}
+    assert qp_fallbacks(raw) == (3, ["t=1.000 drone3/controller_node: a",
+                                     "t=1.500 drone3/controller_node: b",
+                                     "t=3.000 drone3/controller_node: c"])
     assert qp_fallbacks({}) == (0, [])
