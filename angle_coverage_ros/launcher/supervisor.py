@@ -13,6 +13,7 @@ from typing import Callable
 
 from angle_coverage_ros.core.parameters import MissionParameters
 from angle_coverage_ros.launcher.graph import mission_graph, ros_arguments
+from angle_coverage_ros.launcher.run_parameters import write_run_parameters
 from angle_coverage_ros.launcher.hosts import (DISCOVERY_SERVER_NAME, EXECUTABLE_PART, NODE_PARTS,
                                                discovery_server_command)
 from angle_coverage_ros.ros.runtime import announced_result
@@ -154,6 +155,9 @@ def adopt_environment(env: dict) -> None:
     os.environ.pop("ROS_LOCALHOST_ONLY", None)
 
 
+RUN_PARAMETERS = "parameters.yaml"      # in the output folder: the file every node reads
+
+
 def phase(what: str) -> str:
     """'during the mission' or 'while <what>' (waiting for every node to publish, ...)."""
     return "during the mission" if what == "mission" else f"while {what}"
@@ -192,7 +196,8 @@ class Supervisor:
             self.children.append(child)
         specs = {spec.name: spec for spec in mission_graph(
             self.params, self.ros, recorders=1, per_process=self.per_process)}
-        for name, argv in node_commands(self.params, self.ros, self.config, self.overrides,
+        run_file = write_run_parameters(self.config, self.overrides, self.out / RUN_PARAMETERS)
+        for name, argv in node_commands(self.params, self.ros, run_file, [],
                                         per_process=self.per_process):
             if EXECUTABLE_PART[specs[name].executable] not in self.parts:
                 continue                        # run on another host

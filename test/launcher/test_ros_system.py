@@ -882,3 +882,24 @@ def test_sums_and_grouped_controllers_through_the_launcher_equal_offline(tmp_pat
     # a message a round from each of the two controller processes, none on a drone's cmd_vel
     assert counts["/team_commands"] == 2 * 31 and "/drone1/cmd_vel" not in counts
     assert (out / "fig2_psi.png").exists()
+
+
+def test_options_override_a_file_that_writes_its_numbers_as_integers(tmp_path):
+    """`duration: 40` and `pace: 0` (integers) with --duration 2 --pace 2: the nodes fly 2 s,
+    paced (never faster than twice real time), because they read one file with the run's
+    values in it (rcl, given an integer and then -p of a double, keeps the integer)."""
+    cfg = tmp_path / "integers.yaml"
+    text = default_config().read_text()
+    cfg.write_text(text.replace("duration: 40.0 ", "duration: 40   ").replace("pace: 0.0 ",
+                                                                          "pace: 0   "))
+    assert cfg.read_text() != text
+    out = tmp_path / "out"
+    proc = launch(out, "--config", str(cfg), "--duration", "2", "--pace", "2", "--no-record",
+                  "--no-report", "--evaluation", "sampled", "--domain-id", "178")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["steps"] == 20 and s["realtime_factor"] <= 2.2
+    from angle_coverage_ros.core.parameters import read_parameter_file
+    used = read_parameter_file(out / "parameters.yaml")
+    assert used["control.duration"] == 2.0 and used["ros.pace"] == 2.0
+    assert used["ros.checkpoint_path"] == str((out / "importance_checkpoint.npz").resolve())
