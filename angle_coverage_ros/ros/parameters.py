@@ -9,17 +9,17 @@ changes through the same validation as at start (LiveParameters)."""
 from __future__ import annotations
 
 import os
+import re
 import sys
 from typing import Callable
 
-import yaml
 
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 
 from angle_coverage_ros.core.parameters import (ROS_STANDARD_KEYS, SPEC_BY_ATTR, SPEC_BY_KEY, SPECS,
                                                 MissionParameters, ParameterError,
-                                                ParameterFileLoader, Spec)
+                                                Spec)
 from angle_coverage_ros.ros.interface import OVERRIDDEN_POLICIES
 from angle_coverage_ros.ros.settings import ROS_SPECS, RosSettings
 
@@ -52,14 +52,54 @@ def plain(value):
     return list(value)
 
 
+RCL_TRUE = frozenset("true True TRUE yes Yes YES on On ON y Y".split())
+RCL_FALSE = frozenset("false False FALSE no No NO off Off OFF n N".split())
+C_INTEGER = re.compile(r"[+-]?(?:0[xX][0-9a-fA-F]+|0[0-7]*|[1-9][0-9]*)")   # strtol, base 0
+
+
+def rcl_kind(text: str) -> str:
+    """The kind rcl gives the value of `-p name:=text`: bool, int, double, string or array
+    (its YAML value parser: a quoted text is a string; then its bool words, a C integer of
+    any base, a C double, else a string)."""
+    text = text.strip()
+    if text[:1] in ("'", '"'):
+        return "string"
+    if text.startswith("["):
+        return "array"
+    if text in RCL_TRUE or text in RCL_FALSE:
+        return "bool"
+    if C_INTEGER.fullmatch(text):
+        return "int"
+    if "_" in text:                    # Python's float() takes 1_0, C's strtod does not
+        return "string"
+    try:
+        float.fromhex(text) if text.lower().lstrip("+-").startswith("0x") else float(text)
+        return "double"
+    except ValueError:
+        return "string"
+
+
+def held_kind(value) -> str:
+    return ("bool" if isinstance(value, bool) else "int" if isinstance(value, int)
+            else "double" if isinstance(value, float) else "string" if isinstance(value, str)
+            else "array")
+
+
 def unapplied_command_line_value(argv: list[str], overrides: dict) -> ParameterError | None:
-    """A `-p name:=value` given after every --params-file that rcl did not apply: given a
-    string over the file's number, rcl keeps the file's value and says nothing, so the node
-    would fly a value its user did not mean."""
-    if "--ros-args" not in argv:
-        return None
-    args = argv[argv.index("--ros-args") + 1:]
-    args = args[:args.index("--")] if "--" in args else args
+    """A `-p name:=value` given after every --params-file that rcl did not apply. Given a
+    parameter twice, rcl keeps the kind it meets first in its order (bool, int, double,
+    string, arrays), whichever came last: a double over the file's integer, or a string over
+    its number, is dropped without a word, and the node would fly a value its user did not
+    mean. The node holds the value of its kind, so a kind other than the -p text's is the
+    file's."""
+    args, inside = [], False
+    for a in argv:                     # every --ros-args ... [--] section, in order
+        if a == "--ros-args":
+            inside = True
+        elif a == "--":
+            inside = False
+        elif inside:
+            args.append(a)
     after = max((k for k, a in enumerate(args) if a == "--params-file"), default=-1) + 1
     last: dict[str, str] = {}
     for k in range(after, len(args) - 1):
@@ -70,18 +110,11 @@ def unapplied_command_line_value(argv: list[str], overrides: dict) -> ParameterE
     for name, text in last.items():
         if name not in overrides:
             continue
-        try:
-            given = yaml.load(text, Loader=ParameterFileLoader)
-        except yaml.YAMLError:
-            continue
-        have = plain(overrides[name].value)
-        # only this drop is rcl's: where YAML and rcl read a text apart (null, a date), rcl's
-        # reading is what the node holds, and validation judges it
-        if isinstance(given, str) and not isinstance(have, str):
-            return ParameterError(name, text, f"not applied: rcl kept the parameter file's "
-                                  f"{have!r}, as it does when the command line gives a value "
-                                  f"of another kind ({type(given).__name__}, the file "
-                                  f"{type(have).__name__})")
+        have, given = overrides[name].value, rcl_kind(text)
+        if held_kind(have) != given:
+            return ParameterError(name, text, f"not applied: rcl keeps the parameter "
+                                  f"file's {plain(have)!r} when the command line gives a "
+                                  f"{given} for its {held_kind(have)}: write it as the file does")
     return None
 
 

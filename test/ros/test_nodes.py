@@ -266,20 +266,46 @@ def test_a_qos_override_no_endpoint_takes_stops_the_node(module, override, says)
     assert re.search(says, proc.stderr), proc.stderr
 
 
-def test_a_command_line_value_rcl_would_drop_stops_the_node():
-    """-p coverage.gamma:=abc after the file: rcl keeps the file's 0.1 without a word (a string
-    over a double); the node says so and exits 2 instead of flying 0.1."""
+@pytest.mark.parametrize("edit, rule, says", [
+    (None, "coverage.gamma:=abc", "parameter 'coverage.gamma' = 'abc': not applied: rcl keeps "
+     "the parameter file's 0.1 when the command line gives a string for its double"),
+    (("duration: 40.0 ", "duration: 40   "), "control.duration:=60.0",
+     "parameter 'control.duration' = '60.0': not applied: rcl keeps the parameter file's 40 "
+     "when the command line gives a double for its int"),
+])
+def test_a_command_line_value_rcl_would_drop_stops_the_node(tmp_path, edit, rule, says):
+    """-p after the file of another kind than the file's value: rcl keeps the file's without
+    a word (a string over a double, a double over an integer); the node says so and exits 2
+    instead of flying the file's value."""
     import subprocess
     import sys
+    config = default_config()
+    if edit:
+        config = tmp_path / "edited.yaml"
+        config.write_text(default_config().read_text().replace(*edit))
     proc = subprocess.run([sys.executable, "-m", "angle_coverage_ros.ros.controller_node",
-                           "--ros-args", "--params-file", str(default_config()), "-p",
-                           "drone_id:=1", "-p", "coverage.gamma:=abc", "-r", "__ns:=/drone1"],
+                           "--ros-args", "--params-file", str(config), "-p", "drone_id:=1",
+                           "-p", rule, "-r", "__ns:=/drone1"],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2, proc.stderr
-    assert proc.stderr.strip() == (
-        "controller_node: parameter 'coverage.gamma' = 'abc': not applied: rcl kept the "
-        "parameter file's 0.1, as it does when the command line gives a value of another "
-        "kind (str, the file float)"), proc.stderr
+    assert proc.stderr.strip() == f"controller_node: {says}: write it as the file does", proc.stderr
+
+
+def test_the_kind_rcl_gives_a_command_line_value():
+    """rcl_kind against rcl itself: each text as `-p x:=text` through a real rcl context."""
+    from angle_coverage_ros.ros.parameters import held_kind, rcl_kind
+    texts = ["y", "N", "off", "True", "08", "010", "0x10", "-0x1F", "+5", "60", "60.0", "-.5",
+             "1e3", "inf", "nan", "0x1p3", "1_000", "0o7", "abc", "null", "~", "2026-12-17",
+             "'5'", '"abc"', "[1, 2]", "[a, b]"]
+    for text in texts:
+        context = rclpy.Context()
+        rclpy.init(context=context, args=["--ros-args", "-p", f"x:={text}"])
+        try:
+            node = rclpy.create_node("kind_probe", context=context)
+            assert held_kind(node._parameter_overrides["x"].value) == rcl_kind(text), text
+            node.destroy_node()
+        finally:
+            rclpy.shutdown(context=context)
 
 
 @pytest.mark.parametrize("content, says", [
