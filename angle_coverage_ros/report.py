@@ -308,6 +308,11 @@ def _emulated_lines(summary: dict) -> list[str]:
             f"{summary['J_mean_over_J0']:.4f}.", ""]
 
 
+def distance_text(d: float | None) -> str:
+    """The closest pair's distance as the command lines print it."""
+    return "n/a (one drone)" if d is None else f"{d:.4f} m"
+
+
 def report_text(rec, summary: dict, maps: AngleMaps | None = None, baselines: str | None = None,
                 bound=None, movie: bool = False, beside: str | None = None) -> str:
     J0 = summary["J0"]

@@ -22,6 +22,8 @@ from pathlib import Path
 
 from angle_coverage_ros.core.parameters import check_memory
 from angle_coverage_ros.experiments.arguments import OneLineParser, seconds
+from angle_coverage_ros.launcher.heard import recorded_bytes_per_step
+from angle_coverage_ros.ros.settings import load_settings
 from angle_coverage_ros.paths import default_config
 from angle_coverage_ros.sim.mission import run_mission
 
@@ -59,7 +61,7 @@ def main() -> None:
     p = ap.case("--config", args.config)
     try:
         p = p.replace(duration=args.duration)
-        check_memory(p)
+        check_memory(p, per_step=recorded_bytes_per_step(p, load_settings(args.config)))
     except ValueError as e:
         ap.refuse("--duration", f"{args.duration:g}", str(e))
 

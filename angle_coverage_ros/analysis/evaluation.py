@@ -32,6 +32,14 @@ def evaluation_for(params: MissionParameters, rows: int, requested: str = "auto"
     return "exact" if 8 * m <= EXACT_MEMORY and m * rows <= EXACT_CELL_STEPS else "sampled"
 
 
+def evaluation_said(params: MissionParameters, rows: int, requested: str, m: int) -> str:
+    """What the command lines say before the pass after a mission."""
+    if evaluation_for(params, rows, requested) == "exact":
+        return f"C(t) and J_phi(t) along the flown trajectory, on all {m} cells"
+    return (f"C(t) and J_phi(t) along the flown trajectory, from {SAMPLE_SIZE} of the {m} cells "
+            "(95 % intervals in summary.json)")
+
+
 def compression_error(rec, J0: float = 1.0) -> np.ndarray:
     """(J(t) - J_phi(t)) / J0: what the record's own objective (psi's, for the compressed
     model) misses of the exact one along the same trajectory (rec.J_phi)."""

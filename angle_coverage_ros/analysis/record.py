@@ -10,6 +10,9 @@ from pathlib import Path
 import numpy as np
 
 
+FALLBACK_EXAMPLES = 20     # QP fallbacks a record lists (time, drone, reason); all are counted
+
+
 @dataclass
 class MissionRecord:
     """One row per control step k (t = k dt), the command being the one applied over [t, t+dt)."""
@@ -21,7 +24,7 @@ class MissionRecord:
     commands: np.ndarray       # (steps, n, 2)
     step_seconds: np.ndarray   # wall time of controller + importance update per step
     fallbacks: int = 0
-    fallback_reasons: list[str] = field(default_factory=list)
+    fallback_reasons: list[str] = field(default_factory=list)   # the first FALLBACK_EXAMPLES
     psi_snapshots: dict[float, np.ndarray] = field(default_factory=dict)   # t -> psi(t)
     J_phi: np.ndarray | None = None   # the exact objective along the same positions
 

@@ -298,6 +298,11 @@ def cells(p: MissionParameters) -> tuple[int, int]:
 MEMORY_OVERHEAD = 400 * 2 ** 20    # the interpreter, numba, matplotlib and rclpy [bytes]
 
 
+def steps_of(p: MissionParameters) -> int:
+    """Control steps of the mission (validation makes duration a whole number of dt)."""
+    return int(round(p.duration / p.dt))
+
+
 def memory_needed(p: MissionParameters, per_step: int = 0) -> tuple[int, str]:
     """Bytes a mission needs at most, and the key that sets most of them. The squares of P
     carry psi and its per-step maximum of h (16 bytes each); phi, one float64 per cell, lives
@@ -308,8 +313,7 @@ def memory_needed(p: MissionParameters, per_step: int = 0) -> tuple[int, str]:
     m, l = cells(p)
     phi = 8 * m * (3 if p.model == "exact" else 1)
     squares = 16 * l
-    steps = math.ceil(p.duration / p.dt) + 1
-    record = steps * (8 * (6 + 4 * p.n) + per_step)
+    record = (steps_of(p) + 1) * (8 * (6 + 4 * p.n) + per_step)
     key = max((phi, "target.cell_xy"), (squares, "drone_field.cell"),
               (record, "control.duration"))[1]
     return MEMORY_OVERHEAD + phi + squares + record, key
@@ -335,9 +339,8 @@ def check_memory(p: MissionParameters, available: int | None = None, per_step: i
         m, l = cells(p)
         value = {"target.cell_xy": p.target_cell_xy, "drone_field.cell": p.field_cell,
                  "control.duration": p.duration}[key]
-        steps = math.ceil(p.duration / p.dt)
         raise ParameterError(key, value, f"the mission needs about {need / 2 ** 30:.3g} GiB "
-                             f"(m = {m:.4g} cells, l = {l:.4g} squares, {steps:.4g} steps, "
+                             f"(m = {m:.4g} cells, l = {l:.4g} squares, {steps_of(p):.4g} steps, "
                              f"{p.model} model), more than the {have / 2 ** 30:.3g} GiB available")
 
 

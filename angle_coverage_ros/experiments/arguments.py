@@ -5,9 +5,11 @@ from __future__ import annotations
 
 import argparse
 import math
+from typing import NoReturn
 from pathlib import Path
 
-from angle_coverage_ros.core.parameters import MissionParameters, ParameterError, load_parameters
+from angle_coverage_ros.core.parameters import (MissionParameters, ParameterError, check_memory,
+                                                load_parameters)
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -16,13 +18,16 @@ class OneLineParser(argparse.ArgumentParser):
     def error(self, message: str):
         self.exit(2, f"{self.prog}: {message}\n")
 
-    def refuse(self, option: str, value, why: str):
+    def refuse(self, option: str, value, why: str) -> NoReturn:
         self.exit(2, f"{self.prog}: {option} {value}: {why}\n")
 
     def case(self, option: str, path) -> MissionParameters:
-        """The parameters of a case file, or the file's problem on one line."""
+        """The parameters of a case file whose mission fits in memory, or the file's problem
+        on one line."""
         try:
-            return load_parameters(path)
+            p = load_parameters(path)
+            check_memory(p)
+            return p
         except ParameterError as e:     # the file itself: its reason; else the key's
             self.refuse(option, path, e.allowed if e.name == "config" else str(e))
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from angle_coverage_ros.analysis.angle_maps import angle_maps
+from angle_coverage_ros.analysis.angle_maps import FIG4_POINTS, angle_maps
 from angle_coverage_ros.analysis.sampled import bound_summary, exposure_bound
 from angle_coverage_ros.analysis.summary import build_summary
 from angle_coverage_ros.analysis.frames import psi_frames
@@ -28,7 +28,7 @@ def controller_row(params: MissionParameters, controller: str, seed: int = 0, re
     if rec is None:
         rec, info = run_mission(params, controller=controller, seed=seed, losses=losses)
         summary = build_summary(rec, info, params, evaluation=evaluation)
-    phi = angle_maps({"x": rec}, params).mean["x"] if angles else [np.nan] * 3
+    phi = angle_maps({"x": rec}, params).mean["x"] if angles else [np.nan] * len(FIG4_POINTS)
     return {"J/J0": summary["J_final_over_J0"],
             "t_J0.1": summary["t_J_0.1"], "t_J.05": summary["t_J_0.05"],
             "C_end": summary["C_final"], "t_C.9": summary["t_C_0.9"],

@@ -181,17 +181,16 @@ def main(argv: list[str] | None = None) -> dict:
     configs = [Path(c) for c in args.configs] if args.configs else (
         [paper_path] + sorted((root / "config" / "sites").glob("*.yaml")))
     loaded = {path: ap.case("--configs", path) for path in configs}   # every file before any work
-    paper = ap.case("config/paper.yaml:", paper_path)
+    paper = ap.case("the paper's case", paper_path)
     fast = ap.case("--fast-config", args.fast_config)
     for path, p in loaded.items():
         if duration is not None and duration < p.dt:
             ap.refuse("--duration", f"{duration:g}", f"must be at least one control step "
                       f"(control.dt = {p.dt:g} s of {path})")
-        try:                            # each worker flies one run at a time
-            check_memory(p if duration is None else p.replace(duration=duration))
+        try:                            # each worker flies one run at a time (ap.case: as given)
+            if duration is not None:
+                check_memory(p.replace(duration=duration))
         except ParameterError as e:
-            if duration is None:
-                ap.refuse("--configs", path, str(e))
             ap.refuse("--duration", f"{duration:g}", f"{e} ({path})")
     out = ap.folder("--out", args.out)
     notes: list[str] = []

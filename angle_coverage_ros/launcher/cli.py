@@ -24,8 +24,8 @@ from pathlib import Path
 
 from angle_coverage_ros.analysis.evaluation import EVALUATIONS
 from angle_coverage_ros.analysis.record import OutputFolderError, claim_output_folder
-from angle_coverage_ros.core.parameters import (MODELS, ParameterError, cells, check_memory,
-                                                load_parameters)
+from angle_coverage_ros.core.parameters import MODELS, ParameterError, check_memory, load_parameters
+from angle_coverage_ros.launcher.heard import recorded_bytes_per_step
 from angle_coverage_ros.launcher.domain import free_domain, mission_nodes_on
 from angle_coverage_ros.launcher.hosts import (NODE_PARTS, HostsError, discovery_server_command,
                                                discovery_variable,
@@ -123,10 +123,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.model is not None:
             params = params.replace(model=args.model)
             overrides.append(f"coverage.model:={args.model}")
-        # the recorder keeps every message's bytes: psi (or the sums) and each drone's pose,
-        # command and health a round
-        check_memory(params, per_step=(8 * cells(params)[1] if ros.controller_input == "psi"
-                                       else 8 * (3 + 4 * params.n) * params.n) + 600 * params.n)
+        check_memory(params, per_step=recorded_bytes_per_step(params, ros))   # the recorder's too
         if params.importance_map:       # absolute: the nodes need not know the file's folder
             overrides.append(f"target.importance_map:={params.importance_map}")
     except ParameterError as e:

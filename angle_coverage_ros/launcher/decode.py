@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from angle_coverage_ros.analysis.metrics import near_radius
-from angle_coverage_ros.analysis.record import MissionRecord, snapshot_steps
+from angle_coverage_ros.analysis.record import FALLBACK_EXAMPLES, MissionRecord, snapshot_steps
 from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.parameters import MissionParameters
 from angle_coverage_ros.ros.settings import RosSettings
@@ -162,7 +162,7 @@ class RunDecoder:
                                             for s, psi in sorted(d.snapshots.items())})
 
 
-def qp_fallbacks(raw: dict, examples: int = 20) -> tuple[int, list[str]]:
+def qp_fallbacks(raw: dict, examples: int = FALLBACK_EXAMPLES) -> tuple[int, list[str]]:
     """Sum over every controller of its /diagnostics count in the raw messages (topic ->
     [(bytes, wall)]), and the first `examples` fallbacks as the offline record lists them
     ("t=... drone1/controller_node: reason"); a restarted controller counts from 0 again, so

@@ -9,6 +9,20 @@ from angle_coverage_ros.launcher.decode import HEADER_FIRST, header_stamp_ns
 from angle_coverage_ros.ros.settings import RosSettings
 
 
+def recorded_bytes_per_step(p: MissionParameters, ros: RosSettings) -> int:
+    """About how many bytes the recorder keeps a control step: psi (or every drone's sums),
+    each drone's pose, command and health (about 600 bytes a drone), and free-running the
+    true poses of every emulator tick and the emulated poses (a PoseArray: 56 bytes a pose)."""
+    from angle_coverage_ros.core.parameters import cells
+    from angle_coverage_ros.sim.free_running import emulator_tick
+    inputs = 8 * cells(p)[1] if ros.controller_input == "psi" else 8 * (3 + 4 * p.n) * p.n
+    extra = 0
+    if ros.timing == "free_running":
+        ticks = emulator_tick(p.dt)[1]
+        extra = ticks * (120 + 56 * p.n) + round(p.dt / ros.emulator().pose_period + 1) * 200 * p.n
+    return inputs + 600 * p.n + extra
+
+
 class Heard:
     """raw: topic -> [(bytes, perf_counter at arrival)]; classes: topic -> message class."""
 

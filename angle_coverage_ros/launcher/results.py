@@ -9,6 +9,7 @@ from angle_coverage_ros.analysis.record import write_outputs
 from angle_coverage_ros.analysis.summary import build_summary
 from angle_coverage_ros.core.parameters import MissionParameters
 from angle_coverage_ros.experiments.compare import mission_report
+from angle_coverage_ros.report import distance_text
 from angle_coverage_ros.launcher.decode import RunDecoder, qp_fallbacks, traffic, true_positions
 from angle_coverage_ros.launcher.heard import Heard
 from angle_coverage_ros.ros.settings import RosSettings
@@ -65,7 +66,7 @@ class RunResults:
         summary = self.write(rec, driver)
         self.say(f"[launch] free-running, true positions: J({p.duration:g}) / J0 = "
                  f"{summary['J_final_over_J0']:.4f}, mean J / J0 = "
-                 f"{summary['J_mean_over_J0']:.4f}, min pair distance {_pair(summary)}, "
+                 f"{summary['J_mean_over_J0']:.4f}, min pair distance {distance_text(summary['min_pair_distance'])}, "
                  f"furthest outside P {summary['max_outside_drone_field']:.4f} m; wrote "
                  f"{self.out}/")
         warning = closeness_warning(summary, p)
@@ -73,7 +74,7 @@ class RunResults:
             self.say(f"[launch] warning: {warning}", err=True)
 
     def lock_step(self, heard: Heard, decoder: RunDecoder, driver: dict, peak_rss: int) -> None:
-        from angle_coverage_ros.analysis.evaluation import SAMPLE_SIZE, evaluation_for
+        from angle_coverage_ros.analysis.evaluation import evaluation_said
         from angle_coverage_ros.ros.interface import CLOCK_TOPIC, TEAM_STATUS_TOPIC
         p = self.params
         decoder.decode(heard.raw, heard.classes)
@@ -85,12 +86,8 @@ class RunResults:
             # positions as the importance node did, for the figures
             from angle_coverage_ros.sim.free_running import record_along
             rec.psi_snapshots = record_along(p, rec.positions)[0].psi_snapshots
-        if evaluation_for(p, len(rec.positions), self.evaluation) == "exact":
-            self.say(f"[launch] the exact phi of all {self.info['m']} cells along the flown "
-                     "trajectory (C(t), J_phi(t))")
-        else:
-            self.say(f"[launch] C(t), J_phi(t) along the flown trajectory from {SAMPLE_SIZE} of "
-                     f"the {self.info['m']} cells (95 % intervals in summary.json)")
+        self.say("[launch] " + evaluation_said(p, len(rec.positions), self.evaluation,
+                                               self.info["m"]))
         # the graph's rounds: from the simulator's first /clock to its final status, as the
         # recorder received them (mission_wall_seconds adds the launcher's own bookkeeping)
         rounds = heard.raw[TEAM_STATUS_TOPIC][-1][1] - heard.raw[CLOCK_TOPIC][0][1]
@@ -101,7 +98,7 @@ class RunResults:
                   **traffic(heard.raw, int(round(p.duration / p.dt)) + 1, peak_rss)}
         summary = self.write(rec, driver)
         self.say(f"[launch] J({p.duration:g}) / J0 = {summary['J_final_over_J0']:.4f}, min pair "
-                 f"distance {_pair(summary)}, {rounds:.2f} s of rounds "
+                 f"distance {distance_text(summary['min_pair_distance'])}, {rounds:.2f} s of rounds "
                  f"for {p.duration:g} s ({summary['realtime_factor']:.1f} x real time); wrote "
                  f"{self.out}/")
 
@@ -129,7 +126,3 @@ class RunResults:
         line = ProgressLine("launch", every=5.0, quantity="C")
         return lambda t, end, C: line.write_if_due(t, end, C, self.say)
 
-
-def _pair(summary: dict) -> str:
-    dist = summary["min_pair_distance"]
-    return "n/a (one drone)" if dist is None else f"{dist:.4f} m"

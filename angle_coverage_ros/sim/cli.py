@@ -8,13 +8,14 @@ import sys
 from pathlib import Path
 
 from angle_coverage_ros.analysis.record import OutputFolderError, claim_output_folder, write_outputs
-from angle_coverage_ros.analysis.evaluation import EVALUATIONS, SAMPLE_SIZE, evaluation_for
+from angle_coverage_ros.analysis.evaluation import EVALUATIONS, evaluation_said
 from angle_coverage_ros.analysis.summary import build_summary
 from angle_coverage_ros.core.field import SquareGrid
 from angle_coverage_ros.core.parameters import (MODELS, SOLVERS, ParameterError, check_memory,
                                                 load_parameters)
 from angle_coverage_ros.ros.settings import load_settings
 from angle_coverage_ros.experiments.compare import mission_report
+from angle_coverage_ros.report import distance_text
 from angle_coverage_ros.paths import default_config
 from angle_coverage_ros.sim.mission import CONTROLLERS, ProgressLine, run_mission
 
@@ -82,10 +83,7 @@ def main(argv: list[str] | None = None) -> int:
                             losses=losses)
     say = (lambda text: None) if args.quiet else (lambda text: print(text, file=sys.stderr,
                                                                      flush=True))
-    how = evaluation_for(params, len(rec.positions), args.evaluation)
-    say("[sim] C(t) and J_phi(t) along the flown trajectory, "
-        + (f"on all {info['m']} cells" if how == "exact" else
-           f"from a sample of {SAMPLE_SIZE} of the {info['m']} cells"))
+    say("[sim] " + evaluation_said(params, len(rec.positions), args.evaluation, info["m"]))
     summary = build_summary(rec, info, params, evaluation=args.evaluation,
                             progress=None if args.quiet else ProgressLine("sim", every=5.0,
                                                                            quantity="C"))
@@ -103,15 +101,11 @@ def main(argv: list[str] | None = None) -> int:
           f"dropped), l = {summary['l']} squares, A = {summary['A']:.6g}")
     print(f"J(0) = {summary['J0']:.6g}, J({params.duration:g}) = {summary['J_final']:.6g} "
           f"({100 * summary['J_final_over_J0']:.2f} % of J0), min pair distance "
-          f"{_metres(summary['min_pair_distance'])}, corr(|u1|, J_near) = "
+          f"{distance_text(summary['min_pair_distance'])}, corr(|u1|, J_near) = "
           f"{_number(summary['corr_u1_Jnear'])}, "
           f"{summary['mean_step_ms']:.3f} ms per step; C({params.duration:g}) = "
           f"{summary['C_final']:.4f} of the cells photographed; wrote {args.out}/")
     return 0
-
-
-def _metres(d: float | None) -> str:
-    return "n/a (one drone)" if d is None else f"{d:.4f} m"
 
 
 def _number(v: float | None) -> str:

@@ -9,7 +9,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from angle_coverage_ros.analysis.metrics import near_radius
-from angle_coverage_ros.analysis.record import MissionRecord, snapshot_steps
+from angle_coverage_ros.analysis.record import FALLBACK_EXAMPLES, MissionRecord, snapshot_steps
 from angle_coverage_ros.control.angle_aware import DroneController
 from angle_coverage_ros.control.angle_unaware import AngleUnawareController
 from angle_coverage_ros.control.scripted import (LawnmowerController, MapSweepController,
@@ -104,7 +104,7 @@ def run_mission(params: MissionParameters, duration: float | None = None, dt: fl
         for i, r in enumerate(results):
             if r.fallback:
                 rec.fallbacks += 1
-                if len(rec.fallback_reasons) < 20:
+                if len(rec.fallback_reasons) < FALLBACK_EXAMPLES:
                     rec.fallback_reasons.append(f"t={rec.t[k]:.3f} drone {i + 1}: {r.reason}")
         if progress is not None:
             progress(rec.t[k], duration, rec.J[k] / info["J0"] if info["J0"] else 0.0)

@@ -87,13 +87,23 @@ def test_a_mission_whose_record_cannot_fit_is_refused_before_it_flies(tmp_path, 
     assert not (tmp_path / "o").exists()
 
 
-def test_the_record_s_bytes_grow_with_the_steps_and_the_drones(paper):
+def test_the_record_s_bytes_are_those_of_a_flown_record(paper):
+    """What 10 s more of a mission adds to the estimate is what 10 s of a flown record holds:
+    its arrays (t, J, J_near, positions, commands, step times), J_phi and C of the pass after
+    it, row for row."""
+    from angle_coverage_ros.analysis.evaluation import trajectory_summary
     from angle_coverage_ros.core.parameters import memory_needed
+    from angle_coverage_ros.sim.mission import run_mission
+    rec, info = run_mission(paper, duration=10.0)
+    trajectory_summary(paper.replace(duration=10.0), rec, info["J0"], "sampled")
+    rows = (rec.t.nbytes + rec.J.nbytes + rec.J_near.nbytes + rec.positions.nbytes
+            + rec.commands.nbytes + rec.step_seconds.nbytes + rec.J_phi.nbytes
+            + rec.t.nbytes)                                   # C: one float a row, as t
     base, _ = memory_needed(paper)
-    longer, _ = memory_needed(paper.replace(duration=paper.duration + 10.0))   # 100 steps more
-    assert longer - base == 100 * 8 * (6 + 4 * 3)
+    longer, _ = memory_needed(paper.replace(duration=paper.duration + 10.0))
+    assert longer - base == rows // len(rec.t) * 100          # 100 rows more
     recorded, _ = memory_needed(paper, per_step=1000)
-    assert recorded - base == 401 * 1000
+    assert recorded - base == (round(paper.duration / paper.dt) + 1) * 1000
 
 
 @pytest.mark.parametrize("which", list(COMMANDS))
