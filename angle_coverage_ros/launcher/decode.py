@@ -185,8 +185,7 @@ def qp_fallbacks(raw: dict, examples: int = FALLBACK_EXAMPLES) -> tuple[int, lis
                 done[st.name] = done.get(st.name, 0) + before
                 before = 0
             if v > before:
-                reason = st.message.split(": ", 1)[-1]
-                said.append((time_to_ns(msg.header.stamp), f"{st.name}: {reason}"))
+                said.append((time_to_ns(msg.header.stamp), f"{st.name}: {values.get('reason', '')}"))
             last[st.name] = v
     said.sort(key=lambda e: e[0])
     return (sum(done.values()) + sum(last.values()),

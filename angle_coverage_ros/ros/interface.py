@@ -482,6 +482,7 @@ def controller_health_message(name: str, fallbacks: int, reason: str, t_ns: int)
     st = DiagnosticStatus(name=name, hardware_id="controller_node")
     st.level = DiagnosticStatus.WARN if fallbacks else DiagnosticStatus.OK
     st.message = f"QP fallback (braking): {reason}" if fallbacks else "QP solved every step"
-    st.values = [KeyValue(key="qp_fallbacks", value=str(int(fallbacks)))]
+    st.values = [KeyValue(key="qp_fallbacks", value=str(int(fallbacks))),
+                 KeyValue(key="reason", value=reason if fallbacks else "")]
     msg.status.append(st)
     return msg
