@@ -198,7 +198,7 @@ def test_ctrl_c_stops_every_node(tmp_path, how, code):
     import time
     domain = {"SIGINT": 188, "SIGTERM": 189, "SIGKILL": 185}[how]
     proc = subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.launcher", "--out",
-                             str(tmp_path / "out"), "--duration", "100000", "--domain-id",
+                             str(tmp_path / "out"), "--duration", "1000", "--domain-id",
                              str(domain), "--no-record"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:
@@ -219,7 +219,7 @@ def test_ctrl_c_stops_every_node(tmp_path, how, code):
             assert s["interrupted"] is True and s["rounds_flown"] >= 2
             ts = np.genfromtxt(tmp_path / "out" / "timeseries.csv", delimiter=",", names=True)
             assert len(ts) == s["rounds_flown"] and np.isfinite(ts["J"]).all()
-            assert np.all(np.diff(ts["J"]) <= 0) and s["duration"] < 100000
+            assert np.all(np.diff(ts["J"]) <= 0) and s["duration"] < 1000
         deadline = time.monotonic() + 30
         while node_processes(domain) and time.monotonic() < deadline:
             time.sleep(0.2)
