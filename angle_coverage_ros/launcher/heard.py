@@ -19,7 +19,7 @@ def recorded_bytes_per_step(p: MissionParameters, ros: RosSettings) -> int:
     extra = 0
     if ros.timing == "free_running":
         ticks = emulator_tick(p.dt)[1]
-        extra = ticks * (120 + 56 * p.n) + round(p.dt / ros.emulator().pose_period + 1) * 200 * p.n
+        extra = ticks * (120 + 56 * p.n) + round(p.dt / ros.emulator_pose_period + 1) * 200 * p.n
     return inputs + 600 * p.n + extra
 
 
