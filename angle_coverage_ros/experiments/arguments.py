@@ -1,6 +1,7 @@
-"""The benchmarks' command lines: a bad option is refused before any work, with exit code 2
-and one line naming the option and what it takes (argparse alone prints its usage block, and
-a bad case file or output folder would end in a traceback)."""
+"""The command lines (the simulator's, the launcher's, the benchmarks'): a bad option is
+refused before any work, with exit code 2 and one line naming the option and what it takes
+(argparse alone prints its usage block, and a bad case file or output folder would end in a
+traceback)."""
 from __future__ import annotations
 
 import argparse

@@ -16,7 +16,6 @@ results (docs/launcher.md, "Several hosts").
 """
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import sys
@@ -25,6 +24,7 @@ from pathlib import Path
 from angle_coverage_ros.analysis.evaluation import EVALUATIONS
 from angle_coverage_ros.analysis.record import OutputFolderError, claim_output_folder
 from angle_coverage_ros.core.parameters import MODELS, ParameterError, check_memory, load_parameters
+from angle_coverage_ros.experiments.arguments import OneLineParser
 from angle_coverage_ros.launcher.heard import recorded_bytes_per_step
 from angle_coverage_ros.launcher.domain import free_domain, mission_nodes_on
 from angle_coverage_ros.launcher.hosts import (NODE_PARTS, HostsError, discovery_server_command,
@@ -43,7 +43,7 @@ DEFAULT_MAX_RESTARTS = 3     # --max-restarts: only with --on-node-death restart
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="angle-coverage-launch", description=__doc__.split("\n\n")[0],
+    ap = OneLineParser(prog="angle-coverage-launch", description=__doc__.split("\n\n")[0],
                                  epilog="exit codes: 0 the mission flew and its results are "
                                  "written; 1 it failed (a node died or hung, a timeout); 2 a bad "
                                  "argument or parameter, found before any node starts; 130 / 143 "

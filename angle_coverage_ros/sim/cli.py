@@ -1,7 +1,6 @@
 """angle-coverage-sim: the mission offline, writing DIR/summary.json and DIR/timeseries.csv."""
 from __future__ import annotations
 
-import argparse
 import math
 import re
 import sys
@@ -14,6 +13,7 @@ from angle_coverage_ros.core.field import SquareGrid
 from angle_coverage_ros.core.parameters import (MODELS, SOLVERS, ParameterError, check_memory,
                                                 load_parameters)
 from angle_coverage_ros.ros.settings import load_settings
+from angle_coverage_ros.experiments.arguments import OneLineParser
 from angle_coverage_ros.experiments.compare import mission_report
 from angle_coverage_ros.report import distance_text
 from angle_coverage_ros.paths import default_config
@@ -21,7 +21,7 @@ from angle_coverage_ros.sim.mission import CONTROLLERS, ProgressLine, run_missio
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="angle-coverage-sim", description=__doc__)
+    ap = OneLineParser(prog="angle-coverage-sim", description=__doc__)
     ap.add_argument("--config", type=Path, default=default_config(),
                     help="ROS 2 parameter file (default: the paper's case, %(default)s); "
                          "config/fast.yaml flies the fast controller (coverage.nominal*), "

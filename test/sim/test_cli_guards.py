@@ -107,6 +107,17 @@ def test_the_record_s_bytes_are_those_of_a_flown_record(paper):
 
 
 @pytest.mark.parametrize("which", list(COMMANDS))
+def test_a_malformed_option_is_one_line_too(tmp_path, which):
+    proc = subprocess.run([sys.executable, "-m", COMMANDS[which], "--duration", "abc",
+                           "--out", str(tmp_path / "o")], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 2
+    assert proc.stderr == (f"angle-coverage-{which}: argument --duration: invalid float "
+                           "value: 'abc'\n")
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("which", list(COMMANDS))
 def test_compare_without_a_report_is_refused(tmp_path, which):
     proc = run(which, "--compare", "--no-report", "--out", str(tmp_path / "o"))
     assert proc.returncode == 2
