@@ -14,12 +14,14 @@ def recorded_bytes_per_step(p: MissionParameters, ros: RosSettings) -> int:
     each drone's pose, command and health (about 600 bytes a drone), and free-running the
     true poses of every emulator tick and the emulated poses (a PoseArray: 56 bytes a pose)."""
     from angle_coverage_ros.core.parameters import cells
-    from angle_coverage_ros.sim.free_running import emulator_tick
-    inputs = 8 * cells(p)[1] if ros.controller_input == "psi" else 8 * (3 + 4 * p.n) * p.n
+    from angle_coverage_ros.sim.free_running import emulator_tick, pose_every
+    # psi twice: the raw message, and its decoded copy until the record is built
+    inputs = 16 * cells(p)[1] if ros.controller_input == "psi" else 8 * (3 + 4 * p.n) * p.n
     extra = 0
     if ros.timing == "free_running":
-        ticks = emulator_tick(p.dt)[1]
-        extra = ticks * (120 + 56 * p.n) + round(p.dt / ros.emulator_pose_period + 1) * 200 * p.n
+        tick, ticks = emulator_tick(p.dt)
+        samples = -(-ticks // pose_every(ros.emulator_pose_period, tick))
+        extra = ticks * (120 + 56 * p.n) + samples * 200 * p.n
     return inputs + 600 * p.n + extra
 
 

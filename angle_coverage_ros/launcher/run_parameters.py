@@ -10,7 +10,34 @@ from pathlib import Path
 
 import yaml
 
-from angle_coverage_ros.core.parameters import ParameterFileLoader, read_yaml
+from angle_coverage_ros.core.parameters import read_yaml
+from angle_coverage_ros.ros.parameters import RCL_TRUE, rcl_kind
+
+
+class RclDumper(yaml.SafeDumper):
+    """Quotes every string rcl would read as something else (1e3, inf, y, 0x10), where
+    PyYAML quotes only what it would read so itself."""
+
+
+RclDumper.add_representer(str, lambda dumper, s: dumper.represent_scalar(
+    "tag:yaml.org,2002:str", s, style="'" if s and rcl_kind(s) != "string" else None))
+
+
+def rcl_value(text: str):
+    """The value rcl gives `-p key:=text`: a string as it stands (a path with ' #' or ': '
+    included), numbers and booleans as rcl reads them, an array through YAML."""
+    kind = rcl_kind(text)
+    if kind == "string":
+        return text[1:-1] if text[:1] in ("'", '"') and text[-1:] == text[:1] else text
+    if kind == "bool":
+        return text.strip() in RCL_TRUE
+    if kind == "int":
+        return int(text, 0)
+    if kind == "double":
+        t = text.strip().lower()
+        return float(t.replace(".", "", 1)) if t.lstrip("+-") in (".inf", ".nan") else (
+            float.fromhex(t) if t.lstrip("+-").startswith("0x") else float(t))
+    return yaml.safe_load(text)
 
 
 def _set(block: dict, key: str, value, create: bool) -> bool:
@@ -40,12 +67,13 @@ def write_run_parameters(config: Path, overrides: list[str], path: Path) -> Path
     common = doc.setdefault("/**", {}).setdefault("ros__parameters", {})
     for text in overrides:
         key, _, raw = text.partition(":=")
-        value = yaml.load(raw, Loader=ParameterFileLoader)
+        value = rcl_value(raw)
         for body in doc.values():
             if isinstance(body, dict) and isinstance(body.get("ros__parameters"), dict):
                 _set(body["ros__parameters"], key, value, create=False)
         _set(common, key, value, create=True)
     head = (f"# The parameters this run's nodes read: {config}\n"
             + "".join(f"# with {o}\n" for o in overrides))
-    path.write_text(head + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None))
+    path.write_text(head + yaml.dump(doc, Dumper=RclDumper, sort_keys=False,
+                                       default_flow_style=None))
     return path

@@ -64,12 +64,15 @@ def rcl_kind(text: str) -> str:
     text = text.strip()
     if text[:1] in ("'", '"'):
         return "string"
-    if text.startswith("["):
-        return "array"
+    if text.startswith("[") and text.endswith("]"):     # kind of its first element
+        first = text[1:-1].split(",")[0].strip()
+        return "array" if not first else rcl_kind(first) + " array"
     if text in RCL_TRUE or text in RCL_FALSE:
         return "bool"
     if C_INTEGER.fullmatch(text):
         return "int"
+    if text.lower().lstrip("+-") in (".inf", ".nan"):   # YAML's spellings, read by rcl too
+        return "double"
     if "_" in text:                    # Python's float() takes 1_0, C's strtod does not
         return "string"
     try:
@@ -80,9 +83,12 @@ def rcl_kind(text: str) -> str:
 
 
 def held_kind(value) -> str:
-    return ("bool" if isinstance(value, bool) else "int" if isinstance(value, int)
-            else "double" if isinstance(value, float) else "string" if isinstance(value, str)
-            else "array")
+    """rcl_kind's name for the kind of a value rclpy holds."""
+    if isinstance(value, (str, bool, int, float)):
+        return ("bool" if isinstance(value, bool) else "int" if isinstance(value, int)
+                else "double" if isinstance(value, float) else "string")
+    value = list(value)
+    return held_kind(value[0]) + " array" if value else "array"
 
 
 def unapplied_command_line_value(argv: list[str], overrides: dict) -> ParameterError | None:

@@ -296,7 +296,8 @@ def test_the_kind_rcl_gives_a_command_line_value():
     from angle_coverage_ros.ros.parameters import held_kind, rcl_kind
     texts = ["y", "N", "off", "True", "08", "010", "0x10", "-0x1F", "+5", "60", "60.0", "-.5",
              "1e3", "inf", "nan", "0x1p3", "1_000", "0o7", "abc", "null", "~", "2026-12-17",
-             "'5'", '"abc"', "[1, 2]", "[a, b]"]
+             "'5'", '"abc"', "[1, 2]", "[-4.0, 4.0]", "[a, b]", "[true, false]", ".inf",
+             "-.inf", ".nan"]
     for text in texts:
         context = rclpy.Context()
         rclpy.init(context=context, args=["--ros-args", "-p", f"x:={text}"])
