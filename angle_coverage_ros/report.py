@@ -434,8 +434,8 @@ def write_report(out: Path, rec, summary: dict, params: MissionParameters, grid:
     """DIR/fig2_psi.png, fig3a_objective.png, fig3b_speed_vs_jnear.png, fig4_angles.png (given
     maps: phi over each Fig. 4 point's angles per controller), fig_compression_error.png (when
     rec.J_phi is known) and report.md, with the baseline table (or the short one, beside),
-    and the exposure bound when given, and mission.gif (given frames: (steps, psi at each)). Renders only: what it shows
-    is computed by the caller."""
+    and the exposure bound when given, and mission.gif (given frames: (steps, psi at each)).
+    Renders only: what it shows is computed by the caller."""
     out = Path(out)
     if frames is not None:
         gif_mission(out / MOVIE, rec, params, grid, summary["J0"] or 1.0, *frames)

@@ -183,15 +183,15 @@ def main(argv: list[str] | None = None) -> dict:
     loaded = {path: ap.case("--configs", path) for path in configs}   # every file before any work
     paper = ap.case("the paper's case", paper_path)
     fast = ap.case("--fast-config", args.fast_config)
-    for path, p in loaded.items():
-        if duration is not None and duration < p.dt:
-            ap.refuse("--duration", f"{duration:g}", f"must be at least one control step "
-                      f"(control.dt = {p.dt:g} s of {path})")
-        try:                            # each worker flies one run at a time (ap.case: as given)
-            if duration is not None:
+    if duration is not None:           # --duration against every case
+        for path, p in loaded.items():
+            if duration < p.dt:
+                ap.refuse("--duration", f"{duration:g}", f"must be at least one control step "
+                          f"(control.dt = {p.dt:g} s of {path})")
+            try:                        # each worker flies one run at a time
                 check_memory(p.replace(duration=duration))
-        except ParameterError as e:
-            ap.refuse("--duration", f"{duration:g}", f"{e} ({path})")
+            except ParameterError as e:
+                ap.refuse("--duration", f"{duration:g}", f"{e} ({path})")
     out = ap.folder("--out", args.out)
     notes: list[str] = []
 

@@ -44,10 +44,10 @@ DEFAULT_MAX_RESTARTS = 3     # --max-restarts: only with --on-node-death restart
 
 def main(argv: list[str] | None = None) -> int:
     ap = OneLineParser(prog="angle-coverage-launch", description=__doc__.split("\n\n")[0],
-                                 epilog="exit codes: 0 the mission flew and its results are "
-                                 "written; 1 it failed (a node died or hung, a timeout); 2 a bad "
-                                 "argument or parameter, found before any node starts; 130 / 143 "
-                                 "interrupted (SIGINT / SIGTERM), with what was flown so far")
+                       epilog="exit codes: 0 the mission flew and its results are "
+                       "written; 1 it failed (a node died or hung, a timeout); 2 a bad "
+                       "argument or parameter, found before any node starts; 130 / 143 "
+                       "interrupted (SIGINT / SIGTERM), with what was flown so far")
     ap.add_argument("--config", type=Path, default=default_config(),
                     help="ROS 2 parameter file (default: the paper's case, %(default)s)")
     ap.add_argument("--duration", type=float, help="mission length [s] (default: control.duration)")

@@ -170,23 +170,22 @@ def qp_fallbacks(raw: dict, examples: int = FALLBACK_EXAMPLES) -> tuple[int, lis
     from rclpy.serialization import deserialize_message
     from diagnostic_msgs.msg import DiagnosticArray
 
-    from angle_coverage_ros.ros.interface import DIAGNOSTICS_TOPIC, time_to_ns
+    from angle_coverage_ros.ros.interface import DIAGNOSTICS_TOPIC, status_values, time_to_ns
     done: dict[str, int] = {}
     last: dict[str, int] = {}
     said: list[tuple[int, str]] = []
     for data, _ in raw.get(DIAGNOSTICS_TOPIC, []):
         msg = deserialize_message(data, DiagnosticArray)
-        for st in msg.status:
-            values = {kv.key: kv.value for kv in st.values}
+        for name, values in status_values(msg).items():
             if "qp_fallbacks" not in values:
                 continue
-            v, before = int(values["qp_fallbacks"]), last.get(st.name, 0)
+            v, before = int(values["qp_fallbacks"]), last.get(name, 0)
             if v < before:            # restarted: its count began at 0 again
-                done[st.name] = done.get(st.name, 0) + before
+                done[name] = done.get(name, 0) + before
                 before = 0
             if v > before:
-                said.append((time_to_ns(msg.header.stamp), f"{st.name}: {values.get('reason', '')}"))
-            last[st.name] = v
+                said.append((time_to_ns(msg.header.stamp), f"{name}: {values.get('reason', '')}"))
+            last[name] = v
     said.sort(key=lambda e: e[0])
     return (sum(done.values()) + sum(last.values()),
             [f"t={t * 1e-9:.3f} {text}" for t, text in said[:examples]])

@@ -66,7 +66,8 @@ class RunResults:
         summary = self.write(rec, driver)
         self.say(f"[launch] free-running, true positions: J({p.duration:g}) / J0 = "
                  f"{summary['J_final_over_J0']:.4f}, mean J / J0 = "
-                 f"{summary['J_mean_over_J0']:.4f}, min pair distance {distance_text(summary['min_pair_distance'])}, "
+                 f"{summary['J_mean_over_J0']:.4f}, min pair distance "
+                 f"{distance_text(summary['min_pair_distance'])}, "
                  f"furthest outside P {summary['max_outside_drone_field']:.4f} m; wrote "
                  f"{self.out}/")
         warning = closeness_warning(summary, p)

@@ -13,13 +13,11 @@ import re
 import sys
 from typing import Callable
 
-
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 
 from angle_coverage_ros.core.parameters import (ROS_STANDARD_KEYS, SPEC_BY_ATTR, SPEC_BY_KEY, SPECS,
-                                                MissionParameters, ParameterError,
-                                                Spec)
+                                                MissionParameters, ParameterError, Spec)
 from angle_coverage_ros.ros.interface import OVERRIDDEN_POLICIES
 from angle_coverage_ros.ros.settings import ROS_SPECS, RosSettings
 
@@ -173,18 +171,20 @@ def descriptor(spec: Spec, live: bool) -> ParameterDescriptor:
     return d
 
 
-def finish_declaring(node: Node, live: frozenset[str] = frozenset()) -> None:
+def finish_declaring(node: Node, live: frozenset[str] = frozenset(),
+                     sim_time_refused: str | None = None) -> None:
     """Give every mission and ros.* parameter its final descriptor (read-only unless in live),
-    make the node's own parameters read-only, and refuse use_sim_time changing in flight."""
+    make the node's own parameters read-only, and refuse use_sim_time changing in flight
+    (sim_time_refused: why this node can never take it, said instead)."""
     start_time = node.get_parameter("use_sim_time").value
 
     def hold_sim_time(changes: list) -> SetParametersResult:
         for prm in changes:
             if prm.name == "use_sim_time" and prm.value != start_time:
                 return SetParametersResult(successful=False, reason=(
-                    f"parameter 'use_sim_time' = {prm.value}: set at start only (this node "
-                    f"started with {start_time}; its clock, stamps and timeouts follow it); "
-                    "restart the node to change it"))
+                    f"parameter 'use_sim_time' = {prm.value}: " + (sim_time_refused or (
+                        f"set at start only (this node started with {start_time}; its clock, "
+                        "stamps and timeouts follow it); restart the node to change it"))))
         return SetParametersResult(successful=True)
     node.add_on_set_parameters_callback(hold_sim_time)
     for s in SPECS + ROS_SPECS:
@@ -271,17 +271,6 @@ class LiveParameters:
         self.apply(new)
         self.node.get_logger().info("in flight: " + ", ".join(
             f"{SPEC_BY_ATTR[a].key} = {getattr(new, a)!r}" for a in attrs))
-
-
-def refuse_sim_time(node: Node, why: str) -> None:
-    """use_sim_time can be set neither at start (checked by the node) nor in flight."""
-    def on_set(changes: list) -> SetParametersResult:
-        for prm in changes:
-            if prm.name == "use_sim_time" and prm.value:
-                return SetParametersResult(successful=False,
-                                           reason=f"parameter 'use_sim_time' = True: {why}")
-        return SetParametersResult(successful=True)
-    node.add_on_set_parameters_callback(on_set)
 
 
 def params_file_folder(argv: list[str]) -> str | None:

@@ -40,8 +40,7 @@ from angle_coverage_ros.ros.interface import (CLOCK_TOPIC, OVERRIDABLE, own, STA
                                               team_status_message, true_poses_message)
 from angle_coverage_ros.ros.lockstep import LockstepRounds, Step, limit_command
 from angle_coverage_ros.ros.parameters import (declare_parameters, expected_readers,
-                                               finish_declaring, refuse_sim_time,
-                                               refuse_unknown_qos_overrides)
+                                               finish_declaring, refuse_unknown_qos_overrides)
 from angle_coverage_ros.ros.runtime import WaitingReport, missing_readers
 from angle_coverage_ros.ros.warnings import RateLimitedWarnings
 from angle_coverage_ros.sim.emulator import DroneEmulator
@@ -57,8 +56,8 @@ class SimulatorNode(Node):
                                  "the node that publishes /clock")
         # the importance node and every controller read each pose and /clock
         self.expected_readers = expected_readers(self, p.n + 1)
-        finish_declaring(self)
-        refuse_sim_time(self, "the simulator publishes /clock, so it runs on wall time")
+        finish_declaring(self, sim_time_refused="the simulator publishes /clock, so it runs "
+                         "on wall time")
         # the drones' state; in lock-step also the rounds (ros/lockstep.py)
         self.rounds = LockstepRounds(p.initial_positions_array(), p.dt, p.duration,
                                      ros.lockstep_timeout, pace=ros.pace)
