@@ -8,6 +8,7 @@ read-only except those a node applies live (the controllers: Spec.live), which `
 changes through the same validation as at start (LiveParameters)."""
 from __future__ import annotations
 
+import math
 import os
 import re
 import sys
@@ -53,12 +54,16 @@ def plain(value):
 RCL_TRUE = frozenset("true True TRUE yes Yes YES on On ON y Y".split())
 RCL_FALSE = frozenset("false False FALSE no No NO off Off OFF n N".split())
 C_INTEGER = re.compile(r"[+-]?(?:0[xX][0-9a-fA-F]+|0[0-7]*|[1-9][0-9]*)")   # strtol, base 0
+C_NAN = re.compile(r"[+-]?nan(?:\([0-9A-Za-z_]*\))?", re.IGNORECASE)          # strtod's NAN(chars)
+INT64 = range(-2**63, 2**63)
+DBL_MIN = sys.float_info.min
 
 
 def rcl_kind(text: str) -> str:
     """The kind rcl gives the value of `-p name:=text`: bool, int, double, string or array
     (its YAML value parser: a quoted text is a string; then its bool words, a C integer of
-    any base, a C double, else a string)."""
+    any base that strtoll reads without ERANGE, a C double that strtod reads without ERANGE,
+    else a string)."""
     text = text.strip()
     if text[:1] in ("'", '"'):
         return "string"
@@ -67,17 +72,37 @@ def rcl_kind(text: str) -> str:
         return "array" if not first else rcl_kind(first) + " array"
     if text in RCL_TRUE or text in RCL_FALSE:
         return "bool"
-    if C_INTEGER.fullmatch(text):
+    if C_INTEGER.fullmatch(text) and _c_integer(text) in INT64:
         return "int"
-    if text.lower().lstrip("+-") in (".inf", ".nan"):   # YAML's spellings, read by rcl too
-        return "double"
+    return "double" if _strtod_reads(text) else "string"
+
+
+def _c_integer(text: str) -> int:
+    digits = text.lstrip("+-")
+    base = 16 if digits[:2].lower() == "0x" else 8 if digits.startswith("0") and digits != "0" else 10
+    value = int(digits[2:] if base == 16 else digits, base)
+    return -value if text.startswith("-") else value
+
+
+def _strtod_reads(text: str) -> bool:
+    """Whether C's strtod reads the whole text without ERANGE (no overflow to inf, no result
+    below the smallest normal double, no non-zero mantissa read as 0)."""
+    bare = text.lower().lstrip("+-")
+    if bare in (".inf", ".nan") or C_NAN.fullmatch(text):    # YAML's spellings, read by rcl too
+        return True
     if "_" in text:                    # Python's float() takes 1_0, C's strtod does not
-        return "string"
+        return False
+    hexadecimal = bare.startswith("0x")
     try:
-        float.fromhex(text) if text.lower().lstrip("+-").startswith("0x") else float(text)
-        return "double"
-    except ValueError:
-        return "string"
+        value = float.fromhex(text) if hexadecimal else float(text)
+    except (ValueError, OverflowError):                   # OverflowError: a hex float past range
+        return False
+    if math.isinf(value):
+        return bare in ("inf", "infinity")
+    if value == 0.0:                                    # a true zero, or a non-zero underflow
+        mantissa = bare[2:].split("p")[0] if hexadecimal else bare.split("e")[0]
+        return not re.search(r"[1-9a-f]", mantissa)
+    return math.isnan(value) or abs(value) >= DBL_MIN
 
 
 def held_kind(value) -> str:
