@@ -22,12 +22,14 @@ class OneLineParser(argparse.ArgumentParser):
     def refuse(self, option: str, value, why: str) -> NoReturn:
         self.exit(2, f"{self.prog}: {option} {value}: {why}\n")
 
-    def case(self, option: str, path) -> MissionParameters:
-        """The parameters of a case file whose mission fits in memory, or the file's problem
-        on one line."""
+    def case(self, option: str, path, fits: bool = True) -> MissionParameters:
+        """The parameters of a case file (whose mission fits in memory, with fits: False when
+        the command flies another duration and checks that), or the file's problem on one
+        line."""
         try:
             p = load_parameters(path)
-            check_memory(p)
+            if fits:
+                check_memory(p)
             return p
         except ParameterError as e:     # the file itself: its reason; else the key's
             self.refuse(option, path, e.allowed if e.name == "config" else str(e))

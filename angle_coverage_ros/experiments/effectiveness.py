@@ -180,9 +180,10 @@ def main(argv: list[str] | None = None) -> dict:
     paper_path = root / "config" / "paper.yaml"
     configs = [Path(c) for c in args.configs] if args.configs else (
         [paper_path] + sorted((root / "config" / "sites").glob("*.yaml")))
-    loaded = {path: ap.case("--configs", path) for path in configs}   # every file before any work
-    paper = ap.case("the paper's case", paper_path)
-    fast = ap.case("--fast-config", args.fast_config)
+    fits = duration is None            # else checked below at --duration
+    loaded = {path: ap.case("--configs", path, fits) for path in configs}   # before any work
+    paper = ap.case("the paper's case", paper_path, fits)
+    fast = ap.case("--fast-config", args.fast_config, fits)
     if duration is not None:           # --duration against every case
         for path, p in loaded.items():
             if duration < p.dt:

@@ -36,3 +36,22 @@ def test_a_bad_option_is_refused_with_one_line(script, args, says):
     line = proc.stderr.strip()
     assert "\n" not in line and line.startswith(f"{script}: ") and says in line, line
     assert proc.stdout == ""
+
+
+def test_a_case_file_too_long_to_fly_is_checked_at_the_duration_flown(tmp_path):
+    """A file whose own duration cannot fit in memory is refused naming control.duration, yet
+    read when --duration says what is flown (here refused next for that duration alone)."""
+    from angle_coverage_ros.paths import default_config
+    config = tmp_path / "long.yaml"
+    config.write_text(default_config().read_text().replace("duration: 40.0", "duration: 1.0e+9"))
+    assert "duration: 1.0e+9" in config.read_text()
+    lines = []
+    for extra in ([], ["--duration", "0.05"]):
+        proc = subprocess.run([sys.executable, str(BENCHMARKS / "effectiveness.py"),
+                               "--configs", str(config), *extra],
+                              capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 2 and proc.stdout == "", proc.stdout + proc.stderr
+        lines.append(proc.stderr.strip())
+    assert "parameter 'control.duration' = 1000000000.0" in lines[0], lines[0]
+    assert lines[1].startswith("effectiveness.py: --duration 0.05: must be at least one control "
+                               "step (control.dt = 0.1 s of"), lines[1]
