@@ -7,6 +7,10 @@ from angle_coverage_ros.core.parameters import MissionParameters
 from angle_coverage_ros.core.qp import CoverageQP
 
 REPO = Path(__file__).resolve().parents[1]
+# How far below d_ca a pair may come: each barrier row holds to the solvers' FEASIBILITY_TOL
+# (1e-7), which leaves b_ij at most about 2 tol / barrier_gain below 0 in steady state, some
+# 4e-8 m at the shipped barrier_gain 5 (docs/design.md section 4).
+DISTANCE_SLACK = 1e-6
 
 
 def qp_for(solver="quadprog", **kw):

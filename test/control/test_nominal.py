@@ -17,7 +17,7 @@ from angle_coverage_ros.core.qp import closed_form_nominal
 from angle_coverage_ros.paths import share_dir
 from angle_coverage_ros.sim.cli import main as sim_main
 from angle_coverage_ros.sim.mission import CONTROLLERS, run_mission
-from support import qp_for
+from support import DISTANCE_SLACK, qp_for
 
 FAST = share_dir() / "config" / "fast.yaml"
 
@@ -424,7 +424,7 @@ def test_fast_controller_flies_safely_in_both_models(paper, model):
     rec, info = run_mission(fast, duration=3.0 if model == "exact" else 10.0)
     assert rec.fallbacks == 0
     d = np.linalg.norm(rec.positions[:, :, None] - rec.positions[:, None], axis=-1)
-    assert (d + np.eye(3) * 9).min() >= fast.collision_distance - 1e-3
+    assert (d + np.eye(3) * 9).min() >= fast.collision_distance - DISTANCE_SLACK
     assert np.all(np.abs(rec.positions) <= 1.5)
     assert np.all(np.abs(rec.commands) <= 0.5 + 1e-12)
     # the track is the commands integrated (p' = u over each dt), so the box bounds its speed

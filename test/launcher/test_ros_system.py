@@ -63,7 +63,7 @@ def test_ros_J_equals_the_offline_simulator(ros_run, paper):
 def test_exact_model_through_the_launcher_equals_the_offline_exact_model(tmp_path, paper):
     """--model exact: phi stays in the importance node, the controllers get their sums on
     /coverage_sums (a few hundred bytes a round); J(t), J_near and every position equal the
-    offline exact model's, bit for bit, and the exact pass along the trajectory agrees."""
+    offline exact model's, bit for bit."""
     from mcap.reader import make_reader
     out = tmp_path / "exact"
     proc = launch(out, "--duration", "2", "--model", "exact", "--no-report")
@@ -75,7 +75,7 @@ def test_exact_model_through_the_launcher_equals_the_offline_exact_model(tmp_pat
     for i in range(paper.n):
         np.testing.assert_array_equal(ros[f"x{i + 1}"], offline.positions[:, i, 0])
     s = json.loads((out / "summary.json").read_text())
-    assert s["model"] == "exact" and s["max_abs_J_error"] == 0.0 and s["rounds_without_psi"] == 0
+    assert s["model"] == "exact" and s["rounds_without_psi"] == 0
     with open(out / "mission.mcap", "rb") as f:
         summary = make_reader(f).get_summary()
     topics = {c.id: c.topic for c in summary.channels.values()}

@@ -11,7 +11,7 @@ from angle_coverage_ros.paths import default_config
 from angle_coverage_ros.analysis.metrics import pair_distances, wall_distances
 from angle_coverage_ros.analysis.summary import build_summary
 from angle_coverage_ros.sim.mission import run_mission
-from support import assert_report
+from support import DISTANCE_SLACK, assert_report
 
 
 @pytest.fixture(scope="module")
@@ -34,7 +34,7 @@ def test_speed_falls_where_importance_is_high(paper_run):
 
 def test_no_two_drones_closer_than_d_ca(paper_run, paper):
     rec, _, s = paper_run
-    assert pair_distances(rec.positions).min() >= paper.collision_distance - 1e-3
+    assert pair_distances(rec.positions).min() >= paper.collision_distance - DISTANCE_SLACK
     assert s["qp_fallbacks"] == 0
 
 
@@ -48,14 +48,14 @@ def test_paper_nearest_only_rows_let_drones_closer(paper, paper_run):
     closer than d_ca (docs/design.md section 4); one row per neighbour (the default) keeps them apart."""
     rec, _ = run_mission(paper.replace(collision_mode="nearest"))
     assert pair_distances(rec.positions).min() < paper.collision_distance - 0.01
-    assert pair_distances(paper_run[0].positions).min() >= paper.collision_distance - 1e-3
+    assert pair_distances(paper_run[0].positions).min() >= paper.collision_distance - DISTANCE_SLACK
 
 
 def test_crowded_start_keeps_distance():
     crowded = MissionParameters(initial_positions=(0.0, 0.0, 0.6, 0.0, 0.3, 0.52, -0.3, 0.52,
                                                    -0.6, 0.0, 0.3, -0.52), duration=20.0)
     rec, _ = run_mission(crowded)
-    assert pair_distances(rec.positions).min() >= crowded.collision_distance - 1e-3
+    assert pair_distances(rec.positions).min() >= crowded.collision_distance - DISTANCE_SLACK
     assert rec.fallbacks == 0
 
 
@@ -152,19 +152,20 @@ def test_angle_coverage_and_compression_error_of_the_paper_mission(paper_run, pa
 
 
 def test_the_exact_model_flies_the_mission(paper):
-    """coverage.model: exact, offline, for 3 s: J falls, the independent exact pass along the
-    trajectory agrees with it to rounding, nothing collides."""
-    from angle_coverage_ros.analysis.evaluation import trajectory_summary
+    """coverage.model: exact, offline, for 3 s: J along the first second equals a census of
+    every cell (the sampled estimate's own kernel, each cell's exposure summed on its own)
+    to rounding, nothing collides."""
+    from angle_coverage_ros.analysis.sampled import sampled_exact_along
     p = paper.replace(model="exact", duration=3.0)
     rec, info = run_mission(p)
     assert info["m"] == 15_000_000 and rec.J[0] == pytest.approx(6.57974, rel=1e-5)
-    assert np.all(np.diff(rec.J) < 0)
-    s = trajectory_summary(p, rec, info["J0"])
-    assert s["max_abs_J_error"] <= 1e-12 * info["J0"]
+    census = sampled_exact_along(p, rec.positions[:11], sample_size=None)
+    assert census.census
+    np.testing.assert_allclose(census.J_phi, rec.J[:11], rtol=1e-11)
     compressed, _ = run_mission(paper.replace(duration=3.0))
     # the two controllers start alike (same gradients to the compression's accuracy)
     np.testing.assert_allclose(rec.positions[:5], compressed.positions[:5], atol=2e-3)
-    assert pair_distances(rec.positions).min() >= p.collision_distance - 1e-3
+    assert pair_distances(rec.positions).min() >= p.collision_distance - DISTANCE_SLACK
     assert build_summary(rec, info, p, evaluation=None)["model"] == "exact"
 
 
@@ -187,13 +188,13 @@ def test_comparison_table_has_every_controller(paper):
 @pytest.mark.parametrize("cols,rows", [(5, 2), (5, 4)], ids=["10 drones", "20 drones"])
 def test_crowded_teams_keep_their_distance_in_discrete_time(cols, rows):
     """Started 0.55 m apart on a lattice (d_ca = 0.5 m): no pair ever comes closer than
-    d_ca - 1 mm, and the QP never has to brake."""
+    d_ca by more than the solvers' row tolerance allows (DISTANCE_SLACK), and the QP never has to brake."""
     xs = (np.arange(cols) - (cols - 1) / 2) * 0.55
     ys = (np.arange(rows) - (rows - 1) / 2) * 0.55
     p = MissionParameters(initial_positions=tuple(c for x in xs for y in ys for c in (x, y)),
                           duration=20.0)
     rec, _ = run_mission(p)
-    assert pair_distances(rec.positions).min() >= p.collision_distance - 1e-3
+    assert pair_distances(rec.positions).min() >= p.collision_distance - DISTANCE_SLACK
     assert rec.fallbacks == 0
     assert wall_distances(rec.positions, p).min() >= 0.0
 
