@@ -1,4 +1,5 @@
 """Node logic without spinning: real rclpy nodes, callbacks called with real messages."""
+import math
 import os
 
 import numpy as np
@@ -375,11 +376,29 @@ def test_first_publication_waits_for_every_reader(ctx, paper):
         imp.destroy_node()
 
 
-def test_free_running_controller_brakes_on_stale_inputs(ctx, paper_importance):
+def test_free_running_controller_brakes_on_stale_inputs(ctx, paper, paper_importance):
+    """Zero before anything is heard and when psi and the poses are older than
+    ros.input_timeout (0.5 s); the QP's command once they are fresh."""
+    from rclpy.time import Time
     c = make(ControllerNode, ctx, "drone_id:=1", "ros.timing:=free_running")
+
+    def hear(t_ns):
+        c.on_importance(importance_message(paper_importance.psi, paper_importance.grid, t_ns))
+        for k, p in enumerate(paper.initial_positions_array()):
+            msg = PoseStamped()
+            msg.header.stamp = Time(nanoseconds=t_ns).to_msg()
+            msg.pose.position.x, msg.pose.position.y = float(p[0]), float(p[1])
+            c.on_pose(k, msg)
+        return c.on_timer()
+
     try:
         msg = c.on_timer()                     # nothing received yet
         assert isinstance(msg, Twist) and (msg.linear.x, msg.linear.y) == (0.0, 0.0)
+        now = c.get_clock().now().nanoseconds
+        msg = hear(now - 550_000_000)          # 50 ms past the timeout when heard
+        assert (msg.linear.x, msg.linear.y) == (0.0, 0.0)
+        msg = hear(c.get_clock().now().nanoseconds)
+        assert math.hypot(msg.linear.x, msg.linear.y) > 0.01
     finally:
         c.destroy_node()
 
