@@ -55,7 +55,9 @@ def test_exact_model_equals_brute_force(dt):
     p = small_case(dt=dt)
     assert (p.delta * dt <= POLY_EXP_LIMIT) == (dt == 0.1)
     ex, info = ExactImportance.from_parameters(p)
-    assert info["J0"] == pytest.approx(info["m"] * info["A"], rel=1e-15)     # J0 = m A
+    m, A = 40 * 40 * 2 * 6 * 3, 0.02 ** 2 * 0.25 * (math.pi / 3) * (math.pi / 18)   # x y z h v
+    assert (info["m"], info["A"]) == (m, pytest.approx(A, rel=1e-14))
+    assert info["J0"] == pytest.approx(m * A * p.initial_importance, rel=1e-14)   # J0 = m A phi0
     assert ex.objective() == pytest.approx(info["J0"], rel=1e-14)
     zeta = brute_zeta(p)
     phi = full = np.full(ex.shape, p.initial_importance)
@@ -127,6 +129,28 @@ def test_xi_of_the_exact_model_is_the_gradient_of_I():
         fd = (coverage_terms(ex, pos + e, 0, p.gamma, p.a).rate
               - coverage_terms(ex, pos - e, 0, p.gamma, p.a).rate) / (2 * step)
         assert t.xi1[k] == pytest.approx(fd, rel=1e-6, abs=1e-12)
+
+
+def test_per_square_sums_a_decayed_phi_into_the_squares_its_cells_are_seen_from():
+    """A non-uniform phi (decayed by two drones) summed per square equals brute force: every
+    cell's phi from (2) and its monitoring position's square, added cell by cell."""
+    from angle_coverage_ros.core.field import SquareGrid
+    p = small_case()
+    ex, _ = ExactImportance.from_parameters(p)
+    pos = p.initial_positions_array()[:2]
+    ex.decay(pos, 0.4)
+    zeta = brute_zeta(p)
+    phi0 = np.full(zeta.shape[:3], p.initial_importance)
+    _, phi = brute_step(p, zeta, phi0, pos, 0.4, H_EXACT)
+    grid = SquareGrid.from_parameters(p)
+    z = zeta.reshape(-1, 2)
+    a = np.floor((z[:, 0] - grid.x0) / grid.cell).astype(int)
+    b = np.floor((z[:, 1] - grid.y0) / grid.cell).astype(int)
+    inside = (a >= 0) & (a < grid.shape[0]) & (b >= 0) & (b < grid.shape[1])
+    expected = np.zeros(grid.shape)
+    np.add.at(expected, (a[inside], b[inside]), phi.reshape(-1)[inside])
+    assert np.ptp(phi) > 0.1 and inside.all()
+    np.testing.assert_allclose(ex.per_square(), expected, rtol=1e-12, atol=1e-15)
 
 
 def test_compressed_psi_is_the_exact_phi_summed_per_square_at_t0(paper):

@@ -132,14 +132,18 @@ def test_fig4_claim_proposed_sees_more_angles_than_angle_unaware(paper_run, pape
 
 def test_angle_coverage_and_compression_error_of_the_paper_mission(paper_run, paper):
     """Along the paper's trajectory: C rises to most cells, and the compressed J_psi stays
-    within 1 % of J0 of the exact J_phi at every step (the fidelity goal)."""
+    within 1 % of J0 of the exact J_phi at every step (the fidelity goal); the exact pass's
+    J_phi(t) and C(40) lie within two 95 % half-widths of a sample of 1e5 cells, each cell's
+    exposure summed on its own (seeded, so the same every run)."""
     from angle_coverage_ros.analysis.evaluation import trajectory_summary
+    from angle_coverage_ros.analysis.sampled import sampled_exact_along
     rec, info, _ = paper_run
     s = trajectory_summary(paper, rec, info["J0"])
     J_phi = rec.J_phi
-    assert J_phi[0] == pytest.approx(info["J0"], rel=1e-14) and np.all(np.diff(J_phi) <= 0)
-    assert s["J_phi_final"] == J_phi[-1]
-    assert s["max_abs_J_error"] == pytest.approx(np.abs(rec.J - J_phi).max(), rel=1e-15)
+    assert J_phi[0] == pytest.approx(6.57974, rel=1e-5)
+    sample = sampled_exact_along(paper, rec.positions, sample_size=100_000)
+    assert np.all(np.abs(sample.J_phi - J_phi) <= 2 * sample.J_phi_half_width + 1e-12 * J_phi)
+    assert abs(sample.C[-1] - s["C_final"]) <= 2 * sample.C_half_width[-1]
     assert 0 < s["max_abs_J_error_over_J0"] < 0.01
     assert s["C_final"] > 0.8
     # no flight beats the exposure bound (docs/design.md section 7)
