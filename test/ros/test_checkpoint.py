@@ -34,21 +34,31 @@ def test_corrupted_and_mismatched_checkpoints_are_refused(tmp_path, paper, paper
         load_checkpoint(tmp_path / "missing.npz", paper, shape)
 
 
-def test_background_checkpoints_write_a_copy_and_refuse_while_busy(tmp_path, paper):
-    from angle_coverage_ros.ros.checkpoint import BackgroundCheckpoints
+def test_background_checkpoints_write_a_copy_and_refuse_while_busy(tmp_path, paper, monkeypatch):
+    """The write is held until the caller has changed its array and submitted again: the
+    second submit is refused (counted), and the file holds the array as first submitted."""
+    import threading
+    from angle_coverage_ros.ros import checkpoint
+    release, real = threading.Event(), checkpoint.save_checkpoint
+
+    def held(*args):
+        assert release.wait(timeout=60)
+        real(*args)
+
+    monkeypatch.setattr(checkpoint, "save_checkpoint", held)
     path = tmp_path / "phi.npz"
-    writer = BackgroundCheckpoints(path, paper)
-    phi = np.random.default_rng(4).uniform(0, 1, (300, 100, 100))       # 24 MB
-    assert writer.submit(phi, 1_000_000_000)
+    writer = checkpoint.BackgroundCheckpoints(path, paper)
+    phi = np.random.default_rng(4).uniform(0, 1, (30, 100, 100))
     first = phi.copy()
+    assert writer.submit(phi, 1_000_000_000)
     phi *= 0.5                     # the caller goes on; the writer holds its own copy
-    refused = writer.submit(phi, 1_100_000_000) is False
-    assert refused == (writer.skipped == 1)
+    assert writer.busy() and writer.submit(phi, 1_100_000_000) is False and writer.skipped == 1
+    release.set()
     writer.wait()
     assert not writer.busy()
     got, t_ns = load_checkpoint(path, paper, phi.shape)
-    np.testing.assert_array_equal(got, first if refused else phi)
-    assert t_ns == (1_000_000_000 if refused else 1_100_000_000)
+    np.testing.assert_array_equal(got, first)
+    assert t_ns == 1_000_000_000
     assert writer.submit(phi, 1_200_000_000)
     writer.wait()
     np.testing.assert_array_equal(load_checkpoint(path, paper, phi.shape)[0], phi)
