@@ -44,12 +44,7 @@ def assert_report(out, summary):
 
 
 def node_result(code: int, log_text: str) -> int:
-    """A node process's result as the launcher counts it (launcher/supervisor.py): its exit
-    code, unless the node announced its result and the middleware's teardown then outlived
-    ros/runtime.py's TEARDOWN_LIMIT, which faulthandler ends with exit code 1 after writing
-    "Timeout" and every stack: then the announced code."""
-    from angle_coverage_ros.ros.runtime import STOPPED, announced_result
-    after = log_text[log_text.rfind(STOPPED):] if STOPPED in log_text else ""
-    if code == 1 and "Timeout (" in after:
-        return announced_result(log_text)
-    return code
+    """A node process's result as the launcher counts it (launcher/supervisor.py): the code
+    its result line announced, where it wrote one, else its exit code."""
+    from angle_coverage_ros.ros.runtime import announced_result, counted_result
+    return counted_result(code, announced_result(log_text))

@@ -16,7 +16,7 @@ from angle_coverage_ros.launcher.graph import mission_graph, ros_arguments
 from angle_coverage_ros.launcher.run_parameters import write_run_parameters
 from angle_coverage_ros.launcher.hosts import (DISCOVERY_SERVER_NAME, EXECUTABLE_PART, NODE_PARTS,
                                                discovery_server_command)
-from angle_coverage_ros.ros.runtime import announced_result
+from angle_coverage_ros.ros.runtime import announced_result, counted_result
 from angle_coverage_ros.ros.settings import RosSettings
 from angle_coverage_ros.paths import network_profile, udp_only_profile
 
@@ -285,12 +285,12 @@ class Supervisor:
                 code = c.proc.wait()
                 self.say(f"[launch] {c.name} did not stop within {grace:g} s of SIGINT: killed; "
                          f"its threads' stacks are at the end of {c.log}", err=True)
-            said = c.announced()
-            if said is not None and code != said:
-                self.say(f"[launch] {c.name}: its work ended with exit code {said}, then the "
+            counted = counted_result(code, c.announced())
+            if counted != code:
+                self.say(f"[launch] {c.name}: its work ended with exit code {counted}, then the "
                          f"middleware's teardown did not finish (exit code {code}); counted as "
-                         f"{said}, its threads' stacks are in {c.log}", err=True)
-                code = said
+                         f"{counted}, its threads' stacks are in {c.log}", err=True)
+                code = counted
             if code != 0 and not c.abandoned:
                 bad.append((c.name, code))
         return bad

@@ -264,3 +264,10 @@ def announced_result(log_text: str) -> int | None:
         return None
     word = log_text[at + len(mark):].split(";", 1)[0].strip()
     return int(word) if word.lstrip("-").isdigit() else None
+
+
+def counted_result(code: int, said: int | None) -> int:
+    """A node process's result as the launcher counts it: the exit code its work announced
+    (said, from its result line), where it announced one, since the middleware's teardown
+    after that line may fail or be killed; else its exit code."""
+    return code if said is None else said

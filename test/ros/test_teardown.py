@@ -50,12 +50,17 @@ def test_the_result_line_is_read_back_last_one_first():
 
 
 def test_a_direct_run_counts_like_the_launcher():
+    """The work's announced result counts, whatever the teardown after it did (stuck and
+    ended by faulthandler with 1, failed with 1, killed with -9); without one, the exit code."""
     from support import node_result
     done = "x_node: stopped with exit code 0; shutting down the middleware\n"
+    failed = "x_node: stopped with exit code 3; shutting down the middleware\n"
     assert node_result(1, done + "Timeout (0:00:05)!\nThread 0x...\n") == 0
-    assert node_result(1, done) == 1                       # a failure of its own
-    assert node_result(1, "Timeout (0:00:05)!\n" + done) == 1   # stuck before it announced
-    assert node_result(-9, done + "Timeout (0:00:05)!\n") == -9
+    assert node_result(1, done + "Traceback (most recent call last):\n") == 0
+    assert node_result(-9, done + "Timeout (0:00:05)!\n") == 0
+    assert node_result(0, failed) == 3
+    assert node_result(-9, "[INFO] spinning\n") == -9      # killed before its work ended
+    assert node_result(1, "Timeout (0:00:05)!\n") == 1
     assert node_result(0, "") == 0
 
 
