@@ -116,11 +116,25 @@ def test_realistic_config_is_the_paper_s_case_with_the_derived_barrier(paper):
 def test_the_record_along_true_positions_is_the_offline_mission_of_its_model(paper, model):
     """record_along (how a free-running run is measured) decays the importance of
     coverage.model along the positions: given an offline mission's own positions it gives
-    that mission's J, step by step, in either model."""
+    that mission's J and commands, step by step, in either model; and that J is the
+    straightforward decay (2) of psi over every square (compressed) or a census of every
+    cell (exact) along them."""
+    from angle_coverage_ros.analysis.reference import reference_decay
+    from angle_coverage_ros.analysis.sampled import sampled_exact_along
+    from angle_coverage_ros.core.importance import ImportanceGrid
     from angle_coverage_ros.sim.free_running import record_along
     from angle_coverage_ros.sim.mission import run_mission
     p = paper.replace(model=model, duration=1.0)
     flown, _ = run_mission(p)
     rec, info = record_along(p, flown.positions)
     np.testing.assert_allclose(rec.J, flown.J, rtol=1e-12)
-    np.testing.assert_allclose(rec.commands[:-1], np.diff(flown.positions, axis=0) / p.dt)
+    np.testing.assert_allclose(rec.commands[:-1], flown.commands[:-1], rtol=0, atol=1e-12)
+    if model == "exact":
+        want = sampled_exact_along(p, flown.positions, sample_size=None).J_phi
+    else:
+        grid, _ = ImportanceGrid.from_parameters(p)
+        psi, centres, want = grid.psi.copy(), grid.grid.centres(), []
+        for k in range(len(flown.positions)):
+            want.append(psi.sum() * grid.cell_volume)
+            psi = reference_decay(psi, centres, flown.positions[k], p, p.dt)
+    np.testing.assert_allclose(rec.J, want, rtol=1e-11)
