@@ -258,7 +258,8 @@ def test_one_square_one_drone_the_bound_is_a_hover(paper):
     steps = round(b.t_J(0.05) / p.dt)
     for _ in range(steps):
         hover.decay(np.array([p.initial_positions[:2]]), p.dt)
-    assert hover.psi.sum() / 2.0 == pytest.approx(b.J_floor(steps * p.dt), rel=1e-12)
+    assert hover.psi.sum() / 2.0 == pytest.approx(math.exp(-p.delta * steps * p.dt), rel=1e-12)
+    assert b.J_floor(steps * p.dt) == pytest.approx(math.exp(-p.delta * steps * p.dt), rel=1e-12)
 
 
 def test_exposure_bound_is_the_gaussian_integral_over_the_cell_density(paper):

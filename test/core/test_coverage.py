@@ -164,7 +164,9 @@ def test_a_held_drone_leaves_its_squares_to_the_covering_drones(paper, paper_imp
     assert with_held.rate > 1.1 * everyone.rate
     # the held drone's own controller, if it answers, still covers from where it is
     _, own = ctl.command(paper_importance, pos, 1, covering)
-    assert own.rate == pytest.approx(rate(paper_importance, pos, 1, paper), rel=1e-12)
+    own_rate = reference_terms(paper_importance.psi, paper_importance.grid.centres(), pos, 1,
+                               paper, paper_importance.cell_volume)[2]
+    assert own.rate == pytest.approx(own_rate, rel=1e-10)
 
 
 def one_square(paper, c, ix=53, iy=47):

@@ -82,14 +82,20 @@ def test_exact_model_equals_brute_force(dt):
     assert ex.objective() == pytest.approx(ex.recount(), rel=1e-12)   # J kept by subtraction
 
 
-def test_partition_sums_of_one_drone_are_its_row_of_the_team_pass():
+def test_partition_sums_of_one_drone_are_brute_force_over_its_cell():
+    """One drone's sums of (5) over V_i, asked alone, on a decayed phi: brute force over every
+    cell (the same cutoff)."""
     p = small_case()
     ex = ExactImportance(p)
-    ex.decay(p.initial_positions_array() + 0.03, p.dt)
+    zeta, shifted = brute_zeta(p), p.initial_positions_array() + 0.03
+    ex.decay(shifted, p.dt)
+    _, phi = brute_step(p, zeta, np.full(zeta.shape[:3], p.initial_importance), shifted, p.dt,
+                        H_EXACT)
     pos = p.initial_positions_array()
-    team = ex.team_sums(pos)
+    expected, _ = brute_step(p, zeta, phi, pos, 0.0, H_EXACT)
     for i in range(p.n):
-        np.testing.assert_allclose(ex.partition_sums(pos, i), team[i], rtol=1e-12, atol=1e-300)
+        np.testing.assert_allclose(ex.partition_sums(pos, i), expected[i], rtol=1e-9,
+                                   atol=1e-9 * np.abs(expected).max())
 
 
 def test_the_cutoff_never_drops_a_cell_with_h_above_it():
