@@ -1,6 +1,6 @@
 """Along a flown trajectory, the exact phi of every virtual-field cell (core/exact.py): the
 angle coverage C(t), the fraction of the m cells photographed well enough (phi_j <=
-PHOTOGRAPHED), and J_phi(t), the exact objective, against which a compressed run's J_psi(t)
+PHOTOGRAPHED phi_j(t0)), and J_phi(t), the exact objective, against which a compressed run's J_psi(t)
 is measured.
 
 With an importance map (core/sites.py) a cell is photographed when phi_j <= PHOTOGRAPHED
@@ -19,7 +19,7 @@ from angle_coverage_ros.core.exact import ExactImportance
 from angle_coverage_ros.core.kernels import count_at_most, count_at_most_per_point
 from angle_coverage_ros.core.parameters import MissionParameters, load_importance_map
 
-PHOTOGRAPHED = 0.1     # phi_j <= 0.1: photographed well enough from that angle
+PHOTOGRAPHED = 0.1     # phi_j <= 0.1 phi_j(t0): photographed well enough from that angle
 
 
 def exact_along(params: MissionParameters, positions: np.ndarray,
@@ -39,7 +39,7 @@ def exact_along(params: MissionParameters, positions: np.ndarray,
             exact.decay(positions[k - 1], params.dt)
         J[k] = exact.objective()
         if w is None:
-            C[k] = count_at_most(exact.phi, PHOTOGRAPHED) / exact.field.m
+            C[k] = count_at_most(exact.phi, PHOTOGRAPHED * params.initial_importance) / exact.field.m
         else:
             counts = count_at_most_per_point(exact.phi, threshold)
             C[k] = float((counts * phi0).sum()) / total0 if total0 > 0 else 0.0

@@ -93,12 +93,12 @@ def test_every_cell_gives_the_brute_force_values():
     assert s.C == pytest.approx(C, abs=1e-12)
     assert s.J_phi == pytest.approx(J, rel=1e-12)
     assert np.all(s.C_half_width == 0) and np.all(s.J_phi_half_width == 0)
-    # the full 5-D pass agrees as well (its C counts phi <= 0.1 absolutely: phi(t0) = 1 here)
-    unit = p.replace(initial_importance=1.0)
-    s = sampled_exact_along(unit, pos, sample_size=None)
-    J_exact, C_exact = exact_along(unit, pos)
-    assert s.C == pytest.approx(C_exact, abs=1e-12)
-    assert s.J_phi == pytest.approx(J_exact, rel=1e-9)
+    # the full 5-D pass agrees as well, at any phi(t0) (a cell is photographed at 0.1 phi(t0))
+    for phi0 in (p.initial_importance, 1e-3, 1e3):
+        J, C = brute_force(p.replace(initial_importance=phi0), pos)
+        J_exact, C_exact = exact_along(p.replace(initial_importance=phi0), pos)
+        assert C_exact == pytest.approx(C, abs=1e-12)
+        assert J_exact == pytest.approx(J, rel=1e-9)
 
 
 def test_weighted_census_gives_the_brute_force_values():
