@@ -105,6 +105,36 @@ class BackgroundCheckpoints:
             raise e
 
 
+def checkpoint_path_problem(path: str) -> str | None:
+    """Why ros.checkpoint_path cannot name this mission's checkpoint, or None ('' names none).
+    A file already there must be a checkpoint this package wrote: the launcher removes an
+    earlier run's and the importance node overwrites it, so any other file would be lost."""
+    if not path:
+        return None
+    target = Path(path)
+    folder = target.parent
+    if target.is_dir():
+        return "is a folder: it must name the checkpoint file"
+    if not folder.is_dir():
+        return f"its folder {folder} {'is not a folder' if folder.exists() else 'does not exist'}"
+    if not os.access(folder, os.W_OK | os.X_OK):
+        return f"its folder {folder} is not writable"
+    if target.exists() and not target.is_file():
+        return "is not a regular file: it must name the checkpoint file"
+    if target.exists() and not _is_checkpoint(target):
+        return ("is a file that is not a checkpoint this package wrote: name a new file (it "
+                "would be overwritten)")
+    return None
+
+
+def _is_checkpoint(path: Path) -> bool:
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return json.loads(str(data["meta"])).get("format") == FORMAT
+    except (OSError, ValueError, KeyError, EOFError, AttributeError, zipfile.BadZipFile):
+        return False           # unreadable as one: not one
+
+
 def load_checkpoint(path: str | Path, p: MissionParameters,
                     shape: tuple[int, int]) -> tuple[np.ndarray, int]:
     """(psi, t_ns) from a checkpoint of this mission; CheckpointError saying why not."""

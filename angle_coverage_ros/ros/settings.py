@@ -11,6 +11,7 @@ from typing import Any, ClassVar, Mapping
 
 from angle_coverage_ros.core.parameters import (POSITIVE, ParameterError, Spec, SpecParameters,
                                                 coerce)
+from angle_coverage_ros.ros.checkpoint import checkpoint_path_problem
 
 TIMING_MODES = ("lock_step", "free_running")
 COMMAND_TYPES = ("twist", "twist_stamped")
@@ -162,6 +163,9 @@ class RosSettings(SpecParameters):
             if value == "team" and self.timing != "lock_step":
                 raise ParameterError(_KEY[attr], value,
                                      f"team needs ros.timing lock_step ({free_running})")
+        why = checkpoint_path_problem(self.checkpoint_path)
+        if why:
+            raise ParameterError(_KEY["checkpoint_path"], self.checkpoint_path, why)
         ns = self.drone_namespace
         if "{id}" not in ns or not _NAMESPACE.fullmatch(ns.replace("{id}", "x")):
             raise ParameterError(_KEY["drone_namespace"], ns,

@@ -83,3 +83,25 @@ def test_offline_simulator_refuses_a_bad_setting(tmp_path):
     assert proc.returncode == 2
     assert "'ros.timing'" in proc.stderr and "lock_step" in proc.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_a_checkpoint_path_that_would_lose_a_file_or_cannot_be_written_is_refused(tmp_path):
+    """A folder, a file in a missing folder or under a file, and a file that is not a
+    checkpoint (the launcher removes an earlier run's, the node overwrites it) are refused at
+    load, naming why; the file is left as it was. A new file and an earlier checkpoint pass."""
+    import numpy as np
+    from angle_coverage_ros.ros.checkpoint import save_checkpoint
+    precious = tmp_path / "notes.txt"
+    precious.write_text("field notes")
+    (tmp_path / "plain").write_text("")
+    for path, says in ((tmp_path, "is a folder"), (precious, "is a file that is not a checkpoint"),
+                       (tmp_path / "plain" / "x.npz", "is not a folder"),
+                       (tmp_path / "missing" / "x.npz", "does not exist")):
+        with pytest.raises(ParameterError) as err:
+            RosSettings(checkpoint_path=str(path))
+        assert err.value.name == "ros.checkpoint_path" and says in str(err.value), str(err.value)
+    assert precious.read_text() == "field notes"
+    earlier = tmp_path / "earlier.npz"
+    save_checkpoint(earlier, np.ones((3, 3)), 0, load_parameters(default_config()))
+    for path in (tmp_path / "new.npz", earlier):
+        assert RosSettings(checkpoint_path=str(path)).checkpoint_path == str(path)
