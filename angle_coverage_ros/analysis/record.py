@@ -3,7 +3,10 @@ its files: DIR/summary.json and DIR/timeseries.csv."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
+import signal
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -27,6 +30,47 @@ class MissionRecord:
     fallback_reasons: list[str] = field(default_factory=list)   # the first FALLBACK_EXAMPLES
     psi_snapshots: dict[float, np.ndarray] = field(default_factory=dict)   # t -> psi(t)
     J_phi: np.ndarray | None = None   # the exact objective along the same positions
+
+
+def first_rows(rec: MissionRecord, rows: int) -> MissionRecord:
+    """The record of its first `rows` steps (an interrupted mission's)."""
+    cut = {f.name: getattr(rec, f.name)[:rows] for f in dataclasses.fields(rec)
+           if isinstance(getattr(rec, f.name), np.ndarray)}
+    snaps = {t: psi for t, psi in rec.psi_snapshots.items() if t <= rec.t[rows - 1]}
+    return dataclasses.replace(rec, **cut, psi_snapshots=snaps)
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM (signals_interrupt) while a command works: it keeps what it has and
+    exits with 128 + the signal's number."""
+
+    def __init__(self, signum: int = signal.SIGINT):
+        super().__init__(signum)
+        self.signum, self.exit_code = signum, 128 + signum
+
+
+class MissionInterrupted(Interrupted):
+    """A mission stopped by a signal, with the record of the steps it flew (None: not one)
+    and its field's facts."""
+
+    def __init__(self, signum: int, record: MissionRecord | None, info: dict):
+        super().__init__(signum)
+        self.record, self.info = record, info
+
+
+@contextmanager
+def signals_interrupt():
+    """Within it SIGINT and SIGTERM raise Interrupted in the main thread (SIGTERM would end
+    the process at once, losing what it computed)."""
+    def interrupt(signum, frame):
+        raise Interrupted(signum)
+
+    previous = {s: signal.signal(s, interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
 
 
 def snapshot_steps(duration: float, dt: float, count: int = 5) -> set[int]:

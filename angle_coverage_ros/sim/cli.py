@@ -6,7 +6,8 @@ import re
 import sys
 from pathlib import Path
 
-from angle_coverage_ros.analysis.record import OutputFolderError, claim_output_folder, write_outputs
+from angle_coverage_ros.analysis.record import (Interrupted, MissionInterrupted, OutputFolderError,
+                                               claim_output_folder, signals_interrupt, write_outputs)
 from angle_coverage_ros.analysis.evaluation import EVALUATIONS, evaluation_said
 from angle_coverage_ros.analysis.summary import build_summary
 from angle_coverage_ros.core.field import SquareGrid
@@ -43,7 +44,7 @@ def main(argv: list[str] | None = None) -> int:
                          "cells with a 95 %% interval (sampled), or auto: exact while that is cheap "
                          "(default %(default)s)")
     ap.add_argument("--lose-drone", action="append", default=[], metavar="I@T",
-                    help="drone I (1..n) stops at mission time T [s], 0 <= T < duration (from "
+                    help="drone I (1..n) stops at mission time T [s], 0 <= T <= duration - dt (from "
                          "the first control step at or after T), and stays where it is, still "
                          "an obstacle (repeatable, one per drone, not every drone); the "
                          "angle-aware controllers drop it from the partition, the scripted "
@@ -69,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"angle-coverage-sim: {args.config}: {e}", file=sys.stderr)
         return 2
     try:
-        losses = parse_losses(args.lose_drone, params.n, params.duration)
+        losses = parse_losses(args.lose_drone, params.n, params.duration, params.dt)
     except ValueError as e:
         print(f"angle-coverage-sim: --lose-drone {e}", file=sys.stderr)
         return 2
@@ -78,15 +79,49 @@ def main(argv: list[str] | None = None) -> int:
     except OutputFolderError as e:
         print(f"angle-coverage-sim: --out {args.out}: {e}", file=sys.stderr)
         return 2
-    progress = None if args.quiet else ProgressLine("sim")
-    rec, info = run_mission(params, progress=progress, controller=args.controller, seed=args.seed,
-                            losses=losses)
     say = (lambda text: None) if args.quiet else (lambda text: print(text, file=sys.stderr,
                                                                      flush=True))
+    with signals_interrupt():
+        try:
+            return _fly_and_write(args, params, losses, say)
+        except Interrupted as e:            # while report.md was made: the rest is written
+            print(f"angle-coverage-sim: interrupted while making report.md: summary.json and "
+                  f"timeseries.csv are in {args.out}/, report.md (and some figures) not",
+                  file=sys.stderr)
+            return e.exit_code
+
+
+def _fly_and_write(args, params, losses, say) -> int:
+    """Fly, evaluate, write and report; a signal while flying or evaluating writes the steps
+    flown (without C) and returns 128 + its number."""
+    try:
+        rec, info = run_mission(params, progress=None if args.quiet else ProgressLine("sim"),
+                                controller=args.controller, seed=args.seed, losses=losses)
+    except MissionInterrupted as e:
+        if e.record is None:
+            print("angle-coverage-sim: interrupted before the first step was flown: nothing "
+                  "written", file=sys.stderr)
+            return e.exit_code
+        flown = round((len(e.record.t) - 1) * params.dt, 12)
+        write_outputs(args.out, e.record, build_summary(
+            e.record, e.info, params.replace(duration=flown), evaluation=None,
+            driver={"interrupted": "while flying", "planned_duration": params.duration}))
+        print(f"angle-coverage-sim: interrupted at t = {flown:g} s: wrote summary.json and "
+              f"timeseries.csv of what was flown (no C) to {args.out}/",
+              file=sys.stderr)
+        return e.exit_code
     say("[sim] " + evaluation_said(params, len(rec.positions), args.evaluation, info["m"]))
-    summary = build_summary(rec, info, params, evaluation=args.evaluation,
-                            progress=None if args.quiet else ProgressLine("sim", every=5.0,
-                                                                           quantity="C"))
+    try:
+        summary = build_summary(rec, info, params, evaluation=args.evaluation,
+                                progress=None if args.quiet else ProgressLine("sim", every=5.0,
+                                                                               quantity="C"))
+    except Interrupted as e:
+        rec.J_phi = None
+        write_outputs(args.out, rec, build_summary(
+            rec, info, params, evaluation=None, driver={"interrupted": "while evaluating C"}))
+        print(f"angle-coverage-sim: interrupted while evaluating C: wrote summary.json and "
+              f"timeseries.csv of the whole mission (no C) to {args.out}/", file=sys.stderr)
+        return e.exit_code
     write_outputs(args.out, rec, summary)
     if not args.no_report:
         say("[sim] the figures and report.md" + (
@@ -115,8 +150,9 @@ def _number(v: float | None) -> str:
 _LOSS = re.compile(r"([0-9]+)@([-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?)")
 
 
-def parse_loss(text: str, n: int, duration: float) -> tuple[int, float]:
-    """(drone, T) from "I@T"; ValueError naming what is wrong."""
+def parse_loss(text: str, n: int, duration: float, dt: float) -> tuple[int, float]:
+    """(drone, T) from "I@T"; ValueError naming what is wrong. A loss takes hold at the first
+    control step at or after T, so T must leave one: T <= duration - dt."""
     match = _LOSS.fullmatch(text)
     if match is None:
         raise ValueError(f"{text!r}: must be I@T, a drone 1..{n} and a mission time in s, "
@@ -125,15 +161,17 @@ def parse_loss(text: str, n: int, duration: float) -> tuple[int, float]:
     if not 1 <= i <= n:
         raise ValueError(f"{text!r}: drone {i} does not exist (team.initial_positions holds "
                          f"drones 1..{n})")
-    if not (math.isfinite(when) and 0 <= when < duration):
-        raise ValueError(f"{text!r}: time {match[2]} s must lie within the mission, "
-                         f"0 <= T < {duration:g} s")
+    last = round(duration - dt, 12)           # the last step whose command flies
+    if not (math.isfinite(when) and 0 <= when <= last + 1e-9 * dt):
+        raise ValueError(f"{text!r}: time {match[2]} s must lie within the mission, 0 <= T <= "
+                         f"{last:g} s (the last control step whose command is flown)")
     return i, when
 
 
-def parse_losses(texts: list[str], n: int, duration: float) -> list[tuple[int, float]]:
+def parse_losses(texts: list[str], n: int, duration: float,
+                 dt: float) -> list[tuple[int, float]]:
     """parse_loss of each; ValueError for a drone lost twice or every drone lost."""
-    losses = [parse_loss(text, n, duration) for text in texts]
+    losses = [parse_loss(text, n, duration, dt) for text in texts]
     drones = [i for i, _ in losses]
     for i in set(drones):
         if drones.count(i) > 1:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import signal
 import sys
 import time
 from typing import Callable, Sequence
@@ -9,7 +10,8 @@ from typing import Callable, Sequence
 import numpy as np
 
 from angle_coverage_ros.analysis.metrics import near_radius
-from angle_coverage_ros.analysis.record import FALLBACK_EXAMPLES, MissionRecord, snapshot_steps
+from angle_coverage_ros.analysis.record import (FALLBACK_EXAMPLES, MissionInterrupted, MissionRecord,
+                                                first_rows, snapshot_steps)
 from angle_coverage_ros.control.angle_aware import DroneController
 from angle_coverage_ros.control.angle_unaware import AngleUnawareController
 from angle_coverage_ros.control.scripted import (LawnmowerController, MapSweepController,
@@ -83,9 +85,20 @@ def run_mission(params: MissionParameters, duration: float | None = None, dt: fl
     pos = params.initial_positions_array()
     rec = MissionRecord(np.arange(steps + 1) * dt, np.zeros(steps + 1), np.zeros(steps + 1),
                         np.zeros((steps + 1, n, 2)), np.zeros((steps + 1, n, 2)), np.zeros(steps + 1))
-    near = near_radius(params.sigma)
-    snaps = snapshot_steps(duration, dt)
     warm_up(exact=params.model == "exact")   # load (or compile) the kernels before the clock runs
+    rows = [0]                          # rows of rec complete so far
+    try:
+        _fly(params, controller, importance, info, rec, pos, loss_steps, progress, rows)
+    except KeyboardInterrupt as e:      # keep the rows complete, if a step was flown
+        raise MissionInterrupted(getattr(e, "signum", signal.SIGINT),
+                                 first_rows(rec, rows[0]) if rows[0] > 1 else None, info) from None
+    return rec, info
+
+
+def _fly(params, controller, importance, info, rec, pos, loss_steps, progress, rows) -> None:
+    dt, steps = params.dt, len(rec.t) - 1
+    near = near_radius(params.sigma)
+    snaps = snapshot_steps(steps * dt, dt)
     for k in range(steps + 1):
         rec.J[k] = importance.objective()
         rec.J_near[k] = importance.objective_near(pos[0], near)
@@ -107,9 +120,9 @@ def run_mission(params: MissionParameters, duration: float | None = None, dt: fl
                 if len(rec.fallback_reasons) < FALLBACK_EXAMPLES:
                     rec.fallback_reasons.append(f"t={rec.t[k]:.3f} drone {i + 1}: {r.reason}")
         if progress is not None:
-            progress(rec.t[k], duration, rec.J[k] / info["J0"] if info["J0"] else 0.0)
+            progress(rec.t[k], steps * dt, rec.J[k] / info["J0"] if info["J0"] else 0.0)
         pos = pos + dt * u
-    return rec, info
+        rows[0] = k + 1
 
 
 def lost_drone_times(losses: Sequence[tuple[int, float]], n: int) -> np.ndarray:

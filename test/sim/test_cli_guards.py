@@ -129,7 +129,8 @@ def test_compare_without_a_report_is_refused(tmp_path, which):
 @pytest.mark.parametrize("args, says", [
     (["1@0.2", "1@0.6"], "drone 1 is lost more than once"),
     (["1@0", "2@0", "3@0"], "loses every drone (1..3): at least one must fly on"),
-    (["1@1"], "time 1 s must lie within the mission, 0 <= T < 1 s"),   # T = duration: no effect
+    (["1@1"], "time 1 s must lie within the mission, 0 <= T <= 0.9 s"),   # T = duration: no effect
+    (["1@0.95"], "time 0.95 s must lie"),     # its step, at 1 s, flies no command
     (["1@1.0000000001"], "time 1.0000000001 s must lie"),
     (["1_0@0.5"], "must be I@T"), (["\uff11@0.5"], "must be I@T"), (["+1@0.5"], "must be I@T"),
 ])
@@ -179,3 +180,66 @@ def test_a_launcher_option_that_would_be_ignored_is_refused(tmp_path, args, says
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert says in proc.stderr and proc.stderr.count("\n") == 1
     assert not (tmp_path / "o").exists()
+
+
+def _signalled_once(args, line_marks, signum, timeout=120):
+    """Run the simulator, send signum once stderr shows a line containing line_marks, and
+    return (exit code, stderr)."""
+    import time
+    proc = subprocess.Popen([sys.executable, "-m", COMMANDS["sim"], *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    err, deadline = [], time.monotonic() + timeout
+    try:
+        for line in proc.stderr:
+            err.append(line)
+            if line_marks(line):
+                proc.send_signal(signum)
+                break
+            assert time.monotonic() < deadline, "".join(err)
+        rest = proc.communicate(timeout=timeout)[1]
+    finally:
+        proc.kill()
+    return proc.returncode, "".join(err) + rest
+
+
+def test_a_signal_while_flying_keeps_the_steps_flown(tmp_path, paper):
+    """SIGINT in the middle of an exact-model flight: exit 130, summary.json and
+    timeseries.csv of the steps flown (marked interrupted, no C), equal to a flight that
+    long."""
+    import json
+    import re
+    import signal
+    from angle_coverage_ros.sim.mission import run_mission
+    out = tmp_path / "o"
+    code, err = _signalled_once(
+        ["--model", "exact", "--duration", "40", "--out", str(out), "--no-report"],
+        lambda line: (m := re.search(r"t = +([0-9.]+) / 40 s", line)) and float(m[1]) >= 1.0,
+        signal.SIGINT)
+    assert code == 130, err
+    assert "Traceback" not in err and "interrupted at t = " in err, err
+    s = json.loads((out / "summary.json").read_text())
+    assert s["interrupted"] == "while flying" and s["planned_duration"] == 40.0
+    assert "C_final" not in s and s["steps"] >= 10
+    assert s["duration"] == pytest.approx(s["steps"] * 0.1, abs=1e-12)
+    rows = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
+    assert len(rows) == s["steps"] + 1
+    flown, _ = run_mission(paper.replace(model="exact", duration=s["duration"]))
+    np.testing.assert_array_equal(rows["x2"], flown.positions[:, 1, 0])
+    np.testing.assert_array_equal(rows["J"], flown.J)
+
+
+def test_a_signal_while_evaluating_keeps_the_whole_flight(tmp_path, paper):
+    """SIGTERM during the exact pass over every cell: exit 143, the whole mission written
+    without C."""
+    import json
+    import signal
+    from angle_coverage_ros.sim.mission import run_mission
+    out = tmp_path / "o"
+    code, err = _signalled_once(["--duration", "40", "--out", str(out), "--no-report"],
+                                lambda line: "C = " in line, signal.SIGTERM)
+    assert code == 143, err
+    assert "Traceback" not in err and "interrupted while evaluating C" in err, err
+    s = json.loads((out / "summary.json").read_text())
+    assert s["interrupted"] == "while evaluating C" and s["steps"] == 400 and "C_final" not in s
+    flown, _ = run_mission(paper)
+    assert s["J_final"] == flown.J[-1]
