@@ -6,6 +6,7 @@ import sys
 import time
 from pathlib import Path
 
+from angle_coverage_ros.analysis.record import Interrupted, signals_interrupt
 from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.parameters import MissionParameters
 from angle_coverage_ros.launcher.completion import LockstepCompletion
@@ -196,10 +197,14 @@ class MissionLauncher:
         driver = {**self.driver(time.perf_counter() - started), **self.supervision(mission_wall)}
         if bad:      # the mission flew to its end: its results are kept, the run still fails
             driver["unclean_exits"] = [{"node": name, "exit_code": c} for name, c in bad]
-        if self.ros.timing == "lock_step":
-            self.results.lock_step(self.heard, self.decoder, driver, self.peak_rss)
-        else:
-            self.results.free_running(self.heard, self.free_running_ticks(), driver)
+        with signals_interrupt():           # results.py keeps what it can, then stops
+            try:
+                if self.ros.timing == "lock_step":
+                    self.results.lock_step(self.heard, self.decoder, driver, self.peak_rss)
+                else:
+                    self.results.free_running(self.heard, self.free_running_ticks(), driver)
+            except Interrupted as e:
+                return e.exit_code
         for name, c in bad:
             self.say(f"[launch] {name} did not exit cleanly (exit code {c}); the mission's "
                      f"results are written", err=True)

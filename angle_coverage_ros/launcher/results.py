@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable
 
-from angle_coverage_ros.analysis.record import write_outputs
+from angle_coverage_ros.analysis.record import Interrupted, write_outputs
 from angle_coverage_ros.analysis.summary import build_summary
 from angle_coverage_ros.core.parameters import MissionParameters
 from angle_coverage_ros.experiments.compare import mission_report
@@ -37,9 +37,9 @@ class RunResults:
             self.say("[launch] interrupted before the first step was flown: no summary written",
                      err=True)
             return
-        p = self.params.replace(duration=steps * self.params.dt)
+        p = self.params.replace(duration=round(steps * self.params.dt, 12))
         rec = decoder.mission_record(steps)
-        driver = {**driver, "interrupted": True, "rounds_flown": steps + 1,
+        driver = {**driver, "interrupted": "while flying", "rounds_flown": steps + 1,
                   "planned_duration": self.params.duration}
         write_outputs(self.out, rec, build_summary(rec, self.info, p, evaluation=None,
                                                    driver=driver))
@@ -105,8 +105,17 @@ class RunResults:
 
     def write(self, rec, driver: dict) -> dict:
         """summary.json, timeseries.csv, the figures and report.md of a record; the summary."""
-        summary = build_summary(rec, self.info, self.params, evaluation=self.evaluation,
-                                driver=driver, progress=self.evaluation_progress())
+        try:
+            summary = build_summary(rec, self.info, self.params, evaluation=self.evaluation,
+                                    driver=driver, progress=self.evaluation_progress())
+        except Interrupted:                 # keep the flight, without C
+            rec.J_phi = None
+            write_outputs(self.out, rec, build_summary(
+                rec, self.info, self.params, evaluation=None,
+                driver={**driver, "interrupted": "while evaluating C"}))
+            self.say("[launch] interrupted while evaluating C: wrote summary.json and "
+                     f"timeseries.csv of the whole mission (no C) to {self.out}/", err=True)
+            raise
         write_outputs(self.out, rec, summary)
         if not self.report:
             return summary
@@ -116,8 +125,14 @@ class RunResults:
             self.say("[launch] the figures and report.md, flying the angle-unaware controller "
                      "for Fig. 4, the other angle-aware controller and the lawnmower offline "
                      "beside this run")
-        mission_report(self.out, rec, summary, self.params, self.grid_view.grid,
-                       baselines=self.compare)
+        try:
+            mission_report(self.out, rec, summary, self.params, self.grid_view.grid,
+                           baselines=self.compare)
+        except Interrupted:
+            self.say("[launch] interrupted while making report.md: summary.json and "
+                     f"timeseries.csv are in {self.out}/, report.md (and some figures) not",
+                     err=True)
+            raise
         return summary
 
 

@@ -216,7 +216,7 @@ def test_ctrl_c_stops_every_node(tmp_path, how, code):
             assert f"{how}: stopping every node" in proc.stderr.read()
             # what was flown is kept: the rounds up to the stop, marked interrupted
             s = json.loads((tmp_path / "out" / "summary.json").read_text())
-            assert s["interrupted"] is True and s["rounds_flown"] >= 2
+            assert s["interrupted"] == "while flying" and s["rounds_flown"] >= 2
             ts = np.genfromtxt(tmp_path / "out" / "timeseries.csv", delimiter=",", names=True)
             assert len(ts) == s["rounds_flown"] and np.isfinite(ts["J"]).all()
             assert np.all(np.diff(ts["J"]) <= 0) and s["duration"] < 1000
@@ -224,6 +224,35 @@ def test_ctrl_c_stops_every_node(tmp_path, how, code):
         while node_processes(domain) and time.monotonic() < deadline:
             time.sleep(0.2)
         assert node_processes(domain) == []          # no orphans
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+def test_a_signal_while_evaluating_keeps_the_whole_flight(tmp_path):
+    """SIGTERM during the exact pass after the mission: exit 143, summary.json and
+    timeseries.csv of every round flown, without C, and no traceback."""
+    import signal
+    proc = subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.launcher", "--out",
+                             str(tmp_path / "out"), "--duration", "3", "--no-report",
+                             "--domain-id", "186"], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        said = []
+        for line in proc.stdout:
+            said.append(line)
+            if "C = " in line:
+                proc.send_signal(signal.SIGTERM)
+                break
+        said.append(proc.communicate(timeout=120)[0])
+        text = "".join(said)
+        assert proc.returncode == 143, text
+        assert "Traceback" not in text and "interrupted while evaluating C" in text, text
+        s = json.loads((tmp_path / "out" / "summary.json").read_text())
+        assert s["interrupted"] == "while evaluating C" and s["steps"] == 30
+        assert "C_final" not in s and s["restarts"] == 0
+        assert len(np.genfromtxt(tmp_path / "out" / "timeseries.csv", delimiter=",",
+                                 names=True)) == 31
     finally:
         if proc.poll() is None:
             proc.kill()
