@@ -17,7 +17,12 @@ times also as multiples of the exposure bound. Then the paper's case with drone 
 OUT/fig_J_<case>.png; two worker processes. A bad option, case file or output folder is
 refused before any work, with exit code 2 and one line naming it.
 """
+import sys
+
 from angle_coverage_ros.experiments.effectiveness import main
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except KeyboardInterrupt:        # between the runs (the runs themselves keep theirs)
+        sys.exit("effectiveness.py: interrupted while making the tables: nothing more written")

@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import math
 import multiprocessing as mp
+import signal
 import sys
 import time
 from dataclasses import dataclass
@@ -25,6 +26,7 @@ from typing import Callable
 import numpy as np
 
 from angle_coverage_ros.core.parameters import MissionParameters, ParameterError, check_memory
+from angle_coverage_ros.analysis.record import Interrupted, signals_interrupt
 from angle_coverage_ros.analysis.sampled import (exposure_bound, photographing_exposure,
                                                  sampled_exact_along, square_exposure,
                                                  teleporting_greedy)
@@ -156,7 +158,7 @@ def main(argv: list[str] | None = None) -> dict:
     from angle_coverage_ros.paths import share_dir
     root = share_dir()
     ap = OneLineParser(prog="effectiveness.py", description=__doc__.splitlines()[0])
-    ap.add_argument("--configs", nargs="*", default=None,
+    ap.add_argument("--configs", nargs="+", default=None,
                     help="case parameter files (default: config/paper.yaml and config/sites/*.yaml)")
     ap.add_argument("--fast-config", default=str(root / "config" / "fast.yaml"),
                     help="the fast controller's companion of config/paper.yaml")
@@ -232,7 +234,7 @@ def main(argv: list[str] | None = None) -> dict:
                                   "controller": entry.controller, "kwargs": kw,
                                   "sample_size": args.sample_size, "keep_positions": k == 0})
     t_start = time.perf_counter()
-    results = _run_all(tasks, args.workers, t_start, starts + 1)
+    results = _run_all(tasks, args.workers, t_start, starts + 1, out)
     by_key = {r["key"]: r for r in results}
 
     summary = {"settings": {"starts": starts + 1, "seed": args.seed, "sample_size": args.sample_size,
@@ -262,22 +264,36 @@ def main(argv: list[str] | None = None) -> dict:
     return summary
 
 
-def _run_all(tasks: list[dict], workers: int, t_start: float, per_case: int) -> list[dict]:
+def _run_all(tasks: list[dict], workers: int, t_start: float, per_case: int,
+             folder: Path) -> list[dict]:
+    """fly() every task, on `workers` processes. SIGINT or SIGTERM stops the workers, writes
+    the runs finished so far to folder/interrupted_runs.json and exits 128 + its number."""
     total = len(tasks)
     out = []
-    if workers <= 1:
-        it = map(fly, tasks)
-        pool = None
-    else:
-        pool = mp.get_context("spawn").Pool(workers)
-        it = pool.imap_unordered(fly, tasks)
-    try:
-        for i, r in enumerate(it, 1):
-            out.append(r)
-            case, label, k = r["key"]
-            print(f"[{time.perf_counter() - t_start:6.1f} s] {i}/{total}  {case}  start "
-                  f"{k + 1}/{per_case}  {label}", flush=True)
-    finally:
+    pool = None
+    with signals_interrupt():
+        try:
+            if workers <= 1:
+                it = map(fly, tasks)
+            else:            # Ctrl-C reaches the whole process group: the workers leave it here
+                pool = mp.get_context("spawn").Pool(workers, initializer=signal.signal,
+                                                    initargs=(signal.SIGINT, signal.SIG_IGN))
+                it = pool.imap_unordered(fly, tasks)
+            for i, r in enumerate(it, 1):
+                out.append(r)
+                case, label, k = r["key"]
+                print(f"[{time.perf_counter() - t_start:6.1f} s] {i}/{total}  {case}  start "
+                      f"{k + 1}/{per_case}  {label}", flush=True)
+        except Interrupted as e:
+            if pool is not None:
+                pool.terminate()
+                pool.join()
+            kept = folder / "interrupted_runs.json"
+            metrics = [{k: v for k, v in r.items() if k != "positions"} for r in out]
+            kept.write_text(json.dumps(_jsonable(metrics), indent=2) + "\n")
+            print(f"effectiveness.py: interrupted after {len(out)} of {total} runs: their "
+                  f"metrics are in {kept}; no tables (they need every run)", file=sys.stderr)
+            raise SystemExit(e.exit_code) from None
         if pool is not None:
             pool.close()
             pool.join()
@@ -430,7 +446,8 @@ def _loss_case(cases, meta, summary, settings, args, t_start) -> dict:
                           "params": p.replace(initial_positions=tuple(np.ravel(s))),
                           "duration": m["duration"], "controller": ctl,
                           "kwargs": {**kw, "losses": [LOSS]}, "sample_size": args.sample_size})
-    res = {r["key"]: r for r in _run_all(tasks, args.workers, t_start, len(m["starts"]))}
+    res = {r["key"]: r for r in _run_all(tasks, args.workers, t_start, len(m["starts"]),
+                                         Path(args.out))}
     out = {"loss": list(LOSS), "duration": m["duration"], "controllers": {}}
     for label, *_ in entries:
         vals = [res[("paper, drone lost", label, k)]["C_end"] for k in range(len(m["starts"]))]

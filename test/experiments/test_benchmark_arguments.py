@@ -22,6 +22,7 @@ BENCHMARKS = share_dir() / "benchmarks"
     ("effectiveness.py", ["--fast-config", "/nonexistent.yaml"],
      "--fast-config /nonexistent.yaml: cannot be read: No such file or directory"),
     ("effectiveness.py", ["--out", "/proc/none"], "--out /proc/none: cannot be made"),
+    ("effectiveness.py", ["--configs"], "argument --configs: expected at least one argument"),
     ("bench_step.py", ["--at", "-1"], "argument --at: '-1': must be a finite time > 0 s"),
     ("bench_exact.py", ["--config", "/nonexistent.yaml"], "--config /nonexistent.yaml: cannot be read"),
     ("compare_controllers.py", ["--seeds", "0"], "argument --seeds: '0': must be >= 1"),

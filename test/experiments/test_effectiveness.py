@@ -161,3 +161,41 @@ def test_case_summary_picks_each_metrics_best_setting_by_its_median(paper):
                                                        "t_C_0.95": (0.8, 0.8)}
     assert cs["lawnmower_C_end_half_width"] == [0.02, 0.04]
     assert {b["label"] for b in cs["best_map_sweep"].values()} == {"map_sweep 0"}
+
+
+def test_ctrl_c_stops_the_workers_and_keeps_the_runs_finished(tmp_path):
+    """SIGINT to the benchmark's process group (as Ctrl-C in a shell) after three runs: exit
+    130 with one line, the runs finished written to interrupted_runs.json, no worker left."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from angle_coverage_ros.paths import share_dir
+    proc = subprocess.Popen([sys.executable, str(share_dir() / "benchmarks" / "effectiveness.py"),
+                             "--quick", "--out", str(tmp_path)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        finished = 0
+        for line in proc.stdout:
+            finished += " start " in line
+            if finished == 3:
+                os.killpg(proc.pid, signal.SIGINT)
+                break
+        _, err = proc.communicate(timeout=120)
+        assert proc.returncode == 130, err
+        assert err.count("\n") == 1 and "interrupted after " in err, err
+        runs = json.loads((tmp_path / "interrupted_runs.json").read_text())
+        assert len(runs) >= 3 and all("t_C_0.95" in r and "J_end" in r for r in runs)
+        deadline = time.monotonic() + 20       # the group empties: no worker left
+        while time.monotonic() < deadline:
+            try:
+                os.killpg(proc.pid, 0)
+            except ProcessLookupError:
+                break
+            time.sleep(0.1)
+        else:
+            pytest.fail("a process of the benchmark's group outlived it")
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
