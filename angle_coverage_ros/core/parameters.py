@@ -448,6 +448,12 @@ def validate(p: MissionParameters) -> None:
     for s in SPECS:  # the finite upper ends of the ranges the ROS descriptors carry
         if s.bounds is not None and math.isfinite(s.bounds[1]) and getattr(p, s.attr) > s.bounds[1]:
             _fail(s.attr, getattr(p, s.attr), f"must be <= {s.bounds[1]:g}")
+    width, height = (p.field_x_range[1] - p.field_x_range[0], p.field_y_range[1] - p.field_y_range[0])
+    narrowest, widest = p.field_cell / 10, math.hypot(width, height)
+    if p.sigma > 0 and not narrowest <= p.sigma <= widest:
+        _fail("sigma", p.sigma, f"must be in [{narrowest:g}, {widest:g}] m: at least a tenth of "
+              "drone_field.cell (narrower, h falls between the squares' centres) and at most the "
+              "drone field's diagonal (wider, every drone sees the whole field alike)")
     if not p.initial_importance > 0:
         _fail("initial_importance", p.initial_importance, "must be > 0 (there is nothing to "
               "photograph otherwise; target.importance_map sets weights of 0)")

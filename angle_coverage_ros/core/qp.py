@@ -74,6 +74,11 @@ class CoverageQP:
                    p.barrier_distance(), p.barrier_gain, p.collision_mode, p.sensing_radius, solver,
                    geofence=p.geofence())
 
+    @property
+    def _sensing_radius_squared(self) -> float:
+        r = self.sensing_radius         # past 1e154, r ** 2 raises instead of reading inf
+        return r ** 2 if r < 1e150 else math.inf
+
     def input_bounds(self, x: float, y: float) -> tuple[list, list]:
         """The input box tightened by the geofence's wall barriers at (x, y).
 
@@ -110,7 +115,7 @@ class CoverageQP:
                 return [], []
             d2, dx, dy = best
             return [(-2.0 * dx, -2.0 * dy)], [self.barrier_gain * (d2 - d2ca)]
-        r2 = self.sensing_radius ** 2
+        r2 = self._sensing_radius_squared
         half = 0.5 * self.barrier_gain
         G, h = [], []
         if len(pts) > 16:        # many drones: find the neighbours at once (the same arithmetic)
@@ -175,7 +180,7 @@ class CoverageQP:
         dx = arr[:, 0][:, None] - arr[:, 0][None, :]      # dx[i, k] = x_i - x_k
         dy = arr[:, 1][:, None] - arr[:, 1][None, :]
         d2 = dx * dx + dy * dy
-        near = d2 <= self.sensing_radius ** 2
+        near = d2 <= self._sensing_radius_squared
         np.fill_diagonal(near, False)
         gx, gy = -2.0 * dx, -2.0 * dy
         hk = 0.5 * self.barrier_gain * (d2 - self.collision_distance ** 2)
@@ -307,7 +312,7 @@ class CoverageQP:
                 np.ascontiguousarray(xi2, dtype=float).reshape(n),
                 np.ascontiguousarray(nom, dtype=float).reshape(n, 2),
                 np.ascontiguousarray(arr, dtype=float).reshape(n, 2), only,
-                self.sensing_radius ** 2, 0.5 * self.barrier_gain, self.collision_distance ** 2,
+                self._sensing_radius_squared, 0.5 * self.barrier_gain, self.collision_distance ** 2,
                 self._box_array, self._fence_array, self.barrier_gain, self.closed_form_first,
                 u, w, status)
         except Exception as e:  # as in solve(): the loop keeps running

@@ -100,7 +100,19 @@ BAD = [
     ("target.initial_importance", 1e300), ("coverage.model", "5d"),
     ("coverage.nominal_speed", 1e160), ("coverage.nominal_gain", 2e4),
     ("coverage.nominal_horizon", 1e20),
+    ("coverage.sigma", 100.0), ("coverage.sigma", 1e-200), ("coverage.sigma", 0.0029),
 ]
+
+
+def test_sigma_spans_a_tenth_of_a_square_to_the_fields_diagonal(tmp_path):
+    """The paper's P: 3 m x 3 m in squares of 0.03 m, so sigma in [0.003, sqrt(18)] m."""
+    for sigma in (0.003, 18 ** 0.5):
+        values = MissionParameters().to_dict()
+        values["coverage.sigma"] = sigma
+        assert load_parameters(write(tmp_path, values)).sigma == sigma
+    values["coverage.sigma"] = 18 ** 0.5 * (1 + 1e-9)
+    with pytest.raises(ParameterError, match=r"must be in \[0.003, 4.24264\] m"):
+        load_parameters(write(tmp_path, values))
 
 
 @pytest.mark.parametrize("key,value", BAD, ids=[f"{k}={v!r}" for k, v in BAD])

@@ -309,3 +309,15 @@ def test_a_back_end_that_fails_is_decided_by_the_enumeration(monkeypatch):
     monkeypatch.setitem(qp_module._SOLVE, "daqp", lambda *args: None)
     r = qp.solve(np.array([1.0, 0.0]), -1.0, squeezed, 0)
     assert r.fallback and "infeasible" in r.reason
+
+
+@pytest.mark.parametrize("solver", ["active_set", "quadprog"])
+def test_a_sensing_radius_past_float_squares_sees_every_neighbour(solver):
+    """1e300 m (its square overflows) rows every neighbour, as an infinite radius does."""
+    pos = np.array([[0.0, 0.0], [0.55, 0.0], [-0.2, 0.6]])
+    xi1, xi2 = np.array([[0.3, 0.1], [-0.2, 0.0], [0.1, -0.4]]), np.array([-0.5, -0.2, -0.3])
+    far = qp_for(solver, sensing_radius=1e300, initial_positions=tuple(pos.ravel()))
+    every = dataclasses.replace(far, sensing_radius=float("inf"))
+    assert len(far.safety_rows(pos, 0).h) == 2
+    for a, b in zip(far.solve_team(xi1, xi2, pos), every.solve_team(xi1, xi2, pos)):
+        np.testing.assert_array_equal(a.u, b.u)
