@@ -167,9 +167,10 @@ class RosSettings(SpecParameters):
         if why:
             raise ParameterError(_KEY["checkpoint_path"], self.checkpoint_path, why)
         ns = self.drone_namespace
-        if "{id}" not in ns or not _NAMESPACE.fullmatch(ns.replace("{id}", "x")):
+        if "{id}" not in ns or not _NAMESPACE.fullmatch(ns.replace("{id}", "1")):
             raise ParameterError(_KEY["drone_namespace"], ns,
-                                 "must be a ROS namespace containing {id}, e.g. drone{id}")
+                                 "must be a ROS namespace containing {id}, each name starting "
+                                 "with a letter once {id} is a number, e.g. drone{id}")
 
     def emulator(self):
         """The free-running simulator's drones (sim/emulator.py)."""

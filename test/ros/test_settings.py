@@ -28,7 +28,8 @@ def test_paper_file_settings():
 
 
 BAD = [("timing", "sometimes"), ("command_type", "pose"), ("drone_namespace", "drone"),
-       ("drone_namespace", "9drone{id}"), ("input_timeout", 0.0), ("command_timeout", -1.0),
+       ("drone_namespace", "9drone{id}"), ("drone_namespace", "{id}"),
+       ("drone_namespace", "/fleet/{id}"), ("input_timeout", 0.0), ("command_timeout", -1.0),
        ("lockstep_timeout", float("nan")), ("visualization_period", 0.0),
        ("checkpoint_period", "often"), ("checkpoint_path", 3.0)]
 
