@@ -517,10 +517,11 @@ def _flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     out: dict[str, Any] = {}
     for k, v in d.items():
         key = f"{prefix}{k}"
-        if isinstance(v, Mapping):
-            out.update(_flatten(v, key + "."))
-        else:
-            out[key] = v
+        for name, value in (_flatten(v, key + ".") if isinstance(v, Mapping) else {key: v}).items():
+            if name in out:          # coverage.sigma beside coverage: {sigma: ...}
+                raise ParameterError(name, value, "is given twice in one section (dotted and "
+                                     "nested): give it once")
+            out[name] = value
     return out
 
 
@@ -558,7 +559,25 @@ def _resolve_map_path(values: Mapping[str, Any], folder: Path) -> dict[str, Any]
 class ParameterFileLoader(yaml.SafeLoader):
     """YAML as rcl reads a parameter file: YAML 1.1 takes 1e3 and 1.0e1 (an exponent without
     a decimal point or a sign) for strings, rcl for doubles; read here as rcl does, so that
-    the nodes, the launcher and the simulator give one file one verdict."""
+    the nodes, the launcher and the simulator give one file one verdict. A key given twice in
+    one mapping is an error (YAML would keep the last one without a word)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = self.construct_object(key_node, deep=True)
+            try:
+                duplicate = key in seen
+                seen.add(key)
+            except TypeError:            # an unhashable key: the constructor says so below
+                break
+            if duplicate:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"the key {key!r} is given twice in one mapping",
+                    key_node.start_mark)
+        return super().construct_mapping(node, deep)
 
 
 ParameterFileLoader.add_implicit_resolver(
@@ -569,12 +588,26 @@ ParameterFileLoader.add_implicit_resolver(
 def read_yaml(path: Path, key: str) -> Any:
     """A YAML file's document (ParameterFileLoader); one that cannot be read or parsed is a
     ParameterError naming `key` (the command-line argument or parameter that gave the path)."""
+    if path.exists() and not (path.is_file() or path.is_dir()):    # a FIFO would block
+        raise ParameterError(key, str(path), "cannot be read: not a regular file")
     try:
-        return yaml.load(path.read_text(), Loader=ParameterFileLoader)
+        return yaml.load(path.read_text(encoding="utf-8"), Loader=ParameterFileLoader)
     except OSError as e:
         raise ParameterError(key, str(path), f"cannot be read: {e.strerror}") from None
+    except UnicodeDecodeError as e:
+        raise ParameterError(key, str(path), f"is not UTF-8 text (byte {e.object[e.start]:#04x} "
+                             f"at offset {e.start})") from None
     except yaml.YAMLError as e:
-        raise ParameterError(key, str(path), f"is not valid YAML: {e}") from None
+        raise ParameterError(key, str(path), f"is not valid YAML: {yaml_problem(e)}") from None
+
+
+def yaml_problem(e: yaml.YAMLError) -> str:
+    """A YAML error on one line: what is wrong and where (line and column from 1)."""
+    if isinstance(e, yaml.MarkedYAMLError) and e.problem:
+        mark = e.problem_mark
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        return f"{e.context + ': ' if e.context else ''}{e.problem}{where}"
+    return " ".join(str(e).split())
 
 
 def read_parameter_file(path: str | Path, node_name: str | None = None) -> dict[str, Any]:

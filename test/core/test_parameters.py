@@ -201,3 +201,38 @@ def test_a_list_mixing_integers_and_decimals_is_refused_before_ros_chokes_on_it(
                           default_config().read_text()))
     with pytest.raises(ParameterError, match="team.initial_positions.*mixes integers and decimals"):
         load_parameters(cfg)
+
+
+@pytest.mark.parametrize("edit, says", [
+    (lambda t: t.replace("      sigma: 0.1 ", "      sigma: 0.1\n      sigma: 0.2 ", 1),
+     "is not valid YAML: the key 'sigma' is given twice in one mapping at line"),
+    (lambda t: t + "    coverage:\n      sigma: 0.3\n",
+     "is not valid YAML: the key 'coverage' is given twice in one mapping at line"),
+    (lambda t: t.replace("  ros__parameters:\n", "  ros__parameters:\n    coverage.sigma: 0.5\n", 1),
+     "parameter 'coverage.sigma' = 0.1: is given twice in one section (dotted and nested)"),
+    (lambda t: t.replace("      sigma: 0.1 ", "      sigma: [0.1 ", 1),
+     "is not valid YAML: while parsing a flow sequence: expected ',' or ']', but got"),
+    (lambda t: t.replace("      sigma:", "\tsigma:", 1), "is not valid YAML: "),
+], ids=["key twice", "section twice", "dotted and nested", "unclosed list", "tab"])
+def test_a_file_that_would_lose_a_value_or_cannot_be_parsed_is_refused_on_one_line(
+        tmp_path, edit, says):
+    path = tmp_path / "case.yaml"
+    text = (REPO / "config" / "paper.yaml").read_text()
+    path.write_text(edit(text))
+    assert path.read_text() != text
+    with pytest.raises(ParameterError) as err:
+        load_parameters(path)
+    assert says in str(err.value) and "\n" not in str(err.value), str(err.value)
+
+
+def test_a_file_not_utf8_or_not_regular_is_refused_naming_why(tmp_path):
+    import os
+    latin = tmp_path / "latin.yaml"
+    latin.write_bytes((REPO / "config" / "paper.yaml").read_bytes().replace(b"# width",
+                                                                            b"# H\xf6he", 1))
+    with pytest.raises(ParameterError, match=r"is not UTF-8 text \(byte 0xf6 at offset \d+\)"):
+        load_parameters(latin)
+    fifo = tmp_path / "fifo.yaml"
+    os.mkfifo(fifo)                    # reading it would block until a writer came
+    with pytest.raises(ParameterError, match="cannot be read: not a regular file"):
+        load_parameters(fifo)
