@@ -101,6 +101,7 @@ BAD = [
     ("coverage.nominal_speed", 1e160), ("coverage.nominal_gain", 2e4),
     ("coverage.nominal_horizon", 1e20),
     ("coverage.sigma", 100.0), ("coverage.sigma", 1e-200), ("coverage.sigma", 0.0029),
+    ("target.x_range", [5.0, 7.0]),       # every monitoring position outside P
 ]
 
 
@@ -236,3 +237,22 @@ def test_a_file_not_utf8_or_not_regular_is_refused_naming_why(tmp_path):
     os.mkfifo(fifo)                    # reading it would block until a writer came
     with pytest.raises(ParameterError, match="cannot be read: not a regular file"):
         load_parameters(fifo)
+
+
+def test_a_target_seen_from_P_by_a_single_view_is_accepted(tmp_path):
+    """The count is exact. The paper's views (z centres 0.05..0.45 m, theta_v 63..87 deg,
+    theta_h -177..177 deg, altitude 1 m) shift a cell's monitoring position by (1 - z)
+    tan(90 deg - theta_v) (cos theta_h, sin theta_h), at most 0.95 tan(27 deg) cos(3 deg) =
+    0.4834 m towards -x: a one-cell target centred just inside 1.5 m + that is seen, one just
+    beyond it is not."""
+    import math
+    reach = 0.95 * math.tan(math.radians(27.0)) * math.cos(math.radians(3.0))
+    values = MissionParameters().to_dict()
+    values["target.y_range"], values["target.cell_xy"] = [-0.01, 0.01], 0.02
+    for centre, seen in ((1.5 + reach - 1e-4, True), (1.5 + reach + 1e-4, False)):
+        values["target.x_range"] = [centre - 0.01, centre + 0.01]
+        if seen:
+            assert load_parameters(write(tmp_path, values)).target_x_range[0] == centre - 0.01
+        else:
+            with pytest.raises(ParameterError, match="no cell of the target is seen"):
+                load_parameters(write(tmp_path, values))
