@@ -23,6 +23,8 @@ FIGURES = ("fig2_psi.png", "fig3a_objective.png", "fig3b_speed_vs_jnear.png")
 FIG4 = "fig4_angles.png"
 FIG_EXACT = "fig_compression_error.png"
 MOVIE = "mission.gif"
+# every file a run writes into its folder (the launcher adds its recording)
+RUN_FILES = ("summary.json", "timeseries.csv", "report.md", MOVIE, FIG4, FIG_EXACT, *FIGURES)
 
 
 def _pyplot():

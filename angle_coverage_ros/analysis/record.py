@@ -86,10 +86,12 @@ class OutputFolderError(OSError):
 _LOCKS: dict[str, object] = {}      # folder -> its open lock file, held until the process ends
 
 
-def claim_output_folder(out: Path) -> None:
+def claim_output_folder(out: Path, results: tuple[str, ...] = ()) -> list[str]:
     """Make `out`, check that files can be written there and lock it for this process (an
     advisory lock on DIR/.lock that the operating system drops when the process ends, however
-    it ends), before any work is done; OutputFolderError saying why otherwise."""
+    it ends), before any work is done; OutputFolderError saying why otherwise. Then remove
+    the files named in `results` that an earlier run left there (a run that writes fewer,
+    --no-report, would otherwise sit beside another run's report); their names."""
     import fcntl
     import os
     out = Path(out)
@@ -111,6 +113,10 @@ def claim_output_folder(out: Path) -> None:
     lock.write(str(os.getpid()))
     lock.flush()
     _LOCKS[str(out.resolve())] = lock
+    earlier = [name for name in results if (out / name).is_file()]
+    for name in earlier:
+        (out / name).unlink()
+    return earlier
 
 
 def write_outputs(out: Path, rec: MissionRecord, summary: dict) -> None:

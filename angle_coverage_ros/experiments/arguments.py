@@ -36,12 +36,21 @@ class OneLineParser(argparse.ArgumentParser):
 
     def folder(self, option: str, path) -> Path:
         """An output folder, made if need be."""
+        if not str(path).strip():
+            self.refuse(option, repr(str(path)), "must name a folder (. for this one)")
         path = Path(path)
         try:
             path.mkdir(parents=True, exist_ok=True)
         except OSError as e:
             self.refuse(option, path, f"cannot be made: {e.strerror}")
         return path
+
+
+def folder_path(text: str) -> Path:
+    """An argparse type: a folder's path, not empty (Path('') is the current folder)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"{text!r}: must name a folder (. for this one)")
+    return Path(text)
 
 
 def whole(minimum: int):

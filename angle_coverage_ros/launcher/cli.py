@@ -24,7 +24,7 @@ from pathlib import Path
 from angle_coverage_ros.analysis.evaluation import EVALUATIONS
 from angle_coverage_ros.analysis.record import OutputFolderError, claim_output_folder
 from angle_coverage_ros.core.parameters import MODELS, ParameterError, check_memory, load_parameters
-from angle_coverage_ros.experiments.arguments import OneLineParser
+from angle_coverage_ros.experiments.arguments import OneLineParser, folder_path
 from angle_coverage_ros.launcher.heard import recorded_bytes_per_step
 from angle_coverage_ros.launcher.domain import free_domain, mission_nodes_on
 from angle_coverage_ros.launcher.hosts import (NODE_PARTS, HostsError, discovery_server_command,
@@ -35,6 +35,7 @@ from angle_coverage_ros.launcher.live_view import available as live_view_availab
 from angle_coverage_ros.launcher.mission import MissionLauncher
 from angle_coverage_ros.launcher.supervisor import NODE_DEATH_POLICIES
 from angle_coverage_ros.paths import default_config
+from angle_coverage_ros.report import RUN_FILES
 from angle_coverage_ros.ros.runtime import EXECUTOR_VARIABLE, EXECUTORS
 from angle_coverage_ros.ros.settings import TIMING_MODES, load_settings
 
@@ -51,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--config", type=Path, default=default_config(),
                     help="ROS 2 parameter file (default: the paper's case, %(default)s)")
     ap.add_argument("--duration", type=float, help="mission length [s] (default: control.duration)")
-    ap.add_argument("--out", type=Path, default=Path("results/ros"),
+    ap.add_argument("--out", type=folder_path, default=Path("results/ros"),
                     help="output folder (default: %(default)s, below the current folder)")
     ap.add_argument("--timing", choices=TIMING_MODES, help="default: ros.timing")
     ap.add_argument("--model", choices=MODELS, help="default: coverage.model")
@@ -212,10 +213,15 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return 2
     try:
-        claim_output_folder(args.out)
+        # the host with the simulator writes the results: there an earlier run's go first
+        earlier = claim_output_folder(args.out, RUN_FILES + ("mission.mcap",)
+                                      if "simulator" in parts else ())
     except OutputFolderError as e:
         print(f"angle-coverage-launch: --out {args.out}: {e}", file=sys.stderr)
         return 2
+    if earlier and not args.quiet:
+        print(f"[launch] removed the earlier run's {', '.join(earlier)} from {args.out}/",
+              file=sys.stderr)
     if domain is None:                  # isolated: a random domain that no mission uses
         domain = free_domain(discovery=discovery)
         if domain is None:

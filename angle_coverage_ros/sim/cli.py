@@ -14,9 +14,9 @@ from angle_coverage_ros.core.field import SquareGrid
 from angle_coverage_ros.core.parameters import (MODELS, SOLVERS, ParameterError, check_memory,
                                                 load_parameters)
 from angle_coverage_ros.ros.settings import load_settings
-from angle_coverage_ros.experiments.arguments import OneLineParser
+from angle_coverage_ros.experiments.arguments import OneLineParser, folder_path, whole
 from angle_coverage_ros.experiments.compare import mission_report
-from angle_coverage_ros.report import distance_text
+from angle_coverage_ros.report import RUN_FILES, distance_text
 from angle_coverage_ros.paths import default_config
 from angle_coverage_ros.sim.mission import CONTROLLERS, ProgressLine, run_mission
 
@@ -36,7 +36,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="proposed (angle-aware), angle_unaware (the paper's [16]), lawnmower, "
                          "map_sweep (a central plan over the map's densest squares, tracks "
                          "along y) or random")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the random controller")
+    ap.add_argument("--seed", type=whole(0), default=0, help="seed of the random controller")
     ap.add_argument("--compare", action="store_true",
                     help="also fly every baseline and add the comparison table to report.md")
     ap.add_argument("--evaluation", choices=EVALUATIONS, default="auto",
@@ -49,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
                          "an obstacle (repeatable, one per drone, not every drone); the "
                          "angle-aware controllers drop it from the partition, the scripted "
                          "ones lose its track, and report.md's other controllers lose it too")
-    ap.add_argument("--out", type=Path, default=Path("results/sim"), help="output folder")
+    ap.add_argument("--out", type=folder_path, default=Path("results/sim"), help="output folder")
     ap.add_argument("--no-report", action="store_true",
                     help="write summary.json and timeseries.csv only: no report.md, figures or "
                          "animation (seconds sooner; for sweeps and scripts)")
@@ -75,12 +75,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"angle-coverage-sim: --lose-drone {e}", file=sys.stderr)
         return 2
     try:
-        claim_output_folder(args.out)
+        earlier = claim_output_folder(args.out, RUN_FILES)
     except OutputFolderError as e:
         print(f"angle-coverage-sim: --out {args.out}: {e}", file=sys.stderr)
         return 2
     say = (lambda text: None) if args.quiet else (lambda text: print(text, file=sys.stderr,
                                                                      flush=True))
+    if earlier:
+        say(f"[sim] removed the earlier run's {', '.join(earlier)} from {args.out}/")
     with signals_interrupt():
         try:
             return _fly_and_write(args, params, losses, say)

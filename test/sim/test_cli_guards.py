@@ -243,3 +243,34 @@ def test_a_signal_while_evaluating_keeps_the_whole_flight(tmp_path, paper):
     assert s["interrupted"] == "while evaluating C" and s["steps"] == 400 and "C_final" not in s
     flown, _ = run_mission(paper)
     assert s["J_final"] == flown.J[-1]
+
+
+@pytest.mark.parametrize("which", list(COMMANDS))
+def test_an_empty_output_folder_is_refused(tmp_path, which):
+    proc = subprocess.run([sys.executable, "-m", COMMANDS[which], "--out", ""], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == (f"angle-coverage-{which}: argument --out: '': must name a "
+                                   "folder (. for this one)")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_negative_seed_is_refused_with_one_line():
+    proc = run("sim", "--controller", "random", "--seed", "-5")
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == "angle-coverage-sim: argument --seed: '-5': must be >= 0"
+
+
+def test_a_run_into_a_used_folder_leaves_no_earlier_report_beside_its_own(tmp_path):
+    """A --no-report run where a full run wrote: the earlier report.md, figures and animation
+    are removed (and said), files of other names are kept."""
+    from angle_coverage_ros.report import FIGURES, MOVIE
+    out = tmp_path / "o"
+    out.mkdir()
+    for name in ("report.md", MOVIE, *FIGURES, "notes.txt"):
+        (out / name).write_text("earlier")
+    proc = run("sim", "--duration", "0.3", "--no-report", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    assert "[sim] removed the earlier run's report.md, mission.gif, fig2_psi.png" in proc.stderr
+    assert sorted(p.name for p in out.iterdir()) == [".lock", "notes.txt", "summary.json",
+                                                     "timeseries.csv"]
