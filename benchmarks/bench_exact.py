@@ -87,6 +87,7 @@ def main() -> None:
     args = ap.parse_args()
     p = ap.case("--config", args.config)
     pe = p.replace(model="exact")
+    ap.flown_for("--at", pe, args.at)        # the flight to the state, before any work
     probe = {m: json.loads(subprocess.run([sys.executable, "-c", RSS_PROBE, args.config, m],
                                           capture_output=True, text=True, check=True).stdout)
              for m in ("exact", "compressed")}

@@ -55,6 +55,7 @@ def main() -> None:
     ap.add_argument("--at", type=seconds, default=10.0, help="mission time of the benchmarked state")
     args = ap.parse_args()
     p = ap.case("--config", args.config)
+    ap.flown_for("--at", p, args.at)         # the flight to the state, before any work
     rec, _ = run_mission(p, duration=args.at)
     pos = rec.positions[-1]
     state, _ = ImportanceGrid.from_parameters(p)

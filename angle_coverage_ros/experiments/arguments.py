@@ -34,6 +34,16 @@ class OneLineParser(argparse.ArgumentParser):
         except ParameterError as e:     # the file itself: its reason; else the key's
             self.refuse(option, path, e.allowed if e.name == "config" else str(e))
 
+    def flown_for(self, option: str, p: MissionParameters, duration: float) -> MissionParameters:
+        """p flown for `duration` (a whole number of control steps that fits in memory), or the
+        option's problem on one line."""
+        try:
+            flown = p.replace(duration=duration)
+            check_memory(flown)
+            return flown
+        except ParameterError as e:
+            self.refuse(option, f"{duration:g}", f"{e.allowed} ({e.name})")
+
     def folder(self, option: str, path) -> Path:
         """An output folder, made if need be."""
         if not str(path).strip():
