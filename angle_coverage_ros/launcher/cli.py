@@ -27,8 +27,8 @@ from angle_coverage_ros.core.parameters import MODELS, ParameterError, check_mem
 from angle_coverage_ros.experiments.arguments import OneLineParser, folder_path
 from angle_coverage_ros.launcher.heard import recorded_bytes_per_step
 from angle_coverage_ros.launcher.domain import free_domain, mission_nodes_on
-from angle_coverage_ros.launcher.hosts import (NODE_PARTS, HostsError, discovery_server_command,
-                                               discovery_variable,
+from angle_coverage_ros.launcher.hosts import (NODE_PARTS, HostsError, bind_problem,
+                                               discovery_server_command, discovery_variable,
                                                parse_discovery_servers, parse_node_parts, part_of)
 from angle_coverage_ros.launcher.live_view import DEFAULT_PORT
 from angle_coverage_ros.launcher.live_view import available as live_view_available
@@ -164,6 +164,12 @@ def main(argv: list[str] | None = None) -> int:
         except HostsError as e:
             print(f"angle-coverage-launch: --serve-discovery: {e}", file=sys.stderr)
             return 2
+        why = bind_problem(*servers[0], udp=True)
+        if why:
+            print(f"angle-coverage-launch: --serve-discovery: cannot listen on "
+                  f"{servers[0][0]}:{servers[0][1]} ({why}): give one of this host's addresses "
+                  "and a free port", file=sys.stderr)
+            return 2
     if "simulator" not in parts:
         for flag, given in (("--foxglove", args.foxglove is not None), ("--compare", args.compare)):
             if given:
@@ -197,6 +203,11 @@ def main(argv: list[str] | None = None) -> int:
         if not live_view_available():
             print("angle-coverage-launch: --foxglove needs the foxglove-sdk wheel: pip install "
                   "foxglove-sdk (or the package's 'live' extra)", file=sys.stderr)
+            return 2
+        why = args.foxglove and bind_problem("127.0.0.1", args.foxglove, udp=False)
+        if why:
+            print(f"angle-coverage-launch: --foxglove {args.foxglove}: cannot listen there "
+                  f"({why}): give a free port, or 0 for any", file=sys.stderr)
             return 2
     if args.drones_per_process < 1:
         print(f"angle-coverage-launch: --drones-per-process {args.drones_per_process}: must be "

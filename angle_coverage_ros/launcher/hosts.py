@@ -75,6 +75,20 @@ def part_of(node_name: str) -> str | None:
     return EXECUTABLE_PART.get(node_name.rsplit("/", 1)[-1])
 
 
+def bind_problem(address: str, port: int, udp: bool) -> str | None:
+    """Why a server could not listen on address:port (not an address of this host, the port
+    taken), found by binding a socket there for a moment; None when it could."""
+    import socket
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM if udp else socket.SOCK_STREAM) as s:
+        try:
+            s.bind((address, port))
+        except OSError as e:
+            return e.strerror or str(e)
+        except (OverflowError, TypeError, ValueError) as e:
+            return str(e)
+    return None
+
+
 def discovery_server_command(address: str, port: int) -> tuple[list[str], dict[str, str]]:
     """(argv, extra environment) of Fast DDS's discovery server listening on address:port as
     server 0. The ROS wheels ship the binary beside the interpreter but with a run path that

@@ -274,3 +274,21 @@ def test_a_run_into_a_used_folder_leaves_no_earlier_report_beside_its_own(tmp_pa
     assert "[sim] removed the earlier run's report.md, mission.gif, fig2_psi.png" in proc.stderr
     assert sorted(p.name for p in out.iterdir()) == [".lock", "notes.txt", "summary.json",
                                                      "timeseries.csv"]
+
+
+def test_servers_that_cannot_listen_are_refused_before_any_node(tmp_path):
+    """--serve-discovery on an address of another host, --foxglove on a port in use: one line,
+    exit 2, nothing started."""
+    import socket
+    proc = run("launch", "--discovery-server", "192.0.2.1", "--serve-discovery",
+               "--domain-id", "121", "--out", str(tmp_path / "a"))
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert "--serve-discovery: cannot listen on 192.0.2.1:11811 (Cannot assign requested " \
+           "address)" in proc.stderr
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        proc = run("launch", "--foxglove", str(port), "--out", str(tmp_path / "b"))
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert f"--foxglove {port}: cannot listen there (Address already in use)" in proc.stderr
