@@ -1,7 +1,7 @@
 """Along a flown trajectory, the exact phi of every virtual-field cell (core/exact.py): the
 angle coverage C(t), the fraction of the m cells photographed well enough (phi_j <=
-PHOTOGRAPHED phi_j(t0)), and J_phi(t), the exact objective, against which a compressed run's J_psi(t)
-is measured.
+PHOTOGRAPHED phi_j(t0)), and J_phi(t), the exact objective, against which a compressed run's
+J_psi(t) is measured.
 
 With an importance map (core/sites.py) a cell is photographed when phi_j <= PHOTOGRAPHED
 phi_j(t0), and C weighs each cell by phi_j(t0): C = sum of phi_j(t0) over photographed cells
@@ -39,7 +39,8 @@ def exact_along(params: MissionParameters, positions: np.ndarray,
             exact.decay(positions[k - 1], params.dt)
         J[k] = exact.objective()
         if w is None:
-            C[k] = count_at_most(exact.phi, PHOTOGRAPHED * params.initial_importance) / exact.field.m
+            C[k] = (count_at_most(exact.phi, PHOTOGRAPHED * params.initial_importance)
+                    / exact.field.m)
         else:
             counts = count_at_most_per_point(exact.phi, threshold)
             C[k] = float((counts * phi0).sum()) / total0 if total0 > 0 else 0.0

@@ -394,6 +394,8 @@ def coerce(spec: Spec, value: Any) -> Any:
     if spec.kind == "int":
         if isinstance(value, bool) or not isinstance(value, int):
             raise ParameterError(spec.key, value, f"must be an integer ({spec.description})")
+        if not -2 ** 63 <= value < 2 ** 63:      # rcl reads a longer one as a double
+            raise ParameterError(spec.key, value, "must be a 64-bit integer, in [-2^63, 2^63)")
         return value
     if spec.kind == "str":
         if not isinstance(value, str):
@@ -472,8 +474,9 @@ def validate(p: MissionParameters) -> None:
     for s in SPECS:  # the finite upper ends of the ranges the ROS descriptors carry
         if s.bounds is not None and math.isfinite(s.bounds[1]) and getattr(p, s.attr) > s.bounds[1]:
             _fail(s.attr, getattr(p, s.attr), f"must be <= {s.bounds[1]:g}")
-    width, height = (p.field_x_range[1] - p.field_x_range[0], p.field_y_range[1] - p.field_y_range[0])
-    narrowest, widest = p.field_cell / 10, math.hypot(width, height)
+    widest = math.hypot(p.field_x_range[1] - p.field_x_range[0],
+                        p.field_y_range[1] - p.field_y_range[0])     # P's diagonal
+    narrowest = p.field_cell / 10
     if p.sigma > 0 and not narrowest <= p.sigma <= widest:
         _fail("sigma", p.sigma, f"must be in [{narrowest:g}, {widest:g}] m: at least a tenth of "
               "drone_field.cell (narrower, h falls between the squares' centres) and at most the "
@@ -642,6 +645,13 @@ def read_parameter_file(path: str | Path, node_name: str | None = None) -> dict[
     doc = read_yaml(path, "config")
     if not isinstance(doc, Mapping):
         raise ParameterError("config", str(path), "must map node names to 'ros__parameters'")
+    for name, body in doc.items():      # rcl refuses the whole file for one such value
+        if isinstance(body, Mapping) and "ros__parameters" in body:
+            beside = [k for k, v in body.items()
+                      if k != "ros__parameters" and not isinstance(v, Mapping)]
+            if beside:
+                raise ParameterError("config", str(path), f"section {name!r} holds "
+                                     f"{beside[0]!r} beside ros__parameters: put it inside")
     values: dict[str, Any] = {}
     blocks = _sections_for(doc, node_name)
     if not blocks:
@@ -652,6 +662,14 @@ def read_parameter_file(path: str | Path, node_name: str | None = None) -> dict[
         values.update(_flatten(block))
     values.update(_resolve_map_path(values, path.parent))
     return values
+
+
+def node_sections(path: str | Path) -> list[str]:
+    """The names of a parameter file's sections other than '/**' that hold ros__parameters
+    (a node's own values, read on top of '/**' by that node)."""
+    doc = read_yaml(Path(path), "config")
+    return [str(name) for name, body in (doc.items() if isinstance(doc, Mapping) else ())
+            if name != "/**" and isinstance(body, Mapping) and "ros__parameters" in body]
 
 
 def load_parameters(path: str | Path, node_name: str | None = None,

@@ -37,7 +37,7 @@ from angle_coverage_ros.launcher.supervisor import NODE_DEATH_POLICIES
 from angle_coverage_ros.paths import default_config
 from angle_coverage_ros.report import RUN_FILES
 from angle_coverage_ros.ros.runtime import EXECUTOR_VARIABLE, EXECUTORS
-from angle_coverage_ros.ros.settings import TIMING_MODES, load_settings
+from angle_coverage_ros.ros.settings import TIMING_MODES, check_node_sections, load_settings
 
 
 DEFAULT_MAX_RESTARTS = 3     # --max-restarts: only with --on-node-death restart, hence no argparse default
@@ -108,6 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     overrides = []
     try:
         params, ros = load_parameters(args.config), load_settings(args.config)
+        check_node_sections(args.config)       # what a node would refuse, before it starts
         if args.duration is not None:
             params = params.replace(duration=args.duration)
             overrides.append(f"control.duration:={args.duration!r}")

@@ -20,15 +20,7 @@ from rclpy.node import Node
 from angle_coverage_ros.core.parameters import (ROS_STANDARD_KEYS, SPEC_BY_ATTR, SPEC_BY_KEY, SPECS,
                                                 MissionParameters, ParameterError, Spec)
 from angle_coverage_ros.ros.interface import OVERRIDDEN_POLICIES
-from angle_coverage_ros.ros.settings import ROS_SPECS, RosSettings
-
-
-NODE_PARAMETERS = {
-    "drone_id": "controller_node: which drone this controller flies, 1..n",
-    "expected_readers": "lock_step: a node publishes its first message only once each of its "
-                        "topics has this many matched readers (default: the nodes of the "
-                        "graph itself; a recorder adds one; 0: do not wait)",
-}
+from angle_coverage_ros.ros.settings import NODE_PARAMETERS, ROS_SPECS, RosSettings
 
 
 def expected_readers(node: Node, default: int) -> int:

@@ -9,10 +9,18 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar, Mapping
 
-from angle_coverage_ros.core.parameters import (POSITIVE, ParameterError, Spec, SpecParameters,
-                                                coerce)
+from angle_coverage_ros.core.parameters import (POSITIVE, MissionParameters, ParameterError, Spec,
+                                                SpecParameters, coerce, node_sections,
+                                                read_parameter_file)
 from angle_coverage_ros.ros.checkpoint import checkpoint_path_problem
 
+# what a node declares beside the mission's and the ros.* parameters
+NODE_PARAMETERS = {
+    "drone_id": "controller_node: which drone this controller flies, 1..n",
+    "expected_readers": "lock_step: a node publishes its first message only once each of its "
+                        "topics has this many matched readers (default: the nodes of the "
+                        "graph itself; a recorder adds one; 0: do not wait)",
+}
 TIMING_MODES = ("lock_step", "free_running")
 COMMAND_TYPES = ("twist", "twist_stamped")
 CONTROLLER_INPUTS = ("psi", "sums")
@@ -188,3 +196,18 @@ def load_settings(path: str | Path, node_name: str | None = None,
                   overrides: Mapping[str, Any] | None = None) -> RosSettings:
     """The ros.* parameters of a ROS 2 parameter file, validated."""
     return RosSettings.load(path, node_name, overrides)
+
+
+def check_node_sections(path: str | Path) -> None:
+    """Each node's own section of the file read as that node reads it ('/**', then the
+    section), so that a command refuses before any node starts what a node would: a
+    ParameterError naming the key and the section."""
+    for name in node_sections(path):
+        try:
+            values = read_parameter_file(path, name)
+            node_keys = frozenset(NODE_PARAMETERS) | {k for k in values
+                                                      if k.startswith("qos_overrides.")}
+            MissionParameters.from_mapping(values, extra_keys=node_keys)
+            RosSettings.from_mapping(values, extra_keys=node_keys)
+        except ParameterError as e:
+            raise ParameterError(e.name, e.value, f"{e.allowed} (in section {name})") from None

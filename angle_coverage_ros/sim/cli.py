@@ -13,7 +13,7 @@ from angle_coverage_ros.analysis.summary import build_summary
 from angle_coverage_ros.core.field import SquareGrid
 from angle_coverage_ros.core.parameters import (MODELS, SOLVERS, ParameterError, check_memory,
                                                 load_parameters)
-from angle_coverage_ros.ros.settings import load_settings
+from angle_coverage_ros.ros.settings import check_node_sections, load_settings
 from angle_coverage_ros.experiments.arguments import OneLineParser, folder_path, whole
 from angle_coverage_ros.experiments.compare import mission_report
 from angle_coverage_ros.report import RUN_FILES, distance_text
@@ -62,6 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         params = load_parameters(args.config)
         load_settings(args.config)      # the file's ros.* keys too: one file, one verdict
+        check_node_sections(args.config)        # and each node's own section
         overrides = {k: v for k, v in (("duration", args.duration), ("dt", args.dt),
                                        ("solver", args.solver), ("model", args.model)) if v is not None}
         params = params.replace(**overrides)

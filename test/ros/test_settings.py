@@ -106,3 +106,37 @@ def test_a_checkpoint_path_that_would_lose_a_file_or_cannot_be_written_is_refuse
     save_checkpoint(earlier, np.ones((3, 3)), 0, load_parameters(default_config()))
     for path in (tmp_path / "new.npz", earlier):
         assert RosSettings(checkpoint_path=str(path)).checkpoint_path == str(path)
+
+
+def test_each_nodes_own_section_is_judged_as_that_node_reads_it(tmp_path):
+    """A bad value in a node's own section (read on top of '/**' only by that node) is refused
+    by every command naming the section; node keys and QoS overrides there are not refused;
+    a value beside ros__parameters (rcl refuses the file) and an integer rcl would read as a
+    double are refused too."""
+    from angle_coverage_ros.ros.settings import check_node_sections
+    base = default_config().read_text()
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(base + "/**/simulator_node:\n  ros__parameters:\n    coverage:\n"
+                   "      sigma: -1.0\n")
+    with pytest.raises(ParameterError) as err:
+        check_node_sections(bad)
+    assert err.value.name == "coverage.sigma" and "(in section /**/simulator_node)" in str(err.value)
+    good = tmp_path / "good.yaml"
+    good.write_text(base + "/drone1/controller_node:\n  ros__parameters:\n    drone_id: 1\n"
+                    "    expected_readers: 2\n    qos_overrides:\n      /drone1/pose:\n"
+                    "        subscription:\n          depth: 5\n")
+    check_node_sections(good)
+    load_parameters(good)
+    beside = tmp_path / "beside.yaml"
+    beside.write_text(base.replace("/**:\n  ros__parameters:\n", "/**:\n  foo: 1\n  ros__parameters:\n", 1))
+    with pytest.raises(ParameterError, match="section '/\\*\\*' holds 'foo' beside ros__parameters"):
+        load_parameters(beside)
+    doc = yaml.safe_load(base)
+    doc["/**"]["ros__parameters"]["ros"]["emulator"]["seed"] = 2 ** 63
+    wide = tmp_path / "wide.yaml"
+    wide.write_text(yaml.safe_dump(doc))
+    with pytest.raises(ParameterError, match="must be a 64-bit integer"):
+        load_settings(wide)
+    doc["/**"]["ros__parameters"]["ros"]["emulator"]["seed"] = 2 ** 63 - 1
+    wide.write_text(yaml.safe_dump(doc))
+    assert load_settings(wide).emulator_seed == 2 ** 63 - 1
