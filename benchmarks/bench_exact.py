@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from angle_coverage_ros.experiments.arguments import OneLineParser, seconds
+from angle_coverage_ros.experiments.arguments import OneLineParser, seconds, summary_of
 from angle_coverage_ros.analysis.photographed import exact_along
 from angle_coverage_ros.control.angle_aware import DroneController
 from angle_coverage_ros.core.exact import ExactImportance
@@ -80,7 +80,7 @@ def numpy_exact_step(params, zeta_x, zeta_y, phi, pos, block: int = 60):
 
 
 def main() -> None:
-    ap = OneLineParser(prog="bench_exact.py", description=__doc__.splitlines()[0])
+    ap = OneLineParser(prog="bench_exact.py", description=summary_of(__doc__))
     ap.add_argument("--config", default=str(default_config()))
     ap.add_argument("--at", type=seconds, default=10.0, help="mission time of the benchmarked state")
     ap.add_argument("--no-fidelity", action="store_true", help="skip the three 40 s fidelity runs")

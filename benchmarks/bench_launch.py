@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 from angle_coverage_ros.core.parameters import check_memory
-from angle_coverage_ros.experiments.arguments import OneLineParser, seconds
+from angle_coverage_ros.experiments.arguments import OneLineParser, seconds, summary_of
 from angle_coverage_ros.launcher.heard import recorded_bytes_per_step
 from angle_coverage_ros.ros.settings import load_settings
 from angle_coverage_ros.paths import default_config
@@ -54,7 +54,7 @@ def launch(args, out: Path, env_extra: dict) -> tuple[dict, float]:
 
 
 def main() -> None:
-    ap = OneLineParser(prog="bench_launch.py", description=__doc__.splitlines()[0])
+    ap = OneLineParser(prog="bench_launch.py", description=summary_of(__doc__))
     ap.add_argument("--config", default=str(default_config()))
     ap.add_argument("--duration", type=seconds, default=40.0)
     args = ap.parse_args()

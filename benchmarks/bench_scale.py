@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 from rclpy.serialization import serialize_message
 
-from angle_coverage_ros.experiments.arguments import OneLineParser, whole
+from angle_coverage_ros.experiments.arguments import OneLineParser, summary_of, whole
 from angle_coverage_ros.core.field import SquareGrid
 from angle_coverage_ros.core.parameters import load_parameters
 from angle_coverage_ros.ros.interface import importance_message
@@ -84,7 +84,7 @@ def _shown(v) -> str:
 
 
 def main() -> None:
-    ap = OneLineParser(prog="bench_scale.py", description=__doc__.splitlines()[0])
+    ap = OneLineParser(prog="bench_scale.py", description=summary_of(__doc__))
     ap.add_argument("--cases", default=",".join(CASES), help="of " + ", ".join(CASES))
     ap.add_argument("--per-drone-max", type=whole(1), default=20,
                     help="one process per drone only up to this many drones")

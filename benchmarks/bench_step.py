@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from angle_coverage_ros.experiments.arguments import OneLineParser, seconds
+from angle_coverage_ros.experiments.arguments import OneLineParser, seconds, summary_of
 from angle_coverage_ros.control.angle_aware import DroneController
 from angle_coverage_ros.core.coverage import coverage_terms
 from angle_coverage_ros.core.field import SquareGrid, VirtualField, compress_importance
@@ -50,7 +50,7 @@ def per_call(fn, reps: int, rounds: int = 5) -> float:
 
 
 def main() -> None:
-    ap = OneLineParser(prog="bench_step.py", description=__doc__.splitlines()[0])
+    ap = OneLineParser(prog="bench_step.py", description=summary_of(__doc__))
     ap.add_argument("--config", default=str(default_config()))
     ap.add_argument("--at", type=seconds, default=10.0, help="mission time of the benchmarked state")
     args = ap.parse_args()

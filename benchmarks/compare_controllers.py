@@ -13,14 +13,14 @@ between drones.
 from __future__ import annotations
 
 
-from angle_coverage_ros.experiments.arguments import OneLineParser, whole
+from angle_coverage_ros.experiments.arguments import OneLineParser, summary_of, whole
 from angle_coverage_ros.paths import default_config
 from angle_coverage_ros.experiments.compare import COLUMNS, compare
 from angle_coverage_ros.report import comparison_table
 
 
 def main() -> None:
-    ap = OneLineParser(prog="compare_controllers.py", description=__doc__.splitlines()[0])
+    ap = OneLineParser(prog="compare_controllers.py", description=summary_of(__doc__))
     ap.add_argument("--config", default=str(default_config()))
     ap.add_argument("--seeds", type=whole(1), default=5, help="random-walk seeds to average")
     args = ap.parse_args()

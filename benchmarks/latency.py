@@ -27,7 +27,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from angle_coverage_ros.experiments.arguments import OneLineParser, whole
+from angle_coverage_ros.experiments.arguments import OneLineParser, summary_of, whole
 from angle_coverage_ros.core.parameters import load_parameters
 from angle_coverage_ros.experiments.latency import REALISTIC as SWEPT_AROUND, crowded, sweep
 from angle_coverage_ros.paths import default_config
@@ -95,7 +95,7 @@ def ros_goal(runs: int, out: Path) -> dict:
 
 
 def main() -> None:
-    ap = OneLineParser(prog="latency.py", description=__doc__.splitlines()[0])
+    ap = OneLineParser(prog="latency.py", description=summary_of(__doc__))
     ap.add_argument("--seeds", type=whole(1), default=3, help="emulator seeds per sweep point")
     ap.add_argument("--ros-runs", type=whole(0), default=3, help="ROS runs for the goal (0: none)")
     ap.add_argument("--out", default="results/latency")

@@ -56,6 +56,12 @@ class OneLineParser(argparse.ArgumentParser):
         return path
 
 
+def summary_of(doc: str) -> str:
+    """A module docstring's first paragraph on one line (its first line may stop mid-sentence),
+    for --help."""
+    return " ".join(doc.strip().split("\n\n")[0].split())
+
+
 def folder_path(text: str) -> Path:
     """An argparse type: a folder's path, not empty (Path('') is the current folder)."""
     if not text.strip():

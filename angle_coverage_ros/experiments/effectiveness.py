@@ -33,7 +33,7 @@ from angle_coverage_ros.analysis.sampled import (exposure_bound, photographing_e
 from angle_coverage_ros.core.field import SquareGrid
 from angle_coverage_ros.core.importance import ImportanceGrid
 from angle_coverage_ros.core.parameters import load_importance_map
-from angle_coverage_ros.experiments.arguments import OneLineParser, seconds, whole
+from angle_coverage_ros.experiments.arguments import OneLineParser, seconds, summary_of, whole
 from angle_coverage_ros.experiments.compare import controller_diff, paper_variant
 from angle_coverage_ros.report import (effectiveness_markdown, fig_ensemble_J, fig_exposure,
                                        setting_label, sweep_label)
@@ -157,7 +157,7 @@ def _json_num(v):
 def main(argv: list[str] | None = None) -> dict:
     from angle_coverage_ros.paths import share_dir
     root = share_dir()
-    ap = OneLineParser(prog="effectiveness.py", description=__doc__.splitlines()[0])
+    ap = OneLineParser(prog="effectiveness.py", description=summary_of(__doc__))
     ap.add_argument("--configs", nargs="+", default=None,
                     help="case parameter files (default: config/paper.yaml and config/sites/*.yaml)")
     ap.add_argument("--fast-config", default=str(root / "config" / "fast.yaml"),
