@@ -20,7 +20,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from angle_coverage_ros.core.parameters import check_memory
+from angle_coverage_ros.core.model import check_mission
 from angle_coverage_ros.experiments.arguments import OneLineParser, seconds, summary_of
 from angle_coverage_ros.launcher.heard import recorded_bytes_per_step
 from angle_coverage_ros.ros.settings import load_settings
@@ -61,7 +61,7 @@ def main() -> None:
     p = ap.case("--config", args.config)
     try:
         p = p.replace(duration=args.duration)
-        check_memory(p, per_step=recorded_bytes_per_step(p, load_settings(args.config)))
+        check_mission(p, per_step=recorded_bytes_per_step(p, load_settings(args.config)))
     except ValueError as e:
         ap.refuse("--duration", f"{args.duration:g}", str(e))
 

@@ -6,7 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from angle_coverage_ros.core.parameters import MissionParameters, cell_count
+from angle_coverage_ros.core.parameters import (MissionParameters, ParameterError, cell_count,
+                                                load_importance_map)
 
 
 def monitoring_position(q: np.ndarray, altitude: float) -> np.ndarray:
@@ -225,3 +226,28 @@ def _histogram_rows(idx: np.ndarray, n: int) -> np.ndarray:
     ok = idx >= 0
     flat = (np.arange(rows)[:, None] * n + idx)[ok]
     return np.bincount(flat, minlength=rows * n).reshape(rows, n).astype(float)
+
+
+def check_target_seen(p: MissionParameters) -> None:
+    """ParameterError when no importance is seen from inside the drone field P: every
+    monitoring position (6) of a cell of positive weight lies outside P, so J0 would count
+    importance no drone can ever photograph. Exact and cheap: for each view offset, the cells
+    inside P are those whose x and whose y both fall inside (counted per axis)."""
+    w = load_importance_map(p)
+    field, grid = VirtualField.from_parameters(p), SquareGrid.from_parameters(p)
+    offsets = field.view_offsets().reshape(-1, 2)
+
+    def inside(centres, offset, lo, hi):          # (offsets, cells along the axis)
+        with np.errstate(invalid="ignore", over="ignore"):
+            v = centres[None, :] - offset[:, None]
+            return (v >= lo) & (v <= hi)
+    in_x = inside(field.xs, offsets[:, 0], grid.x0, grid.x1)
+    in_y = inside(field.ys, offsets[:, 1], grid.y0, grid.y1)
+    weights = (np.ones((len(field.xs), len(field.ys))) if w is None else w) > 0
+    seen_x = in_x.astype(np.float64) @ weights.astype(np.float64)     # (offsets, ny)
+    if not float((seen_x * in_y).sum()) > 0:
+        raise ParameterError(
+            "target.x_range", list(p.target_x_range), "no cell of the target"
+            + (" of positive weight" if w is not None else "") + " is seen from inside the "
+            f"drone field P (from team.altitude = {p.altitude:g} m every monitoring position "
+            "lies outside P): move the target under P, widen drone_field or fly lower")

@@ -11,7 +11,8 @@ import numpy as np
 from angle_coverage_ros.core.blocks import Blocks
 from angle_coverage_ros.core.exact import ExactImportance
 from angle_coverage_ros.core.importance import ImportanceGrid
-from angle_coverage_ros.core.parameters import MissionParameters
+from angle_coverage_ros.core.field import check_target_seen
+from angle_coverage_ros.core.parameters import MissionParameters, check_memory
 
 
 class ImportanceModel(Protocol):
@@ -56,3 +57,11 @@ def importance_model(params: MissionParameters) -> tuple[ImportanceModel, dict]:
     if params.model == "exact":
         return ExactImportance.from_parameters(params)
     return ImportanceGrid.from_parameters(params)
+
+
+def check_mission(p: MissionParameters, per_step: int = 0) -> None:
+    """What every command checks before any work, beyond the file's own values: that the
+    mission fits in memory (check_memory) and that a drone can see its target at all
+    (check_target_seen); ParameterError naming the key otherwise."""
+    check_memory(p, per_step=per_step)
+    check_target_seen(p)

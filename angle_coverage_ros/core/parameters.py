@@ -344,30 +344,6 @@ def check_memory(p: MissionParameters, available: int | None = None, per_step: i
                              f"{p.model} model), more than the {have / 2 ** 30:.3g} GiB available")
 
 
-def _refuse_a_target_unseen_from_P(p: MissionParameters, w: np.ndarray | None) -> None:
-    """ParameterError when no importance is seen from inside the drone field P: every
-    monitoring position (6) of a cell of positive weight lies outside P, so J0 would count
-    importance no drone can ever photograph. Exact and cheap: for each view offset, the cells
-    inside P are those whose x and whose y both fall inside (counted per axis)."""
-    from angle_coverage_ros.core.field import SquareGrid, VirtualField
-    field, grid = VirtualField.from_parameters(p), SquareGrid.from_parameters(p)
-    offsets = field.view_offsets().reshape(-1, 2)
-
-    def inside(centres, offset, lo, hi):          # (offsets, cells along the axis)
-        with np.errstate(invalid="ignore", over="ignore"):
-            v = centres[None, :] - offset[:, None]
-            return (v >= lo) & (v <= hi)
-    in_x = inside(field.xs, offsets[:, 0], grid.x0, grid.x1)
-    in_y = inside(field.ys, offsets[:, 1], grid.y0, grid.y1)
-    weights = (np.ones((len(field.xs), len(field.ys))) if w is None else w) > 0
-    seen_x = in_x.astype(np.float64) @ weights.astype(np.float64)     # (offsets, ny)
-    if not float((seen_x * in_y).sum()) > 0:
-        _fail("target_x_range", list(p.target_x_range), "no cell of the target"
-              + (" of positive weight" if w is not None else "") + " is seen from inside the "
-              f"drone field P (from team.altitude = {p.altitude:g} m every monitoring position "
-              "lies outside P): move the target under P, widen drone_field or fly lower")
-
-
 def load_importance_map(p: MissionParameters) -> np.ndarray | None:
     """The weights w of target.importance_map (core/sites.py), float (nx, ny), read-only;
     None for a uniform site (no map). A map that cannot be used is a ParameterError naming
@@ -531,7 +507,6 @@ def validate(p: MissionParameters) -> None:
                       f"apart, closer than safety.collision_distance + collision_margin = "
                       f"{p.barrier_distance():g}")
     w = load_importance_map(p) if p.importance_map else None
-    _refuse_a_target_unseen_from_P(p, w)
     m = cells(p)[0]
     with np.errstate(over="ignore"):
         mass = p.initial_importance * m * (float(w.mean()) if w is not None else 1.0)

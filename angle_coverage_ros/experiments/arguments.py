@@ -9,7 +9,8 @@ import math
 from typing import NoReturn
 from pathlib import Path
 
-from angle_coverage_ros.core.parameters import (MissionParameters, ParameterError, check_memory,
+from angle_coverage_ros.core.model import check_mission
+from angle_coverage_ros.core.parameters import (MissionParameters, ParameterError,
                                                 load_parameters)
 
 
@@ -29,7 +30,7 @@ class OneLineParser(argparse.ArgumentParser):
         try:
             p = load_parameters(path)
             if fits:
-                check_memory(p)
+                check_mission(p)
             return p
         except ParameterError as e:     # the file itself: its reason; else the key's
             self.refuse(option, path, e.allowed if e.name == "config" else str(e))
@@ -39,7 +40,7 @@ class OneLineParser(argparse.ArgumentParser):
         option's problem on one line."""
         try:
             flown = p.replace(duration=duration)
-            check_memory(flown)
+            check_mission(flown)
             return flown
         except ParameterError as e:
             self.refuse(option, f"{duration:g}", f"{e.allowed} ({e.name})")

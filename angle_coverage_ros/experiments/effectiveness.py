@@ -25,7 +25,8 @@ from typing import Callable
 
 import numpy as np
 
-from angle_coverage_ros.core.parameters import MissionParameters, ParameterError, check_memory
+from angle_coverage_ros.core.model import check_mission
+from angle_coverage_ros.core.parameters import MissionParameters, ParameterError
 from angle_coverage_ros.analysis.record import Interrupted, signals_interrupt
 from angle_coverage_ros.analysis.sampled import (exposure_bound, photographing_exposure,
                                                  sampled_exact_along, square_exposure,
@@ -192,7 +193,7 @@ def main(argv: list[str] | None = None) -> dict:
                 ap.refuse("--duration", f"{duration:g}", f"must be at least one control step "
                           f"(control.dt = {p.dt:g} s of {path})")
             try:                        # each worker flies one run at a time
-                check_memory(p.replace(duration=duration))
+                check_mission(p.replace(duration=duration))
             except ParameterError as e:
                 ap.refuse("--duration", f"{duration:g}", f"{e} ({path})")
     out = ap.folder("--out", args.out)

@@ -23,7 +23,8 @@ from pathlib import Path
 
 from angle_coverage_ros.analysis.evaluation import EVALUATIONS
 from angle_coverage_ros.analysis.record import OutputFolderError, claim_output_folder
-from angle_coverage_ros.core.parameters import MODELS, ParameterError, check_memory, load_parameters
+from angle_coverage_ros.core.model import check_mission
+from angle_coverage_ros.core.parameters import MODELS, ParameterError, load_parameters
 from angle_coverage_ros.experiments.arguments import OneLineParser, folder_path
 from angle_coverage_ros.launcher.heard import recorded_bytes_per_step
 from angle_coverage_ros.launcher.domain import free_domain, mission_nodes_on
@@ -125,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.model is not None:
             params = params.replace(model=args.model)
             overrides.append(f"coverage.model:={args.model}")
-        check_memory(params, per_step=recorded_bytes_per_step(params, ros))   # the recorder's too
+        check_mission(params, per_step=recorded_bytes_per_step(params, ros))   # the recorder's too
         if params.importance_map:       # absolute: the nodes need not know the file's folder
             overrides.append(f"target.importance_map:={params.importance_map}")
     except ParameterError as e:

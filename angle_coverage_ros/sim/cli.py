@@ -11,7 +11,8 @@ from angle_coverage_ros.analysis.record import (Interrupted, MissionInterrupted,
 from angle_coverage_ros.analysis.evaluation import EVALUATIONS, evaluation_said
 from angle_coverage_ros.analysis.summary import build_summary
 from angle_coverage_ros.core.field import SquareGrid
-from angle_coverage_ros.core.parameters import (MODELS, SOLVERS, ParameterError, check_memory,
+from angle_coverage_ros.core.model import check_mission
+from angle_coverage_ros.core.parameters import (MODELS, SOLVERS, ParameterError,
                                                 load_parameters)
 from angle_coverage_ros.ros.settings import check_node_sections, load_settings
 from angle_coverage_ros.experiments.arguments import OneLineParser, folder_path, whole
@@ -66,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
         overrides = {k: v for k, v in (("duration", args.duration), ("dt", args.dt),
                                        ("solver", args.solver), ("model", args.model)) if v is not None}
         params = params.replace(**overrides)
-        check_memory(params)
+        check_mission(params)
     except ParameterError as e:
         print(f"angle-coverage-sim: {args.config}: {e}", file=sys.stderr)
         return 2
@@ -112,6 +113,10 @@ def _fly_and_write(args, params, losses, say) -> int:
         print(f"angle-coverage-sim: interrupted at t = {flown:g} s: wrote summary.json and "
               f"timeseries.csv of what was flown (no C) to {args.out}/",
               file=sys.stderr)
+        return e.exit_code
+    except Interrupted as e:            # while the importance was set up
+        print("angle-coverage-sim: interrupted before the first step was flown: nothing "
+              "written", file=sys.stderr)
         return e.exit_code
     say("[sim] " + evaluation_said(params, len(rec.positions), args.evaluation, info["m"]))
     try:

@@ -101,7 +101,6 @@ BAD = [
     ("coverage.nominal_speed", 1e160), ("coverage.nominal_gain", 2e4),
     ("coverage.nominal_horizon", 1e20),
     ("coverage.sigma", 100.0), ("coverage.sigma", 1e-200), ("coverage.sigma", 0.0029),
-    ("target.x_range", [5.0, 7.0]),       # every monitoring position outside P
 ]
 
 
@@ -246,13 +245,19 @@ def test_a_target_seen_from_P_by_a_single_view_is_accepted(tmp_path):
     0.4834 m towards -x: a one-cell target centred just inside 1.5 m + that is seen, one just
     beyond it is not."""
     import math
+    from angle_coverage_ros.core.field import check_target_seen
     reach = 0.95 * math.tan(math.radians(27.0)) * math.cos(math.radians(3.0))
     values = MissionParameters().to_dict()
     values["target.y_range"], values["target.cell_xy"] = [-0.01, 0.01], 0.02
     for centre, seen in ((1.5 + reach - 1e-4, True), (1.5 + reach + 1e-4, False)):
         values["target.x_range"] = [centre - 0.01, centre + 0.01]
+        p = load_parameters(write(tmp_path, values))
         if seen:
-            assert load_parameters(write(tmp_path, values)).target_x_range[0] == centre - 0.01
+            check_target_seen(p)
         else:
-            with pytest.raises(ParameterError, match="no cell of the target is seen"):
-                load_parameters(write(tmp_path, values))
+            with pytest.raises(ParameterError, match="'target.x_range' = .*: no cell of the "
+                               "target is seen"):
+                check_target_seen(p)
+    values["target.x_range"] = [5.0, 7.0]             # every monitoring position outside P
+    with pytest.raises(ParameterError, match="no cell of the target is seen"):
+        check_target_seen(load_parameters(write(tmp_path, values)))

@@ -165,13 +165,24 @@ def test_a_node_with_a_bad_parameter_exits_nonzero_naming_it(tmp_path):
 
 
 def test_launcher_names_a_node_that_dies(tmp_path):
+    """A QoS override for a topic the controllers do not have: only the node knows its
+    endpoints, so it starts and exits 2; the launcher names it and its reason. A bad mission
+    value in a node's own section is refused before any node starts."""
     cfg = tmp_path / "dies.yaml"
     cfg.write_text(default_config().read_text() + "/**/controller_node:\n  ros__parameters:\n"
-                   "    control:\n      solver: simplex\n")
+                   "    qos_overrides:\n      /no_such_topic:\n        subscription:\n"
+                   "          depth: 5\n")
     proc = launch(tmp_path / "out", "--config", str(cfg), "--duration", "1")
     assert proc.returncode == 1
     assert "controller_node exited with code 2" in proc.stderr
-    assert "'control.solver'" in proc.stderr
+    assert "'qos_overrides./no_such_topic.subscription.depth' = 5: no endpoint" in proc.stderr
+    cfg.write_text(default_config().read_text() + "/**/controller_node:\n  ros__parameters:\n"
+                   "    control:\n      solver: simplex\n")
+    proc = launch(tmp_path / "refused", "--config", str(cfg), "--duration", "1")
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert "parameter 'control.solver' = 'simplex'" in proc.stderr
+    assert "(in section /**/controller_node)" in proc.stderr
+    assert not (tmp_path / "refused" / "logs").exists()          # no node was started
 
 
 def node_processes(domain: int) -> list[int]:
