@@ -107,9 +107,15 @@ def main(argv: list[str] | None = None) -> int:
                     help="no progress line (the warnings and the result lines still print)")
     args = ap.parse_args(argv)
     overrides = []
+    given = [f"--{name} {value:g}" if isinstance(value, float) else f"--{name} {value}"
+             for name, value in (("duration", args.duration), ("timing", args.timing),
+                                 ("pace", args.pace), ("model", args.model)) if value is not None]
+    source = str(args.config)
     try:
         params, ros = load_parameters(args.config), load_settings(args.config)
         check_node_sections(args.config)       # what a node would refuse, before it starts
+        if given:                       # a problem from here on comes with the options
+            source += " with " + " ".join(given)
         if args.duration is not None:
             params = params.replace(duration=args.duration)
             overrides.append(f"control.duration:={args.duration!r}")
@@ -130,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
         if params.importance_map:       # absolute: the nodes need not know the file's folder
             overrides.append(f"target.importance_map:={params.importance_map}")
     except ParameterError as e:
-        print(f"angle-coverage-launch: {args.config}: {e}", file=sys.stderr)
+        print(f"angle-coverage-launch: {source}: {e}", file=sys.stderr)
         return 2
     try:
         parts = parse_node_parts(args.nodes)

@@ -60,16 +60,20 @@ def main(argv: list[str] | None = None) -> int:
         print("angle-coverage-sim: --compare writes its table into report.md: not with "
               "--no-report", file=sys.stderr)
         return 2
+    overrides = {k: v for k, v in (("duration", args.duration), ("dt", args.dt),
+                                   ("solver", args.solver), ("model", args.model)) if v is not None}
+    source = str(args.config)
     try:
         params = load_parameters(args.config)
         load_settings(args.config)      # the file's ros.* keys too: one file, one verdict
         check_node_sections(args.config)        # and each node's own section
-        overrides = {k: v for k, v in (("duration", args.duration), ("dt", args.dt),
-                                       ("solver", args.solver), ("model", args.model)) if v is not None}
+        if overrides:                   # a problem from here on comes with the options
+            source += " with " + " ".join(f"--{k} {v:g}" if isinstance(v, float)
+                                          else f"--{k} {v}" for k, v in overrides.items())
         params = params.replace(**overrides)
         check_mission(params)
     except ParameterError as e:
-        print(f"angle-coverage-sim: {args.config}: {e}", file=sys.stderr)
+        print(f"angle-coverage-sim: {source}: {e}", file=sys.stderr)
         return 2
     try:
         losses = parse_losses(args.lose_drone, params.n, params.duration, params.dt)

@@ -292,3 +292,15 @@ def test_servers_that_cannot_listen_are_refused_before_any_node(tmp_path):
         proc = run("launch", "--foxglove", str(port), "--out", str(tmp_path / "b"))
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
     assert f"--foxglove {port}: cannot listen there (Address already in use)" in proc.stderr
+
+
+@pytest.mark.parametrize("which, args, says", [
+    ("sim", ["--dt", "0.07"], "config/paper.yaml with --duration 1 --dt 0.07: parameter "
+     "'control.duration' = 1.0: must be a whole number of control.dt = 0.07 s steps"),
+    ("launch", ["--duration", "0.05"], "config/paper.yaml with --duration 0.05: parameter "
+     "'control.duration' = 0.05: must be a whole number of control.dt = 0.1 s steps"),
+])
+def test_a_value_broken_by_an_option_names_the_option(tmp_path, which, args, says):
+    proc = run(which, *args, "--out", str(tmp_path / "o"))
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert says in proc.stderr, proc.stderr
