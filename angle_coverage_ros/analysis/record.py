@@ -61,11 +61,17 @@ class MissionInterrupted(Interrupted):
 @contextmanager
 def signals_interrupt():
     """Within it SIGINT and SIGTERM raise Interrupted in the main thread (SIGTERM would end
-    the process at once, losing what it computed)."""
+    the process at once, losing what it computed). The first one does; later ones are ignored
+    until the context ends, so that what it keeps is written whole (a second Ctrl-C). A signal
+    the process was started ignoring (a background job) stays ignored."""
     def interrupt(signum, frame):
+        for s in watched:
+            signal.signal(s, signal.SIG_IGN)
         raise Interrupted(signum)
 
-    previous = {s: signal.signal(s, interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
+    watched = [s for s in (signal.SIGINT, signal.SIGTERM)
+               if signal.getsignal(s) is not signal.SIG_IGN]
+    previous = {s: signal.signal(s, interrupt) for s in watched}
     try:
         yield
     finally:
@@ -86,15 +92,15 @@ class OutputFolderError(OSError):
 _LOCKS: dict[str, object] = {}      # folder -> its open lock file, held until the process ends
 
 
-def claim_output_folder(out: Path, results: tuple[str, ...] = ()) -> list[str]:
+def claim_output_folder(out: Path) -> bool:
     """Make `out`, check that files can be written there and lock it for this process (an
     advisory lock on DIR/.lock that the operating system drops when the process ends, however
-    it ends), before any work is done; OutputFolderError saying why otherwise. Then remove
-    the files named in `results` that an earlier run left there (a run that writes fewer,
-    --no-report, would otherwise sit beside another run's report); their names."""
+    it ends), before any work is done; OutputFolderError saying why otherwise. Whether a run
+    had used the folder before (its .lock was there)."""
     import fcntl
     import os
     out = Path(out)
+    used = (out / ".lock").is_file()
     try:
         out.mkdir(parents=True, exist_ok=True)
         lock = open(out / ".lock", "a+")
@@ -113,9 +119,16 @@ def claim_output_folder(out: Path, results: tuple[str, ...] = ()) -> list[str]:
     lock.write(str(os.getpid()))
     lock.flush()
     _LOCKS[str(out.resolve())] = lock
-    earlier = [name for name in results if (out / name).is_file()]
+    return used
+
+
+def remove_earlier_results(out: Path, names: tuple[str, ...]) -> list[str]:
+    """Remove the files of these names an earlier run left in `out` (a run that writes fewer,
+    --no-report, would otherwise sit beside another run's report); their names. Only for a
+    folder claim_output_folder found used by a run."""
+    earlier = [name for name in names if (Path(out) / name).is_file()]
     for name in earlier:
-        (out / name).unlink()
+        (Path(out) / name).unlink()
     return earlier
 
 

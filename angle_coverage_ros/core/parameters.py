@@ -565,22 +565,26 @@ class ParameterFileLoader(yaml.SafeLoader):
     the nodes, the launcher and the simulator give one file one verdict. A key given twice in
     one mapping is an error (YAML would keep the last one without a word)."""
 
-    def construct_mapping(self, node, deep=False):
-        seen = set()
-        for key_node, _ in node.value:
-            if key_node.tag == "tag:yaml.org,2002:merge":
-                continue
-            key = self.construct_object(key_node, deep=True)
-            try:
-                duplicate = key in seen
-                seen.add(key)
-            except TypeError:            # an unhashable key: the constructor says so below
-                break
-            if duplicate:
-                raise yaml.constructor.ConstructorError(
-                    None, None, f"the key {key!r} is given twice in one mapping",
-                    key_node.start_mark)
-        return super().construct_mapping(node, deep)
+    def flatten_mapping(self, node):
+        # each mapping's own keys, once and before a merge (<<) adds its keys in place
+        checked = self.__dict__.setdefault("_checked_mappings", set())
+        if id(node) not in checked:
+            checked.add(id(node))
+            seen = set()
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":
+                    continue
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    duplicate = key in seen
+                    seen.add(key)
+                except TypeError:        # an unhashable key: the constructor says so later
+                    break
+                if duplicate:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f"the key {key!r} is given twice in one mapping",
+                        key_node.start_mark)
+        super().flatten_mapping(node)
 
 
 ParameterFileLoader.add_implicit_resolver(

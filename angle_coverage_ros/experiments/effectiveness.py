@@ -197,6 +197,7 @@ def main(argv: list[str] | None = None) -> dict:
             except ParameterError as e:
                 ap.refuse("--duration", f"{duration:g}", f"{e} ({path})")
     out = ap.folder("--out", args.out)
+    (out / "interrupted_runs.json").unlink(missing_ok=True)      # an earlier run's
     notes: list[str] = []
 
     def note(msg):
@@ -255,13 +256,17 @@ def main(argv: list[str] | None = None) -> dict:
         cs["exposure_figure"] = _exposure_figure(out, case, cs, by_key, meta[case.name],
                                                  Path(args.fast_config).name)
 
-    loss = _loss_case(cases, meta, summary, settings, args, t_start)
-    summary["drone_loss"] = loss
-    summary["elapsed_seconds"] = time.perf_counter() - t_start
-    text = effectiveness_markdown(summary)
-    (out / "effectiveness.md").write_text(text)
-    (out / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
-    print(text)
+    def write_tables():
+        summary["elapsed_seconds"] = time.perf_counter() - t_start
+        text = effectiveness_markdown(summary)
+        (out / "effectiveness.md").write_text(text)
+        (out / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
+        return text
+
+    summary["drone_loss"] = {"skipped": "not flown yet"}
+    write_tables()                      # kept if the drone-loss runs are interrupted
+    summary["drone_loss"] = _loss_case(cases, meta, summary, settings, args, t_start)
+    print(write_tables())
     return summary
 
 
@@ -292,8 +297,9 @@ def _run_all(tasks: list[dict], workers: int, t_start: float, per_case: int,
             kept = folder / "interrupted_runs.json"
             metrics = [{k: v for k, v in r.items() if k != "positions"} for r in out]
             kept.write_text(json.dumps(_jsonable(metrics), indent=2) + "\n")
-            print(f"effectiveness.py: interrupted after {len(out)} of {total} runs: their "
-                  f"metrics are in {kept}; no tables (they need every run)", file=sys.stderr)
+            print(f"effectiveness.py: interrupted after {len(out)} of the {total} runs of this "
+                  f"stage: their metrics are in {kept} (a stage's tables need all of its runs)",
+                  file=sys.stderr)
             raise SystemExit(e.exit_code) from None
         if pool is not None:
             pool.close()

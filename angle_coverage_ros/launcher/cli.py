@@ -22,7 +22,8 @@ import sys
 from pathlib import Path
 
 from angle_coverage_ros.analysis.evaluation import EVALUATIONS
-from angle_coverage_ros.analysis.record import OutputFolderError, claim_output_folder
+from angle_coverage_ros.analysis.record import (OutputFolderError, claim_output_folder,
+                                               remove_earlier_results)
 from angle_coverage_ros.core.model import check_mission
 from angle_coverage_ros.core.parameters import MODELS, ParameterError, load_parameters
 from angle_coverage_ros.experiments.arguments import OneLineParser, folder_path
@@ -143,6 +144,12 @@ def main(argv: list[str] | None = None) -> int:
     except HostsError as e:
         print(f"angle-coverage-launch: --nodes {e}", file=sys.stderr)
         return 2
+    if "importance" in parts:           # the one node that writes the checkpoint runs here
+        try:
+            ros.check_checkpoint_path()
+        except ParameterError as e:
+            print(f"angle-coverage-launch: {source}: {e}", file=sys.stderr)
+            return 2
     discovery, source = args.discovery_server, "--discovery-server"
     if discovery is None and os.environ.get("ROS_DISCOVERY_SERVER", "").strip():
         discovery, source = os.environ["ROS_DISCOVERY_SERVER"].strip(), "ROS_DISCOVERY_SERVER"
@@ -232,15 +239,10 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return 2
     try:
-        # the host with the simulator writes the results: there an earlier run's go first
-        earlier = claim_output_folder(args.out, RUN_FILES + ("mission.mcap",)
-                                      if "simulator" in parts else ())
+        used = claim_output_folder(args.out)
     except OutputFolderError as e:
         print(f"angle-coverage-launch: --out {args.out}: {e}", file=sys.stderr)
         return 2
-    if earlier and not args.quiet:
-        print(f"[launch] removed the earlier run's {', '.join(earlier)} from {args.out}/",
-              file=sys.stderr)
     if domain is None:                  # isolated: a random domain that no mission uses
         domain = free_domain(discovery=discovery)
         if domain is None:
@@ -256,6 +258,13 @@ def main(argv: list[str] | None = None) -> int:
                   f"graph ({', '.join(taken)}): another run? Give another domain",
                   file=sys.stderr)
             return 2
+    # the host with the simulator writes the results: there an earlier run's go, once the
+    # run can start
+    earlier = (remove_earlier_results(args.out, RUN_FILES + ("mission.mcap",))
+               if used and "simulator" in parts else [])
+    if earlier and not args.quiet:
+        print(f"[launch] removed the earlier run's {', '.join(earlier)} from {args.out}/",
+              file=sys.stderr)
     os.environ[EXECUTOR_VARIABLE] = args.executor     # the nodes' processes inherit it
     launcher = MissionLauncher(params, ros, args.config.resolve(), args.out, overrides, domain,
                                record=not args.no_record, timeout=args.timeout, quiet=args.quiet,

@@ -80,6 +80,8 @@ def bind_problem(address: str, port: int, udp: bool) -> str | None:
     taken), found by binding a socket there for a moment; None when it could."""
     import socket
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM if udp else socket.SOCK_STREAM) as s:
+        if not udp:                     # as a server does: a closed connection's TIME_WAIT is free
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             s.bind((address, port))
         except OSError as e:

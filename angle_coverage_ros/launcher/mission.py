@@ -204,6 +204,9 @@ class MissionLauncher:
                 else:
                     self.results.free_running(self.heard, self.free_running_ticks(), driver)
             except Interrupted as e:
+                if not self.results.said_interrupted:
+                    self.say("[launch] interrupted before summary.json and timeseries.csv were "
+                             f"written: {self.out}/ holds the recording and the logs", err=True)
                 return e.exit_code
         for name, c in bad:
             self.say(f"[launch] {name} did not exit cleanly (exit code {c}); the mission's "

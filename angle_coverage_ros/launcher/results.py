@@ -25,6 +25,7 @@ class RunResults:
         self.params, self.ros, self.out, self.info = params, ros, out, info
         self.grid_view, self.say = grid_view, say
         self.evaluation, self.report, self.compare = evaluation, report, compare
+        self.said_interrupted = False   # an interrupted write said what it kept
 
     def interrupted(self, heard: Heard, decoder: RunDecoder, driver: dict) -> None:
         """Stopped by a signal: summary.json and timeseries.csv of the rounds flown (lock-step),
@@ -115,6 +116,7 @@ class RunResults:
                 driver={**driver, "interrupted": "while evaluating C"}))
             self.say("[launch] interrupted while evaluating C: wrote summary.json and "
                      f"timeseries.csv of the whole mission (no C) to {self.out}/", err=True)
+            self.said_interrupted = True
             raise
         write_outputs(self.out, rec, summary)
         if not self.report:
@@ -132,6 +134,7 @@ class RunResults:
             self.say("[launch] interrupted while making report.md: summary.json and "
                      f"timeseries.csv are in {self.out}/, report.md (and some figures) not",
                      err=True)
+            self.said_interrupted = True
             raise
         return summary
 

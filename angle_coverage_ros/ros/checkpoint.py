@@ -131,8 +131,9 @@ def _is_checkpoint(path: Path) -> bool:
     try:
         with np.load(path, allow_pickle=False) as data:
             return json.loads(str(data["meta"])).get("format") == FORMAT
-    except (OSError, ValueError, KeyError, EOFError, AttributeError, zipfile.BadZipFile):
-        return False           # unreadable as one: not one
+    except (OSError, ValueError, KeyError, EOFError, AttributeError, TypeError,
+            zipfile.BadZipFile):
+        return False           # unreadable as one (a .npy is no archive): not one
 
 
 def load_checkpoint(path: str | Path, p: MissionParameters,

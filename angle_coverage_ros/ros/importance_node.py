@@ -74,6 +74,7 @@ class ImportanceNode(Node):
         # node has published everything of the mission
         self.last_round_ns = round(p.duration * 1e9) if ros.timing == "lock_step" else None
         self.last_checkpoint_ns: int | None = None
+        ros.check_checkpoint_path()     # before it is read or written
         if ros.checkpoint_path and Path(ros.checkpoint_path).exists():
             self.restore(ros.checkpoint_path)
         self.warn = RateLimitedWarnings(self.get_logger())

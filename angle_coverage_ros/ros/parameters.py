@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import os
 import re
+from fractions import Fraction
 import sys
 from typing import Callable
 
@@ -77,8 +78,9 @@ def _c_integer(text: str) -> int:
 
 
 def _strtod_reads(text: str) -> bool:
-    """Whether C's strtod reads the whole text without ERANGE (no overflow to inf, no result
-    below the smallest normal double, no non-zero mantissa read as 0)."""
+    """Whether C's strtod reads the whole text without ERANGE: no overflow to inf, and no
+    underflow (a result below the smallest normal double, or 0, that is not the text's value
+    exactly)."""
     bare = text.lower().lstrip("+-")
     if bare in (".inf", ".nan") or C_NAN.fullmatch(text):    # YAML's spellings, read by rcl too
         return True
@@ -91,10 +93,20 @@ def _strtod_reads(text: str) -> bool:
         return False
     if math.isinf(value):
         return bare in ("inf", "infinity")
-    if value == 0.0:                                    # a true zero, or a non-zero underflow
-        mantissa = bare[2:].split("p")[0] if hexadecimal else bare.split("e")[0]
-        return not re.search(r"[1-9a-f]", mantissa)
-    return math.isnan(value) or abs(value) >= DBL_MIN
+    if math.isnan(value) or abs(value) > DBL_MIN:
+        return True
+    exact = _exact_value(bare, hexadecimal)      # tiny before rounding and inexact: underflow
+    return exact >= DBL_MIN or Fraction(abs(value)) == exact
+
+
+def _exact_value(bare: str, hexadecimal: bool) -> Fraction:
+    """The unsigned number a finite C floating text (sign stripped, lower case) spells."""
+    if not hexadecimal:
+        return Fraction(bare)
+    digits, _, exponent = bare[2:].partition("p")
+    whole, _, fraction = digits.partition(".")
+    return Fraction(int(whole + fraction or "0", 16)) * Fraction(2) ** (int(exponent or "0")
+                                                                     - 4 * len(fraction))
 
 
 def held_kind(value) -> str:

@@ -21,6 +21,8 @@ NODE_PARAMETERS = {
                         "topics has this many matched readers (default: the nodes of the "
                         "graph itself; a recorder adds one; 0: do not wait)",
 }
+# the names this package's nodes run under (a parameter file may hold other nodes' sections)
+PACKAGE_NODES = ("simulator_node", "importance_node", "controller_node", "controller_group")
 TIMING_MODES = ("lock_step", "free_running")
 COMMAND_TYPES = ("twist", "twist_stamped")
 CONTROLLER_INPUTS = ("psi", "sums")
@@ -171,14 +173,20 @@ class RosSettings(SpecParameters):
             if value == "team" and self.timing != "lock_step":
                 raise ParameterError(_KEY[attr], value,
                                      f"team needs ros.timing lock_step ({free_running})")
-        why = checkpoint_path_problem(self.checkpoint_path)
-        if why:
-            raise ParameterError(_KEY["checkpoint_path"], self.checkpoint_path, why)
         ns = self.drone_namespace
         if "{id}" not in ns or not _NAMESPACE.fullmatch(ns.replace("{id}", "1")):
             raise ParameterError(_KEY["drone_namespace"], ns,
                                  "must be a ROS namespace containing {id}, each name starting "
                                  "with a letter once {id} is a number, e.g. drone{id}")
+
+    def check_checkpoint_path(self) -> None:
+        """ParameterError when ros.checkpoint_path cannot name this mission's checkpoint (a
+        folder, a missing or unwritable folder, another file there): judged only where the
+        importance node runs, the one process that writes it (another host may lack the
+        folder)."""
+        why = checkpoint_path_problem(self.checkpoint_path)
+        if why:
+            raise ParameterError(_KEY["checkpoint_path"], self.checkpoint_path, why)
 
     def emulator(self):
         """The free-running simulator's drones (sim/emulator.py)."""
@@ -203,6 +211,8 @@ def check_node_sections(path: str | Path) -> None:
     section), so that a command refuses before any node starts what a node would: a
     ParameterError naming the key and the section."""
     for name in node_sections(path):
+        if name.rstrip("/").rsplit("/", 1)[-1] not in PACKAGE_NODES:
+            continue                    # another package's node: not ours to judge
         try:
             values = read_parameter_file(path, name)
             node_keys = frozenset(NODE_PARAMETERS) | {k for k in values

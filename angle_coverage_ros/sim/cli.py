@@ -7,7 +7,8 @@ import sys
 from pathlib import Path
 
 from angle_coverage_ros.analysis.record import (Interrupted, MissionInterrupted, OutputFolderError,
-                                               claim_output_folder, signals_interrupt, write_outputs)
+                                               claim_output_folder, remove_earlier_results,
+                                               signals_interrupt, write_outputs)
 from angle_coverage_ros.analysis.evaluation import EVALUATIONS, evaluation_said
 from angle_coverage_ros.analysis.summary import build_summary
 from angle_coverage_ros.core.field import SquareGrid
@@ -81,21 +82,21 @@ def main(argv: list[str] | None = None) -> int:
         print(f"angle-coverage-sim: --lose-drone {e}", file=sys.stderr)
         return 2
     try:
-        earlier = claim_output_folder(args.out, RUN_FILES)
+        used = claim_output_folder(args.out)
     except OutputFolderError as e:
         print(f"angle-coverage-sim: --out {args.out}: {e}", file=sys.stderr)
         return 2
     say = (lambda text: None) if args.quiet else (lambda text: print(text, file=sys.stderr,
                                                                      flush=True))
+    earlier = remove_earlier_results(args.out, RUN_FILES) if used else []
     if earlier:
         say(f"[sim] removed the earlier run's {', '.join(earlier)} from {args.out}/")
     with signals_interrupt():
         try:
             return _fly_and_write(args, params, losses, say)
-        except Interrupted as e:            # while report.md was made: the rest is written
-            print(f"angle-coverage-sim: interrupted while making report.md: summary.json and "
-                  f"timeseries.csv are in {args.out}/, report.md (and some figures) not",
-                  file=sys.stderr)
+        except Interrupted as e:            # while summary.json and timeseries.csv were written
+            print(f"angle-coverage-sim: interrupted while writing summary.json and "
+                  f"timeseries.csv to {args.out}/: they may be missing", file=sys.stderr)
             return e.exit_code
 
 
@@ -141,9 +142,15 @@ def _fly_and_write(args, params, losses, say) -> int:
             else ", flying the angle-unaware controller for Fig. 4, the other angle-aware "
             "controller and the lawnmower beside this run"
             if args.controller == "proposed" else ""))
-        mission_report(args.out, rec, summary, params, SquareGrid.from_parameters(params),
-                       angle_unaware=args.controller == "proposed",
-                       baselines=args.compare and args.controller == "proposed")
+        try:
+            mission_report(args.out, rec, summary, params, SquareGrid.from_parameters(params),
+                           angle_unaware=args.controller == "proposed",
+                           baselines=args.compare and args.controller == "proposed")
+        except Interrupted as e:            # the rest is written
+            print(f"angle-coverage-sim: interrupted while making report.md: summary.json and "
+                  f"timeseries.csv are in {args.out}/, report.md (and some figures) not",
+                  file=sys.stderr)
+            return e.exit_code
     print(f"m = {summary['m']} cells ({summary['cells_outside']} seen only from outside P, "
           f"dropped), l = {summary['l']} squares, A = {summary['A']:.6g}")
     print(f"J(0) = {summary['J0']:.6g}, J({params.duration:g}) = {summary['J_final']:.6g} "

@@ -261,3 +261,15 @@ def test_a_target_seen_from_P_by_a_single_view_is_accepted(tmp_path):
     values["target.x_range"] = [5.0, 7.0]             # every monitoring position outside P
     with pytest.raises(ParameterError, match="no cell of the target is seen"):
         check_target_seen(load_parameters(write(tmp_path, values)))
+
+
+def test_merged_mappings_are_not_keys_given_twice(tmp_path):
+    """YAML merges (<<) add keys a mapping may override; even when the merged mapping is itself
+    merged elsewhere first (PyYAML flattens it in place)."""
+    import yaml
+    from angle_coverage_ros.core.parameters import ParameterFileLoader
+    text = "base: &b {a: 1}\ntop: {child: &m {<<: *b, a: 2}}\nother: {<<: *m}\n"
+    assert yaml.load(text, Loader=ParameterFileLoader) == {
+        "base": {"a": 1}, "top": {"child": {"a": 2}}, "other": {"a": 2}}
+    with pytest.raises(yaml.YAMLError, match="the key 'a' is given twice"):
+        yaml.load("m: {<<: {a: 1}, a: 3, a: 4}\n", Loader=ParameterFileLoader)

@@ -246,7 +246,7 @@ def test_a_signal_while_evaluating_keeps_the_whole_flight(tmp_path):
     import signal
     proc = subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.launcher", "--out",
                              str(tmp_path / "out"), "--duration", "3", "--no-report",
-                             "--domain-id", "186"], stdout=subprocess.PIPE,
+                             "--domain-id", "181"], stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
     try:
         said = []

@@ -88,8 +88,9 @@ def test_offline_simulator_refuses_a_bad_setting(tmp_path):
 
 def test_a_checkpoint_path_that_would_lose_a_file_or_cannot_be_written_is_refused(tmp_path):
     """A folder, a file in a missing folder or under a file, and a file that is not a
-    checkpoint (the launcher removes an earlier run's, the node overwrites it) are refused at
-    load, naming why; the file is left as it was. A new file and an earlier checkpoint pass."""
+    checkpoint (the launcher removes an earlier run's, the node overwrites it) are refused
+    where the importance node runs, naming why; the file is left as it was. A new file and an
+    earlier checkpoint pass."""
     import numpy as np
     from angle_coverage_ros.ros.checkpoint import save_checkpoint
     precious = tmp_path / "notes.txt"
@@ -99,13 +100,19 @@ def test_a_checkpoint_path_that_would_lose_a_file_or_cannot_be_written_is_refuse
                        (tmp_path / "plain" / "x.npz", "is not a folder"),
                        (tmp_path / "missing" / "x.npz", "does not exist")):
         with pytest.raises(ParameterError) as err:
-            RosSettings(checkpoint_path=str(path))
+            RosSettings(checkpoint_path=str(path)).check_checkpoint_path()
         assert err.value.name == "ros.checkpoint_path" and says in str(err.value), str(err.value)
     assert precious.read_text() == "field notes"
+    array = tmp_path / "psi.npy"                # an array, not a checkpoint archive
+    np.save(array, np.ones(3))
+    with pytest.raises(ParameterError, match="is a file that is not a checkpoint"):
+        RosSettings(checkpoint_path=str(array)).check_checkpoint_path()
     earlier = tmp_path / "earlier.npz"
     save_checkpoint(earlier, np.ones((3, 3)), 0, load_parameters(default_config()))
     for path in (tmp_path / "new.npz", earlier):
-        assert RosSettings(checkpoint_path=str(path)).checkpoint_path == str(path)
+        RosSettings(checkpoint_path=str(path)).check_checkpoint_path()
+    # only where the importance node runs: a host without the folder may still hold the file
+    assert RosSettings(checkpoint_path=str(tmp_path / "missing" / "x.npz")).checkpoint_path
 
 
 def test_each_nodes_own_section_is_judged_as_that_node_reads_it(tmp_path):
@@ -124,7 +131,8 @@ def test_each_nodes_own_section_is_judged_as_that_node_reads_it(tmp_path):
     good = tmp_path / "good.yaml"
     good.write_text(base + "/drone1/controller_node:\n  ros__parameters:\n    drone_id: 1\n"
                     "    expected_readers: 2\n    qos_overrides:\n      /drone1/pose:\n"
-                    "        subscription:\n          depth: 5\n")
+                    "        subscription:\n          depth: 5\n"
+                    "crazyflie_server:\n  ros__parameters:\n    robots: 3\n")   # not ours
     check_node_sections(good)
     load_parameters(good)
     beside = tmp_path / "beside.yaml"

@@ -262,18 +262,24 @@ def test_a_negative_seed_is_refused_with_one_line():
 
 
 def test_a_run_into_a_used_folder_leaves_no_earlier_report_beside_its_own(tmp_path):
-    """A --no-report run where a full run wrote: the earlier report.md, figures and animation
-    are removed (and said), files of other names are kept."""
+    """A --no-report run where a run wrote before (its .lock is there): the earlier report.md,
+    figures and animation are removed (and said), files of other names are kept. In a folder
+    no run used, a report.md of the user's own is left alone."""
     from angle_coverage_ros.report import FIGURES, MOVIE
-    out = tmp_path / "o"
-    out.mkdir()
-    for name in ("report.md", MOVIE, *FIGURES, "notes.txt"):
-        (out / name).write_text("earlier")
-    proc = run("sim", "--duration", "0.3", "--no-report", "--out", str(out))
+    used, own = tmp_path / "used", tmp_path / "own"
+    for out in (used, own):
+        out.mkdir()
+        for name in ("report.md", MOVIE, *FIGURES, "notes.txt"):
+            (out / name).write_text("earlier")
+    (used / ".lock").write_text("")
+    proc = run("sim", "--duration", "0.3", "--no-report", "--out", str(used))
     assert proc.returncode == 0, proc.stderr
     assert "[sim] removed the earlier run's report.md, mission.gif, fig2_psi.png" in proc.stderr
-    assert sorted(p.name for p in out.iterdir()) == [".lock", "notes.txt", "summary.json",
-                                                     "timeseries.csv"]
+    assert sorted(p.name for p in used.iterdir()) == [".lock", "notes.txt", "summary.json",
+                                                      "timeseries.csv"]
+    proc = run("sim", "--duration", "0.3", "--no-report", "--out", str(own))
+    assert proc.returncode == 0 and "removed" not in proc.stderr, proc.stderr
+    assert (own / "report.md").read_text() == "earlier"
 
 
 def test_servers_that_cannot_listen_are_refused_before_any_node(tmp_path):
