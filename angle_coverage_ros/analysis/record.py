@@ -62,21 +62,25 @@ class MissionInterrupted(Interrupted):
 def signals_interrupt():
     """Within it SIGINT and SIGTERM raise Interrupted in the main thread (SIGTERM would end
     the process at once, losing what it computed). The first one does; later ones are ignored
-    until the context ends, so that what it keeps is written whole (a second Ctrl-C). A signal
-    the process was started ignoring (a background job) stays ignored."""
+    from then on, so that what it keeps is written whole (a second Ctrl-C) and the command
+    exits with the first one's code. A signal the process was started ignoring (a background
+    job) stays ignored."""
     def interrupt(signum, frame):
         for s in watched:
             signal.signal(s, signal.SIG_IGN)
+        fired.append(signum)
         raise Interrupted(signum)
 
     watched = [s for s in (signal.SIGINT, signal.SIGTERM)
                if signal.getsignal(s) is not signal.SIG_IGN]
+    fired: list[int] = []
     previous = {s: signal.signal(s, interrupt) for s in watched}
     try:
         yield
     finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+        if not fired:          # once stopped, the command only exits: a late repeat stays ignored
+            for s, handler in previous.items():
+                signal.signal(s, handler)
 
 
 def snapshot_steps(duration: float, dt: float, count: int = 5) -> set[int]:

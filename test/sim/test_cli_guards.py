@@ -182,9 +182,9 @@ def test_a_launcher_option_that_would_be_ignored_is_refused(tmp_path, args, says
     assert not (tmp_path / "o").exists()
 
 
-def _signalled_once(args, line_marks, signum, timeout=120):
-    """Run the simulator, send signum once stderr shows a line containing line_marks, and
-    return (exit code, stderr)."""
+def _signalled_once(args, line_marks, signum, timeout=120, repeat=1):
+    """Run the simulator, send signum (`repeat` times, 5 ms apart: an impatient user) once
+    stderr shows a line line_marks accepts, and return (exit code, stderr)."""
     import time
     proc = subprocess.Popen([sys.executable, "-m", COMMANDS["sim"], *args],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -193,7 +193,9 @@ def _signalled_once(args, line_marks, signum, timeout=120):
         for line in proc.stderr:
             err.append(line)
             if line_marks(line):
-                proc.send_signal(signum)
+                for _ in range(repeat):
+                    proc.send_signal(signum)
+                    time.sleep(0.005)
                 break
             assert time.monotonic() < deadline, "".join(err)
         rest = proc.communicate(timeout=timeout)[1]
@@ -202,10 +204,11 @@ def _signalled_once(args, line_marks, signum, timeout=120):
     return proc.returncode, "".join(err) + rest
 
 
-def test_a_signal_while_flying_keeps_the_steps_flown(tmp_path, paper):
-    """SIGINT in the middle of an exact-model flight: exit 130, summary.json and
-    timeseries.csv of the steps flown (marked interrupted, no C), equal to a flight that
-    long."""
+@pytest.mark.parametrize("repeat", [1, 3])
+def test_a_signal_while_flying_keeps_the_steps_flown(tmp_path, paper, repeat):
+    """SIGINT (once, or three times in quick succession) in the middle of an exact-model
+    flight: exit 130, summary.json and timeseries.csv of the steps flown (marked interrupted,
+    no C), equal to a flight that long."""
     import json
     import re
     import signal
@@ -214,7 +217,7 @@ def test_a_signal_while_flying_keeps_the_steps_flown(tmp_path, paper):
     code, err = _signalled_once(
         ["--model", "exact", "--duration", "40", "--out", str(out), "--no-report"],
         lambda line: (m := re.search(r"t = +([0-9.]+) / 40 s", line)) and float(m[1]) >= 1.0,
-        signal.SIGINT)
+        signal.SIGINT, repeat=repeat)
     assert code == 130, err
     assert "Traceback" not in err and "interrupted at t = " in err, err
     s = json.loads((out / "summary.json").read_text())
