@@ -7,7 +7,7 @@ from angle_coverage_ros.analysis.metrics import (distance_flown, finite_or_none,
                                                  pearson, speed, time_to_fraction,
                                                  wall_distances)
 from angle_coverage_ros.analysis.evaluation import trajectory_summary
-from angle_coverage_ros.analysis.record import MissionRecord
+from angle_coverage_ros.analysis.record import MissionRecord, write_outputs
 from angle_coverage_ros.core.parameters import MissionParameters
 
 
@@ -53,3 +53,11 @@ def build_summary(rec: MissionRecord, info: dict, params: MissionParameters, *,
         out.update(trajectory_summary(params, rec, J0, evaluation, progress))
     out.update(driver or {})
     return out
+
+
+def write_without_evaluation(out, rec: MissionRecord, info: dict, params: MissionParameters,
+                             driver: dict) -> None:
+    """summary.json and timeseries.csv of a record without C and J_phi (an interrupted run's:
+    driver says when)."""
+    rec.J_phi = None
+    write_outputs(out, rec, build_summary(rec, info, params, evaluation=None, driver=driver))

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from functools import cached_property
 from dataclasses import dataclass
 
 import numpy as np
@@ -74,7 +75,7 @@ class CoverageQP:
                    p.barrier_distance(), p.barrier_gain, p.collision_mode, p.sensing_radius, solver,
                    geofence=p.geofence())
 
-    @property
+    @cached_property
     def _sensing_radius_squared(self) -> float:
         r = self.sensing_radius         # past 1e154, r ** 2 raises instead of reading inf
         return r ** 2 if r < 1e150 else math.inf

@@ -63,6 +63,12 @@ def summary_of(doc: str) -> str:
     return " ".join(doc.strip().split("\n\n")[0].split())
 
 
+def options_text(options: dict) -> str:
+    """Command-line options as a user typed them: {"dt": 0.07} -> "--dt 0.07"."""
+    return " ".join(f"--{name} {value:g}" if isinstance(value, float) else f"--{name} {value}"
+                    for name, value in options.items())
+
+
 def folder_path(text: str) -> Path:
     """An argparse type: a folder's path, not empty (Path('') is the current folder)."""
     if not text.strip():

@@ -26,7 +26,7 @@ from angle_coverage_ros.analysis.record import (OutputFolderError, claim_output_
                                                remove_earlier_results)
 from angle_coverage_ros.core.model import check_mission
 from angle_coverage_ros.core.parameters import MODELS, ParameterError, load_parameters
-from angle_coverage_ros.experiments.arguments import OneLineParser, folder_path
+from angle_coverage_ros.experiments.arguments import OneLineParser, folder_path, options_text
 from angle_coverage_ros.launcher.heard import recorded_bytes_per_step
 from angle_coverage_ros.launcher.domain import free_domain, mission_nodes_on
 from angle_coverage_ros.launcher.hosts import (NODE_PARTS, HostsError, bind_problem,
@@ -108,15 +108,15 @@ def main(argv: list[str] | None = None) -> int:
                     help="no progress line (the warnings and the result lines still print)")
     args = ap.parse_args(argv)
     overrides = []
-    given = [f"--{name} {value:g}" if isinstance(value, float) else f"--{name} {value}"
-             for name, value in (("duration", args.duration), ("timing", args.timing),
-                                 ("pace", args.pace), ("model", args.model)) if value is not None]
+    given = options_text({name: value for name, value in (
+        ("duration", args.duration), ("timing", args.timing), ("pace", args.pace),
+        ("model", args.model)) if value is not None})
     source = str(args.config)
     try:
         params, ros = load_parameters(args.config), load_settings(args.config)
         check_node_sections(args.config)       # what a node would refuse, before it starts
         if given:                       # a problem from here on comes with the options
-            source += " with " + " ".join(given)
+            source += " with " + given
         if args.duration is not None:
             params = params.replace(duration=args.duration)
             overrides.append(f"control.duration:={args.duration!r}")

@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Callable
 
 from angle_coverage_ros.analysis.record import Interrupted, write_outputs
-from angle_coverage_ros.analysis.summary import build_summary
+from angle_coverage_ros.analysis.summary import build_summary, write_without_evaluation
 from angle_coverage_ros.core.parameters import MissionParameters
 from angle_coverage_ros.experiments.compare import mission_report
 from angle_coverage_ros.report import distance_text
@@ -42,8 +42,7 @@ class RunResults:
         rec = decoder.mission_record(steps)
         driver = {**driver, "interrupted": "while flying", "rounds_flown": steps + 1,
                   "planned_duration": self.params.duration}
-        write_outputs(self.out, rec, build_summary(rec, self.info, p, evaluation=None,
-                                                   driver=driver))
+        write_without_evaluation(self.out, rec, self.info, p, driver)
         self.say(f"[launch] interrupted at t = {steps * p.dt:g} s: wrote summary.json and "
                  f"timeseries.csv of the {steps + 1} rounds flown to {self.out}/", err=True)
 
@@ -110,10 +109,8 @@ class RunResults:
             summary = build_summary(rec, self.info, self.params, evaluation=self.evaluation,
                                     driver=driver, progress=self.evaluation_progress())
         except Interrupted:                 # keep the flight, without C
-            rec.J_phi = None
-            write_outputs(self.out, rec, build_summary(
-                rec, self.info, self.params, evaluation=None,
-                driver={**driver, "interrupted": "while evaluating C"}))
+            write_without_evaluation(self.out, rec, self.info, self.params,
+                                     {**driver, "interrupted": "while evaluating C"})
             self.say("[launch] interrupted while evaluating C: wrote summary.json and "
                      f"timeseries.csv of the whole mission (no C) to {self.out}/", err=True)
             self.said_interrupted = True

@@ -6,17 +6,17 @@ import re
 import sys
 from pathlib import Path
 
-from angle_coverage_ros.analysis.record import (Interrupted, MissionInterrupted, OutputFolderError,
-                                               claim_output_folder, remove_earlier_results,
-                                               signals_interrupt, write_outputs)
+from angle_coverage_ros.analysis.record import (Interrupted, OutputFolderError, claim_output_folder,
+                                               remove_earlier_results, signals_interrupt,
+                                               write_outputs)
 from angle_coverage_ros.analysis.evaluation import EVALUATIONS, evaluation_said
-from angle_coverage_ros.analysis.summary import build_summary
+from angle_coverage_ros.analysis.summary import build_summary, write_without_evaluation
 from angle_coverage_ros.core.field import SquareGrid
 from angle_coverage_ros.core.model import check_mission
 from angle_coverage_ros.core.parameters import (MODELS, SOLVERS, ParameterError,
                                                 load_parameters)
 from angle_coverage_ros.ros.settings import check_node_sections, load_settings
-from angle_coverage_ros.experiments.arguments import OneLineParser, folder_path, whole
+from angle_coverage_ros.experiments.arguments import OneLineParser, folder_path, options_text, whole
 from angle_coverage_ros.experiments.compare import mission_report
 from angle_coverage_ros.report import RUN_FILES, distance_text
 from angle_coverage_ros.paths import default_config
@@ -46,8 +46,8 @@ def main(argv: list[str] | None = None) -> int:
                          "cells with a 95 %% interval (sampled), or auto: exact while that is cheap "
                          "(default %(default)s)")
     ap.add_argument("--lose-drone", action="append", default=[], metavar="I@T",
-                    help="drone I (1..n) stops at mission time T [s], 0 <= T <= duration - dt (from "
-                         "the first control step at or after T), and stays where it is, still "
+                    help="drone I (1..n) stops at mission time T [s], 0 <= T <= duration - dt "
+                         "(from the first control step at or after T), and stays where it is, still "
                          "an obstacle (repeatable, one per drone, not every drone); the "
                          "angle-aware controllers drop it from the partition, the scripted "
                          "ones lose its track, and report.md's other controllers lose it too")
@@ -69,8 +69,7 @@ def main(argv: list[str] | None = None) -> int:
         load_settings(args.config)      # the file's ros.* keys too: one file, one verdict
         check_node_sections(args.config)        # and each node's own section
         if overrides:                   # a problem from here on comes with the options
-            source += " with " + " ".join(f"--{k} {v:g}" if isinstance(v, float)
-                                          else f"--{k} {v}" for k, v in overrides.items())
+            source += " with " + options_text(overrides)
         params = params.replace(**overrides)
         check_mission(params)
     except ParameterError as e:
@@ -106,22 +105,18 @@ def _fly_and_write(args, params, losses, say) -> int:
     try:
         rec, info = run_mission(params, progress=None if args.quiet else ProgressLine("sim"),
                                 controller=args.controller, seed=args.seed, losses=losses)
-    except MissionInterrupted as e:
-        if e.record is None:
+    except Interrupted as e:            # flying (MissionInterrupted) or setting up
+        flown = getattr(e, "record", None)
+        if flown is None:
             print("angle-coverage-sim: interrupted before the first step was flown: nothing "
                   "written", file=sys.stderr)
             return e.exit_code
-        flown = round((len(e.record.t) - 1) * params.dt, 12)
-        write_outputs(args.out, e.record, build_summary(
-            e.record, e.info, params.replace(duration=flown), evaluation=None,
-            driver={"interrupted": "while flying", "planned_duration": params.duration}))
-        print(f"angle-coverage-sim: interrupted at t = {flown:g} s: wrote summary.json and "
-              f"timeseries.csv of what was flown (no C) to {args.out}/",
-              file=sys.stderr)
-        return e.exit_code
-    except Interrupted as e:            # while the importance was set up
-        print("angle-coverage-sim: interrupted before the first step was flown: nothing "
-              "written", file=sys.stderr)
+        t = round((len(flown.t) - 1) * params.dt, 12)
+        write_without_evaluation(args.out, flown, e.info, params.replace(duration=t),
+                                 {"interrupted": "while flying",
+                                  "planned_duration": params.duration})
+        print(f"angle-coverage-sim: interrupted at t = {t:g} s: wrote summary.json and "
+              f"timeseries.csv of what was flown (no C) to {args.out}/", file=sys.stderr)
         return e.exit_code
     say("[sim] " + evaluation_said(params, len(rec.positions), args.evaluation, info["m"]))
     try:
@@ -129,9 +124,8 @@ def _fly_and_write(args, params, losses, say) -> int:
                                 progress=None if args.quiet else ProgressLine("sim", every=5.0,
                                                                                quantity="C"))
     except Interrupted as e:
-        rec.J_phi = None
-        write_outputs(args.out, rec, build_summary(
-            rec, info, params, evaluation=None, driver={"interrupted": "while evaluating C"}))
+        write_without_evaluation(args.out, rec, info, params,
+                                 {"interrupted": "while evaluating C"})
         print(f"angle-coverage-sim: interrupted while evaluating C: wrote summary.json and "
               f"timeseries.csv of the whole mission (no C) to {args.out}/", file=sys.stderr)
         return e.exit_code
