@@ -12,7 +12,7 @@ import pytest
 from angle_coverage_ros.ros.interface import view_count
 from angle_coverage_ros.paths import default_config
 from angle_coverage_ros.sim.mission import run_mission
-from support import assert_report
+from support import assert_report, node_result
 
 DURATION = 10.0
 
@@ -739,7 +739,9 @@ def test_a_running_controller_drops_bad_messages_and_keeps_its_state(paper, pape
         if proc.poll() is None:
             proc.send_signal(signal.SIGINT)
         out = proc.communicate(timeout=30)[0]
-    assert proc.returncode == 0, out
+    # counted as the launcher counts it: the middleware's teardown after the node's result line
+    # can fail on its own (a SIGSEGV in Fast DDS's shutdown was seen once)
+    assert node_result(proc.returncode, out) == 0, out
     for says in ("dropped a message on /importance: grid is 50 x 100, expected 100 x 100",
                  "dropped a message on /importance: layout must have two dims labelled x and y",
                  "dropped a message on /importance: psi must be finite and >= 0",
