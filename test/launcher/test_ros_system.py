@@ -423,7 +423,7 @@ def test_a_running_node_drops_bad_messages_and_keeps_its_state(tmp_path, paper):
         if proc.poll() is None:
             proc.send_signal(signal.SIGINT)
         out = proc.communicate(timeout=30)[0]
-    assert proc.returncode == 0, out
+    assert node_result(proc.returncode, out) == 0, out   # the launcher's rule
     assert "dropped a message on /drone1/pose: position is not finite" in out
     assert "dropped a message on /drone2/pose: stamp 0.050000000 s is older than the last one" in out
 
@@ -809,7 +809,7 @@ def test_a_running_simulator_drops_non_finite_commands(paper):
         if proc.poll() is None:
             proc.send_signal(signal.SIGINT)
         out = proc.communicate(timeout=30)[0]
-    assert proc.returncode == 0, out
+    assert node_result(proc.returncode, out) == 0, out   # the launcher's rule
     assert "dropped a message on /drone1/cmd_vel: velocity is not finite" in out
 
 
