@@ -12,7 +12,8 @@ from angle_coverage_ros.ros.interface import (MAP_TOPIC, MARKERS_TOPIC, TEAM_POS
 from angle_coverage_ros.ros.settings import RosSettings
 
 FINAL_DRAIN = 0.5   # wall seconds of listening once the record is complete
-LOST_GRACE = 10.0   # wall seconds to wait, after the end, for what a killed node may have lost
+LOST_GRACE = 10.0   # wall seconds to wait, after the end, for what a killed or hung node may
+                    # have lost
 
 
 class LockstepCompletion:
@@ -40,10 +41,13 @@ class LockstepCompletion:
 
     def done(self, status: dict | None, stamps: Callable[[str], set[int]],
              commands_received: Callable[[int], int], died_drones: set[int],
-             importance_died: bool, now: float) -> bool:
+             importance_died: bool, now: float, held_at_end: frozenset[int] = frozenset()) -> bool:
         """status: the simulator's final /team_status by drone name (None before it); stamps:
         the round stamps heard on a topic; commands_received(i): drone i's commands heard;
-        died_drones: drones (1..n) whose controller died; now: a monotonic wall time [s]."""
+        died_drones: drones (1..n) whose controller died; held_at_end: drones (1..n) the
+        final status holds still, whose controller has gone silent (hung, not dead: a stopped
+        process delivers a command to the simulator and never the recorder's copy); now: a
+        monotonic wall time [s]."""
         if status is None:
             return False
         if self.final_at is None:
@@ -55,7 +59,8 @@ class LockstepCompletion:
             if i + 1 in died_drones:
                 continue
             if commands_received(i) < int(status.get(name, {}).get("commands_accepted", 0)):
-                return False
+                if i + 1 not in held_at_end or now - self.final_at < LOST_GRACE:
+                    return False
         last = {max(self.rounds)}
         if not (self.rounds <= stamps(importance_topic(self.params, self.ros))
                 and last <= stamps(MAP_TOPIC) and last <= stamps(MARKERS_TOPIC)):

@@ -121,6 +121,18 @@ class Heard:
                     since[i] = time_to_ns(msg.header.stamp)
         return since
 
+    def held_now(self) -> frozenset[int]:
+        """The drones (1..n) the latest /team_status holds still."""
+        from diagnostic_msgs.msg import DiagnosticStatus
+
+        from angle_coverage_ros.ros.interface import TEAM_STATUS_TOPIC, drone_names
+        msg = self.latest(TEAM_STATUS_TOPIC)
+        if msg is None:
+            return frozenset()
+        index = {name: i + 1 for i, name in enumerate(drone_names(self.ros, self.params.n))}
+        return frozenset(index[st.name] for st in msg.status
+                         if st.name in index and st.level == DiagnosticStatus.STALE)
+
     def final_status(self) -> dict[str, dict[str, str]] | None:
         """The simulator's last /team_status once it says the mission is complete, else None."""
         status = self.team_status()

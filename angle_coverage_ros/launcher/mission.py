@@ -118,7 +118,7 @@ class MissionLauncher:
             died_drones={d for c in self.children if c.restarts or c.abandoned for d in c.drones},
             importance_died=any(c.name == "importance_node" and (c.restarts or c.abandoned)
                                 for c in self.children),
-            now=time.monotonic())
+            now=time.monotonic(), held_at_end=self.heard.held_now())
 
     # -- the run --------------------------------------------------------------------------
     def run(self) -> int:

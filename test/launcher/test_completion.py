@@ -21,9 +21,10 @@ def heard(paper):
     return p, r, stamps, status
 
 
-def ask(c, status, stamps, commands=4, importance_died=False, now=0.0):
-    return c.done(status, lambda t: stamps.get(t, set()), lambda i: commands, set(),
-                  importance_died, now)
+def ask(c, status, stamps, commands=4, importance_died=False, now=0.0, held=frozenset()):
+    count = commands if callable(commands) else (lambda i: commands)
+    return c.done(status, lambda t: stamps.get(t, set()), count, set(), importance_died, now,
+                  held_at_end=held)
 
 
 def test_complete_once_everything_is_in_and_the_drain_has_passed(heard):
@@ -50,3 +51,22 @@ def test_a_psi_lost_with_a_killed_importance_node_is_waited_for_only_a_grace_per
     assert not ask(killed, status, stamps, importance_died=True, now=LOST_GRACE - 0.1)
     assert not ask(killed, status, stamps, importance_died=True, now=LOST_GRACE)  # the drain
     assert ask(killed, status, stamps, importance_died=True, now=LOST_GRACE + FINAL_DRAIN)
+
+
+def test_a_command_a_hung_controller_never_delivered_to_the_recorder_is_waited_for_a_grace(heard):
+    """Drone 3's controller was stopped (SIGSTOP) right after publishing its 4th command: the
+    simulator got it and flew it, the recorder's copy was never sent. The final status holds
+    drone 3 still; its missing command is waited for LOST_GRACE seconds, then the record is
+    complete. A drone flying at the end with a command on its way is waited for as long as
+    it takes (its controller is alive and delivers it)."""
+    p, r, stamps, status = heard
+    short = lambda i: 3 if i == 2 else 4                 # noqa: E731
+    hung = LockstepCompletion(p, r)
+    assert not ask(hung, status, stamps, commands=short, held=frozenset({3}), now=0.0)
+    assert not ask(hung, status, stamps, commands=short, held=frozenset({3}), now=LOST_GRACE - 0.1)
+    assert not ask(hung, status, stamps, commands=short, held=frozenset({3}), now=LOST_GRACE)
+    assert ask(hung, status, stamps, commands=short, held=frozenset({3}),
+               now=LOST_GRACE + FINAL_DRAIN)
+    alive = LockstepCompletion(p, r)
+    assert not ask(alive, status, stamps, commands=short, held=frozenset({1}), now=0.0)
+    assert not ask(alive, status, stamps, commands=short, held=frozenset({1}), now=10 * LOST_GRACE)

@@ -500,7 +500,7 @@ def test_importance_node_killed_restarts_from_its_checkpoint(tmp_path, paper, mo
 
 
 def launch_and_kill(out: Path, domain: int, config: Path, duration: float, policy: str,
-                    plan: list[tuple[str, float]], sig=None):
+                    plan: list[tuple[str, float]], sig=None, pace: float = 0.0):
     """Run the launcher and SIGKILL (or send `sig`) the node whose command line holds `needle` once the
     simulator's /clock reads t >= t_kill, for each (needle, t_kill) in turn; returns (code,
     output). The clock is read on the graph itself (a probe node on the domain): the
@@ -529,7 +529,7 @@ def launch_and_kill(out: Path, domain: int, config: Path, duration: float, polic
     proc = subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.launcher", "--out", str(out),
                              "--duration", str(duration), "--domain-id", str(domain), "--config",
                              str(config), "--on-node-death", policy, "--no-record", "--timeout", "180",
-                             "--evaluation", "sampled", "--no-report"],
+                             "--evaluation", "sampled", "--no-report", "--pace", str(pace)],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     plan, lines, killed_at = list(plan), [], []
     reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
@@ -623,20 +623,24 @@ def test_killed_controller_and_importance_node_are_restarted_and_rejoin(tmp_path
 
 
 def test_a_node_that_hangs_fails_the_run_but_its_results_are_written(tmp_path, fast_timeout):
-    """Drone 3's controller stopped (SIGSTOP) at 3 s: the lock-step holds its drone, the mission
+    """Drone 3's controller stopped (SIGSTOP) at 1 s: the lock-step holds its drone, the mission
     flies to its end, the hung node is killed at the teardown; the run exits 1 and keeps its
-    summary and time series, naming the node."""
+    summary and time series, naming the node. The stopped node may have delivered commands to
+    the simulator and not yet to the recorder (that held the record open until --timeout on a
+    loaded machine): they are waited for a grace period only. Paced at twice real time: the
+    unpaced mission ran 8 s past the planned stop within a wall second on a loaded machine,
+    before the probe had heard the clock."""
     import signal
     out = tmp_path / "out"
-    code, log = launch_and_kill(out, 187, fast_timeout, 6.0, "continue", [("drone_id:=3", 3.0)],
-                                sig=signal.SIGSTOP)
+    code, log = launch_and_kill(out, 187, fast_timeout, 10.0, "continue", [("drone_id:=3", 1.0)],
+                                sig=signal.SIGSTOP, pace=2.0)
     assert code == 1, log
-    assert "drone3/controller_node did not exit cleanly (exit code -9); the mission's results are written" in log
+    assert "drone3/controller_node did not exit cleanly (exit code -9); the mission's results are written" in log, log
     s = json.loads((out / "summary.json").read_text())
     assert s["unclean_exits"] == [{"node": "drone3/controller_node", "exit_code": -9}]
     assert s["held_steps"][2] > 20
     ts = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
-    assert ts["t"][-1] == pytest.approx(6.0)
+    assert ts["t"][-1] == pytest.approx(10.0)
 
 
 def test_a_controller_lost_for_good_leaves_its_drone_held_and_the_mission_finishes(tmp_path, fast_timeout, paper):
