@@ -51,6 +51,7 @@ class MissionLauncher:
         self.recorder = None
         self.live_port, self.live = live_port, None
         self.stop_requested = 0      # the signal that asked the run to stop
+        self.ended_early = ""        # why the mission stopped before its end, signals aside
         self.peak_rss = 0            # the graph's resident memory, at most, sampled each second
         self.grid_view = None
         self.decoder: RunDecoder | None = None
@@ -190,9 +191,10 @@ class MissionLauncher:
             for s, h in previous.items():
                 signal.signal(s, h)
         if code != 0:
-            if self.stop_requested and self.results is not None:
-                self.results.interrupted(self.heard, self.decoder,
-                                         self.driver(time.perf_counter() - started))
+            why = "interrupted" if self.stop_requested else self.ended_early
+            if why and self.results is not None:
+                self.results.flown_so_far(self.heard, self.decoder,
+                                          self.driver(time.perf_counter() - started), why)
             return code
         driver = {**self.driver(time.perf_counter() - started), **self.supervision(mission_wall)}
         if bad:      # the mission flew to its end: its results are kept, the run still fails
@@ -316,13 +318,17 @@ class MissionLauncher:
                 self.say(f"[launch] {signal.Signals(self.stop_requested).name}: stopping every "
                          "node", err=True)
                 return 128 + self.stop_requested     # the shell's code for death by it
+            # what was flown before a death that stops the run or a timeout is kept
+            flying = what == "mission"
             dead = self.supervisor.dead_child()
             if dead is not None and not self.supervisor.handle_death(dead, env, what):
+                self.ended_early = "stopped" if flying else ""
                 return 1
             if time.monotonic() > deadline:
                 got = ", ".join(f"{t} {len(v)}" for t, v in sorted(self.heard.raw.items()))
                 self.say(f"[launch] timed out after {self.timeout:g} s {phase(what)} (received: "
                          f"{got or 'nothing'})", err=True)
+                self.ended_early = "timed out" if flying else ""
                 return 1
             executor.spin_once(timeout_sec=0.05)
             if progress and time.monotonic() - last >= 1.0:
@@ -345,6 +351,9 @@ class MissionLauncher:
         from angle_coverage_ros.ros.interface import OBJECTIVE_TOPIC
         last = self.heard.latest(OBJECTIVE_TOPIC)
         j = f"  J/J0 = {last.data / self.info['J0']:.4f}" if last is not None else ""
+        held = sorted(self.heard.held_now())
+        if held:     # no command from their controllers: hung, dead or starved of psi
+            j += f"  held still: drone{'s' if len(held) > 1 else ''} {', '.join(map(str, held))}"
         # the duration is the simulator's: a host without it shows the clock only
         of = f" / {self.params.duration:g}" if "simulator" in self.parts else ""
         self.say(f"[launch] t = {self.heard.clock_ns() * 1e-9:6.1f}{of} s{j}  "

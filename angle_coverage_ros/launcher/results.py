@@ -27,23 +27,25 @@ class RunResults:
         self.evaluation, self.report, self.compare = evaluation, report, compare
         self.said_interrupted = False   # an interrupted write said what it kept
 
-    def interrupted(self, heard: Heard, decoder: RunDecoder, driver: dict) -> None:
-        """Stopped by a signal: summary.json and timeseries.csv of the rounds flown (lock-step),
-        marked interrupted; no figures and no after-mission pass, so the stop stays quick."""
+    def flown_so_far(self, heard: Heard, decoder: RunDecoder, driver: dict, why: str) -> None:
+        """The mission ended before its end (why: "interrupted" by a signal, "timed out", or
+        "stopped" by a node's death): summary.json and timeseries.csv of the rounds flown
+        (lock-step), marked with why under its own key; no figures and no after-mission pass,
+        so the stop stays quick."""
         if self.ros.timing != "lock_step":
             return
         decoder.decode(heard.raw, heard.classes)
         steps = decoder.rounds_complete() - 1
         if steps < 1:
-            self.say("[launch] interrupted before the first step was flown: no summary written",
+            self.say(f"[launch] {why} before the first step was flown: no summary written",
                      err=True)
             return
         p = self.params.replace(duration=round(steps * self.params.dt, 12))
         rec = decoder.mission_record(steps)
-        driver = {**driver, "interrupted": "while flying", "rounds_flown": steps + 1,
+        driver = {**driver, why.replace(" ", "_"): "while flying", "rounds_flown": steps + 1,
                   "planned_duration": self.params.duration}
         write_without_evaluation(self.out, rec, self.info, p, driver)
-        self.say(f"[launch] interrupted at t = {steps * p.dt:g} s: wrote summary.json and "
+        self.say(f"[launch] {why} at t = {steps * p.dt:g} s: wrote summary.json and "
                  f"timeseries.csv of the {steps + 1} rounds flown to {self.out}/", err=True)
 
     def free_running(self, heard: Heard, ticks: int, driver: dict) -> None:

@@ -500,7 +500,8 @@ def test_importance_node_killed_restarts_from_its_checkpoint(tmp_path, paper, mo
 
 
 def launch_and_kill(out: Path, domain: int, config: Path, duration: float, policy: str,
-                    plan: list[tuple[str, float]], sig=None, pace: float = 0.0):
+                    plan: list[tuple[str, float]], sig=None, pace: float = 0.0,
+                    timeout: float = 180.0):
     """Run the launcher and SIGKILL (or send `sig`) the node whose command line holds `needle` once the
     simulator's /clock reads t >= t_kill, for each (needle, t_kill) in turn; returns (code,
     output). The clock is read on the graph itself (a probe node on the domain): the
@@ -528,7 +529,7 @@ def launch_and_kill(out: Path, domain: int, config: Path, duration: float, polic
     executor.add_node(probe)
     proc = subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.launcher", "--out", str(out),
                              "--duration", str(duration), "--domain-id", str(domain), "--config",
-                             str(config), "--on-node-death", policy, "--no-record", "--timeout", "180",
+                             str(config), "--on-node-death", policy, "--no-record", "--timeout", str(timeout),
                              "--evaluation", "sampled", "--no-report", "--pace", str(pace)],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     plan, lines, killed_at = list(plan), [], []
@@ -643,6 +644,27 @@ def test_a_node_that_hangs_fails_the_run_but_its_results_are_written(tmp_path, f
     assert ts["t"][-1] == pytest.approx(10.0)
 
 
+def test_a_hung_importance_node_times_the_run_out_and_the_rounds_flown_are_written(tmp_path,
+                                                                                  fast_timeout):
+    """The importance node stopped (SIGSTOP) at 1 s: no psi, so no controller commands and the
+    simulator holds every drone, a round per lock-step timeout; the progress line says they
+    are held, --timeout ends the run with 1, and summary.json and timeseries.csv keep the
+    rounds flown up to the hang (before, nothing was written)."""
+    import signal
+    out = tmp_path / "out"
+    code, log = launch_and_kill(out, 174, fast_timeout, 10.0, "continue",
+                                [("ros.importance_node", 1.0)], sig=signal.SIGSTOP, pace=2.0,
+                                timeout=8.0)
+    assert code == 1, log
+    assert "held still: drones 1, 2, 3" in log and "timed out after 8 s during the mission" in log, log
+    s = json.loads((out / "summary.json").read_text())
+    assert s["timed_out"] == "while flying" and s["planned_duration"] == 10.0
+    assert 11 <= s["rounds_flown"] <= 60, log          # round 1.0 s at least, far from 10 s
+    ts = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
+    assert len(ts) == s["rounds_flown"] and ts["t"][-1] == pytest.approx((len(ts) - 1) * 0.1)
+    assert f"timed out at t = {ts['t'][-1]:g} s: wrote summary.json" in log
+
+
 def test_a_controller_lost_for_good_leaves_its_drone_held_and_the_mission_finishes(tmp_path, fast_timeout, paper):
     """--on-node-death continue: drone 3's controller dies and stays dead; its drone is held
     still to the end, J keeps falling, and the run ends with 0, naming the lost node."""
@@ -672,6 +694,10 @@ def test_the_stop_policy_ends_the_run_when_a_controller_is_killed(tmp_path, pape
     assert code == 1
     assert "drone1/controller_node exited with code -9" in log
     assert node_processes(185) == []
+    # the rounds flown before the death are kept
+    s = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert s["stopped"] == "while flying" and s["rounds_flown"] >= 21, log
+    assert "stopped at t = " in log and "rounds flown to" in log
 
 
 def test_a_running_controller_drops_bad_messages_and_keeps_its_state(paper, paper_importance):
