@@ -191,15 +191,22 @@ def qp_fallbacks(raw: dict, examples: int = FALLBACK_EXAMPLES) -> tuple[int, lis
             [f"t={t * 1e-9:.3f} {text}" for t, text in said[:examples]])
 
 
-def true_positions(raw: dict, ticks: int) -> np.ndarray:
+def true_positions(raw: dict, ticks: int | None, tick_ns: int | None = None) -> np.ndarray:
     """The emulated drones' true positions of a free-running run, (ticks, n, 2): every
-    /true_poses message in stamp order, the first `ticks` of them."""
+    /true_poses message in stamp order, the first `ticks` of them (None: all). With tick_ns,
+    only those of the unbroken ticks 0, tick_ns, 2 tick_ns, ... (an interrupted run's)."""
     from geometry_msgs.msg import PoseArray
     from rclpy.serialization import deserialize_message
 
     from angle_coverage_ros.ros.interface import TRUE_POSES_TOPIC, read_true_poses
     rows = sorted((read_true_poses(deserialize_message(data, PoseArray))
                    for data, _ in raw.get(TRUE_POSES_TOPIC, [])), key=lambda r: r[1])
+    if tick_ns is not None:
+        unbroken = next((k for k, (_, stamp) in enumerate(rows) if stamp != k * tick_ns),
+                        len(rows))
+        rows = rows[:unbroken]
+    if not rows:
+        return np.zeros((0, 0, 2))
     return np.array([pos for pos, _ in rows])[:ticks]
 
 

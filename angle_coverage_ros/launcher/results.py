@@ -30,18 +30,27 @@ class RunResults:
     def flown_so_far(self, heard: Heard, decoder: RunDecoder, driver: dict, why: str) -> None:
         """The mission ended before its end (why: "interrupted" by a signal, "timed out", or
         "stopped" by a node's death): summary.json and timeseries.csv of the rounds flown
-        (lock-step), marked with why under its own key; no figures and no after-mission pass,
-        so the stop stays quick."""
-        if self.ros.timing != "lock_step":
-            return
-        decoder.decode(heard.raw, heard.classes)
-        steps = decoder.rounds_complete() - 1
+        (lock-step; free-running: the control steps the true poses cover), marked with why
+        under its own key; no figures and no after-mission pass, so the stop stays quick."""
+        if self.ros.timing == "lock_step":
+            decoder.decode(heard.raw, heard.classes)
+            steps = decoder.rounds_complete() - 1
+        else:
+            from angle_coverage_ros.sim.free_running import emulator_tick
+            tick, per_step = emulator_tick(self.params.dt)
+            positions = true_positions(heard.raw, None, round(tick * 1e9))
+            steps = (len(positions) - 1) // per_step
         if steps < 1:
             self.say(f"[launch] {why} before the first step was flown: no summary written",
                      err=True)
             return
         p = self.params.replace(duration=round(steps * self.params.dt, 12))
-        rec = decoder.mission_record(steps)
+        if self.ros.timing == "lock_step":
+            rec = decoder.mission_record(steps)
+        else:
+            from angle_coverage_ros.sim.free_running import record_along
+            rec, _ = record_along(p, positions[:steps * per_step + 1:per_step],
+                                  qp_fallbacks(heard.raw)[0])
         driver = {**driver, why.replace(" ", "_"): "while flying", "rounds_flown": steps + 1,
                   "planned_duration": self.params.duration}
         write_without_evaluation(self.out, rec, self.info, p, driver)

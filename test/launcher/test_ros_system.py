@@ -240,6 +240,41 @@ def test_ctrl_c_stops_every_node(tmp_path, how, code):
             proc.kill()
 
 
+def test_ctrl_c_of_a_free_running_run_keeps_the_true_poses_flown(tmp_path):
+    """config/realistic.yaml (free-running, wall clock), SIGINT once a second has flown: exit
+    130, and summary.json and timeseries.csv hold the control steps the true poses cover,
+    from the configured start on, marked interrupted (before, nothing was written)."""
+    import signal
+    import time
+
+    from angle_coverage_ros.core.parameters import MissionParameters
+    cfg = default_config().parent / "realistic.yaml"
+    proc = subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.launcher", "--out",
+                             str(tmp_path / "out"), "--config", str(cfg), "--duration", "1000",
+                             "--domain-id", "175", "--no-record"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            flown = re.match(r"\[launch\] t =\s*([0-9.]+) /", proc.stdout.readline())
+            if flown and float(flown.group(1)) >= 1.0:
+                break
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(60) == 130
+        err = proc.stderr.read()
+        s = json.loads((tmp_path / "out" / "summary.json").read_text())
+        assert s["interrupted"] == "while flying" and s["rounds_flown"] >= 11, err
+        assert f"interrupted at t = {s['duration']:g} s: wrote summary.json" in err
+        ts = np.genfromtxt(tmp_path / "out" / "timeseries.csv", delimiter=",", names=True)
+        assert len(ts) == s["rounds_flown"] and ts["t"][-1] == pytest.approx(s["duration"])
+        start = MissionParameters.load(cfg).initial_positions_array()
+        assert [ts["x1"][0], ts["y1"][0]] == pytest.approx(start[0], abs=1e-12)
+        assert np.all(np.diff(ts["J"]) <= 0) and ts["J"][-1] < ts["J"][0]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
 def test_a_signal_while_evaluating_keeps_the_whole_flight(tmp_path):
     """SIGTERM during the exact pass after the mission: exit 143, summary.json and
     timeseries.csv of every round flown, without C, and no traceback."""
