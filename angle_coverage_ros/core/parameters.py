@@ -319,6 +319,18 @@ def memory_needed(p: MissionParameters, per_step: int = 0) -> tuple[int, str]:
     return MEMORY_OVERHEAD + phi + squares + record, key
 
 
+def setup_note(p: MissionParameters) -> str | None:
+    """A line saying what is being set up when the model is large enough that its set-up
+    (the compression (6), the exact model's phi) takes many seconds of silence; None
+    otherwise (every shipped configuration)."""
+    need, _ = memory_needed(p)
+    if need - MEMORY_OVERHEAD < 2 ** 30:
+        return None
+    m, l = cells(p)
+    return (f"setting up the {p.model} model: m = {m:.4g} cells, l = {l:.4g} squares, about "
+            f"{need / 2 ** 30:.3g} GiB (seconds to minutes before the first step)")
+
+
 def memory_available() -> int | None:
     """MemAvailable of /proc/meminfo [bytes] (None where there is none)."""
     try:

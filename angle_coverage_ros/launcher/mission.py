@@ -8,7 +8,7 @@ from pathlib import Path
 
 from angle_coverage_ros.analysis.record import Interrupted, signals_interrupt
 from angle_coverage_ros.core.importance import ImportanceGrid
-from angle_coverage_ros.core.parameters import MissionParameters
+from angle_coverage_ros.core.parameters import MissionParameters, setup_note
 from angle_coverage_ros.launcher.completion import LockstepCompletion
 from angle_coverage_ros.launcher.decode import RunDecoder
 from angle_coverage_ros.launcher.heard import Heard
@@ -130,6 +130,9 @@ class MissionLauncher:
         self.out.mkdir(parents=True, exist_ok=True)
         env = run_environment(self.domain_id, self.discovery)
         adopt_environment(env)
+        note = setup_note(self.params)      # here for the record's view, then in every node
+        if note:
+            self.say(f"[launch] {note}")
         self.grid_view, self.info = ImportanceGrid.from_parameters(self.params)
         self.decoder = RunDecoder(self.params, self.ros, self.grid_view, self.say)
         self.results = RunResults(self.params, self.ros, self.out, self.info, self.grid_view,

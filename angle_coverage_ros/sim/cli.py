@@ -14,7 +14,7 @@ from angle_coverage_ros.analysis.summary import build_summary, write_without_eva
 from angle_coverage_ros.core.field import SquareGrid
 from angle_coverage_ros.core.model import check_mission
 from angle_coverage_ros.core.parameters import (MODELS, SOLVERS, ParameterError,
-                                                load_parameters)
+                                                load_parameters, setup_note)
 from angle_coverage_ros.ros.settings import check_node_sections, load_settings
 from angle_coverage_ros.experiments.arguments import OneLineParser, folder_path, options_text, whole
 from angle_coverage_ros.experiments.compare import mission_report
@@ -102,6 +102,9 @@ def main(argv: list[str] | None = None) -> int:
 def _fly_and_write(args, params, losses, say) -> int:
     """Fly, evaluate, write and report; a signal while flying or evaluating writes the steps
     flown (without C) and returns 128 + its number."""
+    note = setup_note(params)
+    if note:
+        say(f"[sim] {note}")
     try:
         rec, info = run_mission(params, progress=None if args.quiet else ProgressLine("sim"),
                                 controller=args.controller, seed=args.seed, losses=losses)

@@ -73,6 +73,18 @@ def test_memory_is_checked_against_what_is_available(paper):
         check_memory(wide, available=2 ** 36)
 
 
+def test_a_long_set_up_is_said_and_a_short_one_is_not(paper):
+    """Squares of 0.3 mm over the paper's 3 m x 3 m P: l = (3 / 0.0003)^2 = 1e8 squares of 16
+    bytes (1.49 GiB) beside phi's 1.5e7 floats (0.11 GiB): the set-up is said, with its size,
+    before the first step; the paper's own 1e4 squares are not."""
+    from angle_coverage_ros.core.parameters import setup_note
+    assert setup_note(paper) is None and setup_note(paper.replace(model="exact")) is None
+    note = setup_note(paper.replace(field_cell=0.0003))
+    assert "m = 1.5e+07 cells, l = 1e+08 squares" in note
+    gib = (16e8 + 8 * 1.5e7 + 400 * 2 ** 20) / 2 ** 30
+    assert f"about {gib:.3g} GiB" in note
+
+
 @pytest.mark.parametrize("which", list(COMMANDS))
 def test_a_mission_whose_record_cannot_fit_is_refused_before_it_flies(tmp_path, which):
     """1e10 steps of the paper's 3 drones: 144 bytes each in the record alone (t, J, J_near,
