@@ -39,6 +39,16 @@ def interrupt_when_parent_dies() -> None:
         pass
 
 
+def is_stopped(pid: int) -> bool:
+    """The process is stopped (SIGSTOP, Ctrl-Z: state T in /proc/PID/stat): it cannot act on
+    SIGINT, nor write its stacks, until someone continues it."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat[stat.rindex(")") + 2:].startswith("T")
+
+
 def native_stacks(pid: int, log: Path, timeout: float = 30.0) -> None:
     """Append every native thread's stack of process `pid` to `log`, when gdb is on PATH:
     a hang inside the middleware's C++ shows there, not in Python's stacks."""
@@ -273,18 +283,24 @@ class Supervisor:
         for c in self.children:
             if c.proc is None:
                 continue
-            try:
-                code = c.proc.wait(max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                # where it is stuck, into its log (ros/runtime.py; native threads too where
-                # gdb is installed), then SIGKILL
-                os.kill(c.proc.pid, signal.SIGUSR1)
-                time.sleep(0.5)
-                native_stacks(c.proc.pid, c.log)
-                os.killpg(c.proc.pid, signal.SIGKILL)
+            if c.proc.poll() is None and is_stopped(c.proc.pid):
+                os.killpg(c.proc.pid, signal.SIGKILL)      # waiting for it cannot help
                 code = c.proc.wait()
-                self.say(f"[launch] {c.name} did not stop within {grace:g} s of SIGINT: killed; "
-                         f"its threads' stacks are at the end of {c.log}", err=True)
+                self.say(f"[launch] {c.name} was stopped (SIGSTOP, state T) and could not act "
+                         "on SIGINT: killed", err=True)
+            else:
+                try:
+                    code = c.proc.wait(max(0.1, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    # where it is stuck, into its log (ros/runtime.py; native threads too
+                    # where gdb is installed), then SIGKILL
+                    os.kill(c.proc.pid, signal.SIGUSR1)
+                    time.sleep(0.5)
+                    native_stacks(c.proc.pid, c.log)
+                    os.killpg(c.proc.pid, signal.SIGKILL)
+                    code = c.proc.wait()
+                    self.say(f"[launch] {c.name} did not stop within {grace:g} s of SIGINT: "
+                             f"killed; its threads' stacks are at the end of {c.log}", err=True)
             counted = counted_result(code, c.announced())
             if counted != code:
                 self.say(f"[launch] {c.name}: its work ended with exit code {counted}, then the "

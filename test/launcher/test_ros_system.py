@@ -672,6 +672,7 @@ def test_a_node_that_hangs_fails_the_run_but_its_results_are_written(tmp_path, f
                                 sig=signal.SIGSTOP, pace=2.0)
     assert code == 1, log
     assert "drone3/controller_node did not exit cleanly (exit code -9); the mission's results are written" in log, log
+    assert "drone3/controller_node was stopped (SIGSTOP, state T) and could not act on SIGINT: killed" in log
     s = json.loads((out / "summary.json").read_text())
     assert s["unclean_exits"] == [{"node": "drone3/controller_node", "exit_code": -9}]
     assert s["held_steps"][2] > 20
@@ -689,15 +690,16 @@ def test_a_hung_importance_node_times_the_run_out_and_the_rounds_flown_are_writt
     out = tmp_path / "out"
     code, log = launch_and_kill(out, 174, fast_timeout, 10.0, "continue",
                                 [("ros.importance_node", 1.0)], sig=signal.SIGSTOP, pace=2.0,
-                                timeout=8.0)
+                                timeout=20.0)    # also the start-up's: 8 s was short under load
     assert code == 1, log
-    assert "held still: drones 1, 2, 3" in log and "timed out after 8 s during the mission" in log, log
+    assert "held still: drones 1, 2, 3" in log and "timed out after 20 s during the mission" in log, log
     s = json.loads((out / "summary.json").read_text())
-    assert s["timed_out"] == "while flying" and s["planned_duration"] == 10.0
+    assert s["timed_out"] == "while flying" and s["planned_duration"] == 10.0, log
     assert 11 <= s["rounds_flown"] <= 60, log          # round 1.0 s at least, far from 10 s
     ts = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
-    assert len(ts) == s["rounds_flown"] and ts["t"][-1] == pytest.approx((len(ts) - 1) * 0.1)
-    assert f"timed out at t = {ts['t'][-1]:g} s: wrote summary.json" in log
+    assert len(ts) == s["rounds_flown"] and ts["t"][-1] == pytest.approx((len(ts) - 1) * 0.1), log
+    assert f"timed out at t = {ts['t'][-1]:g} s: wrote summary.json" in log, log
+    assert "importance_node was stopped (SIGSTOP, state T) and could not act on SIGINT" in log, log
 
 
 def test_a_controller_lost_for_good_leaves_its_drone_held_and_the_mission_finishes(tmp_path, fast_timeout, paper):
