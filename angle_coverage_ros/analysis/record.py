@@ -80,7 +80,9 @@ def signals_interrupt():
     finally:
         if not fired:          # once stopped, the command only exits: a late repeat stays ignored
             for s, handler in previous.items():
-                signal.signal(s, handler)
+                # ignored since by what it ran (a stop handled there): ignored to the exit
+                if signal.getsignal(s) is not signal.SIG_IGN:
+                    signal.signal(s, handler)
 
 
 def snapshot_steps(duration: float, dt: float, count: int = 5) -> set[int]:

@@ -22,8 +22,9 @@ import sys
 from pathlib import Path
 
 from angle_coverage_ros.analysis.evaluation import EVALUATIONS
-from angle_coverage_ros.analysis.record import (OutputFolderError, claim_output_folder,
-                                               remove_earlier_results)
+from angle_coverage_ros.analysis.record import (Interrupted, OutputFolderError,
+                                               claim_output_folder, remove_earlier_results,
+                                               signals_interrupt)
 from angle_coverage_ros.core.model import check_mission
 from angle_coverage_ros.core.parameters import MODELS, ParameterError, load_parameters
 from angle_coverage_ros.experiments.arguments import OneLineParser, folder_path, options_text
@@ -46,6 +47,19 @@ DEFAULT_MAX_RESTARTS = 3     # --max-restarts: only with --on-node-death restart
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The command; Ctrl-C before the nodes start (the domain checks, the model's set-up)
+    ends it with one line and 130, as later (MissionLauncher.run handles signals from then
+    on)."""
+    try:
+        with signals_interrupt():
+            return _main(argv)
+    except Interrupted as e:
+        print("angle-coverage-launch: interrupted before any node started: nothing written",
+              file=sys.stderr)
+        return e.exit_code
+
+
+def _main(argv: list[str] | None) -> int:
     ap = OneLineParser(prog="angle-coverage-launch", description=__doc__.split("\n\n")[0],
                        epilog="exit codes: 0 the mission flew and its results are "
                        "written; 1 it failed (a node died or hung, a timeout); 2 a bad "

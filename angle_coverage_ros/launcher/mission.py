@@ -12,7 +12,7 @@ from angle_coverage_ros.core.parameters import MissionParameters, setup_note
 from angle_coverage_ros.launcher.completion import LockstepCompletion
 from angle_coverage_ros.launcher.decode import RunDecoder
 from angle_coverage_ros.launcher.heard import Heard
-from angle_coverage_ros.launcher.hosts import NODE_PARTS
+from angle_coverage_ros.launcher.hosts import NODE_PARTS, part_of
 from angle_coverage_ros.launcher.results import RunResults
 from angle_coverage_ros.launcher.supervisor import (Supervisor, adopt_environment, phase,
                                                   run_environment)
@@ -52,6 +52,8 @@ class MissionLauncher:
         self.live_port, self.live = live_port, None
         self.stop_requested = 0      # the signal that asked the run to stop
         self.ended_early = ""        # why the mission stopped before its end, signals aside
+        self._elsewhere_seen: set[str] = set()    # other hosts' nodes heard in the graph
+        self._elsewhere_gone: set[str] = set()    # ... and said to have left
         self.peak_rss = 0            # the graph's resident memory, at most, sampled each second
         self.grid_view = None
         self.decoder: RunDecoder | None = None
@@ -196,6 +198,9 @@ class MissionLauncher:
         if code != 0:
             why = "interrupted" if self.stop_requested else self.ended_early
             if why and self.results is not None:
+                # the run is over: a second Ctrl-C must not cut what it flew short of written
+                for s in previous:
+                    signal.signal(s, signal.SIG_IGN)
                 self.results.flown_so_far(self.heard, self.decoder,
                                           self.driver(time.perf_counter() - started), why)
             return code
@@ -312,6 +317,7 @@ class MissionLauncher:
                                         self.on_message(t, data, info), qos, raw=True)
 
     def _wait(self, executor, done, what: str, progress: bool = False) -> int:
+        from angle_coverage_ros.ros.interface import CLOCK_TOPIC
         env = run_environment(self.domain_id, self.discovery)
         deadline = time.monotonic() + self.timeout
         last = 0.0
@@ -324,7 +330,11 @@ class MissionLauncher:
             # what was flown before a death that stops the run or a timeout is kept
             flying = what == "mission"
             dead = self.supervisor.dead_child()
-            if dead is not None and not self.supervisor.handle_death(dead, env, what):
+            # the simulator starts the mission (its first /clock) only once every node is up
+            when = ("waiting for the simulator to start" if dead is not None and flying
+                    and "simulator" in self.parts and self.heard.count(CLOCK_TOPIC) == 0
+                    else what)
+            if dead is not None and not self.supervisor.handle_death(dead, env, when):
                 self.ended_early = "stopped" if flying else ""
                 return 1
             if time.monotonic() > deadline:
@@ -337,7 +347,9 @@ class MissionLauncher:
             if progress and time.monotonic() - last >= 1.0:
                 last = time.monotonic()
                 self._progress()
-                from angle_coverage_ros.ros.interface import CLOCK_TOPIC
+                if flying and self._other_hosts_left():
+                    self.ended_early = "stopped"
+                    return 1
                 clocks = self._node.count_publishers(CLOCK_TOPIC)
                 if clocks > 1:          # the simulator never restarts: another mission's
                     self.say(f"[launch] {clocks} nodes publish /clock on domain "
@@ -348,6 +360,28 @@ class MissionLauncher:
         if progress:
             self._progress()
         return 0
+
+    def _other_hosts_left(self) -> bool:
+        """On the simulator's host, the nodes of other hosts' parts that were in the graph and
+        are gone (their launcher stopped or was killed) are said once; True when the policy
+        is stop, which then stops the run as a death here would (the other policies fly on:
+        a controller's drone is held still, a restarted node rejoins)."""
+        if ("simulator" not in self.parts or self.parts == frozenset(NODE_PARTS)
+                or self.heard.final_status() is not None):    # the end: they go, as they should
+            return False
+        now = {f"{ns.rstrip('/')}/{name}" for name, ns in
+               self._node.get_node_names_and_namespaces()
+               if part_of(name) not in (None, *self.parts)}
+        gone = self._elsewhere_seen - now - self._elsewhere_gone
+        self._elsewhere_seen |= now
+        self._elsewhere_gone = (self._elsewhere_gone | gone) - now
+        if not gone:
+            return False
+        stop = self.supervisor.on_node_death == "stop"
+        self.say(f"[launch] {', '.join(sorted(gone))} (on another host) left the graph at t = "
+                 f"{self.heard.clock_ns() * 1e-9:.1f} s"
+                 + ("; stopping (--on-node-death stop)" if stop else "; flying on"), err=True)
+        return stop
 
     def _progress(self) -> None:
         self.peak_rss = max(self.peak_rss, self.supervisor.resident_bytes())

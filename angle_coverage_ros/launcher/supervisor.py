@@ -252,6 +252,11 @@ class Supervisor:
                    else " (a bad parameter: starting it again cannot help)" if code == 2
                    else " (the mission cannot go on without psi)"
                    if policy == "continue" and child.name == "importance_node"
+                   else " (every node finds the others through it)"
+                   if policy == "continue" and child.name == DISCOVERY_SERVER_NAME
+                   else " (the mission has not started: the simulator starts it only once "
+                        "every controller is up)"
+                   if policy == "continue" and child.drones and what != "mission"
                    else " (no controller would be left: every drone would be held)"
                    if policy == "continue" and child.drones and not flying
                    else f" (--max-restarts {self.max_restarts} reached)"

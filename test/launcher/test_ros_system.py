@@ -204,7 +204,9 @@ def node_processes(domain: int) -> list[int]:
 @pytest.mark.parametrize("how,code", [("SIGINT", 130), ("SIGTERM", 143), ("SIGKILL", -9)])
 def test_ctrl_c_stops_every_node(tmp_path, how, code):
     """Ctrl-C or SIGTERM: the launcher stops every node and exits with the shell's code for
-    death by that signal; SIGKILL of the launcher itself: its nodes notice and exit too."""
+    death by that signal, and repeating it (every 0.2 s to the exit) loses nothing of what was
+    flown (a second one while it was written gave a traceback and no summary); SIGKILL of the
+    launcher itself: its nodes notice and exit too."""
     import signal
     import time
     domain = {"SIGINT": 188, "SIGTERM": 189, "SIGKILL": 185}[how]
@@ -222,6 +224,11 @@ def test_ctrl_c_stops_every_node(tmp_path, how, code):
                 break
         assert len(node_processes(domain)) == 5
         proc.send_signal(getattr(signal, how))
+        if how != "SIGKILL":      # and again every 0.2 s, over the write of what was flown too
+            deadline = time.monotonic() + 30
+            while proc.poll() is None and time.monotonic() < deadline:
+                time.sleep(0.2)
+                proc.send_signal(getattr(signal, how))
         assert proc.wait(60) == code
         if how != "SIGKILL":
             assert f"{how}: stopping every node" in proc.stderr.read()
@@ -270,6 +277,99 @@ def test_ctrl_c_of_a_free_running_run_keeps_the_true_poses_flown(tmp_path):
         start = MissionParameters.load(cfg).initial_positions_array()
         assert [ts["x1"][0], ts["y1"][0]] == pytest.approx(start[0], abs=1e-12)
         assert np.all(np.diff(ts["J"]) <= 0) and ts["J"][-1] < ts["J"][0]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+def test_ctrl_c_while_the_model_is_set_up_is_one_line(tmp_path):
+    """Squares of 0.3 mm (l = 1e8): the launcher says it sets the model up, and a SIGINT then,
+    before any node started, ends it with 130 and one line (it was a KeyboardInterrupt
+    traceback)."""
+    import signal
+    cfg = tmp_path / "big.yaml"
+    cfg.write_text(re.sub(r"(\n      cell: )0.03 ", r"\g<1>0.0003", default_config().read_text()))
+    proc = subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.launcher", "--out",
+                             str(tmp_path / "out"), "--config", str(cfg), "--domain-id", "172",
+                             "--no-record", "--duration", "0.1"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)   # psi of 1e8 squares a round
+    try:
+        line = proc.stdout.readline()
+        assert "setting up the compressed model: m = 1.5e+07 cells, l = 1e+08 squares" in line
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=120)
+        assert proc.returncode == 130, out + err
+        assert err.strip() == ("angle-coverage-launch: interrupted before any node started: "
+                               "nothing written"), err
+        assert node_processes(172) == []
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+def test_a_controller_dead_before_the_start_under_continue_ends_the_run_at_once(tmp_path):
+    """--on-node-death continue, drone 2's controller SIGKILLed as soon as the nodes are
+    spawned: the simulator starts the mission only once every controller is up, so the run
+    ends at once with 1, saying why (before, it said "going on without it" and waited for
+    --timeout)."""
+    import signal
+    import time
+    proc = subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.launcher", "--out",
+                             str(tmp_path / "out"), "--duration", "10", "--domain-id", "170",
+                             "--no-record", "--on-node-death", "continue", "--timeout", "120"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        victims = []
+        while not victims and time.monotonic() < deadline:
+            victims = [pid for pid in node_processes(170)
+                       if b"drone_id:=2" in Path(f"/proc/{pid}/cmdline").read_bytes()]
+            time.sleep(0.02)
+        os.kill(victims[0], signal.SIGKILL)
+        started = time.monotonic()
+        out, err = proc.communicate(timeout=90)
+        assert proc.returncode == 1, out + err
+        assert time.monotonic() - started < 30, err
+        assert "drone2/controller_node exited with code -9 (SIGKILL) at t = 0.0 s" in err
+        assert ("(the mission has not started: the simulator starts it only once every "
+                "controller is up)") in err and "going on without it" not in err, err
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        for pid in node_processes(170):
+            os.kill(pid, signal.SIGKILL)
+
+
+def test_the_discovery_server_dead_under_continue_ends_the_run(tmp_path):
+    """--serve-discovery with --on-node-death continue: the discovery server is SIGKILLed
+    while the mission flies; every node finds the others through it, so the run stops with
+    1, naming it, and keeps the rounds flown (before, it went on "without it (drone  held
+    still)" and listed the server among the lost controllers)."""
+    import signal
+    import time
+    proc = subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.launcher", "--out",
+                             str(tmp_path / "out"), "--duration", "40", "--domain-id", "171",
+                             "--no-record", "--on-node-death", "continue", "--pace", "2",
+                             "--discovery-server", "127.0.0.1:11897", "--serve-discovery",
+                             "--evaluation", "sampled", "--no-report", "--timeout", "120"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            flown = re.match(r"\[launch\] t =\s*([0-9.]+) /", proc.stdout.readline())
+            if flown and float(flown.group(1)) >= 1.0:
+                break
+        servers = [int(p.name) for p in Path("/proc").iterdir() if p.name.isdigit()
+                   and b"11897" in (p / "cmdline").read_bytes()
+                   and b"angle_coverage_ros" not in (p / "cmdline").read_bytes()]
+        assert len(servers) == 1, servers
+        os.kill(servers[0], signal.SIGKILL)
+        out, err = proc.communicate(timeout=90)
+        assert proc.returncode == 1, out + err
+        assert "discovery_server exited with code -9 (SIGKILL)" in err
+        assert "(every node finds the others through it)" in err and "going on" not in err, err
+        summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+        assert summary["stopped"] == "while flying" and summary["rounds_flown"] >= 11
     finally:
         if proc.poll() is None:
             proc.kill()

@@ -5,6 +5,7 @@ root), as network namespaces do."""
 import contextlib
 import json
 import os
+import re
 import subprocess
 import sys
 import time
@@ -98,6 +99,47 @@ def test_the_mission_on_two_hosts_equals_the_offline_mission(tmp_path, paper):
     for i in range(paper.n):
         np.testing.assert_array_equal(ros[f"x{i + 1}"], offline.positions[:, i, 0])
         np.testing.assert_array_equal(ros[f"y{i + 1}"], offline.positions[:, i, 1])
+
+
+def test_the_controllers_host_leaving_stops_the_simulators_host_with_the_rounds_flown(tmp_path):
+    """The controllers' launcher is stopped (SIGINT) once the mission flies: under the default
+    --on-node-death stop the simulator's host says which nodes left the graph and stops at
+    once with 1, keeping the rounds flown (before, it held every drone, a round per lock-step
+    timeout, until --timeout)."""
+    import signal
+    env = {**os.environ, "ROS_DOMAIN_ID": str(DOMAIN)}
+    with two_hosts("leave") as ((ground, ground_address), (air, _)):
+        server = f"{ground_address}:11811"
+        ground_run = subprocess.Popen(
+            launcher(ground, tmp_path / "ground", "--nodes", "importance,simulator",
+                     "--discovery-server", server, "--serve-discovery", "--duration", "40",
+                     "--evaluation", "sampled", "--pace", "2", "--no-report", "--timeout", "120"),
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        air_run = subprocess.Popen(launcher(air, tmp_path / "air", "--nodes", "controllers",
+                                            "--discovery-server", server),
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                   env=env)
+        try:
+            deadline = time.monotonic() + 120
+            while time.monotonic() < deadline:       # the ground's progress: under way
+                flown = re.match(r"\[launch\] t =\s*([0-9.]+) /", ground_run.stdout.readline())
+                if flown and float(flown.group(1)) >= 1.0:
+                    break
+            air_run.send_signal(signal.SIGINT)
+            assert air_run.wait(60) == 130
+            out, err = ground_run.communicate(timeout=60)
+        finally:
+            for proc in (ground_run, air_run):
+                if proc.poll() is None:
+                    proc.kill()
+    assert ground_run.returncode == 1, out + err
+    # the first to go is named (the others may go in the same second or the next)
+    assert re.search(r"/drone[123]/controller_node(, /drone[123]/controller_node)* \(on another "
+                     r"host\) left the graph at t = [0-9.]+ s; stopping \(--on-node-death stop\)",
+                     err), err
+    s = json.loads((tmp_path / "ground" / "summary.json").read_text())
+    assert s["stopped"] == "while flying" and 11 <= s["rounds_flown"] < 200, err
+    assert "timed out" not in err
 
 
 def test_the_namespaces_are_gone_after_a_failure_inside():
