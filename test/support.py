@@ -48,3 +48,18 @@ def node_result(code: int, log_text: str) -> int:
     its result line announced, where it wrote one, else its exit code."""
     from angle_coverage_ros.ros.runtime import announced_result, counted_result
     return counted_result(code, announced_result(log_text))
+
+
+def until_mission_time(proc, t: float, wall: float = 120.0, with_j: bool = False) -> None:
+    """Read the launcher's progress lines on proc.stdout until one says mission time >= t
+    (with_j: and J/J0 already heard, so rounds are flown and recorded), at most `wall` s."""
+    import re
+    import time
+    deadline = time.monotonic() + wall
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        flown = re.match(r"\[launch\] t =\s*([0-9.]+) /", line)
+        if flown and float(flown.group(1)) >= t and (not with_j or "J/J0" in line):
+            return
+        assert line or proc.poll() is None, "the launcher exited before mission time " + str(t)
+

@@ -16,6 +16,7 @@ import pytest
 
 from angle_coverage_ros.launcher.hosts import HostsError, parse_discovery_servers, parse_node_parts
 from angle_coverage_ros.sim.mission import run_mission
+from support import until_mission_time
 
 DOMAIN = 157
 
@@ -120,11 +121,7 @@ def test_the_controllers_host_leaving_stops_the_simulators_host_with_the_rounds_
                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                    env=env)
         try:
-            deadline = time.monotonic() + 120
-            while time.monotonic() < deadline:       # the ground's progress: under way
-                flown = re.match(r"\[launch\] t =\s*([0-9.]+) /", ground_run.stdout.readline())
-                if flown and float(flown.group(1)) >= 1.0:
-                    break
+            until_mission_time(ground_run, 1.0)
             air_run.send_signal(signal.SIGINT)
             assert air_run.wait(60) == 130
             out, err = ground_run.communicate(timeout=60)
