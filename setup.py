@@ -45,8 +45,8 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "angle-coverage-sim = angle_coverage_ros.sim.cli:main",
-            "angle-coverage-launch = angle_coverage_ros.launcher.cli:main",
+            "angle-coverage-sim = angle_coverage_ros.commands:sim",
+            "angle-coverage-launch = angle_coverage_ros.commands:launch",
         ],
     },
 )

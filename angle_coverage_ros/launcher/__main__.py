@@ -1,6 +1,6 @@
 """python -m angle_coverage_ros.launcher: the same as angle-coverage-launch."""
 import sys
 
-from angle_coverage_ros.launcher.cli import main
+from angle_coverage_ros.commands import launch
 
-sys.exit(main())
+sys.exit(launch())

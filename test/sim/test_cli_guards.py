@@ -4,6 +4,7 @@ with one line naming the argument or key."""
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -83,6 +84,27 @@ def test_a_long_set_up_is_said_and_a_short_one_is_not(paper):
     assert "m = 1.5e+07 cells, l = 1e+08 squares" in note
     gib = (16e8 + 8 * 1.5e7 + 400 * 2 ** 20) / 2 ** 30
     assert f"about {gib:.3g} GiB" in note
+
+
+@pytest.mark.parametrize("command", ["angle-coverage-sim", "angle-coverage-launch"])
+@pytest.mark.parametrize("after", [0.1, 0.4, 1.2])
+def test_ctrl_c_while_a_command_starts_is_one_line(tmp_path, command, after):
+    """SIGINT while the installed command loads its modules, reads its file or checks its
+    domain: exit 130 and one line, no traceback (it was a KeyboardInterrupt's)."""
+    import signal
+    import time
+    exe = Path(sys.executable).parent / command
+    proc = subprocess.Popen([str(exe), "--out", str(tmp_path / "o"), "--duration", "1"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(after)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, out + err
+    assert "Traceback" not in err and "interrupted" in err.strip().splitlines()[-1], err
 
 
 @pytest.mark.parametrize("which", list(COMMANDS))
