@@ -14,7 +14,8 @@ import angle_coverage_ros
 ROOT = Path(angle_coverage_ros.__file__).parent
 PACKAGE = "angle_coverage_ros"
 RANKS = {"paths": 0, "parameter_table": 6, "core": 0, "control": 1, "analysis": 2, "report": 3, "sim.mission": 3,
-         "ros": 4, "experiments": 5, "launcher": 6, "sim.cli": 6, "sim": 3}
+         "ros": 4, "experiments": 5, "launcher": 6, "sim.cli": 6, "sim": 3,
+         "commands": 6}
 
 
 def modules() -> dict[str, Path]:
