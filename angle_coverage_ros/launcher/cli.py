@@ -37,6 +37,7 @@ from angle_coverage_ros.launcher.live_view import DEFAULT_PORT
 from angle_coverage_ros.launcher.live_view import available as live_view_available
 from angle_coverage_ros.launcher.mission import MissionLauncher
 from angle_coverage_ros.launcher.supervisor import NODE_DEATH_POLICIES
+from angle_coverage_ros.launcher.watchdog import DEFAULT_HANG_TIMEOUT
 from angle_coverage_ros.paths import default_config
 from angle_coverage_ros.report import RUN_FILES
 from angle_coverage_ros.ros.runtime import EXECUTOR_VARIABLE, EXECUTORS
@@ -79,6 +80,11 @@ def _main(argv: list[str] | None) -> int:
     ap.add_argument("--no-record", action="store_true", help="no MCAP recording")
     ap.add_argument("--timeout", type=float, default=600.0,
                     help="wall seconds before the run is given up (default %(default)s)")
+    ap.add_argument("--hang-timeout", type=float, default=DEFAULT_HANG_TIMEOUT, metavar="S",
+                    help="a node alive but silent for S wall seconds during the mission (beyond "
+                         "what a lock-step round may wait for a silent controller) is hung: its "
+                         "stacks go to its log, it is killed and --on-node-death applies "
+                         "(default %(default)g)")
     ap.add_argument("--compare", action="store_true",
                     help="also fly every baseline offline and add the comparison to report.md")
     ap.add_argument("--evaluation", choices=EVALUATIONS, default="auto",
@@ -187,6 +193,10 @@ def _main(argv: list[str] | None) -> int:
         print(f"angle-coverage-launch: --timeout {args.timeout:g}: must be a finite number of "
               "wall seconds > 0", file=sys.stderr)
         return 2
+    if not (math.isfinite(args.hang_timeout) and args.hang_timeout > 0):
+        print(f"angle-coverage-launch: --hang-timeout {args.hang_timeout:g}: must be a finite "
+              "number of wall seconds > 0", file=sys.stderr)
+        return 2
     if args.serve_discovery:
         try:
             discovery_server_command(*servers[0])
@@ -288,7 +298,8 @@ def _main(argv: list[str] | None) -> int:
                                per_process=args.drones_per_process, parts=parts,
                                report=not args.no_report,
                                discovery=discovery,
-                               serve_discovery=servers[0] if args.serve_discovery else None)
+                               serve_discovery=servers[0] if args.serve_discovery else None,
+                               hang_timeout=args.hang_timeout)
     return launcher.run()
 
 

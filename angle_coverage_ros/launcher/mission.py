@@ -14,8 +14,9 @@ from angle_coverage_ros.launcher.decode import RunDecoder
 from angle_coverage_ros.launcher.heard import Heard
 from angle_coverage_ros.launcher.hosts import NODE_PARTS, part_of
 from angle_coverage_ros.launcher.results import RunResults
-from angle_coverage_ros.launcher.supervisor import (Supervisor, adopt_environment, phase,
+from angle_coverage_ros.launcher.supervisor import (Child, Supervisor, adopt_environment, phase,
                                                   run_environment)
+from angle_coverage_ros.launcher.watchdog import DEFAULT_HANG_TIMEOUT, RESTART_ALLOWANCE, Watchdog
 from angle_coverage_ros.ros.interface import volatile_topics
 from angle_coverage_ros.ros.settings import RosSettings
 
@@ -34,7 +35,8 @@ class MissionLauncher:
                  on_node_death: str = "stop", max_restarts: int = 3, per_process: int = 1,
                  live_port: int | None = None, report: bool = True,
                  parts: frozenset[str] = frozenset(NODE_PARTS),
-                 discovery: str | None = None, serve_discovery: tuple[str, int] | None = None):
+                 discovery: str | None = None, serve_discovery: tuple[str, int] | None = None,
+                 hang_timeout: float = DEFAULT_HANG_TIMEOUT):
         self.params, self.ros, self.config, self.out = params, ros, config, out
         overrides, self.domain_id = list(overrides), domain_id
         self.parts, self.discovery = parts, discovery
@@ -59,6 +61,10 @@ class MissionLauncher:
         self.decoder: RunDecoder | None = None
         self.results: RunResults | None = None
         self.completion = LockstepCompletion(params, ros)
+        # in lock-step every node may wait a round's timeout for a silent controller, and a
+        # paced round lasts dt / pace
+        self.watchdog = Watchdog(hang_timeout, ros.lockstep_timeout + (
+            params.dt / ros.pace if ros.pace > 0 else 0.0) if ros.timing == "lock_step" else 0.0)
         self.volatile = volatile_topics(ros, params.n)    # read volatile (writers keep no past)
 
     # -- recording ------------------------------------------------------------------------
@@ -350,6 +356,8 @@ class MissionLauncher:
                 if flying and self._other_hosts_left():
                     self.ended_early = "stopped"
                     return 1
+                if flying and self._kill_hung():
+                    continue            # the next pass applies --on-node-death to it
                 clocks = self._node.count_publishers(CLOCK_TOPIC)
                 if clocks > 1:          # the simulator never restarts: another mission's
                     self.say(f"[launch] {clocks} nodes publish /clock on domain "
@@ -360,6 +368,39 @@ class MissionLauncher:
         if progress:
             self._progress()
         return 0
+
+    def _kill_hung(self) -> bool:
+        """Once the mission flies and until its end, a live node silent beyond the watchdog's
+        limit is killed (its death is then handled as any other); True when one was."""
+        from angle_coverage_ros.ros.interface import CLOCK_TOPIC
+        if self.heard.count(CLOCK_TOPIC) == 0 or self.heard.final_status() is not None:
+            return False
+        hung = self.watchdog.hung(self.children, self._sent, time.monotonic())
+        if hung is None:
+            return False
+        child, silent, starting = hung
+        wait = self.watchdog.limit - self.watchdog.hang_timeout
+        limit = (f"since its restart; a restarted node has "
+                 f"{max(self.watchdog.limit, RESTART_ALLOWANCE):g} s to send its first" if starting
+                 else f"--hang-timeout {self.watchdog.hang_timeout:g} s" + (
+                     f" beyond the {wait:g} s a lock-step round may take" if wait else ""))
+        self.supervisor.kill_hung(child, silent, self._sends(child), limit)
+        self.watchdog.restart()
+        return True
+
+    def _sends(self, child: Child) -> str:
+        from angle_coverage_ros.ros.interface import CLOCK_TOPIC, importance_topic
+        return (CLOCK_TOPIC if child.name == "simulator_node" else
+                importance_topic(self.params, self.ros) if child.name == "importance_node" else
+                "command" if len(child.drones) == 1 else "commands of its drones")
+
+    def _sent(self, child: Child) -> int:
+        """How many messages of what the child answers each round it has sent."""
+        from angle_coverage_ros.ros.interface import CLOCK_TOPIC, importance_topic
+        if child.drones:
+            return sum(self.heard.commands_received(d - 1) for d in child.drones)
+        return self.heard.count(CLOCK_TOPIC if child.name == "simulator_node"
+                                else importance_topic(self.params, self.ros))
 
     def _other_hosts_left(self) -> bool:
         """On the simulator's host, the nodes of other hosts' parts that were in the graph and

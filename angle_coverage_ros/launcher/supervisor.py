@@ -277,6 +277,21 @@ class Supervisor:
         child.start(env)
         return True
 
+    def kill_hung(self, child: Child, silent: float, sends: str, limit: str) -> None:
+        """Kill a node that is alive and silent (launcher/watchdog.py), its stacks first into
+        its log; the death is then handled as any other, by --on-node-death."""
+        stopped = is_stopped(child.proc.pid)
+        self.say(f"[launch] {child.name} has sent no {sends} for {silent:.0f} s at t = "
+                 f"{self.clock_ns() * 1e-9:.1f} s ({limit}) and its process is alive"
+                 + (" but stopped (SIGSTOP, state T)" if stopped else "")
+                 + f": hung; killing it, its threads' stacks at the end of {child.log}", err=True)
+        if not stopped:
+            os.kill(child.proc.pid, signal.SIGUSR1)     # Python's stacks (ros/runtime.py)
+            time.sleep(0.5)
+        native_stacks(child.proc.pid, child.log)
+        os.killpg(child.proc.pid, signal.SIGKILL)
+        child.proc.wait()
+
     def stop_children(self, grace: float = 10.0) -> list[tuple[str, int]]:
         """SIGINT every node, then SIGKILL what is left after `grace` s: (name, code) of those
         that did not exit with 0 on SIGINT."""

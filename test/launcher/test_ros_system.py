@@ -622,7 +622,7 @@ def test_importance_node_killed_restarts_from_its_checkpoint(tmp_path, paper, mo
 
 def launch_and_kill(out: Path, domain: int, config: Path, duration: float, policy: str,
                     plan: list[tuple[str, float]], sig=None, pace: float = 0.0,
-                    timeout: float = 180.0):
+                    timeout: float = 180.0, extra: tuple[str, ...] = ()):
     """Run the launcher and SIGKILL (or send `sig`) the node whose command line holds `needle` once the
     simulator's /clock reads t >= t_kill, for each (needle, t_kill) in turn; returns (code,
     output). The clock is read on the graph itself (a probe node on the domain): the
@@ -651,7 +651,7 @@ def launch_and_kill(out: Path, domain: int, config: Path, duration: float, polic
     proc = subprocess.Popen([sys.executable, "-m", "angle_coverage_ros.launcher", "--out", str(out),
                              "--duration", str(duration), "--domain-id", str(domain), "--config",
                              str(config), "--on-node-death", policy, "--no-record", "--timeout", str(timeout),
-                             "--evaluation", "sampled", "--no-report", "--pace", str(pace)],
+                             "--evaluation", "sampled", "--no-report", "--pace", str(pace), *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     plan, lines, killed_at = list(plan), [], []
     reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
@@ -766,26 +766,57 @@ def test_a_node_that_hangs_fails_the_run_but_its_results_are_written(tmp_path, f
     assert ts["t"][-1] == pytest.approx(10.0)
 
 
-def test_a_hung_importance_node_times_the_run_out_and_the_rounds_flown_are_written(tmp_path,
-                                                                                  fast_timeout):
+def test_a_hung_importance_node_is_killed_and_the_rounds_flown_are_written(tmp_path,
+                                                                          fast_timeout):
     """The importance node stopped (SIGSTOP) at 1 s: no psi, so no controller commands and the
-    simulator holds every drone, a round per lock-step timeout; the progress line says they
-    are held, --timeout ends the run with 1, and summary.json and timeseries.csv keep the
-    rounds flown up to the hang (before, nothing was written)."""
+    simulator holds every drone, a round per lock-step timeout (1 s). After --hang-timeout 3 s
+    beyond that round's wait the launcher names it hung and kills it; under continue the
+    mission cannot go on without psi, so the run ends with 1 and keeps the rounds flown up to
+    the hang (before, it crawled to --timeout)."""
     import signal
     out = tmp_path / "out"
     code, log = launch_and_kill(out, 174, fast_timeout, 10.0, "continue",
                                 [("ros.importance_node", 1.0)], sig=signal.SIGSTOP, pace=2.0,
-                                timeout=20.0)    # also the start-up's: 8 s was short under load
+                                extra=("--hang-timeout", "3"))
     assert code == 1, log
-    assert "held still: drones 1, 2, 3" in log and "timed out after 20 s during the mission" in log, log
+    assert "held still: drones 1, 2, 3" in log, log
+    assert re.search(r"importance_node has sent no /importance for [4-9] s at t = [0-9.]+ s "
+                     r"\(--hang-timeout 3 s beyond the 1.05 s a lock-step round may take\) and "
+                     r"its process is alive but stopped \(SIGSTOP, state T\): hung; killing it",
+                     log), log
+    assert "importance_node exited with code -9 (SIGKILL)" in log, log
+    assert "(the mission cannot go on without psi)" in log, log
     s = json.loads((out / "summary.json").read_text())
-    assert s["timed_out"] == "while flying" and s["planned_duration"] == 10.0, log
-    assert 11 <= s["rounds_flown"] <= 60, log          # round 1.0 s at least, far from 10 s
+    assert s["stopped"] == "while flying" and s["planned_duration"] == 10.0, log
+    assert 11 <= s["rounds_flown"] <= 30, log     # round 1.0 s at least, far from 10 s
     ts = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
     assert len(ts) == s["rounds_flown"] and ts["t"][-1] == pytest.approx((len(ts) - 1) * 0.1), log
-    assert f"timed out at t = {ts['t'][-1]:g} s: wrote summary.json" in log, log
-    assert "importance_node was stopped (SIGSTOP, state T) and could not act on SIGINT" in log, log
+
+
+def test_a_hung_controller_is_killed_and_restarted_and_the_mission_finishes(tmp_path,
+                                                                            fast_timeout):
+    """--on-node-death restart: drone 2's controller stopped (SIGSTOP) at 1 s is found hung
+    after --hang-timeout, killed (its stacks into its log) and restarted; it rejoins and the
+    mission flies to its end with 0. Only drone 2 was held, and only for a while."""
+    import signal
+    out = tmp_path / "out"
+    # a held drone is no longer waited for: the rounds go on at the pace, 15 s of wall
+    code, log = launch_and_kill(out, 176, fast_timeout, 30.0, "restart",
+                                [("drone_id:=2", 1.0)], sig=signal.SIGSTOP, pace=2.0,
+                                extra=("--hang-timeout", "2"))
+    assert code == 0, log
+    assert re.search(r"drone2/controller_node has sent no command for [4-9] s at t = [0-9.]+ s "
+                     r".* hung; killing it", log), log
+    assert "drone2/controller_node exited with code -9 (SIGKILL)" in log, log
+    assert "restarting it (1 of at most 3)" in log, log
+    s = json.loads((out / "summary.json").read_text())
+    assert s["restarts_by_node"] == {"drone2/controller_node": 1}, log
+    held = s["held_steps"]
+    assert held[1] >= 3 and held[0] <= 3 and held[2] <= 3, log
+    ts = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
+    assert ts["t"][-1] == pytest.approx(30.0)
+    start, length = longest_still_stretch(ts, 2)
+    assert start + length < len(ts) - 5, log        # drone 2 moved again after its restart
 
 
 def test_a_controller_lost_for_good_leaves_its_drone_held_and_the_mission_finishes(tmp_path, fast_timeout, paper):

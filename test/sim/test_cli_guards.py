@@ -196,11 +196,12 @@ def test_a_loss_between_steps_takes_hold_at_the_next_step_and_the_report_says_so
     assert "Lost: drone 2 at 0.3 s" in (out / "report.md").read_text()
 
 
+@pytest.mark.parametrize("option", ["--timeout", "--hang-timeout"])
 @pytest.mark.parametrize("value", ["-5", "0", "nan", "inf"])
-def test_a_launcher_timeout_that_is_not_a_positive_time_is_refused(tmp_path, value):
-    proc = run("launch", "--timeout", value, "--out", str(tmp_path / "o"))
+def test_a_launcher_timeout_that_is_not_a_positive_time_is_refused(tmp_path, option, value):
+    proc = run("launch", option, value, "--out", str(tmp_path / "o"))
     assert proc.returncode == 2, proc.stdout + proc.stderr
-    assert proc.stderr.strip() == (f"angle-coverage-launch: --timeout {float(value):g}: must be "
+    assert proc.stderr.strip() == (f"angle-coverage-launch: {option} {float(value):g}: must be "
                                    "a finite number of wall seconds > 0")
     assert not (tmp_path / "o").exists()
 
