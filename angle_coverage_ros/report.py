@@ -616,7 +616,9 @@ def _teleporting_lines(runs: dict | None) -> list[str]:
 def _loss_markdown(loss: dict) -> list[str]:
     if "skipped" in loss:
         return ["", f"Drone loss: skipped ({loss['skipped']})."]
-    lines = ["", f"## paper, drone {loss['loss'][0]} lost at {loss['loss'][1]:g} s", "",
+    shorter = (f" (half-way: the {loss['duration']:g} s horizon ends before 10 s)"
+               if loss["loss"][1] < 10.0 else "")
+    lines = ["", f"## paper, drone {loss['loss'][0]} lost at {loss['loss'][1]:g} s{shorter}", "",
              f"| controller | C({loss['duration']:g}) median / worst |", "|---|---|"]
     for label, s in loss["controllers"].items():
         name = {"lawnmower": lambda: "lawnmower (" + setting_label(loss["lawnmower_setting"]) + ")",

@@ -46,14 +46,16 @@ class OneLineParser(argparse.ArgumentParser):
             self.refuse(option, f"{duration:g}", f"{e.allowed} ({e.name})")
 
     def folder(self, option: str, path) -> Path:
-        """An output folder, made if need be."""
+        """An output folder, made if need be, written to and held for this process as the
+        simulator's is (analysis/record.claim_output_folder), before any work."""
+        from angle_coverage_ros.analysis.record import OutputFolderError, claim_output_folder
         if not str(path).strip():
             self.refuse(option, repr(str(path)), "must name a folder (. for this one)")
         path = Path(path)
         try:
-            path.mkdir(parents=True, exist_ok=True)
-        except OSError as e:
-            self.refuse(option, path, f"cannot be made: {e.strerror}")
+            claim_output_folder(path)
+        except OutputFolderError as e:
+            self.refuse(option, path, str(e))
         return path
 
 

@@ -187,6 +187,10 @@ def main(argv: list[str] | None = None) -> dict:
     loaded = {path: ap.case("--configs", path, fits) for path in configs}   # before any work
     paper = ap.case("the paper's case", paper_path, fits)
     fast = ap.case("--fast-config", args.fast_config, fits)
+    if not controller_diff(paper, fast):    # its "fast" rows would be the paper's controller's
+        ap.refuse("--fast-config", args.fast_config, "its controller is the paper's (no "
+                  "coverage.* value nor control.solver differs from config/paper.yaml's): give "
+                  "one that differs, as config/fast.yaml")
     if duration is not None:           # --duration against every case
         for path, p in loaded.items():
             if duration < p.dt:
@@ -432,7 +436,8 @@ def _exposure_figure(out: Path, case: Case, cs: dict, by_key: dict, meta: dict,
 
 
 def _loss_case(cases, meta, summary, settings, args, t_start) -> dict:
-    """The paper's case with drone LOSS[0] lost at LOSS[1] s: C at the horizon of paper, fast
+    """The paper's case with drone LOSS[0] lost at LOSS[1] s (or half-way through a shorter
+    horizon): C at the horizon of paper, fast
     and the setting of each survey best for C at the horizon, over the same starts."""
     case = next((c for c in cases if c.name == "paper"), None)
     if case is None:
@@ -446,16 +451,19 @@ def _loss_case(cases, meta, summary, settings, args, t_start) -> dict:
         if cs[f"best_{name}"]:
             st = tuple(cs[f"best_{name}"]["C_end"]["setting"])
             entries.append((name, case.params, name, {name: st}))
+    # a horizon that ends first (--quick, --duration) loses the drone half-way instead
+    dt = case.params.dt
+    loss = LOSS if LOSS[1] < m["duration"] else (LOSS[0], round(m["duration"] / 2 / dt) * dt)
     tasks = []
     for k, s in enumerate(m["starts"]):
         for label, p, ctl, kw in entries:
             tasks.append({"key": ("paper, drone lost", label, k),
                           "params": p.replace(initial_positions=tuple(np.ravel(s))),
                           "duration": m["duration"], "controller": ctl,
-                          "kwargs": {**kw, "losses": [LOSS]}, "sample_size": args.sample_size})
+                          "kwargs": {**kw, "losses": [loss]}, "sample_size": args.sample_size})
     res = {r["key"]: r for r in _run_all(tasks, args.workers, t_start, len(m["starts"]),
                                          Path(args.out))}
-    out = {"loss": list(LOSS), "duration": m["duration"], "controllers": {}}
+    out = {"loss": list(loss), "duration": m["duration"], "controllers": {}}
     for label, *_ in entries:
         vals = [res[("paper, drone lost", label, k)]["C_end"] for k in range(len(m["starts"]))]
         out["controllers"][label] = stats(vals, "max")

@@ -85,13 +85,15 @@ def test_quick_ensemble_writes_every_controller(tmp_path, paper):
     C = case["controllers"]["lawnmower 0"]["C_end"]["median"]
     hw = 1.96 * math.sqrt(C * (1 - C) / 4000)
     assert case["lawnmower_C_end_half_width"] == pytest.approx([hw, hw], rel=1e-3)
-    # drone 1 is lost at 10 s, after the 4 s horizon: the same flights, the same C
+    # drone 1 would be lost at 10 s, after the 4 s horizon: it is lost half-way instead, so
+    # every controller flies another mission (the scripted ones without drone 1's track)
     loss = summary["drone_loss"]
-    assert loss["loss"] == [1, 10.0] and loss["duration"] == 4.0
+    assert loss["loss"] == [1, 2.0] and loss["duration"] == 4.0
+    assert "## paper, drone 1 lost at 2 s (half-way: the 4 s horizon ends before 10 s)" in md
     assert (loss["lawnmower_setting"], loss["map_sweep_setting"]) == ([0.2, None], [90.0, None])
     for label, flown in (("paper", "paper"), ("fast", "fast"), ("lawnmower", "lawnmower 0"),
                          ("map_sweep", "map_sweep 0")):
-        assert loss["controllers"][label]["values"] == case["controllers"][flown]["C_end"]["values"]
+        assert loss["controllers"][label]["values"] != case["controllers"][flown]["C_end"]["values"]
     # a lower gain a makes a different controller: not the same runs
     assert case["controllers"]["fast"]["J_end"]["values"] != case["controllers"]["paper"]["J_end"]["values"]
 
