@@ -28,7 +28,9 @@ NOMINALS = ("none", "centroid", "rich", "ahead")
 # Terms with h below this are dropped (see importance.py for why this is exact for psi).
 H_CUTOFF = 1e-18
 MAX_DELTA_DT = 50.0  # keeps delta * dt * H_CUTOFF below half an ulp of 1.0
-MAX_IMPORTANCE = 1e200  # of all cells together; far above any site, far below overflow
+# phi(t0) of all cells together: far above any site, and low enough that squares of sums
+# (the sample's variances, the correlations of J) stay far below overflow
+MAX_IMPORTANCE = 1e100
 
 
 class ParameterError(ValueError):

@@ -1,5 +1,6 @@
 """Sites that are not a uniform box: target.importance_map (core/sites.py) through the
 compression, the exact model, the angle coverage C, the lawnmower and the shipped sites."""
+import re
 from pathlib import Path
 
 import numpy as np
@@ -187,11 +188,39 @@ def test_each_bad_map_is_refused_naming_the_parameter(tmp_path, make, why):
         small_case(importance_map=make(tmp_path))
 
 
-def test_finite_weights_whose_importance_overflows_are_refused(tmp_path):
-    """8 x 6 points x 24 view offsets = 1152 cells of phi(t0) = 1e300 each: J would be inf."""
+@pytest.mark.parametrize("w, total", [(1e300, "1.15e+303"), (1e98, "1.15e+101")])
+def test_finite_weights_whose_importance_overflows_are_refused(tmp_path, w, total):
+    """8 x 6 points x 24 view offsets = 1152 cells of phi(t0) = w each: at 1e300 J would be
+    inf; at 1e98 the squares of the sums in the sampled intervals would be."""
     with pytest.raises(ParameterError, match=r"'target\.initial_importance' = 1\.0: phi\(t0\) "
-                       r"summed over the 1152 cells .* is 1\.15e\+303"):
-        small_case(importance_map=save_map(tmp_path, np.full((8, 6), 1e300)))
+                       rf"summed over the 1152 cells .* is {re.escape(total)}: must be <= 1e\+100"):
+        small_case(importance_map=save_map(tmp_path, np.full((8, 6), w)))
+
+
+def test_a_map_just_under_the_limit_writes_finite_numbers(tmp_path):
+    """config/fast.yaml with every weight 6.6e92 (phi(t0) summed over the 1.5e7 cells: 9.9e99,
+    under the 1e100 limit): summary.json is strict JSON (no NaN, no Infinity), nothing
+    overflows, and the correlation of |u1| and J_near is a correlation (at 1e190 it read -0.0
+    where the uniform map gives -0.45)."""
+    import json
+    import subprocess
+    import sys
+    np.save(tmp_path / "m.npy", np.full((100, 100), 6.6e92))
+    config = tmp_path / "big.yaml"
+    config.write_text((REPO / "config" / "fast.yaml").read_text().replace(
+        'importance_map: ""', 'importance_map: m.npy'))
+    assert "importance_map: m.npy" in config.read_text()
+    proc = subprocess.run([sys.executable, "-m", "angle_coverage_ros.sim.cli", "--config", str(config),
+                           "--duration", "1", "--no-report", "--evaluation", "sampled", "--out",
+                           str(tmp_path / "out")], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0 and "Warning" not in proc.stderr, proc.stderr
+
+    def refuse(name):
+        raise AssertionError(f"{name} in summary.json")
+    s = json.loads((tmp_path / "out" / "summary.json").read_text(), parse_constant=refuse)
+    assert s["J0"] == pytest.approx(6.6e92 * 15e6 * 4.38649e-07, rel=1e-5)
+    assert 0 < s["C_final_half_width"] < 0.01 and s["J_phi_final_half_width"] > 0
+    assert -1 < s["corr_u1_Jnear"] < -0.1
 
 
 def test_a_header_claiming_a_huge_array_is_refused_before_reading_it(tmp_path):
