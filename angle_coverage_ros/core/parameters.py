@@ -561,8 +561,9 @@ def parameters_from_mapping(values: Mapping[str, Any], *, allow_missing: bool = 
                                           extra_keys=extra_keys)
 
 
-def _resolve_map_path(values: Mapping[str, Any], folder: Path) -> dict[str, Any]:
-    """target.importance_map made absolute against the parameter file's folder."""
+def resolve_map_path(values: Mapping[str, Any], folder: Path) -> dict[str, Any]:
+    """target.importance_map made absolute against the parameter file's folder ('~/': the
+    home folder): {key: path}, or {} when there is nothing to change."""
     v = values.get("target.importance_map")
     if isinstance(v, str) and v.startswith("~"):
         v = os.path.expanduser(v)
@@ -653,7 +654,7 @@ def read_parameter_file(path: str | Path, node_name: str | None = None) -> dict[
         if not isinstance(block, Mapping):
             raise ParameterError("ros__parameters", block, "must be a mapping of parameters")
         values.update(_flatten(block))
-    values.update(_resolve_map_path(values, path.parent))
+    values.update(resolve_map_path(values, path.parent))
     return values
 
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import yaml
 
-from angle_coverage_ros.core.parameters import read_yaml
+from angle_coverage_ros.core.parameters import read_yaml, resolve_map_path
 from angle_coverage_ros.ros.parameters import RCL_TRUE, rcl_kind
 
 
@@ -60,10 +60,30 @@ def _set(block: dict, key: str, value, create: bool) -> bool:
     return False
 
 
+def _get(block: dict, key: str):
+    """block's value for the dotted key (flat or nested), or None."""
+    if key in block:
+        return block[key]
+    node = block
+    for part in key.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return None
+        node = node[part]
+    return node
+
+
 def write_run_parameters(config: Path, overrides: list[str], path: Path) -> Path:
     """`config` with every override (key:=value, the value read as a parameter file reads
-    it) set in each section that gives the key and in '/**', written to `path`."""
+    it) set in each section that gives the key and in '/**', written to `path`. A relative
+    target.importance_map in any section is made absolute against `config`'s folder: the
+    nodes read this copy from another folder."""
     doc = read_yaml(Path(config), "config")
+    for body in doc.values():
+        if isinstance(body, dict) and isinstance(body.get("ros__parameters"), dict):
+            block = body["ros__parameters"]
+            key = "target.importance_map"
+            for k, v in resolve_map_path({key: _get(block, key)}, Path(config).parent).items():
+                _set(block, k, v, create=False)
     common = doc.setdefault("/**", {}).setdefault("ros__parameters", {})
     for text in overrides:
         key, _, raw = text.partition(":=")

@@ -12,6 +12,7 @@ import math
 import os
 import re
 from fractions import Fraction
+from pathlib import Path
 import sys
 from typing import Callable
 
@@ -19,7 +20,8 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParam
 from rclpy.node import Node
 
 from angle_coverage_ros.core.parameters import (ROS_STANDARD_KEYS, SPEC_BY_ATTR, SPEC_BY_KEY, SPECS,
-                                                MissionParameters, ParameterError, Spec)
+                                                MissionParameters, ParameterError, Spec,
+                                                resolve_map_path)
 from angle_coverage_ros.ros.interface import OVERRIDDEN_POLICIES
 from angle_coverage_ros.ros.settings import NODE_PARAMETERS, ROS_SPECS, RosSettings
 
@@ -172,11 +174,9 @@ def declare_parameters(node: Node, extra: dict[str, str] | None = None
         if key not in known and key not in ROS_STANDARD_KEYS and not key.startswith("qos_overrides."):
             raise ParameterError(key, param.value, "unknown parameter; known: "
                                  + ", ".join(s.key for s in SPECS + ROS_SPECS))
-    v = values.get("target.importance_map")
-    if isinstance(v, str) and v and not os.path.isabs(v):
-        folder = params_file_folder(sys.argv)
-        if folder is not None:
-            values["target.importance_map"] = os.path.normpath(os.path.join(folder, v))
+    folder = params_file_folder(sys.argv)
+    if folder is not None:
+        values.update(resolve_map_path(values, Path(folder)))
     node_keys = frozenset(NODE_PARAMETERS)
     return (MissionParameters.from_mapping(values, extra_keys=node_keys),
             RosSettings.from_mapping(values, extra_keys=node_keys))

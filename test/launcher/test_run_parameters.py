@@ -36,6 +36,8 @@ def test_every_shipped_configuration_reads_back_the_same(tmp_path):
         before, after = rcl_reads(config), rcl_reads(written)
         assert before.keys() == after.keys(), config
         for key in before:
+            if key == "target.importance_map" and before[key]:   # the copy's is absolute
+                before[key] = str(config.parent / before[key])
             assert same(before[key], after[key]), (config, key, before[key], after[key])
 
 
@@ -53,3 +55,26 @@ def test_the_run_s_options_land_as_given(tmp_path):
     assert got["ros.checkpoint_path"] == "/runs/run #2: a/ck.npz"
     assert got["coverage.model"] == "exact" and got["ros.timing"] == "free_running"
     assert got["ros.drone_namespace"] == "1e3"            # a string, as the user quoted it
+
+
+def test_a_relative_map_in_any_section_is_made_absolute_against_the_file(tmp_path, monkeypatch):
+    """The nodes read the run's copy from the output folder: a relative target.importance_map
+    in a node's own section (nested or dotted) would be read from there. It is written
+    absolute, against the user's file's folder; '~/' is the home folder; '/**' too."""
+    site = tmp_path / "site"
+    site.mkdir()
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    config = site / "c.yaml"
+    config.write_text('/**:\n  ros__parameters:\n    target: {importance_map: "maps/w.npy"}\n'
+                      '/**/controller_node:\n  ros__parameters:\n'
+                      '    target: {importance_map: "m.npy"}\n'
+                      'importance_node:\n  ros__parameters:\n'
+                      '    target.importance_map: "~/w.png"\n'
+                      'simulator_node:\n  ros__parameters:\n'
+                      '    target.importance_map: "/abs/x.npy"\n')
+    (tmp_path / "out").mkdir()
+    written = write_run_parameters(config, [], tmp_path / "out" / "parameters.yaml")
+    assert rcl_reads(written, "controller_node")["target.importance_map"] == str(site / "m.npy")
+    assert rcl_reads(written, "importance_node")["target.importance_map"] == str(tmp_path / "home" / "w.png")
+    assert rcl_reads(written, "simulator_node")["target.importance_map"] == "/abs/x.npy"
+    assert rcl_reads(written, "other")["target.importance_map"] == str(site / "maps" / "w.npy")
