@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from angle_coverage_ros.analysis.angle_maps import FIG4_POINTS, AngleMaps
+from angle_coverage_ros.analysis.angle_maps import FIG4_POINTS, AngleMaps, point_label
 from angle_coverage_ros.analysis.evaluation import SAMPLE_SIZE, compression_error
 from angle_coverage_ros.analysis.metrics import near_radius, speed
 from angle_coverage_ros.core.field import SquareGrid
@@ -130,19 +130,23 @@ def fig4_angles(path: Path, maps: AngleMaps, params: MissionParameters, t_end: f
     plt = _pyplot()
     extent = maps.extent_deg
     rows = list(maps.phi)
-    fig, axes = plt.subplots(len(rows), len(FIG4_POINTS), figsize=(13, 2.3 * len(rows) + 0.9),
+    fig, axes = plt.subplots(len(rows), len(maps.points), figsize=(13, 2.3 * len(rows) + 0.9),
                              constrained_layout=True, squeeze=False)
+    # phi over its own phi(t0): on a weighted site the points start apart
+    uniform = len(set(maps.phi0)) == 1
     for r, label in enumerate(rows):
-        for c, point in enumerate(FIG4_POINTS):
+        for c, point in enumerate(maps.points):
             ax = axes[r][c]
-            phi = maps.phi[label][c]
+            phi = maps.phi[label][c] / (1.0 if uniform else maps.phi0[c])
             im = ax.imshow(phi.T, origin="lower", extent=extent, aspect="auto", cmap="jet",
-                           vmin=0.0, vmax=params.initial_importance, interpolation="nearest")
-            ax.set_title(f"{label}: ({point[0]:g}, {point[1]:g}, {point[2]:g}), "
-                         f"mean phi {maps.mean[label][c]:.3f}", fontsize=9)
+                           vmin=0.0, vmax=maps.phi0[0] if uniform else 1.0,
+                           interpolation="nearest")
+            ax.set_title(f"{label}: {point_label(point)}, mean phi {maps.mean[label][c]:.3f}",
+                         fontsize=9)
             ax.set_xlabel("theta_h [deg]")
             ax.set_ylabel("theta_v [deg]")
-    fig.colorbar(im, ax=axes.ravel().tolist(), shrink=0.9, label="phi")
+    fig.colorbar(im, ax=axes.ravel().tolist(), shrink=0.9,
+                 label="phi" if uniform else "phi / phi(t0)")
     fig.suptitle(f"Importance phi of every viewing angle of three target points at t = {t_end:g} s")
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -315,17 +319,35 @@ def distance_text(d: float | None) -> str:
     return "n/a (one drone)" if d is None else f"{d:.4f} m"
 
 
+def step_text(summary: dict) -> str:
+    """report.md's compute per step: beside the paper's, unless free-running or paced."""
+    step = summary["mean_step_ms"]
+    if step is None:
+        return "n/a (free-running: each node on its own timer)"
+    if summary.get("pace"):
+        return (f"{step:.3f} ms, paced at {summary['pace']:g} x real time: a round waits for "
+                "its time, so this is not computation (--pace 0 times it)")
+    return f"{step:.3f} ms (the paper: {PAPER_STEP_MS} ms)"
+
+
+def table_times(duration: float) -> list[float]:
+    """The times of report.md's J table: the paper's 10, 20, 30, 40 s, every 10 s of a mission
+    up to 80 s, its quarters beyond, and its end."""
+    times = ([10.0 * k for k in range(1, int(duration // 10.0) + 1)] if duration <= 80.0
+             else [duration * k / 4 for k in range(1, 4)])
+    return times + ([] if times and abs(times[-1] - duration) < 1e-9 else [duration])
+
+
 def report_text(rec, summary: dict, maps: AngleMaps | None = None, baselines: str | None = None,
                 bound=None, movie: bool = False, beside: str | None = None) -> str:
     J0 = summary["J0"]
     rows = []
-    for t in (10.0, 20.0, 30.0, 40.0):
+    for t in table_times(summary["duration"]):
         k = _at(rec, t)
         if k is not None:
             rows.append(f"| {t:g} | {rec.J[k]:.6g} | {rec.J[k] / J0:.4f} |")
     corr = summary["corr_u1_Jnear"]
     dist = summary["min_pair_distance"]
-    step = summary["mean_step_ms"]
     driver = summary.get("driver", "offline")
     step_what = ("wall time of one lock-step round of the whole ROS 2 graph" if driver == "ros2"
                  else "controller and importance update, all drones")
@@ -357,17 +379,20 @@ def report_text(rec, summary: dict, maps: AngleMaps | None = None, baselines: st
         "|---|---|",
         f"| Pearson correlation of \\|u1\\| and J_near | {'n/a' if corr is None else f'{corr:.4f}'} |",
         f"| minimum distance between two drones | {'n/a' if dist is None else f'{dist:.6f} m'} |",
-        f"| compute per step ({step_what}) | "
-        + ("n/a (free-running: each node on its own timer)" if step is None
-           else f"{step:.3f} ms (the paper: {PAPER_STEP_MS} ms)") + " |",
+        f"| compute per step ({step_what}) | {step_text(summary)} |",
         "",
     ]
     if maps:
+        moved = [f"{point_label(a)} to {point_label(b)}" for a, b in zip(FIG4_POINTS, maps.points)
+                 if a != b]
         lines += [f"![viewing angles]({FIG4})", "",
                   "Mean phi over the viewing-angle cells of each point at the end (lower is "
-                  "better photographed):", "",
-                  "| controller | " + " | ".join(f"({p[0]:g}, {p[1]:g}, {p[2]:g})" for p in FIG4_POINTS)
-                  + " |", "|---" * (len(FIG4_POINTS) + 1) + "|"]
+                  "better photographed)" + (
+                      f"; the paper's points without importance on this site moved to the "
+                      f"nearest target cell with some ({', '.join(moved)}); phi(t0) there: "
+                      + ", ".join(f"{v:.4g}" for v in maps.phi0) if moved else "") + ":", "",
+                  "| controller | " + " | ".join(point_label(p) for p in maps.points)
+                  + " |", "|---" * (len(maps.points) + 1) + "|"]
         for label, per_point in maps.mean.items():
             lines.append(f"| {label} | " + " | ".join(f"{m:.4f}" for m in per_point) + " |")
         lines.append("")
@@ -383,7 +408,8 @@ def report_text(rec, summary: dict, maps: AngleMaps | None = None, baselines: st
                   beside, ""]
     if baselines:
         lines += ["## Against the baselines (offline, same case)", "",
-                  "C: fraction of the m cells with exact phi <= 0.1; t_: first time J <= 0.1 J0, "
+                  "C: weighted fraction of the cells with exact phi <= 0.1 phi(t0); t_: first "
+                  "time J <= 0.1 J0, "
                   "0.05 J0, C >= 0.9, 0.95; phi: mean over each Fig. 4 point's angle cells. "
                   "One start only: the closed loop is chaotic, so compare controllers over "
                   "an ensemble of starts with `make effectiveness`.", "", baselines, ""]

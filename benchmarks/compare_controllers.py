@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from angle_coverage_ros.experiments.arguments import OneLineParser, summary_of, whole
 from angle_coverage_ros.paths import default_config
-from angle_coverage_ros.experiments.compare import COLUMNS, compare
+from angle_coverage_ros.experiments.compare import columns, compare
 from angle_coverage_ros.report import comparison_table
 
 
@@ -26,7 +26,7 @@ def main() -> None:
     args = ap.parse_args()
     p = ap.case("--config", args.config)
     print(f"{p.n} drones, {p.duration:g} s, dt = {p.dt:g} s")
-    print(comparison_table(compare(p, args.seeds), COLUMNS))
+    print(comparison_table(compare(p, args.seeds), columns(p)))
 
 
 if __name__ == "__main__":

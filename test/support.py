@@ -38,7 +38,8 @@ def assert_report(out, summary):
     assert f"{summary['corr_u1_Jnear']:.4f}" in text
     assert f"{summary['min_pair_distance']:.6f} m" in text
     assert f"{summary['mean_step_ms']:.3f} ms" in text
-    assert f"{summary['J_final'] / summary['J0']:.4f} |" in text
+    # the J table ends with the mission's end
+    assert f"| {summary['duration']:g} | {summary['J_final']:.6g} | {summary['J_final'] / summary['J0']:.4f} |" in text
     # the paper's case's exposure bound (docs/design.md): 19.6 s and 12.1 s
     assert "t(J <= 0.05 J0) >= 19.6 s" in text and "t(C >= 0.95) >= 12.1 s" in text
 

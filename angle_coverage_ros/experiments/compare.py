@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from angle_coverage_ros.analysis.angle_maps import FIG4_POINTS, angle_maps
+from angle_coverage_ros.analysis.angle_maps import angle_maps, fig4_points
 from angle_coverage_ros.analysis.sampled import bound_summary, exposure_bound
 from angle_coverage_ros.analysis.summary import build_summary
 from angle_coverage_ros.analysis.frames import psi_frames
@@ -13,8 +13,17 @@ from angle_coverage_ros.paths import default_config
 from angle_coverage_ros.report import comparison_table, write_report
 from angle_coverage_ros.sim.mission import run_mission
 
-COLUMNS = ("J/J0", "t_J0.1", "t_J.05", "C_end", "t_C.9", "t_C.95", "phi(-0.5,-0.2,0)",
-           "phi(0,0,0)", "phi(0.7,0.7,0)", "flown [m]", "d_min [m]")
+def columns(params: MissionParameters) -> tuple[str, ...]:
+    """The comparison's columns: phi over the angle cells of each of the case's Fig. 4 points
+    (analysis/angle_maps.fig4_points) among them."""
+    return ("J/J0", "t_J0.1", "t_J.05", "C_end", "t_C.9", "t_C.95",
+            *(phi_column(p) for p in fig4_points(params)), "flown [m]", "d_min [m]")
+
+
+def phi_column(point) -> str:
+    return f"phi({point[0]:g},{point[1]:g},{point[2]:g})"
+
+
 # the short table every report carries: no angle maps, C of the runs beside from a sample
 BESIDE_COLUMNS = ("J/J0", "t_J.05", "C_end", "t_C.95", "flown [m]", "d_min [m]")
 
@@ -28,19 +37,20 @@ def controller_row(params: MissionParameters, controller: str, seed: int = 0, re
     if rec is None:
         rec, info = run_mission(params, controller=controller, seed=seed, losses=losses)
         summary = build_summary(rec, info, params, evaluation=evaluation)
-    phi = angle_maps({"x": rec}, params).mean["x"] if angles else [np.nan] * len(FIG4_POINTS)
+    points = fig4_points(params)
+    phi = angle_maps({"x": rec}, params).mean["x"] if angles else [np.nan] * len(points)
     return {"J/J0": summary["J_final_over_J0"],
             "t_J0.1": summary["t_J_0.1"], "t_J.05": summary["t_J_0.05"],
             "C_end": summary["C_final"], "t_C.9": summary["t_C_0.9"],
             "t_C.95": summary["t_C_0.95"],
-            "phi(-0.5,-0.2,0)": phi[0], "phi(0,0,0)": phi[1], "phi(0.7,0.7,0)": phi[2],
+            **{phi_column(p): v for p, v in zip(points, phi)},
             "flown [m]": float(np.mean(summary["distance_flown"])),
             "d_min [m]": summary["min_pair_distance"]}
 
 
 def _mean(rows: list[dict]) -> dict:
     out = {}
-    for key in COLUMNS:
+    for key in rows[0]:
         vals = [r[key] for r in rows]
         if key == "d_min [m]":          # None: one drone
             out[key] = min((v for v in vals if v is not None), default=None)
@@ -127,7 +137,7 @@ def mission_report(out, rec, summary: dict, params: MissionParameters, grid,
         maps = angle_maps({"proposed": rec, "angle-unaware": other}, params)
     if baselines:
         table = comparison_table(compare(params, proposed=rec, summary=summary, losses=losses),
-                                 COLUMNS)
+                                 columns(params))
     elif angle_unaware:
         short = comparison_table(beside(params, rec, summary, losses), BESIDE_COLUMNS)
     write_report(out, rec, summary, params, grid, maps, table, bound_summary(exposure_bound(params), summary),

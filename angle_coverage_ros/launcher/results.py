@@ -107,6 +107,7 @@ class RunResults:
                   "rounds_without_psi": decoder.rounds_without_psi,
                   "rounds_wall_seconds": rounds,
                   "realtime_factor": p.duration / rounds if rounds else None,
+                  "pace": self.ros.pace,
                   **traffic(heard.raw, int(round(p.duration / p.dt)) + 1, peak_rss)}
         summary = self.write(rec, driver)
         self.say(f"[launch] J({p.duration:g}) / J0 = {summary['J_final_over_J0']:.4f}, min pair "

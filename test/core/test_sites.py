@@ -422,3 +422,17 @@ def test_checkpoint_fingerprint_follows_the_map_contents(tmp_path):
     other = p.replace(importance_map=save_map(tmp_path, np.eye(8, 6), "c.npy"))
     assert fingerprint(a) == fingerprint(same)
     assert len({fingerprint(p), fingerprint(a), fingerprint(other)}) == 3
+
+
+def test_fig4_points_are_the_papers_where_they_have_importance(tmp_path):
+    """The paper's case keeps the paper's three points; on a target that does not reach
+    (0.7, 0.7) that point moves to the nearest cell centre, (0.35, 0.25), while (0, 0) stays;
+    with one weighted cell every point moves onto it."""
+    from angle_coverage_ros.analysis.angle_maps import FIG4_POINTS, fig4_points
+    assert fig4_points(load_parameters(default_config())) == FIG4_POINTS
+    points = fig4_points(small_case())
+    assert points[1] == (0.0, 0.0, 0.0) and points[2] == (0.35, 0.25, 0.0)
+    w = np.zeros((8, 6))
+    w[1, 4] = 2.0                       # x = -0.25, y = 0.15
+    one = small_case(importance_map=save_map(tmp_path, w))
+    assert fig4_points(one) == ((-0.25, 0.15, 0.0),) * 3

@@ -174,9 +174,12 @@ def test_the_exact_model_flies_the_mission(paper):
 
 
 def test_comparison_table_has_every_controller(paper):
-    from angle_coverage_ros.experiments.compare import COLUMNS, compare
+    from angle_coverage_ros.experiments.compare import columns, compare
     from angle_coverage_ros.report import comparison_table
     short = paper.replace(duration=5.0)
+    # the paper's three points head the phi columns, as in its Fig. 4
+    COLUMNS = columns(short)
+    assert COLUMNS[6:9] == ("phi(-0.5,-0.2,0)", "phi(0,0,0)", "phi(0.7,0.7,0)")
     rows = compare(short, seeds=2)
     assert list(rows) == ["paper's (7)/(8): this run", "fast (nominal ahead)", "angle_unaware",
                           "lawnmower", "random (mean of 2 seeds)"]
