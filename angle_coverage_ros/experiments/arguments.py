@@ -20,6 +20,26 @@ class OneLineParser(argparse.ArgumentParser):
     def error(self, message: str):
         self.exit(2, f"{self.prog}: {message}\n")
 
+    def parse_args(self, args=None, namespace=None):
+        """As argparse, but a value that starts with '-' and is no option (--lose-drone -1@1)
+        is the value it follows, as --lose-drone=-1@1 is, and so checked for what it says
+        (argparse would say the option "expected one argument")."""
+        import sys
+        args = list(sys.argv[1:] if args is None else args)
+        known = {s for a in self._actions for s in a.option_strings}
+        takes_one = {s for a in self._actions if a.option_strings and a.nargs is None
+                     and a.const is None for s in a.option_strings}
+        joined, k = [], 0
+        while k < len(args):
+            if (args[k] in takes_one and k + 1 < len(args) and args[k + 1].startswith("-")
+                    and not args[k + 1].startswith("--") and args[k + 1] not in known):
+                joined.append(f"{args[k]}={args[k + 1]}")
+                k += 2
+                continue
+            joined.append(args[k])
+            k += 1
+        return super().parse_args(joined, namespace)
+
     def refuse(self, option: str, value, why: str) -> NoReturn:
         self.exit(2, f"{self.prog}: {option} {value}: {why}\n")
 

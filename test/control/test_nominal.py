@@ -508,7 +508,8 @@ def test_cli_lose_drone_records_the_loss_and_refuses_bad_ones(tmp_path, capsys):
     assert_held_from(two, [(1, 0.5), (3, 1.0)])
     capsys.readouterr()
     for bad, says in (("4@1", "drone 4 does not exist"), ("2", "must be I@T"),
-                      ("1@50", "must lie within the mission")):
+                      ("1@50", "must lie within the mission"),
+                      ("-1@1", "'-1@1': must be I@T, a drone 1..3")):   # not "expected one argument"
         assert sim_main(["--config", str(FAST), "--duration", "2", "--lose-drone", bad,
                          "--out", str(tmp_path / "bad"), "--quiet"]) == 2
         err = capsys.readouterr().err
