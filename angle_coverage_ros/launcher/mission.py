@@ -375,7 +375,7 @@ class MissionLauncher:
         from angle_coverage_ros.ros.interface import CLOCK_TOPIC
         if self.heard.count(CLOCK_TOPIC) == 0 or self.heard.final_status() is not None:
             return False
-        hung = self.watchdog.hung(self.children, self._sent, time.monotonic())
+        hung = self.watchdog.hung(self.children, self._sent, self._fed, time.monotonic())
         if hung is None:
             return False
         child, silent, starting = hung
@@ -401,6 +401,19 @@ class MissionLauncher:
             return sum(self.heard.commands_received(d - 1) for d in child.drones)
         return self.heard.count(CLOCK_TOPIC if child.name == "simulator_node"
                                 else importance_topic(self.params, self.ros))
+
+    def _fed(self, child: Child) -> int | None:
+        """How many messages of what the child answers it has been sent: the poses for the
+        importance node, psi (or the sums) for a controller; None for the simulator."""
+        from angle_coverage_ros.ros.interface import (TEAM_POSES_TOPIC, importance_topic,
+                                                      pose_topic, team_poses)
+        if child.drones:
+            return self.heard.count(importance_topic(self.params, self.ros))
+        if child.name == "importance_node":
+            return (self.heard.count(TEAM_POSES_TOPIC) if team_poses(self.ros) else
+                    sum(self.heard.count(pose_topic(self.ros, i + 1))
+                        for i in range(self.params.n)))
+        return None
 
     def _other_hosts_left(self) -> bool:
         """On the simulator's host, the nodes of other hosts' parts that were in the graph and

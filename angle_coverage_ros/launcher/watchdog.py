@@ -20,42 +20,46 @@ RESTART_ALLOWANCE = 60.0
 
 
 class Watchdog:
-    """hung(children, sent, now): the child silent longest beyond its limit, for how long, and
-    whether it is still starting after a restart.
+    """hung(children, sent, fed, now): the child silent longest beyond its limit while fed,
+    for how long, and whether it is still starting after a restart.
 
-    sent(child) counts what the child has sent so far (its clocks, psi messages or commands);
-    a child is silent since that count last grew or since the watch (re)started. A restarted
-    child (its process changed) has RESTART_ALLOWANCE, or the limit if longer, until its first
-    message."""
+    sent(child) counts what the child has sent so far (its clocks, psi messages or commands),
+    fed(child) what it answers (poses, psi; None: the simulator, which answers no one). A
+    child is silent since that count last grew or since the watch (re)started, and hung only
+    if what it answers kept coming meanwhile: controllers starved by a hung importance node on
+    another host are not blamed for it. A restarted child (its process changed) has
+    RESTART_ALLOWANCE, or the limit if longer, until its first message."""
 
     def __init__(self, hang_timeout: float, round_wait: float):
         self.hang_timeout = hang_timeout
         self.limit = hang_timeout + round_wait
-        # name -> (pid, sent, since, answered since its process started)
-        self._since: dict[str, tuple[int, int, float, bool]] = {}
+        # name -> (pid, sent, what it had been fed then, since, answered since it started)
+        self._since: dict[str, tuple] = {}
 
     def restart(self) -> None:
         """Watch afresh: after a kill, the others wait for the node's restart or its hold."""
-        self._since = {name: (pid, sent, None, up) for name, (pid, sent, _, up)
+        self._since = {name: (pid, sent, fed, None, up) for name, (pid, sent, fed, _, up)
                        in self._since.items()}
 
     def hung(self, children: Iterable[Child], sent: Callable[[Child], int],
-             now: float) -> tuple[Child, float, bool] | None:
+             fed: Callable[[Child], int | None], now: float) -> tuple[Child, float, bool] | None:
         worst = None
         for c in children:
             if (c.proc is None or c.abandoned or c.proc.poll() is not None
                     or c.name == DISCOVERY_SERVER_NAME):       # it answers no round
                 continue
-            count = sent(c)
-            pid, seen, since, up = self._since.get(c.name, (c.proc.pid, count, None, True))
+            count, given = sent(c), fed(c)
+            pid, seen, had, since, up = self._since.get(c.name, (c.proc.pid, count, given,
+                                                                  None, True))
             if pid != c.proc.pid:               # restarted: not up until it sends
-                self._since[c.name] = (c.proc.pid, count, now, False)
+                self._since[c.name] = (c.proc.pid, count, given, now, False)
                 continue
             if since is None or count != seen:
-                self._since[c.name] = (pid, count, now, up or count != seen)
+                self._since[c.name] = (pid, count, given, now, up or count != seen)
                 continue
             silent = now - since
-            if silent > (self.limit if up else max(self.limit, RESTART_ALLOWANCE)) and (
-                    worst is None or silent > worst[1]):
+            if (silent > (self.limit if up else max(self.limit, RESTART_ALLOWANCE))
+                    and (given is None or given != had)
+                    and (worst is None or silent > worst[1])):
                 worst = (c, silent, not up)
         return worst
