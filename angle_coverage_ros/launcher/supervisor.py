@@ -80,8 +80,10 @@ class Child:
     abandoned: bool = False     # died and left dead (--on-node-death continue)
     drones: tuple[int, ...] = ()    # whose controllers it runs (1..n)
     env: dict | None = None         # added to the run's environment
+    stacks_at: int | None = None    # where the launcher wrote a hung node's stacks into its log
 
     def start(self, env: dict) -> None:
+        self.stacks_at = None
         self._log = open(self.log, "ab" if self.proc is not None else "wb")
         self._log_start = self._log.tell()      # where this start's lines begin
         self.proc = subprocess.Popen(self.argv, env={**env, **(self.env or {})},
@@ -100,10 +102,12 @@ class Child:
             return None
 
     def tail(self, lines: int = 6) -> str:
+        """The log's last lines, before the stacks of a hung node."""
         try:
-            text = self.log.read_text(errors="replace").strip().splitlines()
+            data = self.log.read_bytes()
         except OSError:
             return ""
+        text = data[:self.stacks_at].decode(errors="replace").strip().splitlines()
         return "\n".join("    " + t for t in text[-lines:])
 
 
@@ -285,6 +289,10 @@ class Supervisor:
                  f"{self.clock_ns() * 1e-9:.1f} s ({limit}) and its process is alive"
                  + (" but stopped (SIGSTOP, state T)" if stopped else "")
                  + f": hung; killing it, its threads' stacks at the end of {child.log}", err=True)
+        try:
+            child.stacks_at = child.log.stat().st_size
+        except OSError:
+            pass
         if not stopped:
             os.kill(child.proc.pid, signal.SIGUSR1)     # Python's stacks (ros/runtime.py)
             time.sleep(0.5)

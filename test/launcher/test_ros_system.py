@@ -786,6 +786,8 @@ def test_a_hung_importance_node_is_killed_and_the_rounds_flown_are_written(tmp_p
                      log), log
     assert "importance_node exited with code -9 (SIGKILL)" in log, log
     assert "(the mission cannot go on without psi)" in log, log
+    # the end of its log shown is what it said, not the stacks written into it at the kill
+    assert "Inferior" not in log and "Current thread" not in log, log
     s = json.loads((out / "summary.json").read_text())
     assert s["stopped"] == "while flying" and s["planned_duration"] == 10.0, log
     assert 11 <= s["rounds_flown"] <= 30, log     # round 1.0 s at least, far from 10 s
