@@ -60,6 +60,7 @@ class ControllerNode(Node):
         # stamps are rounds, not clocks)
         self.ahead_ns = None if ros.timing == "lock_step" else self.input_timeout_ns
         self.psi_ns: int | None = None
+        self.taken_ns: dict[str, int] = {}      # free-running: topic -> this clock when taken
         self.poses: dict[int, tuple[np.ndarray, int]] = {}
         self.pose_stamps = np.full(p.n, -1, dtype=np.int64)      # of self.poses, for try_answer
         self.answered_ns = -1
@@ -131,6 +132,8 @@ class ControllerNode(Node):
         if not self.newer(self.input_topic, t):
             return None
         self.input.take(value)
+        if self.ahead_ns is not None:
+            self.taken_ns[self.input_topic] = self.get_clock().now().nanoseconds
         return self.try_answer()
 
     def newer(self, topic: str, t: float) -> bool:
@@ -193,6 +196,8 @@ class ControllerNode(Node):
             self.warn(self.pose_topics[k], far, dropped=False)
         self.poses[k] = (pos, stamp)
         self.pose_stamps[k] = stamp
+        if self.ahead_ns is not None:
+            self.taken_ns[self.pose_topics[k]] = now
         return self.try_answer()
 
     def try_answer(self):
@@ -230,19 +235,37 @@ class ControllerNode(Node):
         return missing_readers([self.pub], self.expected_readers)
 
     def on_timer(self):
+        """Free-running: a command from the latest inputs, or zero velocity while psi or any
+        drone's pose (its own, or a neighbour's: the collision rows need where each one is)
+        is older than ros.input_timeout."""
         now = self.get_clock().now().nanoseconds
         limit = self.input_timeout_ns
-        own = self.poses.get(self.i)
-        stale = [topic for topic, t in ((self.input_topic, self.psi_ns),
-                                        (self.pose_topics[self.i], own and own[1]))
-                 if t is None or now - t > limit]
+        order = [self.i] + [k for k in range(self.params.n) if k != self.i]
+        inputs = [(self.input_topic, self.psi_ns)] + [
+            (self.pose_topics[k], self.poses[k][1] if k in self.poses else None) for k in order]
+        stale = [(topic, t) for topic, t in inputs if t is None or now - t > limit]
         if stale:
-            return self.publish_zero(now, "no message within ros.input_timeout = "
-                                     f"{self.ros.input_timeout:g} s on " + ", ".join(stale))
-        # other drones keep their last known position (safer than forgetting them)
-        positions = np.array([self.poses.get(k, own)[0] if k != self.i else own[0]
-                              for k in range(self.params.n)])
-        return self.publish_command(positions, now)
+            return self.publish_zero(now, self.stale_text(stale, now))
+        return self.publish_command(np.array([self.poses[k][0] for k in range(self.params.n)]),
+                                    now)
+
+    def stale_text(self, stale: list[tuple[str, int | None]], now: int) -> str:
+        """Why inputs are stale, topic by topic: never heard, heard but stamped too far behind
+        this node's clock (unsynchronised clocks), or silent for ros.input_timeout."""
+        limit = self.ros.input_timeout
+        never = [topic for topic, t in stale if t is None]
+        behind = [(topic, (now - t) * 1e-9) for topic, t in stale if t is not None
+                  and now - self.taken_ns.get(topic, -10 ** 18) <= self.input_timeout_ns]
+        silent = [topic for topic, t in stale if t is not None and topic not in dict(behind)]
+        parts = ([f"no message yet on {', '.join(never)}"] if never else []) + [
+            f"{topic} arrives stamped {age:.2f} s behind this node's clock (more than "
+            f"ros.input_timeout = {limit:g} s): are the clocks in sync?" for topic, age in behind
+        ] + ([f"no message within ros.input_timeout = {limit:g} s on {', '.join(silent)}"]
+             if silent else [])
+        neighbours = {self.pose_topics[k] for k in range(self.params.n) if k != self.i}
+        if neighbours & {topic for topic, _ in stale}:
+            parts.append("a neighbour's position is unknown, so the collision rows cannot hold")
+        return "; ".join(parts)
 
     def publish_command(self, positions: np.ndarray, t_ns: int):
         result, _ = self.input.command(self.controller, positions, self.covering)

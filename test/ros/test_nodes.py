@@ -379,28 +379,47 @@ def test_first_publication_waits_for_every_reader(ctx, paper):
 
 
 def test_free_running_controller_brakes_on_stale_inputs(ctx, paper, paper_importance):
-    """Zero before anything is heard and when psi and the poses are older than
-    ros.input_timeout (0.5 s); the QP's command once they are fresh."""
+    """Zero before anything is heard, when psi and the poses arrive stamped older than
+    ros.input_timeout (0.5 s: clocks out of sync), and when a neighbour's pose stops (where
+    it is is unknown, so the collision row cannot hold; it used to keep its last position
+    without a word); the QP's command once they are fresh. Each zero says why."""
+    import time
+
     from rclpy.time import Time
     c = make(ControllerNode, ctx, "drone_id:=1", "ros.timing:=free_running")
+    said = []
+    c.warn = lambda topic, reason, dropped=True: said.append(reason)
 
-    def hear(t_ns):
+    def hear(t_ns, drones=range(paper.n)):
         c.on_importance(importance_message(paper_importance.psi, paper_importance.grid, t_ns))
-        for k, p in enumerate(paper.initial_positions_array()):
+        for k in drones:
+            p = paper.initial_positions_array()[k]
             msg = PoseStamped()
             msg.header.stamp = Time(nanoseconds=t_ns).to_msg()
             msg.pose.position.x, msg.pose.position.y = float(p[0]), float(p[1])
             c.on_pose(k, msg)
         return c.on_timer()
 
+    def still(msg):
+        return isinstance(msg, Twist) and (msg.linear.x, msg.linear.y) == (0.0, 0.0)
+
     try:
-        msg = c.on_timer()                     # nothing received yet
-        assert isinstance(msg, Twist) and (msg.linear.x, msg.linear.y) == (0.0, 0.0)
+        assert still(c.on_timer())                     # nothing received yet
+        assert said[-1] == ("zero velocity: no message yet on /importance, /pose, /drone2/pose, "
+                            "/drone3/pose; a neighbour's position is unknown, so the collision "
+                            "rows cannot hold")
         now = c.get_clock().now().nanoseconds
-        msg = hear(now - 550_000_000)          # 50 ms past the timeout when heard
-        assert (msg.linear.x, msg.linear.y) == (0.0, 0.0)
+        assert still(hear(now - 550_000_000))          # 50 ms past the timeout when heard
+        assert said[-1].startswith("zero velocity: /importance arrives stamped 0.55 s behind "
+                                   "this node's clock (more than ros.input_timeout = 0.5 s): "
+                                   "are the clocks in sync?; /pose arrives stamped 0.55 s"), said[-1]
         msg = hear(c.get_clock().now().nanoseconds)
         assert math.hypot(msg.linear.x, msg.linear.y) > 0.01
+        time.sleep(0.6)                               # drones 2 and 3 fall silent
+        assert still(hear(c.get_clock().now().nanoseconds, drones=[0]))
+        assert said[-1] == ("zero velocity: no message within ros.input_timeout = 0.5 s on "
+                            "/drone2/pose, /drone3/pose; a neighbour's position is unknown, so "
+                            "the collision rows cannot hold")
     finally:
         c.destroy_node()
 
