@@ -115,13 +115,61 @@ def params_file_problem(argv: list[str]) -> str | None:
         path = argv[k + 1]
         try:
             with open(path, encoding="utf-8") as f:
-                yaml.safe_load(f)
+                doc = yaml.safe_load(f)
         except OSError as e:
             return f"--params-file {path}: cannot be read: {e.strerror}"
         except (yaml.YAMLError, UnicodeDecodeError) as e:
             first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
             return f"--params-file {path}: is not a YAML parameter file: {first}"
+        where = _not_sections(doc)
+        if where is not None:
+            return (f"--params-file {path}: is not a ROS 2 parameter file: {where} (each "
+                    "top-level key names a node or namespace, down to ros__parameters)")
     return None
+
+
+def _kind(value) -> str:
+    return {"list": "a list", "int": "a number", "float": "a number", "str": "a string",
+            "bool": "a boolean", "NoneType": "nothing"}.get(type(value).__name__,
+                                                        type(value).__name__)
+
+
+def _not_sections(doc, path: tuple = ()) -> str | None:
+    """Where a parsed parameter file leaves rcl's layout (node or namespace keys, each down
+    to a ros__parameters mapping), or None."""
+    if doc is None and not path:
+        return None                     # an empty file: rcl takes it
+    if not isinstance(doc, dict):
+        where = "'" + ": ".join(map(str, path)) + "'" if path else "the file"
+        return f"{where} holds {_kind(doc)}, not node sections"
+    for key, value in doc.items():
+        if key == "ros__parameters":
+            if not isinstance(value, dict):
+                return (f"'{': '.join(map(str, (*path, key)))}' holds {_kind(value)}, not "
+                        "parameters")
+            continue
+        inner = _not_sections(value, (*path, key))
+        if inner is not None:
+            return inner
+    return None
+
+
+def rcl_message(e: Exception) -> str:
+    """rcl's error without the C source locations it appends (", at /project/src/...")."""
+    text = " ".join(str(e).split())
+    text = text.split(", at /")[0]
+    return text.removeprefix("failed to initialize rcl: ")
+
+
+def parameter_type_message(e: Exception) -> str:
+    """rclpy's refusal of a parameter's type (use_sim_time:=maybe) as this package says it."""
+    import re
+    m = re.match(r"Trying to set parameter '(.+?)' to '(.*?)' of type '(\w+)', expecting type "
+                 r"'(?:Type\.)?(\w+)'", str(e.args[0] if e.args else e))
+    if m is None:
+        return str(e)
+    key, value, given, wanted = m.groups()
+    return f"parameter '{key}' = {value!r}: must be a {wanted.lower()}, not a {given.lower()}"
 
 
 def run_node(factory: Callable[[], Node | list[Node]], name: str, args=None) -> int:
@@ -157,11 +205,20 @@ def run_node(factory: Callable[[], Node | list[Node]], name: str, args=None) -> 
         if bad:
             print(f"{name}: {bad}", file=sys.stderr, flush=True)
             return 2
-        rclpy.init(args=args)
+        from rclpy._rclpy_pybind11 import RCLError
+        from rclpy.exceptions import InvalidParameterTypeException
+        try:
+            rclpy.init(args=args)
+        except RCLError as e:       # ROS arguments rcl refuses (a params file it cannot parse)
+            print(f"{name}: the ROS arguments: {rcl_message(e)}", file=sys.stderr, flush=True)
+            return 2
         try:
             made = factory()
         except ParameterError as e:
             print(f"{name}: {e}", file=sys.stderr, flush=True)
+            return 2
+        except InvalidParameterTypeException as e:      # use_sim_time:=maybe, rclpy's own
+            print(f"{name}: {parameter_type_message(e)}", file=sys.stderr, flush=True)
             return 2
         nodes.extend(made if isinstance(made, list) else [made])
         if os.environ.get(EXECUTOR_VARIABLE, EXECUTORS[0]) == "events":

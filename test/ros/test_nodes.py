@@ -318,6 +318,11 @@ def test_the_kind_rcl_gives_a_command_line_value():
 @pytest.mark.parametrize("content, says", [
     (None, "cannot be read: No such file or directory"),
     ("/**:\n  ros__parameters: [1,\n", "is not a YAML parameter file: while parsing a flow node"),
+    # the drones file of real_drones.launch.py given as a parameter file
+    ("drones:\n  - pose: /cf1/pose\n", "is not a ROS 2 parameter file: 'drones' holds a list, "
+     "not node sections (each top-level key names a node or namespace, down to ros__parameters)"),
+    ("/**:\n  ros__parameters: 3\n", "is not a ROS 2 parameter file: '/**: ros__parameters' "
+     "holds a number, not parameters"),
 ])
 def test_a_params_file_rcl_cannot_read_stops_the_node_with_one_line(tmp_path, content, says):
     """rcl itself would raise at init (a traceback, exit 1)."""
@@ -330,7 +335,30 @@ def test_a_params_file_rcl_cannot_read_stops_the_node_with_one_line(tmp_path, co
                            "--ros-args", "--params-file", str(path)],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2, proc.stderr
-    assert proc.stderr.strip() == f"importance_node: --params-file {path}: {says}", proc.stderr
+    assert proc.stderr.strip().startswith(f"importance_node: --params-file {path}: {says}")
+    assert "\n" not in proc.stderr.strip(), proc.stderr
+
+
+@pytest.mark.parametrize("args, says", [
+    # a file rcl parses itself and refuses: rcl logs its own line first, then this one
+    (["--params-file", "{dir}/mixed.yaml"], "importance_node: the ROS arguments: Couldn't parse "
+     "params file: '--params-file {dir}/mixed.yaml'. Error: Sequence should be of same type"),
+    (["--params-file", str(default_config()), "-p", "use_sim_time:=maybe"],
+     "importance_node: parameter 'use_sim_time' = 'maybe': must be a bool, not a string"),
+])
+def test_ros_arguments_rclpy_refuses_stop_the_node_with_exit_2(tmp_path, args, says):
+    """rcl and rclpy raise (a traceback, exit 1) on these; the node says what is wrong."""
+    import subprocess
+    import sys
+    (tmp_path / "mixed.yaml").write_text("/**:\n  ros__parameters:\n    x: [1, a]\n")
+    args = [a.format(dir=tmp_path) for a in args]
+    proc = subprocess.run([sys.executable, "-m", "angle_coverage_ros.ros.importance_node",
+                           "--ros-args", *args], capture_output=True, text=True, timeout=120,
+                          env={**os.environ, "ROS_DOMAIN_ID": "163"})
+    assert proc.returncode == 2, proc.stderr
+    last = proc.stderr.strip().splitlines()[-1]
+    assert last.startswith(says.format(dir=tmp_path)), proc.stderr
+    assert "Traceback" not in proc.stderr and "/project/src" not in proc.stderr, proc.stderr
 
 
 def test_a_qos_override_sets_a_subscriptions_durability(ctx):
