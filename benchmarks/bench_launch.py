@@ -59,12 +59,18 @@ def main() -> None:
     ap.add_argument("--duration", type=seconds, default=40.0)
     args = ap.parse_args()
     p = ap.case("--config", args.config)
+    if load_settings(args.config).timing != "lock_step":
+        ap.refuse("--config", args.config, "ros.timing must be lock_step: the benchmark times "
+                  "the graph's lock-step rounds against the offline simulator")
     try:
         p = p.replace(duration=args.duration)
         check_mission(p, per_step=recorded_bytes_per_step(p, load_settings(args.config)))
     except ValueError as e:
         ap.refuse("--duration", f"{args.duration:g}", str(e))
 
+    # the kernels loaded (compiled on a first run) before timing, as every node loads them
+    # before its first round
+    run_mission(p.replace(duration=p.dt))
     t0 = time.perf_counter()
     rec, _ = run_mission(p)
     offline_wall = time.perf_counter() - t0
