@@ -205,11 +205,16 @@ def launch_graph(values: dict[str, str], simulated: bool = True
     per_process = values.get("drones_per_process") or "1"
     if not per_process.isdigit():
         raise ParameterError("drones_per_process", per_process, "must be an integer >= 1")
-    from angle_coverage_ros.launcher.hosts import EXECUTABLE_PART, HostsError, parse_node_parts
+    from angle_coverage_ros.launcher.hosts import (EXECUTABLE_PART, NODE_PARTS, HostsError,
+                                                   parse_node_parts)
     try:
         parts = parse_node_parts(values.get("nodes") or "all")
     except HostsError as e:
         raise ParameterError("nodes", values["nodes"], str(e).split(": ", 1)[1]) from None
+    if not simulated and "simulator" in parts and parts != frozenset(NODE_PARTS):
+        # real drones have no simulator: that alone would start nothing
+        raise ParameterError("nodes", values["nodes"], "real drones have no simulator: 'all' "
+                             "or a comma-separated list of importance, controllers")
     specs = mission_graph(params, ros, simulator=simulated, drones=drones,
                           per_process=int(per_process))
     return config, [s for s in specs if EXECUTABLE_PART[s.executable] in parts], overrides

@@ -131,6 +131,10 @@ def test_the_nodes_argument_starts_a_part_of_the_graph():
     assert [s.name for s in specs] == ["importance_node"]
     with pytest.raises(ParameterError, match="'nodes'.*comma-separated list"):
         launch_graph(defaults() | {"nodes": "drones"})
+    # real drones have no simulator: nodes:=simulator would start nothing without a word
+    for nodes in ("simulator", "simulator,importance"):
+        with pytest.raises(ParameterError, match="'nodes'.*real drones have no simulator"):
+            launch_graph(defaults(real=True) | {"nodes": nodes}, simulated=False)
 
 
 def test_the_real_drone_graph():
