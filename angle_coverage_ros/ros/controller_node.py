@@ -53,7 +53,7 @@ class ControllerNode(Node):
         self.i = drone_id - 1
         self.controller = DroneController.from_parameters(p)
         self.input = controller_input(p, ros, self.i)    # psi, or this drone's sums
-        finish_declaring(self, live=LIVE_KEYS)
+        finish_declaring(self, live=LIVE_KEYS, drones=p.n)
         self.live = LiveParameters(self, p, self.fly_with)
         self.input_timeout_ns = round(ros.input_timeout * 1e9)
         # free-running: how far ahead of this node's clock a pose stamp may be (lock-step

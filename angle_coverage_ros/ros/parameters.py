@@ -16,7 +16,8 @@ from pathlib import Path
 import sys
 from typing import Callable
 
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                 SetParametersResult)
 from rclpy.node import Node
 
 from angle_coverage_ros.core.parameters import (ROS_STANDARD_KEYS, SPEC_BY_ATTR, SPEC_BY_KEY, SPECS,
@@ -189,6 +190,8 @@ def descriptor(spec: Spec, live: bool) -> ParameterDescriptor:
     if spec.bounds is not None:
         d.floating_point_range = [FloatingPointRange(from_value=spec.bounds[0],
                                                      to_value=spec.bounds[1], step=0.0)]
+    if spec.kind == "int":      # a 64-bit integer, as rcl reads one
+        d.integer_range = [IntegerRange(from_value=-2 ** 63, to_value=2 ** 63 - 1, step=1)]
     said = []
     if spec.choices:
         said.append("one of: " + ", ".join(spec.choices))
@@ -201,10 +204,11 @@ def descriptor(spec: Spec, live: bool) -> ParameterDescriptor:
 
 
 def finish_declaring(node: Node, live: frozenset[str] = frozenset(),
-                     sim_time_refused: str | None = None) -> None:
+                     sim_time_refused: str | None = None, drones: int | None = None) -> None:
     """Give every mission and ros.* parameter its final descriptor (read-only unless in live),
-    make the node's own parameters read-only, and refuse use_sim_time changing in flight
-    (sim_time_refused: why this node can never take it, said instead)."""
+    make the node's own parameters read-only (drone_id in 1..drones, expected_readers >= 0),
+    and refuse use_sim_time changing in flight (sim_time_refused: why this node can never
+    take it, said instead)."""
     start_time = node.get_parameter("use_sim_time").value
 
     def hold_sim_time(changes: list) -> SetParametersResult:
@@ -218,11 +222,16 @@ def finish_declaring(node: Node, live: frozenset[str] = frozenset(),
     node.add_on_set_parameters_callback(hold_sim_time)
     for s in SPECS + ROS_SPECS:
         node.set_descriptor(s.key, descriptor(s, s.key in live))
+    ranges = {"expected_readers": (0, 2 ** 63 - 1),
+              **({"drone_id": (1, drones)} if drones else {})}
     for key, text in NODE_PARAMETERS.items():
         if node.has_parameter(key):
-            node.set_descriptor(key, ParameterDescriptor(
-                name=key, description=text, dynamic_typing=True, read_only=True,
-                additional_constraints="read-only: set at start"))
+            d = ParameterDescriptor(name=key, description=text, dynamic_typing=True,
+                                    read_only=True, additional_constraints="read-only: set at start")
+            if key in ranges:
+                d.integer_range = [IntegerRange(from_value=ranges[key][0],
+                                                to_value=ranges[key][1], step=1)]
+            node.set_descriptor(key, d)
 
 
 def refuse_unknown_qos_overrides(*nodes: Node) -> None:

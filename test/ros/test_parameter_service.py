@@ -91,6 +91,11 @@ def test_describe_shows_ranges_choices_and_what_is_read_only(graph):
     assert (r.from_value, r.to_value) == (0.0, math.inf)
     assert "one of: daqp, quadprog, cvxopt, osqp" in solver.additional_constraints
     assert "width of the performance function" in sigma.description
+    # the paper's team of three
+    assert [(r.from_value, r.to_value) for r in drone.integer_range] == [(1, 3)]
+    readers, seed = c.describe("expected_readers", "ros.emulator.seed")
+    assert [(r.from_value, r.to_value) for r in readers.integer_range] == [(0, 2 ** 63 - 1)]
+    assert [(r.from_value, r.to_value) for r in seed.integer_range] == [(-2 ** 63, 2 ** 63 - 1)]
 
 
 def test_start_only_parameters_are_refused_with_the_reason(graph):
