@@ -29,7 +29,7 @@ setup(
                                  "scripts/simulator_node", "scripts/angle-coverage-sim",
                                  "scripts/angle-coverage-launch"]),
     ],
-    python_requires=">=3.10",
+    python_requires=">=3.11",
     install_requires=["setuptools", "numpy>=1.24", "numba>=0.60", "pyyaml>=6",
                       "mcap-ros2-support>=0.5", "matplotlib>=3.7", "pillow>=9", "scipy>=1.10",
                       "quadprog>=0.1.12",

@@ -102,7 +102,8 @@ def compare(params: MissionParameters, seeds: int = 5, proposed=None,
     # the angle-unaware controller is the paper's QP on ground-plane importance: paper's values
     rows["angle_unaware"] = controller_row(paper_variant(params), "angle_unaware", losses=losses)
     rows["lawnmower"] = controller_row(params, "lawnmower", losses=losses)
-    rows[f"random (mean of {seeds} seeds)"] = _mean([controller_row(params, "random", s,
+    seeds_said = f"{seeds} seed" + ("s" if seeds > 1 else "")
+    rows[f"random (mean of {seeds_said})"] = _mean([controller_row(params, "random", s,
                                                                     losses=losses)
                                                      for s in range(seeds)])
     return rows

@@ -225,7 +225,7 @@ def test_every_controller_of_the_comparison_loses_the_runs_drones(paper):
     from angle_coverage_ros.experiments.compare import compare
     short = paper.replace(duration=1.0)
     lost = compare(short, seeds=1, losses=[(3, 0.0)])
-    for controller, row in (("lawnmower", "lawnmower"), ("random", "random (mean of 1 seeds)")):
+    for controller, row in (("lawnmower", "lawnmower"), ("random", "random (mean of 1 seed)")):
         whole, info = run_mission(short, controller=controller, seed=0)
         flown = build_summary(whole, info, short)["distance_flown"]
         assert flown[2] > 0.1
