@@ -232,6 +232,15 @@ class ImportanceNode(Node):
     def on_timer(self) -> list:
         now = self.get_clock().now().nanoseconds
         positions = self.feed.fresh_positions(self.latest, now, self.input_timeout_ns)
+        stale = [i for i in range(self.params.n) if i not in self.latest
+                 or now - self.latest[i][1] > self.input_timeout_ns]
+        if stale:           # said, at most every 2 s: they neither photograph nor share
+            topics = self.pose_topic_names if team_poses(self.ros) else [
+                self.pose_topic_names[i] for i in stale]
+            self.warn(", ".join(topics), f"leaving drone{'s' if len(stale) > 1 else ''} "
+                      f"{', '.join(str(i + 1) for i in stale)} out of the decay and the "
+                      f"partition: no pose stamped within ros.input_timeout = "
+                      f"{self.ros.input_timeout:g} s of this node's clock", dropped=False)
         return self.advance(now, positions, hold=False)
 
     # -- the step -----------------------------------------------------------------------

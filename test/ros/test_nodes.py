@@ -700,12 +700,16 @@ def test_exact_free_running_importance_node_gives_a_stale_drone_no_part(ctx, pap
     from angle_coverage_ros.core.exact import ExactImportance
     from angle_coverage_ros.ros.interface import pose_message, read_coverage_sums
     imp = make(ImportanceNode, ctx, "coverage.model:=exact", "ros.timing:=free_running")
+    said = []
+    imp.warn = lambda topic, reason, dropped=True: said.append(f"{topic}: {reason}")
     try:
         now = imp.get_clock().now().nanoseconds
         pos = np.array([[0.0, 0.0], [0.6, 0.1], [-0.5, 0.4]])
         for k in (0, 2):                      # drone 2 never reports
             imp.on_pose(k, pose_message(pos[k], paper.altitude, now))
         sums, *_ = read_coverage_sums(of_type(imp.on_timer(), Float64MultiArray)[0], paper.n)
+        assert said == ["/drone2/pose: leaving drone 2 out of the decay and the partition: no "
+                        "pose stamped within ros.input_timeout = 0.5 s of this node's clock"]
         ref = ExactImportance(paper.replace(model="exact")).team_sums(pos[[0, 2]])
         assert np.all(sums[1] == 0)
         np.testing.assert_allclose(sums[[0, 2]], ref, rtol=1e-12)
