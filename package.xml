@@ -28,7 +28,7 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-cvxopt</exec_depend>
-  <!-- no rosdep key yet for quadprog, daqp, osqp, mcap-ros2-support: pip (README) -->
+  <!-- no rosdep key yet for quadprog, daqp, osqp, mcap-ros2-support: pip (docs/running.md) -->
   <exec_depend>python3-quadprog-pip</exec_depend>
   <exec_depend>python3-daqp-pip</exec_depend>
   <exec_depend>python3-qpsolvers-pip</exec_depend>
