@@ -802,8 +802,9 @@ def test_a_hung_controller_is_killed_and_restarted_and_the_mission_finishes(tmp_
     mission flies to its end with 0. Only drone 2 was held, and only for a while."""
     import signal
     out = tmp_path / "out"
-    # a held drone is no longer waited for: the rounds go on at the pace, 15 s of wall
-    code, log = launch_and_kill(out, 176, fast_timeout, 30.0, "restart",
+    # a held drone is no longer waited for: the rounds go on at the pace, 20 s of wall, of
+    # which the restart takes 3-8 s (Python, the kernels, discovery)
+    code, log = launch_and_kill(out, 176, fast_timeout, 40.0, "restart",
                                 [("drone_id:=2", 1.0)], sig=signal.SIGSTOP, pace=2.0,
                                 extra=("--hang-timeout", "2"))
     assert code == 0, log
@@ -816,7 +817,7 @@ def test_a_hung_controller_is_killed_and_restarted_and_the_mission_finishes(tmp_
     held = s["held_steps"]
     assert held[1] >= 3 and held[0] <= 3 and held[2] <= 3, log
     ts = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
-    assert ts["t"][-1] == pytest.approx(30.0)
+    assert ts["t"][-1] == pytest.approx(40.0)
     start, length = longest_still_stretch(ts, 2)
     assert start + length < len(ts) - 5, log        # drone 2 moved again after its restart
 
