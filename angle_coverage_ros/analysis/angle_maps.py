@@ -12,12 +12,14 @@ from angle_coverage_ros.core.parameters import load_importance_map
 FIG4_POINTS = ((-0.5, -0.2, 0.0), (0.0, 0.0, 0.0), (0.7, 0.7, 0.0))   # the paper's Fig. 4
 
 
-def fig4_points(params: MissionParameters) -> tuple[tuple[float, float, float], ...]:
+def fig4_points(params: MissionParameters, field: VirtualField | None = None,
+                w: np.ndarray | None = None) -> tuple[tuple[float, float, float], ...]:
     """The paper's three points where they lie on the target with importance; each other one
     moved to the nearest target cell centre (x-y; z the nearest layer's) whose weight is
-    positive, so that on any site the figure shows points with something to photograph."""
-    field = VirtualField.from_parameters(params)
-    w = load_importance_map(params)
+    positive, so that on any site the figure shows points with something to photograph.
+    field and w: the case's, when the caller has them already."""
+    if field is None:
+        field, w = VirtualField.from_parameters(params), load_importance_map(params)
     gx, gy = np.meshgrid(field.xs, field.ys, indexing="ij")
     rich = np.ones(gx.shape, bool) if w is None else w > 0
     half = params.target_cell_xy / 2
@@ -78,7 +80,7 @@ def angle_maps(records: dict, params: MissionParameters) -> AngleMaps:
     """AngleMaps of the records ({label: MissionRecord})."""
     field = VirtualField.from_parameters(params)
     w = load_importance_map(params)
-    points = fig4_points(params)
+    points = fig4_points(params, field, w)
     phi0 = tuple(params.initial_importance * (1.0 if w is None else float(
         w[np.argmin(np.abs(field.xs - x)), np.argmin(np.abs(field.ys - y))]))
         for x, y, _ in points)      # the weight of the target cell nearest the point

@@ -28,7 +28,7 @@ class OneLineParser(argparse.ArgumentParser):
         args = list(sys.argv[1:] if args is None else args)
         known = {s for a in self._actions for s in a.option_strings}
         takes_one = {s for a in self._actions if a.option_strings and a.nargs is None
-                     and a.const is None for s in a.option_strings}
+                     for s in a.option_strings}
         joined, k = [], 0
         while k < len(args):
             if (args[k] in takes_one and k + 1 < len(args) and args[k + 1].startswith("-")

@@ -37,8 +37,12 @@ def controller_row(params: MissionParameters, controller: str, seed: int = 0, re
     if rec is None:
         rec, info = run_mission(params, controller=controller, seed=seed, losses=losses)
         summary = build_summary(rec, info, params, evaluation=evaluation)
-    points = fig4_points(params)
-    phi = angle_maps({"x": rec}, params).mean["x"] if angles else [np.nan] * len(points)
+    if angles:
+        maps = angle_maps({"x": rec}, params)
+        points, phi = maps.points, maps.mean["x"]
+    else:
+        points = fig4_points(params)
+        phi = [np.nan] * len(points)
     return {"J/J0": summary["J_final_over_J0"],
             "t_J0.1": summary["t_J_0.1"], "t_J.05": summary["t_J_0.05"],
             "C_end": summary["C_final"], "t_C.9": summary["t_C_0.9"],

@@ -91,6 +91,21 @@ class Child:
                                      stdin=subprocess.DEVNULL, start_new_session=True,
                                      preexec_fn=interrupt_when_parent_dies)
 
+    def kill_with_stacks(self, python: bool = True) -> int:
+        """Where it is stuck into its log (python: Python's stacks, ros/runtime.py, which a
+        stopped process cannot write; native threads where gdb is installed), then SIGKILL;
+        its exit code."""
+        try:
+            self.stacks_at = self.log.stat().st_size
+        except OSError:
+            pass
+        if python:
+            os.kill(self.proc.pid, signal.SIGUSR1)
+            time.sleep(0.5)
+        native_stacks(self.proc.pid, self.log)
+        os.killpg(self.proc.pid, signal.SIGKILL)
+        return self.proc.wait()
+
     def announced(self) -> int | None:
         """The exit code the running process's result line gave before its middleware
         teardown (ros/runtime.stop_nodes), or None."""
@@ -289,16 +304,7 @@ class Supervisor:
                  f"{self.clock_ns() * 1e-9:.1f} s ({limit}) and its process is alive"
                  + (" but stopped (SIGSTOP, state T)" if stopped else "")
                  + f": hung; killing it, its threads' stacks at the end of {child.log}", err=True)
-        try:
-            child.stacks_at = child.log.stat().st_size
-        except OSError:
-            pass
-        if not stopped:
-            os.kill(child.proc.pid, signal.SIGUSR1)     # Python's stacks (ros/runtime.py)
-            time.sleep(0.5)
-        native_stacks(child.proc.pid, child.log)
-        os.killpg(child.proc.pid, signal.SIGKILL)
-        child.proc.wait()
+        child.kill_with_stacks(python=not stopped)
 
     def stop_children(self, grace: float = 10.0) -> list[tuple[str, int]]:
         """SIGINT every node, then SIGKILL what is left after `grace` s: (name, code) of those
@@ -320,13 +326,7 @@ class Supervisor:
                 try:
                     code = c.proc.wait(max(0.1, deadline - time.monotonic()))
                 except subprocess.TimeoutExpired:
-                    # where it is stuck, into its log (ros/runtime.py; native threads too
-                    # where gdb is installed), then SIGKILL
-                    os.kill(c.proc.pid, signal.SIGUSR1)
-                    time.sleep(0.5)
-                    native_stacks(c.proc.pid, c.log)
-                    os.killpg(c.proc.pid, signal.SIGKILL)
-                    code = c.proc.wait()
+                    code = c.kill_with_stacks()
                     self.say(f"[launch] {c.name} did not stop within {grace:g} s of SIGINT: "
                              f"killed; its threads' stacks are at the end of {c.log}", err=True)
             counted = counted_result(code, c.announced())
