@@ -62,6 +62,16 @@ def launcher(host: str, out: Path, *args: str) -> list[str]:
             "--out", str(out), "--timeout", "120", *args]
 
 
+def start_ground(host: str, out: Path, server: str, duration: str, env: dict):
+    """The simulator's host: the simulator, the importance node and the discovery server,
+    paced at twice real time."""
+    return subprocess.Popen(
+        launcher(host, out, "--nodes", "importance,simulator", "--discovery-server", server,
+                 "--serve-discovery", "--duration", duration, "--evaluation", "sampled",
+                 "--pace", "2", "--no-report"),
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+
+
 def test_the_mission_on_two_hosts_equals_the_offline_mission(tmp_path, paper):
     """Lock-step over the veth pair, discovery through the server: J(t), J_near and every
     position equal the offline simulator's bit for bit, so equal the single-host graph's
@@ -72,11 +82,7 @@ def test_the_mission_on_two_hosts_equals_the_offline_mission(tmp_path, paper):
     env = {**os.environ, "ROS_DOMAIN_ID": str(DOMAIN)}
     with two_hosts("mission") as ((ground, ground_address), (air, _)):
         server = f"{ground_address}:11811"
-        ground_run = subprocess.Popen(
-            launcher(ground, tmp_path / "ground", "--nodes", "importance,simulator",
-                     "--discovery-server", server, "--serve-discovery", "--duration", "2",
-                     "--evaluation", "sampled", "--pace", "2", "--no-report"),
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        ground_run = start_ground(ground, tmp_path / "ground", server, "2", env)
         air_run = subprocess.run(launcher(air, tmp_path / "air", "--nodes", "controllers",
                                           "--discovery-server", server),
                                  capture_output=True, text=True, timeout=300, env=env)
@@ -111,11 +117,7 @@ def test_the_controllers_host_leaving_stops_the_simulators_host_with_the_rounds_
     env = {**os.environ, "ROS_DOMAIN_ID": str(DOMAIN)}
     with two_hosts("leave") as ((ground, ground_address), (air, _)):
         server = f"{ground_address}:11811"
-        ground_run = subprocess.Popen(
-            launcher(ground, tmp_path / "ground", "--nodes", "importance,simulator",
-                     "--discovery-server", server, "--serve-discovery", "--duration", "40",
-                     "--evaluation", "sampled", "--pace", "2", "--no-report", "--timeout", "120"),
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        ground_run = start_ground(ground, tmp_path / "ground", server, "40", env)
         air_run = subprocess.Popen(launcher(air, tmp_path / "air", "--nodes", "controllers",
                                             "--discovery-server", server),
                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
