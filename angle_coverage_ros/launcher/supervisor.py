@@ -21,6 +21,7 @@ from angle_coverage_ros.ros.settings import RosSettings
 from angle_coverage_ros.paths import network_profile, udp_only_profile
 
 NODE_DEATH_POLICIES = ("stop", "restart", "continue")
+REJOIN = "rejoin:=true"     # a restarted controller's parameter (ros/settings.py)
 NODE_MODULES = {"importance_node": "angle_coverage_ros.ros.importance_node",
                 "controller_node": "angle_coverage_ros.ros.controller_node",
                 "controller_group": "angle_coverage_ros.ros.controller_group",
@@ -293,6 +294,8 @@ class Supervisor:
         child.restarts += 1
         self.say(f"{said}; restarting it ({child.restarts} of at most {self.max_restarts})",
                  err=True)
+        if child.drones and REJOIN not in child.argv:
+            child.argv = [*child.argv, "-p", REJOIN]     # it flies from the next round on
         child.start(env)
         return True
 
@@ -300,7 +303,7 @@ class Supervisor:
         """Kill a node that is alive and silent (launcher/watchdog.py), its stacks first into
         its log; the death is then handled as any other, by --on-node-death."""
         stopped = is_stopped(child.proc.pid)
-        self.say(f"[launch] {child.name} has sent no {sends} for {silent:.0f} s at t = "
+        self.say(f"[launch] {child.name} has sent no {sends} for {silent:.1f} s at t = "
                  f"{self.clock_ns() * 1e-9:.1f} s ({limit}) and its process is alive"
                  + (" but stopped (SIGSTOP, state T)" if stopped else "")
                  + f": hung; killing it, its threads' stacks at the end of {child.log}", err=True)

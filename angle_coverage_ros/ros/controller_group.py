@@ -99,7 +99,7 @@ def share_inputs(nodes: list) -> None:
     host.create_subscription(DiagnosticArray, TEAM_STATUS_TOPIC, each("on_team_status"),
                              own(STATE_QOS), **over)
     host.create_subscription(Float64MultiArray, host.input_topic, each("on_importance"),
-                             own(IMPORTANCE_QOS), **over)
+                             host.state_qos(IMPORTANCE_QOS), **over)
     def each_team_poses(msg):       # read once for the group, as each_pose
         try:
             positions, stamp = read_team_poses(msg, host.params.n)
@@ -114,10 +114,10 @@ def share_inputs(nodes: list) -> None:
         gather_commands(nodes)
     if team_poses(host.ros):
         host.create_subscription(PoseArray, TEAM_POSES_TOPIC, each_team_poses,
-                                 own(pose_qos(host.ros)), **over)
+                                 host.state_qos(pose_qos(host.ros)), **over)
         return
     for k, topic in host.pose_topics.items():
-        host.create_subscription(PoseStamped, topic, each_pose(k), own(pose_qos(host.ros)),
+        host.create_subscription(PoseStamped, topic, each_pose(k), host.state_qos(pose_qos(host.ros)),
                                  **over)
 
 

@@ -22,7 +22,8 @@ from std_msgs.msg import Float64MultiArray
 from angle_coverage_ros.control.angle_aware import DroneController
 from angle_coverage_ros.core.parameters import ParameterError
 from angle_coverage_ros.ros.feeds import controller_input
-from angle_coverage_ros.ros.interface import (DIAGNOSTICS_TOPIC, IMPORTANCE_QOS, OVERRIDABLE, own,
+from angle_coverage_ros.ros.interface import (DIAGNOSTICS_TOPIC, IMPORTANCE_QOS, OVERRIDABLE,
+                                              next_messages_only, own,
                                               STATE_QOS, TEAM_COMMANDS_TOPIC, TEAM_POSES_TOPIC,
                                               TEAM_STATUS_TOPIC, command_class, read_team_poses,
                                               team_commands, team_commands_message, team_poses,
@@ -35,6 +36,7 @@ from angle_coverage_ros.ros.parameters import (LIVE_KEYS, LiveParameters, declar
                                                node_parameter, refuse_unknown_qos_overrides)
 from angle_coverage_ros.ros.runtime import (STEADY_CLOCK, WaitingReport, missing_readers,
                                             readers_matched, say_if_no_clock)
+from angle_coverage_ros.ros.settings import NODE_PARAMETERS
 from angle_coverage_ros.ros.warnings import RateLimitedWarnings
 
 
@@ -43,7 +45,8 @@ class ControllerNode(Node):
         """subscribe=False: the node reads no topic itself; a controller_group hands it the
         messages its one set of subscriptions takes (on_pose, on_importance, on_team_status)."""
         super().__init__("controller_node", **kwargs)
-        self.params, self.ros = p, ros = declare_parameters(self, {"drone_id": "which drone, 1..n"})
+        self.params, self.ros = p, ros = declare_parameters(
+            self, {key: NODE_PARAMETERS[key] for key in ("drone_id", "rejoin")})
         self.names = drone_names(ros, p.n)
         self.expected_readers = expected_readers(self, 1)     # the simulator
         drone_id = node_parameter(self, "drone_id", None)
@@ -51,6 +54,14 @@ class ControllerNode(Node):
             raise ParameterError("drone_id", drone_id, f"must be an integer in 1..{p.n} "
                                  "(team.initial_positions holds n drones)")
         self.i = drone_id - 1
+        rejoin = node_parameter(self, "rejoin", False)
+        if not isinstance(rejoin, bool):
+            raise ParameterError("rejoin", rejoin, "must be true or false")
+        # psi and poses: a restarted controller needs only the rounds to come, and the
+        # writers' history (up to 1000 rounds, 80 MB of psi in the paper's case) would hold
+        # the other drones' rounds while it arrives; /team_status keeps its history (who is
+        # held is said only when it changes)
+        self.state_qos = next_messages_only if rejoin else own
         self.controller = DroneController.from_parameters(p)
         self.input = controller_input(p, ros, self.i)    # psi, or this drone's sums
         finish_declaring(self, live=LIVE_KEYS, drones=p.n)
@@ -89,19 +100,20 @@ class ControllerNode(Node):
                 DiagnosticArray, TEAM_STATUS_TOPIC, self.on_team_status, own(STATE_QOS),
                 **over).topic_name
             self.input_topic = self.create_subscription(
-                Float64MultiArray, self.input_topic, self.on_importance, own(IMPORTANCE_QOS),
+                Float64MultiArray, self.input_topic, self.on_importance,
+                self.state_qos(IMPORTANCE_QOS),
                 **over).topic_name
         if team_poses(ros):
             self.pose_topics = {k: TEAM_POSES_TOPIC for k in range(p.n)}
             if subscribe:
                 team = self.create_subscription(PoseArray, TEAM_POSES_TOPIC, self.on_team_poses,
-                                                own(pose_qos(ros)), **over)
+                                                self.state_qos(pose_qos(ros)), **over)
                 self.pose_topics = {k: team.topic_name for k in range(p.n)}
         elif subscribe:
             names = {k: ("pose" if k == self.i else pose_topic(ros, k + 1)) for k in range(p.n)}
             subs = {k: self.create_subscription(PoseStamped, topic,
                                                 lambda msg, k=k: self.on_pose(k, msg),
-                                                own(pose_qos(ros)), **over)
+                                                self.state_qos(pose_qos(ros)), **over)
                     for k, topic in names.items()}
             self.pose_topics = {k: s.topic_name for k, s in subs.items()}   # after remapping
         else:

@@ -99,6 +99,15 @@ OVERRIDABLE = QoSOverridingOptions(policy_kinds=(
     QoSPolicyKind.DEPTH))
 
 
+def next_messages_only(qos: QoSProfile) -> QoSProfile:
+    """A reader's copy of a transient-local profile for a node that joins a running mission:
+    volatile, so that the writer sends it what comes next, not its history (which a round's
+    state makes useless: each psi and pose is whole)."""
+    qos = copy.copy(qos)
+    qos.durability = DurabilityPolicy.VOLATILE
+    return qos
+
+
 def own(qos: QoSProfile) -> QoSProfile:
     """A copy of a shared profile for one endpoint that takes qos_overrides: rclpy writes the
     overrides into the profile it is handed, and on a shared one they would reach every later

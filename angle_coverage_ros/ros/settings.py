@@ -20,6 +20,10 @@ NODE_PARAMETERS = {
     "expected_readers": "lock_step: a node publishes its first message only once each of its "
                         "topics has this many matched readers (default: the nodes of the "
                         "graph itself; a recorder adds one; 0: do not wait)",
+    "rejoin": "controller_node: true when it starts into a mission already flying (the "
+              "launcher restarting it): it reads psi and the poses from the next round on, "
+              "not the writers' history of up to 1000 rounds, whose burst delays the other "
+              "drones' rounds",
 }
 # the names this package's nodes run under (a parameter file may hold other nodes' sections)
 PACKAGE_NODES = ("simulator_node", "importance_node", "controller_node", "controller_group")

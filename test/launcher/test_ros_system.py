@@ -716,10 +716,10 @@ def test_killed_controller_and_importance_node_are_restarted_and_rejoin(tmp_path
                                 [("drone_id:=2", 3.0), ("importance_node", 30.0)])
     assert code == 0, log
     assert "drone2/controller_node exited with code -9" in log and "importance_node exited with code -9" in log
-    assert log.count("restarting it (1 of at most 3)") == 2
+    assert log.count("restarting it (1 of at most 3)") == 2, log
     s = json.loads((out / "summary.json").read_text())
-    assert s["restarts"] == 2
-    assert s["restarts_by_node"] == {"importance_node": 1, "drone2/controller_node": 1}
+    assert s["restarts"] == 2, log
+    assert s["restarts_by_node"] == {"importance_node": 1, "drone2/controller_node": 1}, log
     assert s["nodes_lost"] == [] and s["qp_fallbacks"] == 0
     assert s["min_pair_distance"] >= paper.collision_distance - 1e-3
     steps = int(80.0 / paper.dt)
@@ -734,12 +734,18 @@ def test_killed_controller_and_importance_node_are_restarted_and_rejoin(tmp_path
     assert start > 0 and 5 <= length <= held[1] + 3 and held[1] > max(held[0], held[2])
     assert np.any(np.diff(ts["x2"])[start + length:] != 0)   # it flies again: rejoined
     J = ts["J"]
+    # the rounds whose psi the SIGKILLed importance node sent but never delivered have no J
+    # (on a busy machine, the last 2 s before the kill)
+    known = np.isfinite(J)
+    assert np.count_nonzero(~known) == s["rounds_without_psi"] <= 30, log
     # the others keep working (J stands still only in the importance node's first round
     # after its restart, which may fall into this stretch)
     falling = np.diff(J[start:start + length])
+    falling = falling[np.isfinite(falling)]
     assert np.all(falling <= 0) and np.count_nonzero(falling == 0) <= 1
     lag = int(round(paper_ros.checkpoint_period / paper.dt)) + 1
-    assert np.all(J[lag:] <= J[:-lag])               # no rise beyond one checkpoint period
+    both = known[lag:] & known[:-lag]
+    assert np.all((J[lag:] <= J[:-lag])[both])       # no rise beyond one checkpoint period
     assert J[-1] < 0.01 * J[0]
     assert "restored psi of t =" in (out / "logs" / "importance_node.log").read_text()
 
@@ -780,17 +786,20 @@ def test_a_hung_importance_node_is_killed_and_the_rounds_flown_are_written(tmp_p
                                 extra=("--hang-timeout", "3"))
     assert code == 1, log
     assert "held still: drones 1, 2, 3" in log, log
-    assert re.search(r"importance_node has sent no /importance for [4-9] s at t = [0-9.]+ s "
+    hung = re.search(r"importance_node has sent no /importance for ([0-9.]+) s at t = [0-9.]+ s "
                      r"\(--hang-timeout 3 s beyond the 1.05 s a lock-step round may take\) and "
                      r"its process is alive but stopped \(SIGSTOP, state T\): hung; killing it",
-                     log), log
+                     log)
+    assert hung and 3 + 1.05 < float(hung[1]) < 10, log
     assert "importance_node exited with code -9 (SIGKILL)" in log, log
     assert "(the mission cannot go on without psi)" in log, log
     # the end of its log shown is what it said, not the stacks written into it at the kill
     assert "Inferior" not in log and "Current thread" not in log, log
     s = json.loads((out / "summary.json").read_text())
     assert s["stopped"] == "while flying" and s["planned_duration"] == 10.0, log
-    assert 11 <= s["rounds_flown"] <= 30, log     # round 1.0 s at least, far from 10 s
+    # the clock read 1.0 s: rounds 0 to 0.9 s were flown (psi(1.0) may not have gone out), far
+    # from the 10 s planned
+    assert 10 <= s["rounds_flown"] <= 30, log
     ts = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
     assert len(ts) == s["rounds_flown"] and ts["t"][-1] == pytest.approx((len(ts) - 1) * 0.1), log
 
@@ -808,8 +817,9 @@ def test_a_hung_controller_is_killed_and_restarted_and_the_mission_finishes(tmp_
                                 [("drone_id:=2", 1.0)], sig=signal.SIGSTOP, pace=2.0,
                                 extra=("--hang-timeout", "2"))
     assert code == 0, log
-    assert re.search(r"drone2/controller_node has sent no command for [4-9] s at t = [0-9.]+ s "
-                     r".* hung; killing it", log), log
+    hung = re.search(r"drone2/controller_node has sent no command for ([0-9.]+) s at t = "
+                     r"[0-9.]+ s .* hung; killing it", log)
+    assert hung and 2 + 1.05 < float(hung[1]) < 10, log
     assert "drone2/controller_node exited with code -9 (SIGKILL)" in log, log
     assert "restarting it (1 of at most 3)" in log, log
     s = json.loads((out / "summary.json").read_text())

@@ -1,6 +1,7 @@
 """Node logic without spinning: real rclpy nodes, callbacks called with real messages."""
 import math
 import os
+import time
 
 import numpy as np
 import pytest
@@ -231,7 +232,63 @@ def test_bad_coverage_sums_are_dropped_and_state_kept(ctx, paper):
         c.destroy_node()
 
 
+def test_a_rejoining_controller_takes_the_rounds_to_come_not_the_history(ctx, paper_importance):
+    """Real DDS: writers keep 30 rounds of psi and of drone 2's pose (transient local, as the
+    importance node and the simulator publish them) and once said that drone 2 is held. A
+    controller started with the mission is handed the latest of that history at once; one
+    restarted into it (rejoin:=true, as the launcher restarts one) takes none of the 30 rounds,
+    only the next one, but does learn who is held (said only when it changes)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+
+    from angle_coverage_ros.ros.interface import (IMPORTANCE_QOS, IMPORTANCE_TOPIC, STATE_QOS,
+                                                  TEAM_STATUS_TOPIC, team_status_message)
+    grid = paper_importance.grid
+    writer = rclpy.create_node("history_writer", context=ctx)
+    psi = writer.create_publisher(Float64MultiArray, IMPORTANCE_TOPIC, IMPORTANCE_QOS)
+    pose = writer.create_publisher(PoseStamped, "/drone2/pose", STATE_QOS)
+    status = writer.create_publisher(DiagnosticArray, TEAM_STATUS_TOPIC, STATE_QOS)
+
+    def publish_round(k):
+        psi.publish(importance_message(paper_importance.psi, grid, k * 10**8))
+        msg = PoseStamped()
+        msg.header.stamp = ns_to_time(k * 10**8)
+        msg.pose.position.x, msg.pose.position.y = 1.0, 0.5
+        pose.publish(msg)
+    for k in range(30):
+        publish_round(k)
+    status.publish(team_status_message(NAMES, np.array([False, True, False]),
+                                       np.array([0, 5, 0]), 29 * 10**8))
+    fresh = make(ControllerNode, ctx, "drone_id:=1", "expected_readers:=0", namespace="/fresh")
+    late = make(ControllerNode, ctx, "drone_id:=1", "expected_readers:=0", "rejoin:=true",
+                namespace="/late")
+    executor = SingleThreadedExecutor(context=ctx)
+    for node in (writer, fresh, late):
+        executor.add_node(node)
+
+    def spin_until(done, seconds=20.0):
+        deadline = time.monotonic() + seconds
+        while not done() and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        return done()
+    try:
+        assert spin_until(lambda: fresh.psi_ns == 29 * 10**8 and fresh.pose_stamps[1] == 29 * 10**8
+                          and not late.covering[1])
+        assert list(fresh.covering) == [True, False, True]
+        spin_until(lambda: False, 1.0)          # the history has had time to come
+        assert late.psi_ns is None and 1 not in late.poses
+        publish_round(30)
+        assert spin_until(lambda: all(c.psi_ns == 30 * 10**8 and c.pose_stamps[1] == 30 * 10**8
+                                      for c in (fresh, late)))
+    finally:
+        executor.shutdown()
+        for node in (writer, fresh, late):
+            node.destroy_node()
+
+
 def test_bad_parameters_stop_the_node(ctx, tmp_path):
+    with pytest.raises(ParameterError, match="'rejoin'.*true or false"):
+        make(ControllerNode, ctx, "drone_id:=1", "rejoin:=maybe")
     with pytest.raises(ParameterError, match="'drone_id'"):
         make(ControllerNode, ctx, "drone_id:=4")
     with pytest.raises(ParameterError, match="'drone_id'"):
