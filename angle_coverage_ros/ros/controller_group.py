@@ -117,8 +117,8 @@ def share_inputs(nodes: list) -> None:
                                  host.state_qos(pose_qos(host.ros)), **over)
         return
     for k, topic in host.pose_topics.items():
-        host.create_subscription(PoseStamped, topic, each_pose(k), host.state_qos(pose_qos(host.ros)),
-                                 **over)
+        host.create_subscription(PoseStamped, topic, each_pose(k),
+                                 host.state_qos(pose_qos(host.ros)), **over)
 
 
 def gather_commands(nodes: list) -> None:
