@@ -29,6 +29,13 @@ from angle_coverage_ros.ros.interface import (coverage_sums_message, importance_
                                               sums_width)
 
 
+def fresh_drones(latest: dict[int, tuple[np.ndarray, int]], now_ns: int,
+                 limit_ns: int) -> list[int]:
+    """Free-running: the drones whose latest pose (position, stamp [ns]) is at most limit_ns
+    old, in the order they were first heard."""
+    return [i for i, (_, stamp) in latest.items() if now_ns - stamp <= limit_ns]
+
+
 class PsiState:
     """A feed whose state is psi (compressed model): what it checkpoints and shows."""
 
@@ -76,8 +83,8 @@ class PsiFeed(PsiState):
     def fresh_positions(self, latest: dict[int, tuple[np.ndarray, int]], now_ns: int,
                         limit_ns: int) -> np.ndarray:
         """Free-running: the drones whose poses are fresh, (k, 2); the stale ones take no part."""
-        fresh = [p for p, s in latest.values() if now_ns - s <= limit_ns]
-        return np.array(fresh).reshape(-1, 2)
+        fresh = fresh_drones(latest, now_ns, limit_ns)
+        return np.array([latest[i][0] for i in fresh]).reshape(-1, 2)
 
     def advance(self, t_ns: int, positions: np.ndarray, hold: bool,
                 covering: np.ndarray) -> list | None:
@@ -134,9 +141,8 @@ class SumsFeed:
         """Free-running: a row per drone (each gets its sums); a stale drone's is NaN, and it
         takes no part."""
         positions = np.full((self.params.n, 2), np.nan)
-        for i, (p, s) in latest.items():
-            if now_ns - s <= limit_ns:
-                positions[i] = p
+        for i in fresh_drones(latest, now_ns, limit_ns):
+            positions[i] = latest[i][0]
         return positions
 
     def advance(self, t_ns: int, positions: np.ndarray, hold: bool,

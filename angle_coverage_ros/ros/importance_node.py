@@ -29,7 +29,7 @@ from angle_coverage_ros.core.model import importance_model
 from angle_coverage_ros.core.parameters import ParameterError
 from angle_coverage_ros.ros.checkpoint import (BackgroundCheckpoints, CheckpointError,
                                                load_checkpoint, save_checkpoint)
-from angle_coverage_ros.ros.feeds import importance_feed
+from angle_coverage_ros.ros.feeds import fresh_drones, importance_feed
 from angle_coverage_ros.ros.interface import (IMPORTANCE_QOS, MAP_TOPIC, MARKERS_TOPIC,
                                               OBJECTIVE_TOPIC, OVERRIDABLE, own, STATE_QOS,
                                               VOLATILE_QOS, view_due,
@@ -232,8 +232,8 @@ class ImportanceNode(Node):
     def on_timer(self) -> list:
         now = self.get_clock().now().nanoseconds
         positions = self.feed.fresh_positions(self.latest, now, self.input_timeout_ns)
-        stale = [i for i in range(self.params.n) if i not in self.latest
-                 or now - self.latest[i][1] > self.input_timeout_ns]
+        fresh = set(fresh_drones(self.latest, now, self.input_timeout_ns))
+        stale = [i for i in range(self.params.n) if i not in fresh]
         if stale:           # said, at most every 2 s: they neither photograph nor share
             topics = self.pose_topic_names if team_poses(self.ros) else [
                 self.pose_topic_names[i] for i in stale]

@@ -103,7 +103,7 @@ def next_messages_only(qos: QoSProfile) -> QoSProfile:
     """A reader's copy of a transient-local profile for a node that joins a running mission:
     volatile, so that the writer sends it what comes next, not its history (which a round's
     state makes useless: each psi and pose is whole)."""
-    qos = copy.copy(qos)
+    qos = own(qos)
     qos.durability = DurabilityPolicy.VOLATILE
     return qos
 
